@@ -1,0 +1,329 @@
+"""Contact models (paper stages 05-06): what wrench a fingertip can apply.
+
+A contact ``i`` at point ``p_i`` with outward normal ``n_i`` applies on the
+object a force ``f_i`` and (soft finger) a torsion ``t_i`` about the normal,
+i.e. the pure moment ``m_i = t_i n_i``. The normal component is
+``f_n = -n . f >= 0`` (fingers push). Cones, with the friction safety factor
+``s`` (``mu/s`` and ``gamma/s`` in place of ``mu`` and ``gamma``):
+
+* ``frictionless``: ``f = f_n (-n)``;
+* ``hard``: Coulomb cone ``||f_t|| <= mu f_n``;
+* ``soft``: the hard cone and ``|t| <= gamma f_n`` (``limit_surface="decoupled"``),
+  or the elliptic limit surface ``||(f_t/mu, t/gamma)|| <= f_n``.
+
+Cones are exact second-order cones. In the optimiser the internal forces of
+the force-closure test use the smooth form ``mu^2 f_n^2 - ||f_t||^2 >= 0`` with
+``f_n >= 1``. The applied forces use the same cone in polar form,
+``f = f_n (-n + mu v)`` with ``v . n = 0``, ``||v||^2 <= 1`` (and the torsion
+``t = gamma f_n tau``, ``|tau| <= 1``, or ``||v||^2 + tau^2 <= 1`` for the elliptic
+limit surface): exact, and regular at the apex, where a least-force optimum
+often puts a contact that carries no load and where the squared form loses its
+constraint qualification (IPOPT then stops with cone errors of
+``sqrt(tol)`` ~ 1e-5 N).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ProblemError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["LIMIT_SURFACES", "MODELS", "ContactModel", "skew"]
+
+MODELS = ("frictionless", "hard", "soft")
+LIMIT_SURFACES = ("decoupled", "elliptic")
+
+
+def _number(field: str, value: Any, low: float, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ProblemError(field, f"expected a number {what}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < low:
+        raise ProblemError(field, f"expected a finite number {what}, got {value!r}")
+    return v
+
+
+def skew(v: FloatArray) -> FloatArray:
+    """Cross-product matrices (..., 3, 3) of vectors (..., 3): ``skew(a) @ b = a x b``."""
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """A contact model with its friction coefficients.
+
+    Attributes:
+        kind: ``frictionless``, ``hard`` or ``soft``.
+        mu: Coulomb friction coefficient (>= 0).
+        torsion_m: torsional friction coefficient ``gamma`` in [m] (soft).
+        safety: friction safety factor (>= 1); cones use ``mu/safety`` and
+            ``torsion_m/safety``.
+        limit_surface: ``decoupled`` or ``elliptic`` (soft fingers).
+    """
+
+    kind: str = "soft"
+    mu: float = 0.9
+    torsion_m: float = 0.005
+    safety: float = 1.25
+    limit_surface: str = "decoupled"
+
+    def __post_init__(self) -> None:
+        if self.kind not in MODELS:
+            raise ProblemError("contact.model", f"unknown contact model {self.kind!r}; allowed: {', '.join(MODELS)}")
+        if self.limit_surface not in LIMIT_SURFACES:
+            raise ProblemError(
+                "contact.limit_surface",
+                f"unknown limit surface {self.limit_surface!r}; allowed: {', '.join(LIMIT_SURFACES)}",
+            )
+        object.__setattr__(self, "mu", _number("contact.mu", self.mu, 0.0, ">= 0"))
+        object.__setattr__(self, "torsion_m", _number("contact.torsion", self.torsion_m, 0.0, ">= 0 in [m]"))
+        object.__setattr__(self, "safety", _number("contact.safety", self.safety, 1.0, ">= 1"))
+
+    # -- effective model -------------------------------------------------------
+    @property
+    def effective_kind(self) -> str:
+        """The model as it acts.
+
+        Hard with ``mu = 0`` is frictionless; soft with no torsion is hard.
+        """
+        if self.kind == "frictionless" or self.mu == 0.0:
+            return "frictionless"
+        if self.kind == "hard" or self.torsion_m == 0.0:
+            return "hard"
+        return "soft"
+
+    @property
+    def mu_eff(self) -> float:
+        """Friction coefficient used in the cones: ``mu / safety`` (0 if frictionless)."""
+        return 0.0 if self.effective_kind == "frictionless" else self.mu / self.safety
+
+    @property
+    def torsion_eff_m(self) -> float:
+        """Torsion coefficient used in the cones [m]: ``torsion / safety`` (0 unless soft)."""
+        return self.torsion_m / self.safety if self.effective_kind == "soft" else 0.0
+
+    @property
+    def n_vars(self) -> int:
+        """Optimiser variables per contact: 1 (f_n), 3 (f) or 4 (f, t)."""
+        return {"frictionless": 1, "hard": 3, "soft": 4}[self.effective_kind]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[contact]`` table as understood."""
+        return {
+            "model": self.kind,
+            "mu": self.mu,
+            "torsion": self.torsion_m,
+            "safety": self.safety,
+            "limit_surface": self.limit_surface,
+        }
+
+    # -- numeric ---------------------------------------------------------------
+    def wrench_basis(self, points: FloatArray, normals: FloatArray) -> FloatArray:
+        """Map from contact variables to object wrench, per contact.
+
+        Args:
+            points: (..., 3) contact points [m].
+            normals: (..., 3) outward unit normals.
+
+        Returns:
+            (..., 6, n_vars): column ``k`` is the wrench ``[f; p x f + t n]`` on the
+            object of unit variable ``k`` (``f_n``; or ``f_x, f_y, f_z``; and ``t``).
+        """
+        px = skew(points)
+        if self.effective_kind == "frictionless":
+            f = -normals[..., None]
+            return np.concatenate([f, px @ f], axis=-2)
+        eye = np.broadcast_to(np.eye(3), (*points.shape[:-1], 3, 3))
+        cols = np.concatenate([eye, px], axis=-2)
+        if self.effective_kind == "soft":
+            tcol = np.concatenate([np.zeros((*points.shape[:-1], 3)), normals], axis=-1)[..., None]
+            cols = np.concatenate([cols, tcol], axis=-1)
+        return cols
+
+    def split(self, x: FloatArray, normals: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Contact variables (..., n_vars) -> force (..., 3) [N] and torsion (...) [N m]."""
+        if self.effective_kind == "frictionless":
+            return -x[..., 0:1] * normals, np.zeros(x.shape[:-1])
+        t = x[..., 3] if self.effective_kind == "soft" else np.zeros(x.shape[:-1])
+        return x[..., 0:3], t
+
+    def cone_violation(
+        self,
+        force: FloatArray,
+        torsion: FloatArray,
+        normals: FloatArray,
+        *,
+        shrunk: bool = True,
+        length_m: float = 1.0,
+    ) -> FloatArray:
+        """How far each contact wrench lies outside its cone, in force units (0 inside).
+
+        Args:
+            force: (..., 3) forces on the object.
+            torsion: (...) torsions about the normals, in force units times ``length_m``.
+            normals: (..., 3) outward unit normals.
+            shrunk: use ``mu/safety``, ``torsion/safety`` (as the optimiser) instead
+                of the true coefficients.
+            length_m: the length unit of ``torsion``'s moment arm (1 for [N m]).
+        """
+        kind = self.effective_kind
+        mu = self.mu_eff if shrunk else (0.0 if kind == "frictionless" else self.mu)
+        gam = (self.torsion_eff_m if shrunk else (self.torsion_m if kind == "soft" else 0.0)) / length_m
+        fn = -np.sum(force * normals, axis=-1)
+        ft = np.linalg.norm(force + fn[..., None] * normals, axis=-1)
+        viol = np.maximum(-fn, 0.0)
+        if kind == "soft" and self.limit_surface == "elliptic":
+            return np.maximum(viol, np.sqrt((ft / mu) ** 2 + (torsion / gam) ** 2) - fn)
+        viol = np.maximum(viol, ft - mu * fn)
+        if kind == "soft":
+            viol = np.maximum(viol, (np.abs(torsion) - gam * fn) / gam)
+        return viol
+
+    def min_squeeze(self, x0: FloatArray, lam: FloatArray, normals: FloatArray, *, length_m: float = 1.0) -> FloatArray:
+        """Smallest ``s >= 0`` putting ``x0 + s lam`` in each contact's shrunk cone.
+
+        Closed form per contact (the cone meets the ray in an interval
+        ``[s, inf)`` when ``lam`` lies strictly inside it).
+
+        Args:
+            x0: (..., n_vars) contact variables.
+            lam: (..., n_vars) the squeeze direction (an internal force).
+            normals: (..., 3) outward unit normals.
+            length_m: the length unit of the torsions' moment arm.
+
+        Returns:
+            (...) the smallest ``s``; ``inf`` where no ``s`` works.
+        """
+        kind = self.effective_kind
+        mu, gam = self.mu_eff, self.torsion_eff_m / length_m
+        f0, t0 = self.split(x0, normals)
+        fl, tl = self.split(lam, normals)
+        fn0, fnl = -np.sum(f0 * normals, axis=-1), -np.sum(fl * normals, axis=-1)
+        inf = np.full(fn0.shape, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(fn0 >= 0, 0.0, np.where(fnl > 0, -fn0 / fnl, inf))
+            if kind == "frictionless":
+                return np.asarray(s)
+            ft0 = f0 + fn0[..., None] * normals
+            ftl = fl + fnl[..., None] * normals
+            if kind == "soft" and self.limit_surface == "elliptic":
+                wa, wt = 1.0 / mu**2, 1.0 / gam**2
+                a = fnl**2 - wa * np.sum(ftl * ftl, -1) - wt * tl**2
+                b = 2 * (fn0 * fnl - wa * np.sum(ft0 * ftl, -1) - wt * t0 * tl)
+                c = fn0**2 - wa * np.sum(ft0 * ft0, -1) - wt * t0**2
+            else:
+                a = mu**2 * fnl**2 - np.sum(ftl * ftl, -1)
+                b = 2 * (mu**2 * fn0 * fnl - np.sum(ft0 * ftl, -1))
+                c = mu**2 * fn0**2 - np.sum(ft0 * ft0, -1)
+            disc = b * b - 4 * a * c
+            root = np.where(disc >= 0, (-b + np.sqrt(np.maximum(disc, 0.0))) / (2 * a), 0.0)
+            s = np.maximum(s, np.where((c >= 0) & (fn0 >= 0), 0.0, np.where(a > 0, np.maximum(root, 0.0), inf)))
+            if kind == "soft" and self.limit_surface == "decoupled":
+                for sign in (1.0, -1.0):
+                    r0, rl = gam * fn0 - sign * t0, gam * fnl - sign * tl
+                    s = np.maximum(s, np.where(r0 >= 0, 0.0, np.where(rl > 0, -r0 / rl, inf)))
+        return np.asarray(s)
+
+    def friction_margin(self, force: FloatArray, torsion: FloatArray, normals: FloatArray) -> FloatArray:
+        """Per-contact friction margin.
+
+        The largest ``k`` in [0, 1] such that the wrench stays in the cone with
+        friction ``(1 - k) * mu`` (1 = pure normal push, 0 = on the true cone);
+        negative when outside the true (unshrunk) cone.
+        """
+        fn = -np.sum(force * normals, axis=-1)
+        if self.effective_kind == "frictionless":
+            return np.where(fn >= 0, 1.0, -1.0)
+        ft = np.linalg.norm(force + fn[..., None] * normals, axis=-1)
+        use = ft / (self.mu * np.maximum(fn, 1e-300))
+        if self.effective_kind == "soft":
+            tu = np.abs(torsion) / (self.torsion_m * np.maximum(fn, 1e-300))
+            use = np.hypot(use, tu) if self.limit_surface == "elliptic" else np.maximum(use, tu)
+        return np.where(fn > 0, 1.0 - use, -1.0)
+
+    # -- symbolic ----------------------------------------------------------------
+    def casadi_wrench(self, x: ca.SX, normal: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """Contact variables -> (force 3x1, torsion scalar) as CasADi expressions."""
+        if self.effective_kind == "frictionless":
+            return -x[0] * normal, ca.SX(0)
+        return x[0:3], (x[3] if self.effective_kind == "soft" else ca.SX(0))
+
+    @property
+    def n_polar(self) -> int:
+        """Optimiser variables per applied contact wrench in polar form.
+
+        1 (f_n), 4 (f_n, v) or 5 (f_n, v, tau).
+        """
+        return {"frictionless": 1, "hard": 4, "soft": 5}[self.effective_kind]
+
+    def casadi_polar(
+        self, z: ca.SX, normal: ca.SX, mu: ca.SX, gamma: ca.SX
+    ) -> tuple[ca.SX, ca.SX, list[tuple[ca.SX, float, float]]]:
+        """Applied wrench from polar variables ``z = (f_n, v, tau)``.
+
+        Returns:
+            ``(force, torsion, constraints)``, each constraint ``(expr, lo, hi)``.
+        """
+        fn = z[0]
+        cons: list[tuple[ca.SX, float, float]] = [(fn, 0.0, ca.inf)]
+        if self.effective_kind == "frictionless":
+            return -fn * normal, ca.SX(0), cons
+        v = z[1:4]
+        f = fn * (-normal + mu * v)
+        cons.append((ca.dot(v, normal), 0.0, 0.0))
+        if self.effective_kind == "hard":
+            cons.append((1.0 - ca.sumsqr(v), 0.0, ca.inf))
+            return f, ca.SX(0), cons
+        tau = z[4]
+        if self.limit_surface == "elliptic":
+            cons.append((1.0 - ca.sumsqr(v) - tau * tau, 0.0, ca.inf))
+        else:
+            cons.append((1.0 - ca.sumsqr(v), 0.0, ca.inf))
+            cons.append((tau, -1.0, 1.0))
+        return f, gamma * fn * tau, cons
+
+    def to_polar(self, x: FloatArray, normals: FloatArray, mu: float, gamma: float) -> FloatArray:
+        """Contact variables (..., n_vars) -> polar variables (..., n_polar).
+
+        Clipped into the cone: a start for the optimiser.
+        """
+        f, t = self.split(x, normals)
+        fn = np.maximum(-np.sum(f * normals, axis=-1), 0.0)
+        if self.effective_kind == "frictionless":
+            return fn[..., None]
+        safe = np.maximum(fn, 1e-12)
+        v = (f + fn[..., None] * normals) / (mu * safe[..., None])
+        nv = np.linalg.norm(v, axis=-1, keepdims=True)
+        v = np.where(nv > 1.0, v / np.maximum(nv, 1e-300), v)
+        parts = [fn[..., None], v]
+        if self.effective_kind == "soft":
+            parts.append(np.clip(t / (gamma * safe), -1.0, 1.0)[..., None])
+        return np.concatenate(parts, axis=-1)
+
+    def casadi_cone(self, x: ca.SX, normal: ca.SX, mu: ca.SX, gamma: ca.SX) -> list[ca.SX]:
+        """Cone constraints, each ``>= 0``, for contact variables ``x``.
+
+        ``mu`` and ``gamma`` are the (shrunk) coefficients, possibly parameters;
+        ``gamma`` is in the same length unit as the torsion variable's moment arm.
+        """
+        if self.effective_kind == "frictionless":
+            return [x[0]]
+        f = x[0:3]
+        fn = -ca.dot(normal, f)
+        ft2 = ca.sumsqr(f) - fn * fn
+        if self.effective_kind == "hard":
+            return [fn, mu * mu * fn * fn - ft2]
+        t = x[3]
+        if self.limit_surface == "elliptic":
+            return [fn, fn * fn - ft2 / (mu * mu) - t * t / (gamma * gamma)]
+        return [fn, mu * mu * fn * fn - ft2, gamma * fn - t, gamma * fn + t]

@@ -1,0 +1,184 @@
+"""The global-then-local machinery both stages share.
+
+scipy's differential evolution samples a cheap, vectorised surrogate of the
+problem over a box ``[0, 1]^D``; its final population, ranked by surrogate
+cost, gives ``K`` mutually distinct seeds; each seed starts IPOPT on the full
+smooth CasADi problem. :class:`IpoptSolver` wraps one CasADi ``nlpsol`` built
+once and re-solved with new parameters and starts.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import differential_evolution
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["IPOPT_DEFAULTS", "DESettings", "IpoptOutcome", "IpoptSolver", "de_population", "select_distinct"]
+
+log = logging.getLogger(__name__)
+
+#: IPOPT options used unless a caller overrides them
+IPOPT_DEFAULTS: dict[str, Any] = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.tol": 1e-9,
+    "ipopt.constr_viol_tol": 1e-11,
+    "ipopt.max_iter": 200,
+    "ipopt.mu_strategy": "adaptive",
+}
+
+#: IPOPT return statuses that mean "this start proved nothing feasible nearby"
+INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed", "Error_In_Step_Computation"})
+
+
+@dataclass(frozen=True)
+class DESettings:
+    """Differential-evolution settings (scipy's names).
+
+    Attributes:
+        popsize: population multiplier (population = popsize * D).
+        maxiter: generations.
+        mutation: differential weight (range gives dithering).
+        recombination: crossover probability.
+    """
+
+    popsize: int = 12
+    maxiter: int = 40
+    mutation: tuple[float, float] = (0.5, 1.0)
+    recombination: float = 0.7
+
+
+def de_population(
+    cost: Callable[[FloatArray], FloatArray], dim: int, seed: int, settings: DESettings
+) -> tuple[FloatArray, FloatArray]:
+    """Run DE over ``[0, 1]^dim`` with a vectorised cost; return its final population.
+
+    Args:
+        cost: maps (M, dim) members to (M,) surrogate costs.
+        dim: number of coordinates.
+        seed: random seed (deterministic results).
+        settings: DE settings.
+
+    Returns:
+        ``(members, costs)`` sorted by cost, best first.
+    """
+    res = differential_evolution(
+        lambda x: cost(np.ascontiguousarray(np.atleast_2d(x.T))),
+        [(0.0, 1.0)] * dim,
+        popsize=settings.popsize,
+        maxiter=settings.maxiter,
+        mutation=settings.mutation,
+        recombination=settings.recombination,
+        seed=seed,
+        polish=False,
+        tol=0.0,
+        init="latinhypercube",
+        updating="deferred",
+        vectorized=True,
+    )
+    order = np.argsort(res.population_energies, kind="stable")
+    return np.asarray(res.population)[order], np.asarray(res.population_energies)[order]
+
+
+def select_distinct(
+    members: Sequence[Any], distance: Callable[[Any, Any], float], threshold: float, k: int
+) -> list[int]:
+    """Greedily pick up to ``k`` mutually distinct members.
+
+    ``members`` are ranked best first; the picks lie at least ``threshold``
+    apart from each other under ``distance``.
+    """
+    chosen: list[int] = []
+    for i, m in enumerate(members):
+        if all(distance(m, members[j]) >= threshold for j in chosen):
+            chosen.append(i)
+            if len(chosen) == k:
+                break
+    return chosen
+
+
+@dataclass(frozen=True)
+class IpoptOutcome:
+    """One IPOPT solve.
+
+    Attributes:
+        x: the final iterate.
+        objective: its objective value.
+        status: IPOPT's return status.
+        converged: True only for ``Solve_Succeeded``.
+        iterations: IPOPT iterations.
+        solve_time: wall time of the call in [s].
+    """
+
+    x: FloatArray
+    objective: float
+    status: str
+    converged: bool
+    iterations: int
+    solve_time: float
+
+
+class IpoptSolver:
+    """A CasADi IPOPT solver built once: ``min f(x, p) s.t. lbg <= g(x, p) <= ubg``.
+
+    Args:
+        name: solver name (for logs).
+        x: decision variables (SX column).
+        p: parameters (SX column).
+        f: objective (SX scalar).
+        g: constraints (SX column).
+        lbg: lower bounds of ``g``.
+        ubg: upper bounds of ``g``.
+        options: IPOPT options over :data:`IPOPT_DEFAULTS`.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        x: ca.SX,
+        p: ca.SX,
+        f: ca.SX,
+        g: ca.SX,
+        lbg: FloatArray,
+        ubg: FloatArray,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        t0 = time.perf_counter()
+        opts = {**IPOPT_DEFAULTS, **(options or {})}
+        self.name = name
+        self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
+        self._g_fun = ca.Function(f"{name}_g", [x, p], [g, f], {"cse": True})
+        self.build_time = time.perf_counter() - t0
+
+    def solve(self, x0: FloatArray, p: FloatArray, lbx: FloatArray, ubx: FloatArray) -> IpoptOutcome:
+        """Solve from ``x0`` with parameters ``p`` and variable bounds."""
+        t0 = time.perf_counter()
+        sol = self._solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+        stats = self._solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        x = np.asarray(sol["x"], float).ravel()
+        return IpoptOutcome(
+            x=x,
+            objective=float(sol["f"]),
+            status=status,
+            converged=status == "Solve_Succeeded",
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time=time.perf_counter() - t0,
+        )
+
+    def violation(self, x: FloatArray, p: FloatArray) -> float:
+        """Largest bound violation of ``g`` at ``x`` (0 when feasible)."""
+        g = np.asarray(self._g_fun(x, p)[0], float).ravel()
+        return float(max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))

@@ -1,0 +1,78 @@
+"""The task: what the grasp must withstand (paper stage 03).
+
+External force and moment act on the object at its centre of mass, in the
+world frame, together with its weight ``m * g``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ProblemError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["Task", "vector_field"]
+
+
+def vector_field(name: str, value: Any, n: int = 3) -> FloatArray:
+    """Validate a list of ``n`` finite numbers named ``name``; return it as an array."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != n:
+        raise ProblemError(name, f"expected a list of {n} numbers, got {value!r}")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise ProblemError(f"{name}[{i}]", f"expected a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ProblemError(f"{name}[{i}]", f"expected a finite number, got {v!r}")
+        out.append(float(v))
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class Task:
+    """External load on the object at its COM, world frame.
+
+    Attributes:
+        force_N: external force [N] (without the weight).
+        moment_Nm: external moment about the COM [N m].
+        gravity_mps2: gravitational acceleration [m/s^2].
+        maximize_force: a direction; when set, the task asks for the largest
+            external force along it that the grasp can hold (capability
+            synthesis) and ``force_N`` is the force acting besides it.
+    """
+
+    force_N: FloatArray = field(default_factory=lambda: np.zeros(3))
+    moment_Nm: FloatArray = field(default_factory=lambda: np.zeros(3))
+    gravity_mps2: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    maximize_force: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "force_N", vector_field("task.force", self.force_N))
+        object.__setattr__(self, "moment_Nm", vector_field("task.moment", self.moment_Nm))
+        object.__setattr__(self, "gravity_mps2", vector_field("task.gravity", self.gravity_mps2))
+        if self.maximize_force is not None:
+            d = vector_field("task.maximize_force", self.maximize_force)
+            if np.linalg.norm(d) == 0.0:
+                raise ProblemError("task.maximize_force", "expected a non-zero direction, got [0, 0, 0]")
+            object.__setattr__(self, "maximize_force", d / np.linalg.norm(d))
+
+    def external_wrench(self, mass_kg: float) -> FloatArray:
+        """``[F_ext + m g ; M_ext]``: total external wrench on the object at its COM."""
+        return np.concatenate([self.force_N + mass_kg * self.gravity_mps2, self.moment_Nm])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[task]`` table as understood."""
+        d: dict[str, Any] = {
+            "force": self.force_N.tolist(),
+            "moment": self.moment_Nm.tolist(),
+            "gravity": self.gravity_mps2.tolist(),
+        }
+        if self.maximize_force is not None:
+            d["maximize_force"] = self.maximize_force.tolist()
+        return d

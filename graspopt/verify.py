@@ -1,0 +1,106 @@
+"""Independent checks of answers, in plain numpy (no CasADi, no solver values).
+
+Every ``success`` graspopt reports has passed these checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .contacts import ContactModel
+from .objects import Shape
+from .quality import force_closure
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["ContactCheck", "check_contacts", "equilibrium_residual"]
+
+#: tolerances of :func:`check_contacts`
+EQUILIBRIUM_TOL = 1e-8  # norm of the residual wrench, [N] and [N m]
+CONE_TOL = 1e-8  # [N]
+SURFACE_TOL = 1e-9  # [m]
+
+
+def equilibrium_residual(
+    points_m: FloatArray, forces_N: FloatArray, moments_Nm: FloatArray, external_wrench: FloatArray
+) -> float:
+    """Norm of ``[sum f + F ; sum p x f + m + M]``."""
+    r = np.concatenate(
+        [
+            forces_N.sum(0) + external_wrench[:3],
+            (np.cross(points_m, forces_N) + moments_Nm).sum(0) + external_wrench[3:],
+        ]
+    )
+    return float(np.linalg.norm(r))
+
+
+@dataclass(frozen=True)
+class ContactCheck:
+    """Result of :func:`check_contacts`.
+
+    Attributes:
+        ok: every check passed.
+        equilibrium_residual: norm of the residual wrench.
+        cone_violation: the largest violation of a shrunk cone [N] (0 inside).
+        surface_error_m: the largest distance of a contact from the surface.
+        min_distance_m: the smallest distance between two contacts.
+        force_closure: the independent force-closure test's answer.
+        problems: what failed, in words.
+    """
+
+    ok: bool
+    equilibrium_residual: float
+    cone_violation: float
+    surface_error_m: float
+    min_distance_m: float
+    force_closure: bool
+    problems: list[str] = field(default_factory=list)
+
+
+def check_contacts(
+    shape: Shape,
+    model: ContactModel,
+    external_wrench: FloatArray,
+    points_m: FloatArray,
+    normals: FloatArray,
+    forces_N: FloatArray,
+    torsions_Nm: FloatArray,
+    patches: NDArray[np.int64],
+    *,
+    min_distance_m: float,
+    require_force_closure: bool,
+) -> ContactCheck:
+    """Check a stage-1 answer from its numbers alone.
+
+    Equilibrium, shrunk cones, points on the surface, normals equal to the
+    surface normals, pairwise distance, and (if asked) force closure by the
+    independent linear-programming test.
+    """
+    problems: list[str] = []
+    res = equilibrium_residual(points_m, forces_N, torsions_Nm[:, None] * normals, external_wrench)
+    if res > EQUILIBRIUM_TOL:
+        problems.append(f"equilibrium residual {res:.3g} > {EQUILIBRIUM_TOL:g}")
+    scale = max(1.0, float(np.abs(forces_N).max(initial=0.0)))
+    viol = float(model.cone_violation(forces_N, torsions_Nm, normals).max(initial=0.0))
+    if viol > CONE_TOL * scale:
+        problems.append(f"cone violated by {viol:.3g} N")
+    surf = float(np.abs(shape.signed_distance(points_m)).max())
+    if surf > SURFACE_TOL:
+        problems.append(f"contact {surf:.3g} m off the surface")
+    n_true = shape.normals(points_m, patches)
+    nerr = float(np.abs(n_true - normals).max())
+    if nerr > 1e-7:
+        problems.append(f"normal differs from the surface normal by {nerr:.3g}")
+    n = len(points_m)
+    dmin = min(
+        (float(np.linalg.norm(points_m[i] - points_m[j])) for i in range(n) for j in range(i + 1, n)), default=np.inf
+    )
+    if dmin < min_distance_m - 1e-9:
+        problems.append(f"contacts {dmin:.3g} m apart < {min_distance_m:g} m")
+    fc = force_closure(points_m, normals, model, shape.characteristic_length).closed
+    if require_force_closure and not fc:
+        problems.append("not force closure by the independent test")
+    return ContactCheck(not problems, res, viol, surf, dmin, fc, problems)

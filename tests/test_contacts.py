@@ -1,0 +1,86 @@
+"""Contact models: cones, the polar form, the closed-form squeeze."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from graspopt import ContactModel, ProblemError
+
+MODELS = [
+    ContactModel("frictionless"),
+    ContactModel("hard", mu=0.6),
+    ContactModel("soft", mu=0.9, torsion_m=0.005),
+    ContactModel("soft", mu=0.5, torsion_m=0.01, limit_surface="elliptic"),
+]
+
+
+def _random_normals(rng, m):
+    n = rng.standard_normal((m, 3))
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: f"{m.kind}-{m.limit_surface}")
+def test_polar_form_lands_inside_the_cone_and_round_trips(model, rng):
+    m = 200
+    n = _random_normals(rng, m)
+    z = ca.SX.sym("z", model.n_polar)
+    nn = ca.SX.sym("n", 3)
+    f, t, _ = model.casadi_polar(z, nn, model.mu_eff, model.torsion_eff_m)
+    fun = ca.Function("w", [z, nn], [f, t])
+    for i in range(m):
+        zi = np.concatenate([[rng.uniform(0, 3)], rng.standard_normal(model.n_polar - 1)])[: model.n_polar]
+        if model.n_polar > 1:
+            v = zi[1:4] - (zi[1:4] @ n[i]) * n[i]
+            zi[1:4] = v / max(1.0, np.linalg.norm(v) * 1.01) * rng.uniform(0, 1)
+            if model.n_polar == 5:
+                zi[4] = rng.uniform(-1, 1) * np.sqrt(max(0.0, 1 - zi[1:4] @ zi[1:4]))
+        fi, ti = fun(zi, n[i])
+        fi, ti = np.asarray(fi).ravel(), float(ti)
+        assert model.cone_violation(fi, np.array(ti), n[i]) <= 1e-12
+        x = np.concatenate([fi, [ti]])[: model.n_vars] if model.n_vars > 1 else np.array([-fi @ n[i]])
+        back = model.to_polar(x, n[i], model.mu_eff, model.torsion_eff_m)
+        np.testing.assert_allclose(back[0], zi[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("model", MODELS[1:], ids=lambda m: f"{m.kind}-{m.limit_surface}")
+def test_min_squeeze_is_the_smallest_feasible_step(model, rng):
+    m = 300
+    n = _random_normals(rng, m)
+    x0 = rng.standard_normal((m, model.n_vars))
+    lam = np.zeros((m, model.n_vars))
+    lam[:, :3] = -n * rng.uniform(0.5, 2, (m, 1))  # a pure push: strictly inside every cone
+    s = model.min_squeeze(x0, lam, n)
+    assert np.all(np.isfinite(s)) and np.all(s >= 0)
+
+    def viol(scale):
+        f, t = model.split(x0 + scale[:, None] * lam, n)
+        return model.cone_violation(f, t, n)
+
+    assert np.all(viol(s * (1 + 1e-9) + 1e-12) <= 1e-9)
+    inside = s > 1e-9
+    assert np.all(viol(s * (1 - 1e-6))[inside] > 0)
+
+
+def test_effective_model():
+    assert ContactModel("hard", mu=0.0).effective_kind == "frictionless"
+    assert ContactModel("soft", mu=0.5, torsion_m=0.0).effective_kind == "hard"
+    assert ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.5).mu_eff == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"kind": "glue"}, "contact.model"),
+        ({"mu": -1.0}, "contact.mu"),
+        ({"mu": float("inf")}, "contact.mu"),
+        ({"torsion_m": -0.001}, "contact.torsion"),
+        ({"safety": 0.5}, "contact.safety"),
+        ({"limit_surface": "round"}, "contact.limit_surface"),
+    ],
+)
+def test_bad_models_name_the_field(kwargs, field):
+    with pytest.raises(ProblemError) as exc:
+        ContactModel(**kwargs)
+    assert exc.value.field == field

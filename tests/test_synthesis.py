@@ -1,0 +1,212 @@
+"""Stage 1 against independent numbers: the paper's case studies, an ellipsoid, a box."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import CASE1, CASE2, PAPER_MASS_KG
+from reference import convex_forces
+
+from graspopt import Box, ContactModel, Cylinder, Ellipsoid, Sphere, Stage1Options, Task
+from graspopt.quality import force_closure
+from graspopt.synthesis import ContactSynthesizer
+
+SOFT = ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.25)
+CASES = {
+    "case1": (Sphere(0.05, PAPER_MASS_KG), CASE1, SOFT),
+    "case2": (Sphere(0.05, PAPER_MASS_KG), CASE2, SOFT),
+    "ellipsoid": (Ellipsoid([0.06, 0.04, 0.03], 0.3), Task(force_N=[2.0, 0.0, 0.0], moment_Nm=[0.0, 0.0, 0.05]), SOFT),
+    "box": (Box([0.08, 0.05, 0.04], 0.4), Task(moment_Nm=[0.0, 0.1, 0.0]), ContactModel("hard", mu=0.6)),
+}
+N_CONTACTS = {"box": 3}
+
+
+def _options(name: str) -> Stage1Options:
+    return Stage1Options(n_contacts=N_CONTACTS.get(name, 2))
+
+
+@pytest.fixture(scope="module")
+def results(synthesizer: ContactSynthesizer):
+    return {name: synthesizer.synthesize(s, t, m, _options(name)) for name, (s, t, m) in CASES.items()}
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_answer_is_in_equilibrium_inside_the_cones_and_on_the_surface(results, name):
+    shape, task, model = CASES[name]
+    res = results[name]
+    assert res.status == "success", res.message
+    c = res.best
+    w = task.external_wrench(shape.mass_kg)
+    r = np.concatenate([c.forces_N.sum(0) + w[:3], (np.cross(c.points_m, c.forces_N) + c.moments_Nm).sum(0) + w[3:]])
+    assert np.linalg.norm(r) < 1e-8
+    np.testing.assert_allclose(shape.signed_distance(c.points_m), 0.0, atol=1e-10)
+    fn = -np.sum(c.forces_N * c.normals, axis=1)
+    ft = np.linalg.norm(c.forces_N + fn[:, None] * c.normals, axis=1)
+    assert np.all(fn >= -1e-9)
+    assert np.all(ft <= model.mu_eff * fn + 1e-8)
+    assert np.all(np.abs(c.torsions_Nm) <= model.torsion_eff_m * fn + 1e-10)
+    for i in range(len(c.points_m)):
+        for j in range(i + 1, len(c.points_m)):
+            assert np.linalg.norm(c.points_m[i] - c.points_m[j]) >= 0.01 - 1e-9
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_force_closure_is_confirmed_independently(results, name):
+    shape, _, model = CASES[name]
+    c = results[name].best
+    fc = force_closure(c.points_m, c.normals, model, shape.characteristic_length, edges=16)
+    assert fc.closed, fc.reason
+    assert fc.rank == 6 and fc.sigma_min > 1e-3
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_forces_equal_the_convex_optimum_at_the_same_contacts(results, name):
+    shape, task, model = CASES[name]
+    c = results[name].best
+    f_ref, t_ref, obj_ref = convex_forces(
+        c.points_m, c.normals, model, task.external_wrench(shape.mass_kg), shape.characteristic_length
+    )
+    scale = np.linalg.norm(f_ref)
+    assert np.linalg.norm(c.forces_N - f_ref) <= 1e-6 * scale
+    assert np.linalg.norm(c.torsions_Nm - t_ref) <= 1e-6 * scale * shape.characteristic_length
+    assert c.objective == pytest.approx(obj_ref, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_no_random_start_beats_the_answer(results, synthesizer, name, rng):
+    """Global quality of the seeding: 200 random IPOPT starts on the same NLP."""
+    shape, task, model = CASES[name]
+    opts = _options(name)
+    best = results[name].best
+    nlp, _ = synthesizer.problem(shape, model, opts)
+    w = task.external_wrench(shape.mass_kg)
+    L = shape.characteristic_length
+    F_s = max(np.linalg.norm(w[:3]), np.linalg.norm(w[3:]) / L)
+    w_hat = np.concatenate([w[:3] / F_s, w[3:] / (F_s * L)])
+    ours = best.objective / F_s**2
+    n = opts.n_contacts
+    better = []
+    converged = 0
+    for _ in range(200):
+        pts, patches = shape.sample(rng.random((n, shape.coord_dim)))
+        z = np.concatenate([rng.uniform(0, 2, (n, 1)), rng.uniform(-0.5, 0.5, (n, model.n_polar - 1))], axis=1)[
+            :, : model.n_polar
+        ]
+        lam = rng.uniform(-1, 1, (n, model.n_vars))
+        p = nlp.parameters(shape, w_hat, model, opts.min_contact_distance_m, patches)
+        out = nlp.solve_from(nlp.pack(pts / L, z, lam), p)
+        if out.converged and nlp.solver.violation(out.x, p) < 1e-8:
+            converged += 1
+            if out.objective < ours * (1 - 1e-4):
+                better.append(out.objective)
+    assert converged >= 20
+    assert not better, f"{len(better)} random starts beat graspopt: {sorted(better)[:3]} < {ours}"
+
+
+def test_case1_contacts_lie_in_the_yz_plane(results):
+    c = results["case1"].best
+    np.testing.assert_allclose(c.points_m[:, 0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(c.forces_N[:, 0], 0.0, atol=1e-8)
+    # one contact above the equator, one below: the paper's "upper and lower parts"
+    assert c.points_m[0, 2] > 0 > c.points_m[1, 2]
+    assert "rotation" in results["case1"].message
+
+
+def test_case2_contacts_both_lie_below_the_equator(results):
+    c = results["case2"].best
+    assert np.all(c.points_m[:, 2] < 0)
+    # symmetric about the vertical: equal vertical forces carrying the weight
+    np.testing.assert_allclose(c.forces_N[:, 2], 2.5, rtol=1e-7)
+
+
+def test_case1_is_case2_rotated(results):
+    """A sphere under a central force is the same problem for every load direction."""
+    a = results["case1"].best.objective / (10**2 + 5**2)
+    b = results["case2"].best.objective / 5**2
+    assert a == pytest.approx(b, rel=1e-7)
+
+
+def test_new_task_reuses_the_built_problem(synthesizer, paper_sphere, soft):
+    synthesizer.synthesize(paper_sphere, CASE1, soft)
+    again = synthesizer.synthesize(paper_sphere, Task(force_N=[3.0, -2.0, 1.0], moment_Nm=[0.0, 0.05, 0.0]), soft)
+    assert again.build_time == 0.0
+    assert again.status == "success"
+
+
+def test_same_seed_gives_the_same_answer(paper_sphere, soft):
+    a = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, Stage1Options(seed=7))
+    b = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, Stage1Options(seed=7))
+    np.testing.assert_array_equal(a.best.points_m, b.best.points_m)
+    np.testing.assert_array_equal(a.best.forces_N, b.best.forces_N)
+
+
+def test_equilibrium_variant_is_cheaper_or_equal(synthesizer, paper_sphere, soft):
+    fc = synthesizer.synthesize(paper_sphere, CASE2, soft)
+    eq = synthesizer.synthesize(paper_sphere, CASE2, soft, Stage1Options(stability="equilibrium"))
+    assert eq.status == "success"
+    assert eq.best.objective <= fc.best.objective * (1 + 1e-9)
+    # without stability each contact just carries half the weight straight up, anywhere the
+    # vertical lies inside its cone (a degenerate family, the paper's Definition 1 alone)
+    assert eq.best.objective == pytest.approx(2 * 2.5**2, rel=1e-6)
+    np.testing.assert_allclose(eq.best.forces_N, [[0, 0, 2.5], [0, 0, 2.5]], atol=1e-6)
+    angle = np.arccos(-eq.best.normals[:, 2])
+    assert np.all(angle <= np.arctan(soft.mu_eff) + 1e-6)
+
+
+def test_spherical_chart_agrees_with_cartesian(synthesizer, paper_sphere, soft):
+    cart = synthesizer.synthesize(paper_sphere, CASE1, soft)
+    sph = synthesizer.synthesize(paper_sphere, CASE1, soft, Stage1Options(chart="spherical"))
+    assert sph.status == "success"
+    assert sph.best.objective == pytest.approx(cart.best.objective, rel=1e-6)
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_more_contacts_never_need_more_force(synthesizer, paper_sphere, soft, n):
+    two = synthesizer.synthesize(paper_sphere, CASE2, soft)
+    more = synthesizer.synthesize(paper_sphere, CASE2, soft, Stage1Options(n_contacts=n))
+    assert more.status == "success", more.message
+    assert more.best.objective <= two.best.objective * (1 + 1e-6)
+
+
+def test_cylinder_and_elliptic_limit_surface(synthesizer):
+    cyl = Cylinder(0.03, 0.1, 0.3)
+    model = ContactModel("soft", mu=0.8, torsion_m=0.004, limit_surface="elliptic")
+    res = synthesizer.synthesize(cyl, Task(force_N=[1.0, 0.0, 0.0]), model)
+    assert res.status == "success", res.message
+    c = res.best
+    _, _, obj = convex_forces(c.points_m, c.normals, model, Task(force_N=[1.0, 0, 0]).external_wrench(0.3), 0.05)
+    assert c.objective == pytest.approx(obj, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("model", "n", "task", "words"),
+    [
+        (ContactModel("frictionless"), 2, CASE2, "at least 7"),
+        (ContactModel("hard", mu=0.9), 2, CASE2, "two hard-finger"),
+        (ContactModel("hard", mu=0.0), 3, CASE2, "at least 7"),
+    ],
+)
+def test_impossible_force_closure_is_an_answer(synthesizer, paper_sphere, model, n, task, words):
+    res = synthesizer.synthesize(paper_sphere, task, model, Stage1Options(n_contacts=n))
+    assert res.status == "infeasible"
+    assert words in res.message
+    assert res.candidates == []
+
+
+def test_frictionless_sphere_cannot_resist_a_pure_moment(synthesizer, paper_sphere):
+    res = synthesizer.synthesize(
+        paper_sphere,
+        Task(moment_Nm=[0.0, 0.0, 0.1]),
+        ContactModel("frictionless"),
+        Stage1Options(n_contacts=4, stability="equilibrium"),
+    )
+    assert res.status == "infeasible"
+    assert "centre" in res.message
+
+
+def test_frictionless_equilibrium_under_weight_is_possible(synthesizer, paper_sphere):
+    res = synthesizer.synthesize(
+        paper_sphere, CASE2, ContactModel("frictionless"), Stage1Options(n_contacts=3, stability="equilibrium")
+    )
+    assert res.status == "success", res.message
+    assert res.best.force_closure is False
