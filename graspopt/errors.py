@@ -38,10 +38,11 @@ class URDFError(GripperError):
 class FrameNotFound(GripperError, KeyError):
     """A frame name is not in the model; the message lists the valid names."""
 
-    def __init__(self, name: str, valid: Iterable[str]) -> None:
+    def __init__(self, name: str, valid: Iterable[str], field: str = "") -> None:
         self.name = name
         self.valid = sorted(valid)
-        super().__init__(f"frame {name!r} not found; valid frames: {', '.join(self.valid)}")
+        prefix = f"{field}: " if field else ""
+        super().__init__(f"{prefix}frame {name!r} not found; valid frames: {', '.join(self.valid)}")
 
     def __str__(self) -> str:  # KeyError would repr() the message
         return str(self.args[0])

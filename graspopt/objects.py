@@ -141,6 +141,15 @@ class Shape(ABC):
         """Length of the ``ineq`` vector of :meth:`casadi_surface`."""
         return 0
 
+    @classmethod
+    @abstractmethod
+    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
+        """Signed distance on unit coordinates (CasADi).
+
+        The same estimate as :meth:`signed_distance`, divided by L; smoothed
+        only where exact forms have a kink (by 1e-9 L).
+        """
+
     def patch_params(self, patch: int) -> FloatArray:
         """Parameters of patch ``patch`` for :meth:`casadi_surface` (unit lengths)."""
         return np.zeros(0)
@@ -214,6 +223,13 @@ class SmoothShape(Shape):
         return eq, ca.SX(0, 1), normal
 
     @classmethod
+    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
+        p, sp = ca.SX.sym("p", 3), ca.SX.sym("sp", shape_par.numel())
+        h = cls.casadi_h(p, sp)
+        fun = ca.Function("sdf", [p, sp], [(h - 1.0) / ca.norm_2(ca.gradient(h, p))])
+        return fun(p_hat, shape_par)
+
+    @classmethod
     def casadi_spherical(cls, angles: ca.SX, shape_par: ca.SX) -> ca.SX:
         """Unit-coordinate surface point at polar angle ``theta`` and azimuth ``phi``."""
         theta, phi = angles[0], angles[1]
@@ -284,6 +300,10 @@ class Sphere(SmoothShape):
     @classmethod
     def casadi_h(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
         return ca.norm_2(p_hat)
+
+    @classmethod
+    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
+        return ca.norm_2(p_hat) - 1.0
 
     def h(self, points: FloatArray) -> FloatArray:
         return np.linalg.norm(points, axis=1) / self.radius_m
@@ -431,7 +451,14 @@ class Box(Shape):
         return {"size": self.size_m.tolist()}
 
     def unit_params(self) -> FloatArray:
-        return np.zeros(0)
+        return np.asarray(self.half_m / self.characteristic_length)
+
+    @classmethod
+    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
+        eps = 1e-9
+        q = ca.fabs(p_hat) - shape_par[0:3]
+        outside = ca.sqrt(ca.sumsqr(ca.fmax(q, 0.0)) + eps * eps) - eps
+        return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0.0)
 
     def symmetry_axes(self) -> list[FloatArray] | None:
         return []
@@ -533,6 +560,15 @@ class Cylinder(Shape):
     @classmethod
     def n_ineq(cls) -> int:
         return 2
+
+    @classmethod
+    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
+        eps = 1e-9
+        r, hh = shape_par[0], shape_par[1]
+        d0 = ca.sqrt(p_hat[0] ** 2 + p_hat[1] ** 2 + eps * eps) - r
+        d1 = ca.fabs(p_hat[2]) - hh
+        outside = ca.sqrt(ca.fmax(d0, 0.0) ** 2 + ca.fmax(d1, 0.0) ** 2 + eps * eps) - eps
+        return outside + ca.fmin(ca.fmax(d0, d1), 0.0)
 
     def patch_params(self, patch: int) -> FloatArray:
         return np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, -1.0]][int(patch)])

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-BAD = sorted((Path(__file__).parent / "bad_problems").iterdir())
+BAD = sorted(p for p in (Path(__file__).parent / "bad_problems").iterdir() if p.suffix in (".toml", ".json"))
 CASE1 = """
 [object]
 shape = "sphere"
@@ -22,6 +22,15 @@ model = "soft"
 mu = 0.9
 torsion = 0.005
 """
+
+
+def strip_times(value):
+    """The result without its wall times (everything else must repeat exactly)."""
+    if isinstance(value, dict):
+        return {k: strip_times(v) for k, v in value.items() if k not in ("time_s", "timing")}
+    if isinstance(value, list):
+        return [strip_times(v) for v in value]
+    return value
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -41,7 +50,18 @@ def test_bad_inputs_exit_2_with_one_line_and_write_nothing(tmp_path):
         assert not out.exists(), path.name
 
 
-@pytest.mark.parametrize("name", ["nan_radius.toml", "empty.toml", "not_json.json", "unknown_key.toml"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "nan_radius.toml",
+        "empty.toml",
+        "not_json.json",
+        "unknown_key.toml",
+        "missing_urdf.toml",
+        "broken_urdf.toml",
+        "unknown_fingertip.toml",
+    ],
+)
 def test_bad_input_stderr_is_one_line_without_traceback(tmp_path, name):
     out = tmp_path / "r.json"
     r = run("solve", str(Path(__file__).parent / "bad_problems" / name), "--json", str(out))
@@ -84,10 +104,7 @@ def test_json_to_stdout_and_determinism(tmp_path):
     (tmp_path / "case1.toml").write_text(CASE1)
     a = json.loads(run("solve", "case1.toml", "--json", "-", "-q", "--seed", "3", cwd=tmp_path).stdout)
     b = json.loads(run("solve", "case1.toml", "--json", "-", "-q", "--seed", "3", cwd=tmp_path).stdout)
-    for r in (a, b):
-        r.pop("timing")
-        r["stage1"].pop("time_s")
-    assert a == b
+    assert strip_times(a) == strip_times(b)
 
 
 def test_infeasible_is_an_answer_with_exit_0(tmp_path):

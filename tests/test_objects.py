@@ -104,3 +104,15 @@ def test_bad_sizes_name_the_field(kind, size, field):
     with pytest.raises(ProblemError) as exc:
         make_shape(kind, 1.0, **size)
     assert exc.value.field == field
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: s.kind)
+def test_casadi_signed_distance_matches_numpy(shape, rng):
+    p = ca.SX.sym("p", 3)
+    sp = ca.SX.sym("sp", len(shape.unit_params()))
+    f = ca.Function("sd", [p, sp], [type(shape).casadi_signed_distance(p, sp)])
+    L = shape.characteristic_length
+    pts = rng.uniform(-2 * L, 2 * L, (300, 3))
+    num = shape.signed_distance(pts)
+    sym = np.array([float(f(x / L, shape.unit_params())) * L for x in pts])
+    np.testing.assert_allclose(sym, num, atol=1e-8 * L)

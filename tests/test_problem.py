@@ -11,7 +11,10 @@ import pytest
 from graspopt import Problem, ProblemError, load_problem
 from graspopt.cases import CASE_STUDIES, case_study
 
-BAD = sorted((Path(__file__).parent / "bad_problems").iterdir())
+BAD_DIR = Path(__file__).parent / "bad_problems"
+#: files whose gripper is bad: the problem loads, the gripper does not (tests/test_cli.py)
+GRIPPER_BAD = {"missing_urdf.toml", "broken_urdf.toml", "unknown_fingertip.toml"}
+BAD = sorted(p for p in BAD_DIR.iterdir() if p.suffix in (".toml", ".json") and p.name not in GRIPPER_BAD)
 
 #: the field each bad file must name in its message
 EXPECTED_FIELD = {
