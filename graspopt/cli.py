@@ -10,6 +10,7 @@ import argparse
 import logging
 import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -94,9 +95,18 @@ def _run(argv: Sequence[str] | None) -> int:
     args = _parser().parse_args(argv)
     solver = GraspSolver()
     if args.command == "demo":
+        html_dir = Path(args.html_dir) if args.html_dir else None
+        if html_dir is not None:
+            _check_viz("--html-dir")
+            html_dir.mkdir(parents=True, exist_ok=True)
         for name, (title, _) in CASE_STUDIES.items():
             res = solver.solve(case_study(name))
             print(format_table(res, title))
+            if html_dir is not None:
+                from .viz import write_html
+
+                page = write_html(res, html_dir / f"{name}.html", solver.gripper(res.problem.gripper), title=title)
+                print(f"page: {page}")
             print()
         return 0
     problem = load_problem(args.problem)
@@ -104,11 +114,12 @@ def _run(argv: Sequence[str] | None) -> int:
         if args.seed < 0:
             raise ProblemError("--seed", f"expected an integer >= 0, got {args.seed}")
         problem = problem.with_seed(args.seed)
-    if args.capability is not None or args.html or args.view:
-        raise ProblemError(
-            "--capability" if args.capability is not None else ("--html" if args.html else "--view"),
-            "not available in this version of graspopt",
-        )
+    if args.capability is not None:
+        raise ProblemError("--capability", "not available in this version of graspopt")
+    if args.html or args.view:
+        _check_viz("--html" if args.html else "--view")
+    if args.html and not Path(args.html).resolve().parent.is_dir():
+        raise ProblemError("--html", f"folder {str(Path(args.html).resolve().parent)!r} does not exist")
     res = solver.solve(problem)
     if not args.quiet:
         print(format_table(res, Path(args.problem).name), file=sys.stderr if args.json_out == "-" else sys.stdout)
@@ -116,7 +127,31 @@ def _run(argv: Sequence[str] | None) -> int:
         sys.stdout.write(res.to_json() + "\n")
     elif args.json_out:
         res.write_json(args.json_out)
+    gripper = solver.gripper(problem.gripper) if res.postures else None
+    if args.html:
+        from .viz import write_html
+
+        write_html(res, args.html, gripper, title=Path(args.problem).name)
+    if args.view:
+        from .viz import view
+
+        vis = view(res, gripper)
+        print(f"Meshcat viewer: {vis.url()} (Ctrl-C to quit)", file=sys.stderr)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
     return 0 if res.status in ("success", "infeasible", "unreachable") else 1
+
+
+def _check_viz(option: str) -> None:
+    """Fail early, as bad input, when the viewer's optional packages are missing."""
+    import importlib.util
+
+    for mod in ("meshcat", "umsgpack"):
+        if importlib.util.find_spec(mod) is None:
+            raise ProblemError(option, 'needs the viz extra: pip install "graspopt[viz]"')
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -59,7 +59,11 @@ class DESettings:
 
 
 def de_population(
-    cost: Callable[[FloatArray], FloatArray], dim: int, seed: int, settings: DESettings
+    cost: Callable[[FloatArray], FloatArray],
+    dim: int,
+    seed: int,
+    settings: DESettings,
+    init: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Run DE over ``[0, 1]^dim`` with a vectorised cost; return its final population.
 
@@ -68,6 +72,7 @@ def de_population(
         dim: number of coordinates.
         seed: random seed (deterministic results).
         settings: DE settings.
+        init: an initial population (M, dim) in [0, 1] (default: Latin hypercube).
 
     Returns:
         ``(members, costs)`` sorted by cost, best first.
@@ -82,7 +87,7 @@ def de_population(
         seed=seed,
         polish=False,
         tol=0.0,
-        init="latinhypercube",
+        init="latinhypercube" if init is None else np.clip(init, 0.0, 1.0),
         updating="deferred",
         vectorized=True,
     )

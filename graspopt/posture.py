@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 #: weight of the sum of squares that breaks ties in the max-torque objective
 _TIE_BREAK = 1e-3
 #: IPOPT iterations of one stage-2 start (good seeds converge in 10-40)
-_MAX_ITER = 120
+_MAX_ITER = 60
 #: bound of the base translation in gripper sizes (the object is at the origin)
 _TRANSLATION_BOUND = 20.0
 #: verification tolerances
@@ -82,7 +82,7 @@ class PostureOptions:
     clearance_m: float = 0.001
     manipulability_floor: float = 0.05
     seed: int = 0
-    de: DESettings = field(default_factory=lambda: DESettings(popsize=8, maxiter=40))
+    de: DESettings = field(default_factory=lambda: DESettings(popsize=6, maxiter=10))
     agree: int = 2
 
 
@@ -258,7 +258,9 @@ class PostureSolver:
             def cost(u: FloatArray, p: FloatArray = p) -> FloatArray:
                 return nlp.surrogate(lo + u * (hi - lo), p)
 
-            members, _ = de_population(cost, len(lo), options.seed + a, options.de)
+            rng = np.random.default_rng(options.seed + a)
+            seeds = self._aligned_seeds(gripper, nlp, pts[order], p, lo, hi, rng, options.de.popsize * len(lo))
+            members, _ = de_population(cost, len(lo), options.seed + a, options.de, init=(seeds - lo) / (hi - lo))
             cand = list(lo + members * (hi - lo))
             pick = select_distinct(cand, lambda x, y: float(np.abs(x - y).max()), 0.3, options.starts)
             best_here: list[float] = []
@@ -294,6 +296,66 @@ class PostureSolver:
             build,
             outcomes,
         )
+
+    @staticmethod
+    def _aligned_seeds(
+        gripper: Gripper,
+        nlp: PostureProblem,
+        targets: FloatArray,
+        p: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        rng: np.random.Generator,
+        size: int,
+        n_q: int = 2000,
+        n_keep: int = 160,
+        n_turns: int = 8,
+    ) -> FloatArray:
+        """DE's first population: random finger postures with the base placed to fit them.
+
+        For each random joint vector the fingertips' positions in the base frame
+        are aligned to the contacts (Kabsch; with two fingertips, the segment is
+        aligned and ``n_turns`` turns about it are tried), which puts the
+        fingertips on or near their contacts; the ``size`` best by the surrogate
+        are returned (rows in bound coordinates).
+        """
+        n = len(gripper.tip_ids)
+        qs = rng.uniform(gripper.lower, gripper.upper, (n_q, gripper.nq))
+        B = np.asarray(gripper.fk_tips.map(n_q)(np.zeros((6, n_q)), qs.T)).reshape(3, n_q, n).transpose(1, 2, 0)
+        # keep the joint vectors whose fingertip distances best match the contacts' (a rigid fit is then close)
+        iu = np.triu_indices(n, 1)
+        dist_b = np.linalg.norm(B[:, :, None, :] - B[:, None, :, :], axis=3)[:, iu[0], iu[1]]
+        dist_p = np.linalg.norm(targets[:, None, :] - targets[None, :, :], axis=2)[iu]
+        keep = np.argsort(np.abs(dist_b - dist_p).max(axis=1), kind="stable")[:n_keep]
+        qs, B = qs[keep], B[keep]
+        n_q = len(keep)
+        pc = targets.mean(axis=0)
+        bc = B.mean(axis=1)
+        if n == 2:
+            dp = targets[1] - targets[0]
+            dp = dp / max(np.linalg.norm(dp), 1e-12)
+            db = B[:, 1] - B[:, 0]
+            db = db / np.maximum(np.linalg.norm(db, axis=1, keepdims=True), 1e-12)
+            R0 = np.stack([_align(d, dp) for d in db])
+            turns = [_axis_rotation(dp, t) for t in np.linspace(0, 2 * math.pi, n_turns, endpoint=False)]
+            Rs = np.concatenate([np.einsum("ij,mjk->mik", T, R0) for T in turns])
+            qs = np.tile(qs, (n_turns, 1))
+            bc = np.tile(bc, (n_turns, 1))
+        else:
+            H = np.einsum("mni,nj->mij", B - bc[:, None, :], targets - pc)
+            U, _, Vt = np.linalg.svd(H)
+            d = np.sign(np.linalg.det(np.einsum("mij,mjk->mik", Vt.transpose(0, 2, 1), U.transpose(0, 2, 1))))
+            D = np.zeros((n_q, 3, 3))
+            D[:, 0, 0] = D[:, 1, 1] = 1.0
+            D[:, 2, 2] = d
+            Rs = np.einsum("mji,mjk,mlk->mil", Vt, D, U)
+        t = pc - np.einsum("mij,mj->mi", Rs, bc)
+        yaw = np.arctan2(Rs[:, 1, 0], Rs[:, 0, 0])
+        pitch = np.arcsin(np.clip(-Rs[:, 2, 0], -1.0, 1.0))
+        roll = np.arctan2(Rs[:, 2, 1], Rs[:, 2, 2])
+        X = np.clip(np.column_stack([t / nlp.G, yaw, pitch, roll, qs]), lo, hi)
+        cost = nlp.surrogate(X, p)
+        return np.asarray(X[np.argsort(cost, kind="stable")[:size]])
 
     @staticmethod
     def _verify(
@@ -350,3 +412,21 @@ def _same_posture(a: PostureResult, b: PostureResult) -> bool:
         and float(np.abs(a.base_transform - b.base_transform).max()) < 1e-4
         and max(abs(a.joints[k] - b.joints[k]) for k in a.joints) < 1e-4
     )
+
+
+def _axis_rotation(axis: FloatArray, angle: float) -> FloatArray:
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _align(a: FloatArray, b: FloatArray) -> FloatArray:
+    """A rotation taking unit vector ``a`` to unit vector ``b``."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if np.linalg.norm(v) < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        return _axis_rotation(perp / np.linalg.norm(perp), math.pi)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1 + c)
