@@ -23,6 +23,7 @@ from .errors import GraspoptError, GripperError, ProblemError
 from .problem import load_problem
 from .result import GraspResult
 from .solver import GraspSolver
+from .task import Task
 
 __all__ = ["main"]
 
@@ -81,7 +82,9 @@ def format_table(result: GraspResult, title: str = "") -> str:
     if result.capability:
         cap = result.capability
         lines.append(
-            f"capability along {_fmt(cap['direction'], 3)}: {cap['alpha']:.4f} N (limited by {cap['limiting']})"
+            f"capability along {_fmt(cap['direction'], 3)}: {cap['alpha']:.4f} N on top of the task "
+            f"(limited by {cap['limiting']})"
+            + (f"; the two-stage grasp holds {cap['two_stage_alpha']:.4f} N" if "two_stage_alpha" in cap else "")
         )
     tm = result.timing
     lines.append(
@@ -99,28 +102,50 @@ def _run(argv: Sequence[str] | None) -> int:
         if html_dir is not None:
             _check_viz("--html-dir")
             html_dir.mkdir(parents=True, exist_ok=True)
+        results = {}
         for name, (title, _) in CASE_STUDIES.items():
             res = solver.solve(case_study(name))
+            if res.postures:
+                res.capability = solver.capability_of(res, [0.0, 1.0, 0.0]).to_dict()
+            results[name] = res
             print(format_table(res, title))
             if html_dir is not None:
                 from .viz import write_html
 
-                page = write_html(res, html_dir / f"{name}.html", solver.gripper(res.problem.gripper), title=title)
+                profile = _profile(solver, res)
+                page = write_html(
+                    res, html_dir / f"{name}.html", solver.gripper(res.problem.gripper), title=title, profile=profile
+                )
                 print(f"page: {page}")
             print()
+        title = "case 1 read literally: the largest force along +Y while lifting the weight"
+        best = solver.solve(case_study("case2_weight_only").with_task(Task(maximize_force=np.array([0.0, 1.0, 0.0]))))
+        print(format_table(best, title))
+        if html_dir is not None:
+            from .viz import write_html
+
+            page = write_html(
+                best,
+                html_dir / "case1_capability_optimal.html",
+                solver.gripper(best.problem.gripper),
+                title=title,
+                profile=_profile(solver, best),
+            )
+            print(f"page: {page}")
         return 0
     problem = load_problem(args.problem)
     if args.seed is not None:
         if args.seed < 0:
             raise ProblemError("--seed", f"expected an integer >= 0, got {args.seed}")
         problem = problem.with_seed(args.seed)
-    if args.capability is not None:
-        raise ProblemError("--capability", "not available in this version of graspopt")
+    direction = _direction(args.capability) if args.capability is not None else None
     if args.html or args.view:
         _check_viz("--html" if args.html else "--view")
     if args.html and not Path(args.html).resolve().parent.is_dir():
         raise ProblemError("--html", f"folder {str(Path(args.html).resolve().parent)!r} does not exist")
     res = solver.solve(problem)
+    if direction is not None and res.postures:
+        res.capability = solver.capability_of(res, direction).to_dict()
     if not args.quiet:
         print(format_table(res, Path(args.problem).name), file=sys.stderr if args.json_out == "-" else sys.stdout)
     if args.json_out == "-":
@@ -143,6 +168,39 @@ def _run(argv: Sequence[str] | None) -> int:
         except KeyboardInterrupt:
             pass
     return 0 if res.status in ("success", "infeasible", "unreachable") else 1
+
+
+def _profile(solver: GraspSolver, res: GraspResult) -> tuple[np.ndarray, ...] | None:
+    """The capability profile of a grasp over force directions in the Y-Z plane, the weight acting."""
+    if res.contacts is None or not res.postures:
+        return None
+    e1, e2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    gripper = solver.gripper(res.problem.gripper)
+    w0 = (
+        res.problem.task.external_wrench(res.problem.object.mass_kg)
+        if res.problem.task.maximize_force is None
+        else np.concatenate(
+            [
+                res.problem.object.mass_kg * res.problem.task.gravity_mps2 + res.problem.task.force_N,
+                res.problem.task.moment_Nm,
+            ]
+        )
+    )
+    angles, alphas, _ = solver.capability.profile(
+        gripper, res.contacts, res.postures[0], res.problem.contact, w0, (e1, e2), n=48
+    )
+    return angles, alphas, e1, e2
+
+
+def _direction(text: str) -> np.ndarray:
+    """Parse ``--capability DX,DY,DZ``."""
+    try:
+        d = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        d = np.zeros(0)
+    if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
+        raise ProblemError("--capability", f"expected three numbers DX,DY,DZ, not all zero; got {text!r}")
+    return d / np.linalg.norm(d)
 
 
 def _check_viz(option: str) -> None:

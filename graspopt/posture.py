@@ -105,6 +105,35 @@ class Stage2Result:
     outcomes: list[str] = field(default_factory=list)
 
 
+def reach_constraints(
+    gripper: Gripper,
+    shape_cls: type[Shape],
+    base: ca.SX,
+    q: ca.SX,
+    targets: ca.SX,
+    sp: ca.SX,
+    L: ca.SX,
+    clearance: ca.SX,
+) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Stage 2's constraint expressions, shared with capability synthesis.
+
+    Returns:
+        ``(tip_err, clear, manip)``: fingertip-minus-target over the gripper size
+        (= 0), swept-sphere clearance margins over the gripper size (>= 0), and
+        each finger's normalised manipulability (>= the floor).
+    """
+    G = gripper.size_m
+    tip_err = ca.vec(gripper.fk_tips(base, q) - targets) / G
+    S = gripper.sample_points(base, q)
+    ns = S.size2()
+    if ns:
+        sd = ca.vertcat(*[L * shape_cls.casadi_signed_distance(S[:, k] / L, sp) for k in range(ns)])
+        clear = (sd - ca.DM(gripper.sample_radii) - clearance) / G
+    else:
+        clear = ca.SX(0, 1)
+    return tip_err, clear, gripper.manipulability(base, q)
+
+
 class PostureProblem:
     """The stage-2 NLP of one (gripper, object kind, objective), built once."""
 
@@ -122,18 +151,8 @@ class PostureProblem:
         sp = ca.SX.sym("sp", n_shape_par)
         L, clearance, floor, tau_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("tau_s")
         base = ca.vertcat(G * xb[0:3], xb[3:6])
-        tips = gripper.fk_tips(base, q)
-        tip_err = ca.vec(tips - targets) / G
-        S = gripper.sample_points(base, q)
-        radii = ca.DM(gripper.sample_radii)
-        ns = S.size2()
-        sd = (
-            ca.vertcat(*[L * shape_cls.casadi_signed_distance(S[:, k] / L, sp) for k in range(ns)])
-            if ns
-            else ca.SX(0, 1)
-        )
-        clear_g = (sd - radii - clearance) / G if ns else ca.SX(0, 1)
-        manip = gripper.manipulability(base, q)
+        tip_err, clear_g, manip = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance)
+        ns = clear_g.numel()
         tau = gripper.torques(base, q, W) / tau_s
         g = [tip_err, clear_g, manip - floor]
         lb = [np.zeros(3 * n), np.zeros(ns), np.zeros(n)]
@@ -274,7 +293,10 @@ class PostureSolver:
                 outcomes.append(out.status)
                 if not out.converged:
                     continue
-                post = self._verify(gripper, shape, nlp, out.x, order, wrench[order], pts[order], options)
+                base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
+                post = self._verify(
+                    gripper, shape, base, out.x[6 : 6 + gripper.nq], order, wrench[order], pts[order], options
+                )
                 if post is not None:
                     post.time_s = out.solve_time
                     found.append(post)
@@ -361,16 +383,20 @@ class PostureSolver:
     def _verify(
         gripper: Gripper,
         shape: Shape,
-        nlp: PostureProblem,
-        x: FloatArray,
+        base: FloatArray,
+        q_raw: FloatArray,
         order: list[int],
         wrench: FloatArray,
         targets: FloatArray,
         options: PostureOptions,
+        tau_max: FloatArray | None = None,
     ) -> PostureResult | None:
-        """Re-check a posture with Pinocchio and numpy only; None if it fails."""
-        base = np.concatenate([x[0:3] * nlp.G, x[3:6]])
-        q = np.clip(x[6 : 6 + gripper.nq], gripper.lower, gripper.upper)
+        """Re-check a posture with Pinocchio and numpy only; None if it fails.
+
+        ``base`` is ``[x, y, z, yaw, pitch, roll]``; ``tau_max`` (optional) are
+        torque limits the posture must respect.
+        """
+        q = np.clip(q_raw, gripper.lower, gripper.upper)
         T = base_transform(base)
         tips = gripper.pin_tip_positions(T, q)
         err = float(np.linalg.norm(tips - targets, axis=1).max())
@@ -381,14 +407,14 @@ class PostureSolver:
         problems = []
         if err > FINGERTIP_TOL_M:
             problems.append(f"fingertip {err:.3g} m from its contact")
-        if np.any(x[6 : 6 + gripper.nq] < gripper.lower - LIMIT_TOL) or np.any(
-            x[6 : 6 + gripper.nq] > gripper.upper + LIMIT_TOL
-        ):
+        if np.any(q_raw < gripper.lower - LIMIT_TOL) or np.any(q_raw > gripper.upper + LIMIT_TOL):
             problems.append("joint limit exceeded")
         if clearance < 0.0:
             problems.append(f"gripper {-clearance:.3g} m inside the object")
         if min(manip) < options.manipulability_floor - 1e-7:
             problems.append(f"manipulability {min(manip):.3g} below the floor")
+        if tau_max is not None and np.any(np.abs(tau) > tau_max * (1 + 1e-6)):
+            problems.append("a joint torque exceeds its limit")
         if problems:
             log.info("stage 2 posture rejected: %s", "; ".join(problems))
             return None

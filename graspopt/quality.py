@@ -19,7 +19,7 @@ from .contacts import ContactModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ForceClosure", "force_closure", "grasp_matrix", "primitive_wrenches"]
+__all__ = ["ForceClosure", "ferrari_canny", "force_closure", "grasp_matrix", "primitive_wrenches"]
 
 
 def _tangent_basis(n: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -116,3 +116,58 @@ def force_closure(
     if res.status == 0:
         return ForceClosure(True, rank, sigma_min, "")
     return ForceClosure(False, rank, sigma_min, "no internal force lies strictly inside every friction cone")
+
+
+def ferrari_canny(
+    points_m: FloatArray,
+    normals: FloatArray,
+    model: ContactModel,
+    length_m: float,
+    norm: str = "L1",
+    edges: int = 8,
+    max_points: int = 20000,
+) -> float:
+    """Ferrari-Canny epsilon: the radius of the largest ball about the origin in the grasp wrench space.
+
+    The wrench space is built from unit-normal-force primitive wrenches of the
+    true (unshrunk) cones, moments divided by ``length_m``: for ``L1`` the convex
+    hull of their union (the total normal force is 1), for ``Linf`` the convex hull
+    of the Minkowski sum over contacts of each contact's wrenches and zero (every
+    normal force between 0 and 1). Zero when
+    the origin is not strictly inside (the grasp is not force closure).
+
+    Args:
+        points_m: (N, 3) contacts [m].
+        normals: (N, 3) outward unit normals.
+        model: contact model.
+        length_m: moment scale (the object's characteristic length).
+        norm: ``L1`` or ``Linf``.
+        edges: pyramid edges per cone (fewer for ``Linf`` when the sum grows past ``max_points``).
+        max_points: largest number of points handed to Qhull.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    if norm not in ("L1", "Linf"):
+        raise ValueError(f"norm must be 'L1' or 'Linf', got {norm!r}")
+    n = len(points_m)
+    per = 2 if model.effective_kind == "soft" else 1
+    if norm == "Linf" and model.effective_kind != "frictionless":
+        while edges > 3 and (edges * per + 1) ** n > max_points:
+            edges -= 1
+    W = primitive_wrenches(points_m, normals, model, length_m, edges)
+    k = W.shape[1] // n
+    if norm == "L1":
+        pts = W.T
+    else:
+        pts = np.zeros((1, 6))
+        for i in range(n):
+            Wi = np.vstack([np.zeros((1, 6)), W[:, i * k : (i + 1) * k].T])  # normal force in [0, 1]
+            pts = (pts[:, None, :] + Wi[None, :, :]).reshape(-1, 6)
+    if np.linalg.matrix_rank(pts - pts.mean(axis=0), tol=1e-10) < 6:
+        return 0.0
+    try:
+        hull = ConvexHull(pts)
+    except QhullError:
+        return 0.0
+    offsets = -hull.equations[:, -1]  # distance from the origin to each facet (unit normals)
+    return float(max(offsets.min(), 0.0))

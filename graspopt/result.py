@@ -140,9 +140,15 @@ class GraspResult:
             "equilibrium_residual": c.equilibrium_residual if c else None,
             "force_closure": c.force_closure if c else False,
             "epsilon": c.epsilon if c else None,
+            "epsilon_linf": c.epsilon_linf if c else None,
             "sigma_min": c.sigma_min if c else None,
             "candidates": [
-                {"objective": k.objective, "force_closure": k.force_closure, "contacts": k.to_json(shape, chart)}
+                {
+                    "objective": k.objective,
+                    "force_closure": k.force_closure,
+                    "epsilon": k.epsilon,
+                    "contacts": k.to_json(shape, chart),
+                }
                 for k in self.candidates
             ],
             "time_s": self.timing.stage1_s,

@@ -43,7 +43,7 @@ from .contacts import ContactModel
 from .errors import ProblemError
 from .multistart import INFEASIBLE_STATUSES, DESettings, IpoptOutcome, IpoptSolver, de_population, select_distinct
 from .objects import Shape, SmoothShape, Sphere
-from .quality import force_closure
+from .quality import ferrari_canny, force_closure
 from .task import Task
 from .verify import check_contacts, equilibrium_residual
 
@@ -124,7 +124,10 @@ class ContactSet:
         force_closure: the independent force-closure test's answer.
         friction_margin: (N,) per-contact margin to the true cone (1 = pure push).
         sigma_min: smallest singular value of G (moments over L).
-        epsilon: Ferrari-Canny epsilon, when computed.
+        epsilon: Ferrari-Canny epsilon over the L1 grasp wrench space (moments over L).
+        epsilon_linf: the same over the L-infinity wrench space (best candidate only).
+        internal: (N, n_vars) an internal force of the force-closure test, in the
+            contact variables (normal parts >= 1, dimensionless), when there is one.
     """
 
     points_m: FloatArray
@@ -138,6 +141,8 @@ class ContactSet:
     friction_margin: FloatArray = field(default_factory=lambda: np.zeros(0))
     sigma_min: float = 0.0
     epsilon: float | None = None
+    epsilon_linf: float | None = None
+    internal: FloatArray | None = None
 
     @property
     def moments_Nm(self) -> FloatArray:
@@ -216,6 +221,114 @@ class Stage1Result:
 # ---------------------------------------------------------------------------------
 
 
+@dataclass
+class ContactBlock:
+    """The stage-1 constraints in CasADi, shared by stage 1 and capability synthesis.
+
+    Symbols (unit coordinates): ``C`` contact coordinates (c x N), ``Z`` polar
+    contact wrenches (n_polar x N), ``Lam`` internal forces (n_vars x N, empty
+    without force closure); parameters ``w`` (scaled external wrench), ``mu``,
+    ``gam`` (torsion over L), ``dmin`` (over L), ``sp`` (shape), ``pp`` (patches).
+    ``g``, ``lb``, ``ub``: the constraints; ``pts``, ``nrms``, ``forces``,
+    ``torsions``: per-contact expressions; ``obj``: the least-force objective.
+    """
+
+    C: ca.SX
+    Z: ca.SX
+    Lam: ca.SX
+    w: ca.SX
+    mu: ca.SX
+    gam: ca.SX
+    dmin: ca.SX
+    sp: ca.SX
+    pp: ca.SX
+    g: list[ca.SX]
+    lb: list[float]
+    ub: list[float]
+    pts: list[ca.SX]
+    nrms: list[ca.SX]
+    forces: list[ca.SX]
+    torsions: list[ca.SX]
+    obj: ca.SX
+
+    def coordinate_bounds(self, chart: str) -> tuple[list[float], list[float]]:
+        """Bounds of one contact's coordinates."""
+        if chart == "cartesian":
+            return [-1.2] * 3, [1.2] * 3
+        return [0.0, -3 * math.pi], [math.pi, 3 * math.pi]
+
+
+def contact_block(
+    shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
+) -> ContactBlock:
+    """Build the stage-1 constraints of N contacts (see :class:`ContactBlock`)."""
+    if chart == "spherical" and not issubclass(shape_cls, SmoothShape):
+        raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}")
+    nv, npp = model.n_vars, shape_cls.n_patch_params
+    fc = stability == "force_closure"
+    C = ca.SX.sym("c", 3 if chart == "cartesian" else 2, n)
+    X = ca.SX.sym("z", model.n_polar, n)
+    Lam = ca.SX.sym("lam", nv, n) if fc else ca.SX(nv, 0)
+    w = ca.SX.sym("w", 6)
+    mu, gam, dmin = ca.SX.sym("mu"), ca.SX.sym("gam"), ca.SX.sym("dmin")
+    sp = ca.SX.sym("sp", n_shape_par)
+    pp = ca.SX.sym("pp", npp, n)
+    g: list[ca.SX] = []
+    lb: list[float] = []
+    ub: list[float] = []
+
+    def add(expr: ca.SX, lo: float, hi: float) -> None:
+        g.append(expr)
+        lb.extend([lo] * expr.numel())
+        ub.extend([hi] * expr.numel())
+
+    pts, nrms, forces, torsions = [], [], [], []
+    fsum, msum, lfsum, lmsum = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)
+    obj = ca.SX(0)
+    for i in range(n):
+        if chart == "cartesian":
+            p = C[:, i]
+            eq, ineq, nrm = shape_cls.casadi_surface(p, sp, pp[:, i])
+            add(eq, 0.0, 0.0)
+            if ineq.numel():
+                add(ineq, -ca.inf, 0.0)
+        else:
+            assert issubclass(shape_cls, SmoothShape)
+            p = shape_cls.casadi_spherical(C[:, i], sp)
+            nrm = shape_cls.casadi_surface(p, sp, pp[:, i])[2]
+        pts.append(p)
+        nrms.append(nrm)
+        f, t, cons = model.casadi_polar(X[:, i], nrm, mu, gam)
+        for expr, lo, hi in cons:
+            add(expr, lo, hi)
+        forces.append(f)
+        torsions.append(t)
+        fsum += f
+        msum += ca.cross(p, f) + t * nrm
+        obj += (X[0, i] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
+        # v and tau are free where a contact carries no force: a tiny proximal
+        # term makes them unique there (bias on the forces: ~1e-10 relative)
+        obj += _POLAR_REG * ca.sumsqr(X[1:, i])
+        if fc:
+            lf, lt = model.casadi_wrench(Lam[:, i], nrm)
+            for k, c in enumerate(model.casadi_cone(Lam[:, i], nrm, mu, gam)):
+                add(c, 1.0 if k == 0 else 0.0, ca.inf)
+            lfsum += lf
+            lmsum += ca.cross(p, lf) + lt * nrm
+    add(fsum + w[0:3], 0.0, 0.0)
+    if not (shape_cls.normals_through_centre and model.effective_kind == "frictionless"):
+        # (else the moment rows vanish identically, a rank-deficient Jacobian IPOPT stalls on;
+        # a non-zero external moment is rejected before solving)
+        add(msum + w[3:6], 0.0, 0.0)
+    if fc:
+        add(lfsum, 0.0, 0.0)
+        add(lmsum, 0.0, 0.0)
+    for i in range(n):
+        for j in range(i + 1, n):
+            add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
+    return ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, g, lb, ub, pts, nrms, forces, torsions, obj)
+
+
 class Stage1Problem:
     """The stage-1 NLP of one (shape kind, N, contact model, stability, chart).
 
@@ -229,90 +342,30 @@ class Stage1Problem:
     def __init__(
         self, shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
     ) -> None:
-        if chart == "spherical" and not issubclass(shape_cls, SmoothShape):
-            raise ProblemError(
-                "solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}"
-            )
         self.shape_cls, self.n, self.model, self.stability, self.chart = shape_cls, n, model, stability, chart
-        nv, npp = model.n_vars, shape_cls.n_patch_params
-        self.cdim = 3 if chart == "cartesian" else 2
-        self.nv, self.nz = nv, model.n_polar
-        fc = stability == "force_closure"
-        C = ca.SX.sym("c", self.cdim, n)
-        X = ca.SX.sym("z", self.nz, n)
-        Lam = ca.SX.sym("lam", nv, n) if fc else ca.SX(nv, 0)
-        w = ca.SX.sym("w", 6)
-        mu, gam, dmin = ca.SX.sym("mu"), ca.SX.sym("gam"), ca.SX.sym("dmin")
-        sp = ca.SX.sym("sp", n_shape_par)
-        pp = ca.SX.sym("pp", npp, n)
-        g: list[ca.SX] = []
-        lb: list[float] = []
-        ub: list[float] = []
-
-        def add(expr: ca.SX, lo: float, hi: float) -> None:
-            g.append(expr)
-            lb.extend([lo] * expr.numel())
-            ub.extend([hi] * expr.numel())
-
-        pts, nrms, forces, torsions = [], [], [], []
-        fsum, msum, lfsum, lmsum = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)
-        obj = ca.SX(0)
-        for i in range(n):
-            if chart == "cartesian":
-                p = C[:, i]
-                eq, ineq, nrm = shape_cls.casadi_surface(p, sp, pp[:, i])
-                add(eq, 0.0, 0.0)
-                if ineq.numel():
-                    add(ineq, -ca.inf, 0.0)
-            else:
-                assert issubclass(shape_cls, SmoothShape)
-                p = shape_cls.casadi_spherical(C[:, i], sp)
-                nrm = shape_cls.casadi_surface(p, sp, pp[:, i])[2]
-            pts.append(p)
-            nrms.append(nrm)
-            f, t, cons = model.casadi_polar(X[:, i], nrm, mu, gam)
-            for expr, lo, hi in cons:
-                add(expr, lo, hi)
-            forces.append(f)
-            torsions.append(t)
-            fsum += f
-            msum += ca.cross(p, f) + t * nrm
-            obj += (X[0, i] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
-            # v and tau are free where a contact carries no force: a tiny proximal
-            # term makes them unique there (bias on the forces: ~1e-10 relative)
-            obj += _POLAR_REG * ca.sumsqr(X[1:, i])
-            if fc:
-                lf, lt = model.casadi_wrench(Lam[:, i], nrm)
-                for k, c in enumerate(model.casadi_cone(Lam[:, i], nrm, mu, gam)):
-                    add(c, 1.0 if k == 0 else 0.0, ca.inf)
-                lfsum += lf
-                lmsum += ca.cross(p, lf) + lt * nrm
-        add(fsum + w[0:3], 0.0, 0.0)
-        if not (shape_cls.normals_through_centre and model.effective_kind == "frictionless"):
-            # (else the moment rows vanish identically, a rank-deficient Jacobian IPOPT stalls on;
-            # a non-zero external moment is rejected before solving)
-            add(msum + w[3:6], 0.0, 0.0)
-        if fc:
-            add(lfsum, 0.0, 0.0)
-            add(lmsum, 0.0, 0.0)
-        for i in range(n):
-            for j in range(i + 1, n):
-                add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
-        x = ca.vertcat(ca.vec(C), ca.vec(X), ca.vec(Lam))
-        p = ca.vertcat(w, mu, gam, dmin, sp, ca.vec(pp))
+        b = contact_block(shape_cls, n_shape_par, n, model, stability, chart)
+        self.cdim = b.C.size1()
+        self.nv, self.nz = model.n_vars, model.n_polar
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam))
+        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp))
         self.n_params = p.numel()
         self.nx = x.numel()
         self.solver = IpoptSolver(
-            f"stage1_{shape_cls.kind}_{n}_{model.effective_kind}", x, p, obj, ca.vertcat(*g), np.array(lb), np.array(ub)
+            f"stage1_{shape_cls.kind}_{n}_{model.effective_kind}",
+            x,
+            p,
+            b.obj,
+            ca.vertcat(*b.g),
+            np.array(b.lb),
+            np.array(b.ub),
         )
         self._unpack = ca.Function(
             "unpack",
             [x, p],
-            [ca.horzcat(*pts), ca.horzcat(*nrms), ca.horzcat(*forces), ca.horzcat(*torsions)],
+            [ca.horzcat(*b.pts), ca.horzcat(*b.nrms), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)],
             {"cse": True},
         )
-        lo_c = [-1.2] * 3 if chart == "cartesian" else [0.0, -3 * math.pi]
-        hi_c = [1.2] * 3 if chart == "cartesian" else [math.pi, 3 * math.pi]
+        lo_c, hi_c = b.coordinate_bounds(chart)
         self.lbx = np.concatenate([np.tile(lo_c, n), np.full(self.nx - self.cdim * n, -np.inf)])
         self.ubx = np.concatenate([np.tile(hi_c, n), np.full(self.nx - self.cdim * n, np.inf)])
         self.build_time = self.solver.build_time
@@ -544,6 +597,7 @@ class ContactSynthesizer:
             forces_N=cs.forces_N[order],
             torsions_Nm=cs.torsions_Nm[order],
             patches=cs.patches[order],
+            internal=None if cs.internal is None else cs.internal[order],
         )
 
     def _canonical(self, cs: ContactSet, sym: tuple[FloatArray, FloatArray] | None, up: FloatArray) -> ContactSet:
@@ -560,7 +614,13 @@ class ContactSynthesizer:
             c, s = sgn * vec[:, 0]
             K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
             R = np.eye(3) * c + s * K + (1 - c) * np.outer(a, a)
-            rot = self._order(replace(cs, points_m=P @ R.T, normals=cs.normals @ R.T, forces_N=cs.forces_N @ R.T), up)
+            internal = cs.internal
+            if internal is not None and internal.shape[1] >= 3:
+                internal = np.concatenate([internal[:, :3] @ R.T, internal[:, 3:]], axis=1)
+            rot = self._order(
+                replace(cs, points_m=P @ R.T, normals=cs.normals @ R.T, forces_N=cs.forces_N @ R.T, internal=internal),
+                up,
+            )
             u = np.cross(m, a)
             comp = rot.points_m @ u
             lead = comp[np.argmax(np.abs(comp) > 1e-9)] if np.any(np.abs(comp) > 1e-9) else 0.0
@@ -640,7 +700,10 @@ class ContactSynthesizer:
                 continue
             converged += 1
             P_hat, _, F_hat, T_hat = nlp.unpack(out.x, p)
-            cs = self._canonical(self._polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s), sym, up)
+            polished = self._polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s)
+            if options.stability == "force_closure":
+                polished.internal = out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy()
+            cs = self._canonical(polished, sym, up)
             chk = check_contacts(
                 shape,
                 model,
@@ -673,6 +736,12 @@ class ContactSynthesizer:
             ):
                 distinct.append(c)
         distinct = distinct[: options.max_candidates]
+        for c in distinct:
+            c.epsilon = ferrari_canny(c.points_m, c.normals, model, L, "L1")
+        if distinct:
+            distinct[0].epsilon_linf = ferrari_canny(
+                distinct[0].points_m, distinct[0].normals, model, L, "Linf", max_points=6000
+            )
         elapsed = time.perf_counter() - t_solve
         if distinct:
             msg = ""

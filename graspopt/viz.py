@@ -147,13 +147,17 @@ def _object_geometry(shape: Shape) -> tuple[Any, FloatArray]:
     return g.TriangularMeshGeometry(verts, np.array(faces)), np.eye(4)
 
 
-def build_scene(vis: Any, result: GraspResult, gripper: Gripper | None = None) -> dict[str, Any]:
+def build_scene(
+    vis: Any, result: GraspResult, gripper: Gripper | None = None, profile: tuple[Any, ...] | None = None
+) -> dict[str, Any]:
     """Draw ``result`` into a Meshcat visualizer (live or recording).
 
     Args:
         vis: a ``meshcat.Visualizer``.
         result: the grasp to show.
         gripper: the gripper of the postures (loaded from the problem if None).
+        profile: ``(angles, alphas, e1, e2)``, a capability profile to draw as a
+            closed curve about the object (radius proportional to alpha).
 
     Returns:
         Facts about the scene: ``scale_m_per_N``, ``postures`` (node names).
@@ -212,6 +216,17 @@ def build_scene(vis: Any, result: GraspResult, gripper: Gripper | None = None) -
             0.02 * L,
             SCALE_COLOR,
         )
+    profile_scale = 0.0
+    if profile is not None:
+        angles, alphas, e1, e2 = profile
+        alphas = np.maximum(np.nan_to_num(np.asarray(alphas, float)), 0.0)
+        profile_scale = 1.5 * L / max(float(alphas.max()), 1e-9)
+        dirs = np.outer(np.cos(angles), e1) + np.outer(np.sin(angles), e2)
+        curve = dirs * (alphas * profile_scale)[:, None]
+        curve = np.vstack([curve, curve[:1]])
+        root["capability_profile"].set_object(
+            g.Line(g.PointsGeometry(curve.T), g.LineBasicMaterial(color=0x9467BD, linewidth=3))
+        )
     names = []
     if result.postures:
         if gripper is None:
@@ -243,7 +258,7 @@ def build_scene(vis: Any, result: GraspResult, gripper: Gripper | None = None) -
     vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, 0.0]))
     # Meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there
     vis["/Cameras/default/rotated/<object>"].set_property("position", [cam[0], cam[2], -cam[1]])
-    return {"scale_m_per_N": scale, "postures": names}
+    return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
 
 
 def _round_down(x: float) -> float:
@@ -348,12 +363,14 @@ function graspoptShowPosture(k, n) {{
 """
 
 
-def scene_html(result: GraspResult, gripper: Gripper | None = None, title: str = "graspopt") -> str:
-    """A standalone HTML page of ``result`` (opens offline in any browser)."""
+def scene_html(
+    result: GraspResult, gripper: Gripper | None = None, title: str = "graspopt", profile: tuple[Any, ...] | None = None
+) -> str:
+    """A standalone HTML page of ``result`` (opens offline in any browser); see :func:`build_scene`."""
     mc = _meshcat()
     window = _RecordingWindow()
     vis = mc.Visualizer(window=window)
-    info = build_scene(vis, result, gripper)
+    info = build_scene(vis, result, gripper, profile)
     viewer_js = (Path(mc.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
     commands = json.dumps([base64.b64encode(b).decode("ascii") for b in window.commands()])
     c = result.contacts
@@ -363,6 +380,11 @@ def scene_html(result: GraspResult, gripper: Gripper | None = None, title: str =
         lines.append(
             f"force arrows: 1 N = {info['scale_m_per_N'] * 1e3:g} mm (the black arrow is {_round_down(fmax):g} N); "
             f"red: contacts and forces on the object, blue: friction cones, green: torsion"
+        )
+    if profile is not None:
+        lines.append(
+            f"purple: capability profile, {1.5 * result.problem.object.characteristic_length * 1e3:.3g} mm from the "
+            f"centre = {1.5 * result.problem.object.characteristic_length / info['profile_m_per_N']:.3g} N"
         )
     n = len(info["postures"])
     if n:
@@ -383,10 +405,16 @@ def scene_html(result: GraspResult, gripper: Gripper | None = None, title: str =
     )
 
 
-def write_html(result: GraspResult, path: str | Path, gripper: Gripper | None = None, title: str = "graspopt") -> Path:
+def write_html(
+    result: GraspResult,
+    path: str | Path,
+    gripper: Gripper | None = None,
+    title: str = "graspopt",
+    profile: tuple[Any, ...] | None = None,
+) -> Path:
     """Write :func:`scene_html` to ``path``; returns the path."""
     out = Path(path)
-    out.write_text(scene_html(result, gripper, title), encoding="utf-8")
+    out.write_text(scene_html(result, gripper, title, profile), encoding="utf-8")
     return out
 
 

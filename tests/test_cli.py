@@ -120,3 +120,26 @@ def test_infeasible_is_an_answer_with_exit_0(tmp_path):
 def test_version():
     r = run("--version")
     assert r.returncode == 0 and r.stdout.startswith("graspopt ")
+
+
+def test_capability_flag_adds_the_block(tmp_path):
+    (tmp_path / "case1.toml").write_text(CASE1)
+    r = run("solve", "case1.toml", "--json", "out.json", "-q", "--capability", "0,2,0", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    cap = json.loads((tmp_path / "out.json").read_text())["capability"]
+    assert cap["direction"] == [0.0, 1.0, 0.0]
+    assert cap["alpha"] > 0 and cap["limiting"]
+    bad = run("solve", "case1.toml", "--capability", "1,2", cwd=tmp_path)
+    assert bad.returncode == 2 and "--capability" in bad.stderr
+
+
+def test_demo_prints_both_case_studies_and_writes_pages(tmp_path):
+    r = run("demo", "--html-dir", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    for words in ("case 1", "case 2", "max |tau|", "capability along", "read literally"):
+        assert words in r.stdout
+    assert {p.name for p in tmp_path.glob("*.html")} == {
+        "case1_force_and_weight.html",
+        "case2_weight_only.html",
+        "case1_capability_optimal.html",
+    }

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from graspopt import ContactModel
-from graspopt.quality import force_closure, grasp_matrix
+from graspopt.quality import ferrari_canny, force_closure, grasp_matrix
 
 SOFT = ContactModel("soft", mu=0.5, torsion_m=0.005)
 HARD = ContactModel("hard", mu=0.5)
@@ -58,3 +58,33 @@ def test_grasp_matrix_maps_forces_to_the_object_wrench(rng):
     np.testing.assert_allclose(G @ x, w, atol=1e-12)
     assert G.shape == (6, 12)
     assert force_closure(p, n, SOFT, 1.0).sigma_min == pytest.approx(np.linalg.svd(G, compute_uv=False)[5])
+
+
+def test_ferrari_canny_of_an_antipodal_soft_pair_is_its_torsional_reach():
+    """The weakest direction is a twist about the contact axis, resisted by torsion alone.
+
+    L1 (total normal force 1): epsilon = gamma / R. L-infinity (each normal force
+    up to 1): the two torsions add, and the weakest direction tilts slightly towards
+    the contact axis, epsilon = 2 (gamma/R) / sqrt(1 + (gamma/R)^2).
+    """
+    p, n = antipodal()
+    g = SOFT.torsion_m / R
+    assert ferrari_canny(p, n, SOFT, R, "L1") == pytest.approx(g, rel=1e-9)
+    assert ferrari_canny(p, n, SOFT, R, "Linf") == pytest.approx(2 * g / np.sqrt(1 + g * g), rel=1e-9)
+
+
+def test_ferrari_canny_is_zero_without_force_closure():
+    p, n = antipodal()
+    assert ferrari_canny(p, n, HARD, R, "L1") == 0.0
+    assert ferrari_canny(p, n, HARD, R, "Linf") == 0.0
+    assert ferrari_canny(*antipodal(np.radians(35)), SOFT, R, "L1") == 0.0
+    ang = np.radians([0, 20, 40])
+    q = R * np.stack([np.cos(ang), np.sin(ang), np.zeros(3)], 1)
+    assert ferrari_canny(q, q / R, HARD, R, "L1") == 0.0
+
+
+def test_ferrari_canny_grows_with_friction():
+    ang = np.radians([90, 210, 330])
+    p = R * np.stack([np.cos(ang), np.sin(ang), np.zeros(3)], 1)
+    eps = [ferrari_canny(p, p / R, ContactModel("hard", mu=mu), R, "L1") for mu in (0.3, 0.5, 0.8)]
+    assert 0 < eps[0] < eps[1] < eps[2]
