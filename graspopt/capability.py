@@ -203,44 +203,65 @@ class CapabilitySolver:
         lever = max(float(np.abs(np.concatenate([J[:3] for J in jacobians], axis=1)).max()), 1e-6)
         F_s = float(np.max(tau_max_Nm)) / lever
         gam = model.torsion_eff_m
-        p = np.concatenate(
-            [
-                points_m.T.ravel(order="F"),
-                normals.T.ravel(order="F"),
-                np.concatenate([J.ravel(order="F") for J in jacobians]),
-                tau_max_Nm,
-                w0,
-                d,
-                [model.mu_eff, gam, F_s],
-            ]
-        )
         f0 = np.zeros((n, 3)) if start_forces_N is None else start_forces_N
         t0_ = np.zeros(n) if start_torsions_Nm is None else start_torsions_Nm
-        x_vars = f0 if model.effective_kind != "soft" else np.concatenate([f0, t0_[:, None]], axis=1)
-        if model.effective_kind == "frictionless":
-            x_vars = (-np.sum(f0 * normals, axis=1))[:, None]
-        # the squared cone form first (no flat directions), then the polar form from its answer
-        # (regular where a contact unloads); the best answer that passes the numpy checks wins
+        x_vars = model.to_contact_variables(f0, t0_, normals)
+        # the squared cone form first (no flat directions); where it leaves a contact unloaded
+        # (the squared cone is degenerate at its apex, answers there are off by ~sqrt(tol)),
+        # again without that contact; then the polar form from the best answer.
+        # Every answer is checked in numpy; the largest alpha that passes wins.
         best: tuple[float, FloatArray, FloatArray, FloatArray, bool] | None = None
-        for form in ("squared", "polar"):
-            prob = self._problem(n, model, nq, form)
-            z0 = model.to_polar(x_vars / F_s, normals, model.mu_eff, gam) if form == "polar" else x_vars / F_s
+        squared_forces = np.zeros((n, 3))
+        for form in ("squared", "squared-pruned", "polar"):
+            keep = np.arange(n)
+            if form == "squared-pruned":
+                fn = -np.sum((best[1] if best is not None else squared_forces) * normals, axis=1)
+                keep = np.flatnonzero(fn > 1e-6 * max(float(fn.max()), 1e-12))
+                if len(keep) in (0, n):
+                    continue
+                if len(keep) == 1:  # one loaded contact: equilibrium alone fixes its wrench and alpha
+                    single = _single_contact(points_m, normals, jacobians, keep[0], model, w0, d)
+                    if single is not None:
+                        forces, torsions, alpha = single
+                        tau = sum(
+                            J.T @ np.concatenate([f, t * nn])
+                            for J, f, t, nn in zip(jacobians, forces, torsions, normals, strict=True)
+                        )
+                        if _holds(points_m, normals, forces, torsions, tau, tau_max_Nm, model, w0 + alpha * d) and (
+                            best is None or alpha > best[0]
+                        ):
+                            best = (alpha, forces, torsions, np.asarray(tau), True)
+                    continue
+            prob = self._problem(len(keep), model, nq, "polar" if form == "polar" else "squared")
+            p = np.concatenate(
+                [
+                    points_m[keep].ravel(),
+                    normals[keep].ravel(),
+                    np.concatenate([jacobians[k].ravel(order="F") for k in keep]),
+                    tau_max_Nm,
+                    w0,
+                    d,
+                    [model.mu_eff, gam, F_s],
+                ]
+            )
+            xk = x_vars[keep] / F_s
+            z0 = model.to_polar(xk, normals[keep], model.mu_eff, gam) if form == "polar" else xk
             out = prob.solver.solve(
                 np.concatenate([z0.ravel(), [best[0] / F_s if best else 0.0]]), p, prob.lbx, prob.ubx
             )
             F, T, tau_v = (np.asarray(v) for v in prob._unpack(out.x, p))
-            forces, torsions, tau = F.T, T.ravel(), tau_v.ravel()
+            forces, torsions = np.zeros((n, 3)), np.zeros(n)
+            forces[keep], torsions[keep], tau = F.T, T.ravel(), tau_v.ravel()
+            if form == "squared":
+                squared_forces = forces
             alpha = float(out.x[-1]) * F_s
             ok = out.converged and _holds(points_m, normals, forces, torsions, tau, tau_max_Nm, model, w0 + alpha * d)
             if ok and (best is None or alpha > best[0]):
                 best = (alpha, forces, torsions, tau, True)
             if best is not None:
-                f_start = best[1]
-                x_vars = (
-                    f_start if model.effective_kind != "soft" else np.concatenate([f_start, best[2][:, None]], axis=1)
-                )
-                if model.effective_kind == "frictionless":
-                    x_vars = (-np.sum(f_start * normals, axis=1))[:, None]
+                x_vars = model.to_contact_variables(best[1], best[2], normals)
+            elif form == "squared":  # unverified, but the best start the polar form can have
+                x_vars = model.to_contact_variables(forces, torsions, normals)
         if best is None:
             best = (float("nan"), np.zeros((n, 3)), np.zeros(n), np.zeros(nq), False)
         alpha, forces, torsions, tau, found = best
@@ -311,6 +332,31 @@ class CapabilitySolver:
             alphas.append(cap.alpha if cap.status == "success" else float("nan"))
             limits.append(cap.limiting)
         return angles, np.array(alphas), limits
+
+
+def _single_contact(
+    points: FloatArray,
+    normals: FloatArray,
+    jacobians: list[FloatArray],
+    k: int,
+    model: ContactModel,
+    w0: FloatArray,
+    d: FloatArray,
+) -> tuple[FloatArray, FloatArray, float] | None:
+    """Forces, torsions and alpha when contact ``k`` alone holds ``w0 + alpha d`` (least squares)."""
+    p, nn = points[k], normals[k]
+    cols = [np.concatenate([e, np.cross(p, e)]) for e in np.eye(3)]
+    if model.effective_kind == "soft":
+        cols.append(np.concatenate([np.zeros(3), nn]))
+    A = np.column_stack([*cols, d])
+    z, *_ = np.linalg.lstsq(A, -w0, rcond=None)
+    if np.linalg.norm(A @ z + w0) > 1e-9 * max(1.0, float(np.linalg.norm(w0))):
+        return None
+    forces, torsions = np.zeros_like(points), np.zeros(len(points))
+    forces[k] = z[:3]
+    if model.effective_kind == "soft":
+        torsions[k] = z[3]
+    return forces, torsions, float(z[-1])
 
 
 def _holds(

@@ -150,6 +150,14 @@ class ContactModel:
             cols = np.concatenate([cols, tcol], axis=-1)
         return cols
 
+    def to_contact_variables(self, force: FloatArray, torsion: FloatArray, normals: FloatArray) -> FloatArray:
+        """Force (..., 3) and torsion (...) -> contact variables (..., n_vars); inverse of :meth:`split`."""
+        if self.effective_kind == "frictionless":
+            return np.asarray(-np.sum(force * normals, axis=-1))[..., None]
+        if self.effective_kind == "hard":
+            return np.asarray(force)
+        return np.concatenate([force, np.asarray(torsion)[..., None]], axis=-1)
+
     def split(self, x: FloatArray, normals: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Contact variables (..., n_vars) -> force (..., 3) [N] and torsion (...) [N m]."""
         if self.effective_kind == "frictionless":

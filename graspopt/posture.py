@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .gripper import Gripper, base_transform
+from .gripper import Gripper, base_transform, euler_zyx
 from .multistart import DESettings, IpoptSolver, de_population, select_distinct
 from .objects import Shape
 from .result import PostureResult
@@ -175,7 +175,7 @@ class PostureProblem:
             ca.vertcat(*g),
             np.concatenate(lb),
             np.concatenate(ub),
-            {"ipopt.max_iter": _MAX_ITER},
+            {"ipopt.max_iter": _MAX_ITER, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-10},
         )
         # the penalty surrogate for DE, on the same functions
         pen = (
@@ -246,8 +246,25 @@ class PostureSolver:
             self._span[id(gripper)] = span
         return self._span[id(gripper)]
 
-    def solve(self, gripper: Gripper, shape: Shape, contacts: ContactSet, options: PostureOptions) -> Stage2Result:
-        """Postures that put the fingertips on ``contacts`` with the least torque."""
+    def solve(
+        self,
+        gripper: Gripper,
+        shape: Shape,
+        contacts: ContactSet,
+        options: PostureOptions,
+        warm_start: PostureResult | None = None,
+    ) -> Stage2Result:
+        """Postures that put the fingertips on ``contacts`` with the least torque.
+
+        Args:
+            gripper: the gripper.
+            shape: the object.
+            contacts: the stage-1 contact set.
+            options: how to pose and solve.
+            warm_start: a previous posture (same gripper) to start IPOPT from;
+                when that start gives a verified posture, DE and the other starts
+                are skipped (planning loops).
+        """
         t0 = time.perf_counter()
         n = len(gripper.tip_ids)
         if contacts.n_contacts != n:
@@ -270,6 +287,17 @@ class PostureSolver:
         hi = np.concatenate([[reach] * 3, [math.pi, math.pi / 2, math.pi], gripper.upper])
         found: list[PostureResult] = []
         outcomes: list[str] = []
+        if warm_start is not None and len(warm_start.assignment) == n:
+            order = list(warm_start.assignment)
+            p = nlp.parameters(shape, pts[order], wrench[order], options.clearance_m, options.manipulability_floor)
+            T = warm_start.base_transform
+            x0 = np.concatenate(
+                [T[:3, 3] / G, euler_zyx(T[:3, :3]), [warm_start.joints[j] for j in gripper.joint_names]]
+            )
+            post, status = self._start(gripper, shape, nlp, x0, p, order, wrench, pts, options)
+            outcomes.append(status)
+            if post is not None:
+                return Stage2Result([post], "", time.perf_counter() - t0, build, outcomes)
         for a, perm in enumerate(itertools.permutations(range(n))):
             order = list(perm)  # fingertip i touches contact order[i]
             p = nlp.parameters(shape, pts[order], wrench[order], options.clearance_m, options.manipulability_floor)
@@ -286,19 +314,9 @@ class PostureSolver:
             for k in pick:
                 if options.agree and sum(1 for v in best_here if v <= min(best_here) * (1 + 1e-6)) >= options.agree:
                     break
-                x0 = cand[k]
-                tau0 = np.asarray(nlp._tau(x0[:6], x0[6:], p)).ravel()
-                z0 = np.concatenate([x0, [np.abs(tau0).max()]]) if options.objective == "max_torque" else x0
-                out = nlp.solver.solve(z0, p, nlp.lbx, nlp.ubx)
-                outcomes.append(out.status)
-                if not out.converged:
-                    continue
-                base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
-                post = self._verify(
-                    gripper, shape, base, out.x[6 : 6 + gripper.nq], order, wrench[order], pts[order], options
-                )
+                post, status = self._start(gripper, shape, nlp, cand[k], p, order, wrench, pts, options)
+                outcomes.append(status)
                 if post is not None:
-                    post.time_s = out.solve_time
                     found.append(post)
                     best_here.append(post.objective)
         found.sort(key=lambda r: r.objective)
@@ -318,6 +336,30 @@ class PostureSolver:
             build,
             outcomes,
         )
+
+    def _start(
+        self,
+        gripper: Gripper,
+        shape: Shape,
+        nlp: PostureProblem,
+        x0: FloatArray,
+        p: FloatArray,
+        order: list[int],
+        wrench: FloatArray,
+        pts: FloatArray,
+        options: PostureOptions,
+    ) -> tuple[PostureResult | None, str]:
+        """One IPOPT start from ``x0 = [t/G, yaw, pitch, roll, q]``; the verified posture or None."""
+        tau0 = np.asarray(nlp._tau(x0[:6], x0[6:], p)).ravel()
+        z0 = np.concatenate([x0, [np.abs(tau0).max()]]) if options.objective == "max_torque" else x0
+        out = nlp.solver.solve(z0, p, nlp.lbx, nlp.ubx)
+        if not out.converged:
+            return None, out.status
+        base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
+        post = self._verify(gripper, shape, base, out.x[6 : 6 + gripper.nq], order, wrench[order], pts[order], options)
+        if post is not None:
+            post.time_s = out.solve_time
+        return post, out.status
 
     @staticmethod
     def _aligned_seeds(
@@ -358,7 +400,7 @@ class PostureSolver:
             dp = dp / max(np.linalg.norm(dp), 1e-12)
             db = B[:, 1] - B[:, 0]
             db = db / np.maximum(np.linalg.norm(db, axis=1, keepdims=True), 1e-12)
-            R0 = np.stack([_align(d, dp) for d in db])
+            R0 = _align_many(db, dp)
             turns = [_axis_rotation(dp, t) for t in np.linspace(0, 2 * math.pi, n_turns, endpoint=False)]
             Rs = np.concatenate([np.einsum("ij,mjk->mik", T, R0) for T in turns])
             qs = np.tile(qs, (n_turns, 1))
@@ -456,3 +498,17 @@ def _align(a: FloatArray, b: FloatArray) -> FloatArray:
         return _axis_rotation(perp / np.linalg.norm(perp), math.pi)
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + K + K @ K / (1 + c)
+
+
+def _align_many(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Rotations (M, 3, 3) taking each unit vector ``a[m]`` to the unit vector ``b``."""
+    v = np.cross(a, b)
+    c = a @ b
+    K = np.zeros((len(a), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    safe = np.abs(1 + c) > 1e-9
+    R = np.eye(3) + K + (K @ K) / np.where(safe, 1 + c, 1.0)[:, None, None]
+    for m in np.flatnonzero(~safe):  # opposite vectors: a half turn about any perpendicular
+        R[m] = _align(a[m], b)
+    return R

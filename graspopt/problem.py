@@ -110,6 +110,7 @@ class SolveOptions:
         postures: distinct postures kept.
         clearance_m: smallest distance from the object to the non-touching gripper [m].
         manipulability_floor: lower bound of each finger's normalised manipulability.
+        epsilon_linf: also compute the L-infinity Ferrari-Canny epsilon (slower).
     """
 
     stability: str = "force_closure"
@@ -117,14 +118,15 @@ class SolveOptions:
     seed: int = 0
     contacts: int = 2
     coordinates: str = "cartesian"
-    starts: int = 6
+    starts: int = 4
     candidates: int = 5
     posture: bool = True
     posture_objective: str = "max_torque"
-    posture_starts: int = 6
+    posture_starts: int = 4
     postures: int = 3
     clearance_m: float = 0.001
     manipulability_floor: float = 0.05
+    epsilon_linf: bool = False
 
     def stage1(self) -> Stage1Options:
         """The stage-1 part as :class:`Stage1Options`."""
@@ -136,6 +138,7 @@ class SolveOptions:
             starts=self.starts,
             seed=self.seed,
             max_candidates=self.candidates,
+            epsilon_linf=self.epsilon_linf,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -295,17 +298,20 @@ class Problem:
             seed=_int("solve.seed", s.get("seed", 0), 0),
             contacts=n,
             coordinates=_choice("solve.coordinates", s.get("coordinates", "cartesian"), CHARTS),
-            starts=_int("solve.starts", s.get("starts", 6), 1),
+            starts=_int("solve.starts", s.get("starts", 4), 1),
             candidates=_int("solve.candidates", s.get("candidates", 5), 1),
             posture=posture,
             posture_objective=_choice(
                 "solve.posture_objective", s.get("posture_objective", "max_torque"), POSTURE_OBJECTIVES
             ),
-            posture_starts=_int("solve.posture_starts", s.get("posture_starts", 6), 1),
+            posture_starts=_int("solve.posture_starts", s.get("posture_starts", 4), 1),
             postures=_int("solve.postures", s.get("postures", 3), 1),
             clearance_m=_num("solve.clearance", s.get("clearance", 0.001), 0.0, ">= 0 in [m]"),
             manipulability_floor=_num("solve.manipulability_floor", s.get("manipulability_floor", 0.05), 0.0, ">= 0"),
+            epsilon_linf=s.get("epsilon_linf", False),
         )
+        if not isinstance(solve.epsilon_linf, bool):
+            raise ProblemError("solve.epsilon_linf", f"expected true or false, got {solve.epsilon_linf!r}")
         if solve.coordinates == "spherical" and "spherical" not in type(shape).charts:
             raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape.kind}")
         return cls(shape, task, contact, gripper, solve)

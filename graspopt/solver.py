@@ -62,11 +62,14 @@ class GraspSolver:
             seed=s.seed,
         )
 
-    def solve(self, problem: Problem) -> GraspResult:
+    def solve(self, problem: Problem, warm_start: GraspResult | None = None) -> GraspResult:
         """Solve both stages of ``problem``.
 
         Stage 2 tries the stage-1 candidates best first and stops at the first
-        one a posture reaches.
+        one a posture reaches. ``warm_start``, a previous result for the same
+        object, gripper and contact model, starts both stages from its answer
+        (a planner re-solving for a changed task); where those starts verify,
+        the global search is skipped.
 
         Returns:
             A :class:`GraspResult`. ``infeasible`` and ``unreachable`` are answers
@@ -80,7 +83,10 @@ class GraspSolver:
             return self._maximize_force(problem)
         t0 = time.perf_counter()
         gripper = self.gripper(problem.gripper) if problem.solve.posture else None
-        s1 = self.contacts.synthesize(problem.object, problem.task, problem.contact, problem.solve.stage1())
+        warm_c = warm_start.contacts if warm_start is not None else None
+        s1 = self.contacts.synthesize(
+            problem.object, problem.task, problem.contact, problem.solve.stage1(), warm_start=warm_c
+        )
         timing = Timing(stage1_s=s1.solve_time, build_s=s1.build_time)
         result = GraspResult(
             status=s1.status,
@@ -94,8 +100,9 @@ class GraspSolver:
         if s1.found and gripper is not None:
             reasons = []
             opts = self.posture_options(problem)
+            warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
             for k, cand in enumerate(s1.candidates):
-                s2 = self.postures.solve(gripper, problem.object, cand, opts)
+                s2 = self.postures.solve(gripper, problem.object, cand, opts, warm_start=warm_p if k == 0 else None)
                 timing.stage2_s += s2.solve_time - s2.build_time
                 timing.build_s += s2.build_time
                 if s2.postures:
@@ -206,12 +213,7 @@ class GraspSolver:
             pts = contacts.points_m[order]
             patches = contacts.patches[order]
             nrm = contacts.normals[order]
-            x_vars = np.concatenate([cap.forces_N[order], cap.torsions_Nm[order][:, None]], axis=1)[:, : model.n_vars]
-            if model.effective_kind == "frictionless":
-                x_vars = (-np.sum(cap.forces_N[order] * nrm, axis=1))[:, None]
-            x_vars = x_vars / F_s
-            if model.effective_kind == "soft":
-                x_vars[:, 3] /= L
+            x_vars = model.to_contact_variables(cap.forces_N[order] / F_s, cap.torsions_Nm[order] / (F_s * L), nrm)
             z0 = model.to_polar(x_vars, nrm, model.mu_eff, model.torsion_eff_m / L)
             lam = contacts.internal[order] if contacts.internal is not None else np.ones((len(pts), model.n_vars))
             T = post.base_transform

@@ -43,9 +43,9 @@ from .contacts import ContactModel
 from .errors import ProblemError
 from .multistart import INFEASIBLE_STATUSES, DESettings, IpoptOutcome, IpoptSolver, de_population, select_distinct
 from .objects import Shape, SmoothShape, Sphere
-from .quality import ferrari_canny, force_closure
+from .quality import ferrari_canny
 from .task import Task
-from .verify import check_contacts, equilibrium_residual
+from .verify import check_contacts
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -74,21 +74,27 @@ class Stage1Options:
         chart: ``cartesian`` (chart-free, default) or ``spherical`` (smooth shapes).
         starts: number K of IPOPT starts seeded by DE.
         seed: random seed.
-        de: differential-evolution settings.
+        de: differential-evolution settings; default by shape: a light search on
+            one smooth patch (popsize 8, 20 generations), a wider one where the
+            sampler also picks faces or caps (popsize 15, 40 generations).
         max_candidates: distinct local optima kept.
         agree: stop starting IPOPT once this many starts reached the best
             objective so far (0: run all ``starts``).
+        epsilon_linf: also compute the L-infinity Ferrari-Canny epsilon of the
+            best contact set (a 6-D hull of a Minkowski sum: ~0.1 s for two soft
+            contacts); the L1 epsilon is always computed.
     """
 
     n_contacts: int = 2
     stability: str = "force_closure"
     min_contact_distance_m: float = 0.01
     chart: str = "cartesian"
-    starts: int = 6
+    starts: int = 4
     seed: int = 0
-    de: DESettings = field(default_factory=DESettings)
+    de: DESettings | None = None
     max_candidates: int = 5
-    agree: int = 3
+    agree: int = 2
+    epsilon_linf: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.n_contacts, bool) or not isinstance(self.n_contacts, int) or self.n_contacts < 2:
@@ -192,6 +198,8 @@ class Stage1Result:
         starts: IPOPT starts run.
         converged: starts that IPOPT reported converged.
         outcomes: IPOPT statuses of the starts.
+        timings: where the solve time went: ``de_s`` (DE on the surrogate),
+            ``ipopt_s`` (inside IPOPT calls), ``checks_s`` (polish and checks).
     """
 
     status: str
@@ -203,6 +211,7 @@ class Stage1Result:
     starts: int = 0
     converged: int = 0
     outcomes: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def found(self) -> bool:
@@ -632,8 +641,69 @@ class ContactSynthesizer:
         return best
 
     # -- the whole of stage 1 -------------------------------------------------------------
+    def _run_start(
+        self,
+        nlp: Stage1Problem,
+        shape: Shape,
+        model: ContactModel,
+        options: Stage1Options,
+        w_ext: FloatArray,
+        w_hat: FloatArray,
+        F_s: float,
+        P0: FloatArray,
+        patches: IntArray,
+        X0: FloatArray,
+        lam0: FloatArray | None,
+        sym: tuple[FloatArray, FloatArray] | None,
+        up: FloatArray,
+        timings: dict[str, float],
+    ) -> tuple[str, ContactSet | None]:
+        """One IPOPT start from unit points ``P0`` and contact variables ``X0``; the verified answer or None."""
+        L, n = shape.characteristic_length, options.n_contacts
+        coords0 = P0 if options.chart == "cartesian" else SmoothShape.spherical_coords(P0)
+        if lam0 is None or not np.all(np.isfinite(lam0)) or np.abs(lam0).max() == 0:
+            lam0 = np.ones((n, model.n_vars))
+        z0 = model.to_polar(X0, shape.normals(P0 * L, patches), model.mu_eff, model.torsion_eff_m / L)
+        p = nlp.parameters(shape, w_hat, model, options.min_contact_distance_m, patches)
+        out = nlp.solve_from(nlp.pack(coords0, z0, lam0), p)
+        timings["ipopt_s"] += out.solve_time
+        if not out.converged:
+            return out.status, None
+        t0 = time.perf_counter()
+        P_hat, _, F_hat, T_hat = nlp.unpack(out.x, p)
+        polished = self._polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s)
+        if options.stability == "force_closure":
+            polished.internal = out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy()
+        cs = self._canonical(polished, sym, up)
+        chk = check_contacts(
+            shape,
+            model,
+            w_ext,
+            cs.points_m,
+            cs.normals,
+            cs.forces_N,
+            cs.torsions_Nm,
+            cs.patches,
+            min_distance_m=options.min_contact_distance_m,
+            require_force_closure=options.stability == "force_closure",
+        )
+        timings["checks_s"] += time.perf_counter() - t0
+        if not chk.ok:
+            log.info("stage 1 start rejected by the checks: %s", "; ".join(chk.problems))
+            return out.status, None
+        cs.objective = float(np.sum(cs.forces_N**2) + np.sum((cs.torsions_Nm / L) ** 2))
+        cs.equilibrium_residual = chk.equilibrium_residual
+        cs.force_closure, cs.sigma_min = chk.force_closure, chk.sigma_min
+        cs.friction_margin = model.friction_margin(cs.forces_N, cs.torsions_Nm, cs.normals)
+        return out.status, cs
+
     def synthesize(
-        self, shape: Shape, task: Task, model: ContactModel, options: Stage1Options | None = None
+        self,
+        shape: Shape,
+        task: Task,
+        model: ContactModel,
+        options: Stage1Options | None = None,
+        warm_start: ContactSet | None = None,
     ) -> Stage1Result:
         """Find ranked contact sets for ``task`` on ``shape`` with ``model``.
 
@@ -642,6 +712,9 @@ class ContactSynthesizer:
             task: the external load.
             model: the contact model.
             options: how to pose and solve; defaults to :class:`Stage1Options`.
+            warm_start: a previous answer (same object, N and model) to start
+                IPOPT from for a new task; when that one start gives a verified
+                answer, DE and the other starts are skipped (planning loops).
 
         Returns:
             A :class:`Stage1Result`; ``status`` is ``success`` only for answers
@@ -659,72 +732,78 @@ class ContactSynthesizer:
         F_s = _force_scale(w_ext, L)
         w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
         n, cd = options.n_contacts, shape.coord_dim
-
-        members, _ = de_population(
-            lambda u: self._surrogate(shape, model, w_hat, options, u)[0], n * cd, options.seed, options.de
-        )
-        _, seeds = self._surrogate(shape, model, w_hat, options, members)
-        pick: list[int] = []
-        for threshold in (0.25, 0.1, 0.02):  # relax until K seeds (a converged DE has one cluster)
-            pick = select_distinct(list(seeds["P"]), _pointset_distance, threshold, options.starts)
-            if len(pick) == options.starts:
-                break
-
         sym = self.symmetry(shape, task, w_ext)
         g = task.gravity_mps2
         up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
+        timings = {"de_s": 0.0, "ipopt_s": 0.0, "checks_s": 0.0}
         candidates: list[ContactSet] = []
         outcomes: list[str] = []
         converged = 0
-        for k in pick:
-            if (
-                options.agree
-                and sum(
-                    1 for c in candidates if c.objective <= min(d.objective for d in candidates) * (1 + 1e-7) + 1e-12
-                )
-                >= options.agree
-            ):
-                break
-            P0, patches = seeds["P"][k], seeds["patches"][k]
-            coords0 = P0 if options.chart == "cartesian" else SmoothShape.spherical_coords(P0)
-            lam0 = seeds["Lam"][k]
-            if not np.all(np.isfinite(lam0)) or np.abs(lam0).max() == 0:
-                lam0 = np.ones_like(lam0)
-            N0 = shape.normals(P0 * L, patches)
-            z0 = model.to_polar(seeds["X"][k], N0, model.mu_eff, model.torsion_eff_m / L)
-            x0 = nlp.pack(coords0, z0, lam0)
-            p = nlp.parameters(shape, w_hat, model, options.min_contact_distance_m, patches)
-            out = nlp.solve_from(x0, p)
-            outcomes.append(out.status)
-            if not out.converged:
-                continue
-            converged += 1
-            P_hat, _, F_hat, T_hat = nlp.unpack(out.x, p)
-            polished = self._polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s)
-            if options.stability == "force_closure":
-                polished.internal = out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy()
-            cs = self._canonical(polished, sym, up)
-            chk = check_contacts(
+        pick: list[int] = []
+        if warm_start is not None and warm_start.n_contacts == n:
+            x_warm = model.to_contact_variables(
+                warm_start.forces_N / F_s, warm_start.torsions_Nm / (F_s * L), warm_start.normals
+            )
+            status, cs = self._run_start(
+                nlp,
                 shape,
                 model,
+                options,
                 w_ext,
-                cs.points_m,
-                cs.normals,
-                cs.forces_N,
-                cs.torsions_Nm,
-                cs.patches,
-                min_distance_m=options.min_contact_distance_m,
-                require_force_closure=options.stability == "force_closure",
+                w_hat,
+                F_s,
+                warm_start.points_m / L,
+                warm_start.patches,
+                x_warm,
+                warm_start.internal,
+                sym,
+                up,
+                timings,
             )
-            if not chk.ok:
-                log.info("stage 1 start %d rejected by the checks: %s", k, "; ".join(chk.problems))
-                continue
-            cs.objective = float(np.sum(cs.forces_N**2) + np.sum((cs.torsions_Nm / L) ** 2))
-            cs.equilibrium_residual = equilibrium_residual(cs.points_m, cs.forces_N, cs.moments_Nm, w_ext)
-            fc = force_closure(cs.points_m, cs.normals, model, L)
-            cs.force_closure, cs.sigma_min = fc.closed, fc.sigma_min
-            cs.friction_margin = model.friction_margin(cs.forces_N, cs.torsions_Nm, cs.normals)
-            candidates.append(cs)
+            outcomes.append(status)
+            if cs is not None:
+                candidates.append(cs)
+                converged += 1
+        if not candidates:
+            t_de = time.perf_counter()
+            de = options.de or (
+                DESettings(popsize=8, maxiter=20) if shape.n_patch_params == 0 else DESettings(popsize=15, maxiter=40)
+            )
+            members, _ = de_population(
+                lambda u: self._surrogate(shape, model, w_hat, options, u)[0], n * cd, options.seed, de
+            )
+            _, seeds = self._surrogate(shape, model, w_hat, options, members)
+            for threshold in (0.25, 0.1, 0.02):  # relax until K seeds (a converged DE has one cluster)
+                pick = select_distinct(list(seeds["P"]), _pointset_distance, threshold, options.starts)
+                if len(pick) == options.starts:
+                    break
+            timings["de_s"] = time.perf_counter() - t_de
+            for k in pick:
+                best = min((c.objective for c in candidates), default=np.inf)
+                if options.agree and sum(1 for c in candidates if c.objective <= best * (1 + 1e-7) + 1e-12) >= (
+                    options.agree
+                ):
+                    break
+                status, cs = self._run_start(
+                    nlp,
+                    shape,
+                    model,
+                    options,
+                    w_ext,
+                    w_hat,
+                    F_s,
+                    seeds["P"][k],
+                    seeds["patches"][k],
+                    seeds["X"][k],
+                    seeds["Lam"][k],
+                    sym,
+                    up,
+                    timings,
+                )
+                outcomes.append(status)
+                if cs is not None:
+                    converged += 1
+                    candidates.append(cs)
 
         candidates.sort(key=lambda c: c.objective)
         distinct: list[ContactSet] = []
@@ -738,7 +817,7 @@ class ContactSynthesizer:
         distinct = distinct[: options.max_candidates]
         for c in distinct:
             c.epsilon = ferrari_canny(c.points_m, c.normals, model, L, "L1")
-        if distinct:
+        if distinct and options.epsilon_linf:
             distinct[0].epsilon_linf = ferrari_canny(
                 distinct[0].points_m, distinct[0].normals, model, L, "Linf", max_points=6000
             )
@@ -750,7 +829,9 @@ class ContactSynthesizer:
                     f"the optimum is unique only up to a rotation about the load axis {np.round(sym[0], 6).tolist()}; "
                     f"reported is the member whose contacts lie in the plane with normal {np.round(sym[1], 6).tolist()}"
                 )
-            return Stage1Result("success", msg, distinct, w_ext, elapsed, build, len(pick), converged, outcomes)
+            return Stage1Result(
+                "success", msg, distinct, w_ext, elapsed, build, len(outcomes), converged, outcomes, timings
+            )
         what = "equilibrium and the friction cones" + (
             " with force closure" if options.stability == "force_closure" else ""
         )

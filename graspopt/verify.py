@@ -48,6 +48,7 @@ class ContactCheck:
         surface_error_m: the largest distance of a contact from the surface.
         min_distance_m: the smallest distance between two contacts.
         force_closure: the independent force-closure test's answer.
+        sigma_min: smallest singular value of the grasp matrix (moments over L).
         problems: what failed, in words.
     """
 
@@ -57,6 +58,7 @@ class ContactCheck:
     surface_error_m: float
     min_distance_m: float
     force_closure: bool
+    sigma_min: float = 0.0
     problems: list[str] = field(default_factory=list)
 
 
@@ -100,7 +102,7 @@ def check_contacts(
     )
     if dmin < min_distance_m - 1e-9:
         problems.append(f"contacts {dmin:.3g} m apart < {min_distance_m:g} m")
-    fc = force_closure(points_m, normals, model, shape.characteristic_length).closed
-    if require_force_closure and not fc:
+    fc = force_closure(points_m, normals, model, shape.characteristic_length)
+    if require_force_closure and not fc.closed:
         problems.append("not force closure by the independent test")
-    return ContactCheck(not problems, res, viol, surf, dmin, fc, problems)
+    return ContactCheck(not problems, res, viol, surf, dmin, fc.closed, fc.sigma_min, problems)

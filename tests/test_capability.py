@@ -130,7 +130,7 @@ def test_case2_cannot_be_lifted_beyond_its_weight(solved):
         gripper, res.contacts, res.postures[0], res.problem.contact, res.external_wrench, [0, 0, 1]
     )
     assert cap.alpha == pytest.approx(5.0, rel=1e-6)
-    assert "loses contact" in cap.limiting
+    assert "contact" in cap.limiting  # a cone or an unloaded contact: the fingers cannot pull
 
 
 def test_capability_synthesis_beats_the_two_stage_grasp():

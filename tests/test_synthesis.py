@@ -17,6 +17,8 @@ CASES = {
     "case2": (Sphere(0.05, PAPER_MASS_KG), CASE2, SOFT),
     "ellipsoid": (Ellipsoid([0.06, 0.04, 0.03], 0.3), Task(force_N=[2.0, 0.0, 0.0], moment_Nm=[0.0, 0.0, 0.05]), SOFT),
     "box": (Box([0.08, 0.05, 0.04], 0.4), Task(moment_Nm=[0.0, 0.1, 0.0]), ContactModel("hard", mu=0.6)),
+    # faces to choose: the best pair is top and bottom, not the two ends the push points along
+    "box_push": (Box([0.05, 0.04, 0.04], 0.2), Task(force_N=[0.5, 0.0, 0.0]), SOFT),
 }
 N_CONTACTS = {"box": 3}
 
@@ -101,6 +103,11 @@ def test_no_random_start_beats_the_answer(results, synthesizer, name, rng):
                 better.append(out.objective)
     assert converged >= 20
     assert not better, f"{len(better)} random starts beat graspopt: {sorted(better)[:3]} < {ours}"
+
+
+def test_box_push_is_held_from_top_and_bottom(results):
+    c = results["box_push"].best
+    np.testing.assert_allclose(sorted(c.points_m[:, 2]), [-0.02, 0.02], atol=1e-12)
 
 
 def test_case1_contacts_lie_in_the_yz_plane(results):
