@@ -21,7 +21,7 @@ from .posture import PostureOptions, PostureSolver
 from .problem import GripperSpec, Problem
 from .result import GraspResult, PostureResult, Timing
 from .synthesis import ContactSet, ContactSynthesizer
-from .verify import check_contacts
+from .verify import check_contact_set
 
 __all__ = ["GraspSolver", "solve"]
 
@@ -294,16 +294,12 @@ class GraspSolver:
         alpha = float(x[-1]) * F_s
         P_hat, F_hat, T_hat = (np.asarray(v) for v in nlp._unpack(x, p))
         w_ext = w0 + alpha * d
-        cs = self.contacts._polish(shape, model, w_ext, P_hat.T, F_hat.T / 1.0, T_hat.ravel(), patches, F_s)
-        chk = check_contacts(
+        cs = self.contacts._polish(shape, model, w_ext, P_hat.T, F_hat.T, T_hat.ravel(), patches, F_s)
+        chk = check_contact_set(
             shape,
             model,
             w_ext,
-            cs.points_m,
-            cs.normals,
-            cs.forces_N,
-            cs.torsions_Nm,
-            cs.patches,
+            cs,
             min_distance_m=problem.solve.min_contact_distance_m,
             require_force_closure=problem.solve.stability == "force_closure",
         )

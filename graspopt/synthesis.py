@@ -45,7 +45,7 @@ from .multistart import INFEASIBLE_STATUSES, DESettings, IpoptOutcome, IpoptSolv
 from .objects import Shape, SmoothShape, Sphere
 from .quality import ferrari_canny
 from .task import Task
-from .verify import check_contacts
+from .verify import check_contact_set
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -675,15 +675,11 @@ class ContactSynthesizer:
         if options.stability == "force_closure":
             polished.internal = out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy()
         cs = self._canonical(polished, sym, up)
-        chk = check_contacts(
+        chk = check_contact_set(
             shape,
             model,
             w_ext,
-            cs.points_m,
-            cs.normals,
-            cs.forces_N,
-            cs.torsions_Nm,
-            cs.patches,
+            cs,
             min_distance_m=options.min_contact_distance_m,
             require_force_closure=options.stability == "force_closure",
         )

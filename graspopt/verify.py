@@ -6,6 +6,7 @@ Every ``success`` graspopt reports has passed these checks.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +17,7 @@ from .quality import force_closure
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ContactCheck", "check_contacts", "equilibrium_residual"]
+__all__ = ["ContactCheck", "check_contact_set", "check_contacts", "equilibrium_residual"]
 
 #: tolerances of :func:`check_contacts`
 EQUILIBRIUM_TOL = 1e-8  # norm of the residual wrench, [N] and [N m]
@@ -106,3 +107,35 @@ def check_contacts(
     if require_force_closure and not fc.closed:
         problems.append("not force closure by the independent test")
     return ContactCheck(not problems, res, viol, surf, dmin, fc.closed, fc.sigma_min, problems)
+
+
+class _ContactSetLike(Protocol):
+    points_m: FloatArray
+    normals: FloatArray
+    forces_N: FloatArray
+    torsions_Nm: FloatArray
+    patches: NDArray[np.int64]
+
+
+def check_contact_set(
+    shape: Shape,
+    model: ContactModel,
+    external_wrench: FloatArray,
+    contacts: _ContactSetLike,
+    *,
+    min_distance_m: float,
+    require_force_closure: bool,
+) -> ContactCheck:
+    """:func:`check_contacts` on a contact set's own arrays."""
+    return check_contacts(
+        shape,
+        model,
+        external_wrench,
+        contacts.points_m,
+        contacts.normals,
+        contacts.forces_N,
+        contacts.torsions_Nm,
+        contacts.patches,
+        min_distance_m=min_distance_m,
+        require_force_closure=require_force_closure,
+    )

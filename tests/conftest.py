@@ -32,3 +32,28 @@ def rng() -> np.random.Generator:
 
 CASE1 = Task(force_N=[0.0, 10.0, 0.0])
 CASE2 = Task()
+
+
+def strip_times(value):
+    """A result JSON without its wall times (everything else must repeat exactly)."""
+    if isinstance(value, dict):
+        return {k: strip_times(v) for k, v in value.items() if k not in ("time_s", "timing")}
+    if isinstance(value, list):
+        return [strip_times(v) for v in value]
+    return value
+
+
+@pytest.fixture(scope="session")
+def case_results():
+    """Both case studies solved once: name -> (GraspResult, Gripper, result JSON)."""
+    import json
+
+    from graspopt import GraspSolver
+    from graspopt.cases import CASE_STUDIES, case_study
+
+    solver = GraspSolver()
+    out = {}
+    for name in CASE_STUDIES:
+        res = solver.solve(case_study(name))
+        out[name] = (res, solver.gripper(res.problem.gripper), json.loads(res.to_json()))
+    return out

@@ -16,13 +16,8 @@ from graspopt.cases import case_study
 
 
 @pytest.fixture(scope="module")
-def solved():
-    solver = GraspSolver()
-    out = {}
-    for name in ("case1_force_and_weight", "case2_weight_only"):
-        res = solver.solve(case_study(name))
-        out[name] = (res, solver.gripper(res.problem.gripper), json.loads(res.to_json()))
-    return out
+def solved(case_results):
+    return case_results
 
 
 def reference_capability(res_json: dict, posture: dict, direction: np.ndarray) -> float:

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import strip_times
 
 BAD = sorted(p for p in (Path(__file__).parent / "bad_problems").iterdir() if p.suffix in (".toml", ".json"))
 CASE1 = """
@@ -22,15 +23,6 @@ model = "soft"
 mu = 0.9
 torsion = 0.005
 """
-
-
-def strip_times(value):
-    """The result without its wall times (everything else must repeat exactly)."""
-    if isinstance(value, dict):
-        return {k: strip_times(v) for k, v in value.items() if k not in ("time_s", "timing")}
-    if isinstance(value, list):
-        return [strip_times(v) for v in value]
-    return value
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:

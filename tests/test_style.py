@@ -15,8 +15,8 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize(
     "cmd",
     [
-        [sys.executable, "-m", "ruff", "check", "graspopt", "tests", "benchmarks", "examples"],
-        [sys.executable, "-m", "ruff", "format", "--check", "graspopt", "tests", "benchmarks", "examples"],
+        [sys.executable, "-m", "ruff", "check", "graspopt", "tests", "benchmarks", "examples", "docs"],
+        [sys.executable, "-m", "ruff", "format", "--check", "graspopt", "tests", "benchmarks", "examples", "docs"],
         [sys.executable, "-m", "mypy"],
     ],
     ids=["ruff-check", "ruff-format", "mypy"],

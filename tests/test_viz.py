@@ -9,21 +9,13 @@ import re
 import numpy as np
 import pytest
 
-from graspopt import GraspSolver
-from graspopt.cases import case_study
-
 pytest.importorskip("meshcat")
 from graspopt import viz
 
 
 @pytest.fixture(scope="module")
-def solved():
-    solver = GraspSolver()
-    out = {}
-    for name in ("case1_force_and_weight", "case2_weight_only"):
-        res = solver.solve(case_study(name))
-        out[name] = (res, solver.gripper(res.problem.gripper))
-    return out
+def solved(case_results):
+    return {name: (res, gripper) for name, (res, gripper, _) in case_results.items()}
 
 
 def _commands(page: str) -> list[dict]:
