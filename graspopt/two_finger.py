@@ -116,33 +116,29 @@ def two_finger_urdf(
     for k, (x, yaw) in enumerate(((l1, 0.0), (-l1, math.pi)), start=1):
         f = f"finger_{k}"
         knuckle = f'<geometry><sphere radius="{1.3 * r:.6g}"/></geometry>'
+
+        def joint(j: int, parent: str, child: str, xyz: str, rpy: str, axis: str, f: str = f) -> str:
+            lo, hi = limits[j - 1]
+            return (
+                f'  <joint name="{f}_joint_{j}" type="revolute">\n'
+                f'    <parent link="{parent}"/><child link="{child}"/>\n'
+                f'    <origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>\n'
+                f'    <limit lower="{lo:.17g}" upper="{hi:.17g}" effort="{effort_Nm[j - 1]:.6g}" velocity="3.0"/>\n'
+                "  </joint>\n"
+            )
+
+        out.append(joint(1, "palm", f"{f}_base", f"{x:.6g} 0 0", f"0 0 {yaw:.17g}", "0 0 1"))
         out.append(
-            f"""  <joint name="{f}_joint_1" type="revolute">
-    <parent link="palm"/><child link="{f}_base"/>
-    <origin xyz="{x:.6g} 0 0" rpy="0 0 {yaw:.17g}"/><axis xyz="0 0 1"/>
-    <limit lower="{limits[0][0]:.17g}" upper="{limits[0][1]:.17g}" effort="{effort_Nm[0]:.6g}" velocity="3.0"/>
-  </joint>
-  <link name="{f}_base">
-    <inertial><mass value="0.005"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>
+            f"""  <link name="{f}_base">
+    <inertial><mass value="0.005"/>{_inertia(1e-7, 1e-7, 1e-7)}</inertial>
     <visual>{knuckle}<material name="knuckle_dark"/></visual>
     <collision>{knuckle}</collision>
   </link>
-  <joint name="{f}_joint_2" type="revolute">
-    <parent link="{f}_base"/><child link="{f}_proximal"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="{limits[1][0]:.17g}" upper="{limits[1][1]:.17g}" effort="{effort_Nm[1]:.6g}" velocity="3.0"/>
-  </joint>
 """
         )
+        out.append(joint(2, f"{f}_base", f"{f}_proximal", "0 0 0", "0 0 0", "0 -1 0"))
         out.append(_cylinder_link(f"{f}_proximal", l2, r, 0.01, "finger_blue"))
-        out.append(
-            f"""  <joint name="{f}_joint_3" type="revolute">
-    <parent link="{f}_proximal"/><child link="{f}_distal"/>
-    <origin xyz="0 0 {l2:.6g}" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="{limits[2][0]:.17g}" upper="{limits[2][1]:.17g}" effort="{effort_Nm[2]:.6g}" velocity="3.0"/>
-  </joint>
-"""
-        )
+        out.append(joint(3, f"{f}_proximal", f"{f}_distal", f"0 0 {l2:.6g}", "0 0 0", "0 -1 0"))
         out.append(_cylinder_link(f"{f}_distal", l3, r, 0.008, "finger_blue"))
         out.append(
             f"""  <joint name="{f}_tip_joint" type="fixed">

@@ -15,7 +15,7 @@
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0.5" velocity="3.0"/>
   </joint>
   <link name="finger_1_base">
-    <inertial><mass value="0.005"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><mass value="0.005"/><inertia ixx="1e-07" iyy="1e-07" izz="1e-07" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><geometry><sphere radius="0.0039"/></geometry><material name="knuckle_dark"/></visual>
     <collision><geometry><sphere radius="0.0039"/></geometry></collision>
   </link>
@@ -52,7 +52,7 @@
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0.5" velocity="3.0"/>
   </joint>
   <link name="finger_2_base">
-    <inertial><mass value="0.005"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><mass value="0.005"/><inertia ixx="1e-07" iyy="1e-07" izz="1e-07" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><geometry><sphere radius="0.0039"/></geometry><material name="knuckle_dark"/></visual>
     <collision><geometry><sphere radius="0.0039"/></geometry></collision>
   </link>
