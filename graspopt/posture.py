@@ -83,7 +83,7 @@ class PostureOptions:
     manipulability_floor: float = 0.05
     seed: int = 0
     de: DESettings = field(default_factory=lambda: DESettings(popsize=6, maxiter=10))
-    agree: int = 2
+    agree: int = 1
 
 
 @dataclass

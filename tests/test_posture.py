@@ -137,3 +137,40 @@ def test_stage1_alone_when_posture_is_off(solver):
     p = case_study("case1_force_and_weight", posture=False)
     res = solver.solve(p)
     assert res.status == "success" and res.postures == []
+
+
+@pytest.mark.parametrize("name", ["case1", "case2"])
+def test_no_random_posture_start_beats_the_answer(solver, results, name):
+    """Global quality of stage 2: 50 random fitted starts per assignment, straight into IPOPT."""
+    import itertools
+    import math
+
+    problem = PROBLEMS[name]()
+    res = solver.solve(problem)
+    best = res.postures[0].max_abs_torque
+    gripper = solver.gripper(problem.gripper)
+    opts = solver.posture_options(problem)
+    nlp, _ = solver.postures.problem(gripper, problem.object, opts.objective)
+    c = res.contacts
+    wrench = np.concatenate([c.forces_N, c.moments_Nm], axis=1)
+    G = nlp.G
+    reach = (problem.object.characteristic_length + G) / G * 1.5
+    lo = np.concatenate([[-reach] * 3, [-math.pi, -math.pi / 2, -math.pi], gripper.lower])
+    hi = np.concatenate([[reach] * 3, [math.pi, math.pi / 2, math.pi], gripper.upper])
+    rng = np.random.default_rng(7)
+    better, verified = [], 0
+    for perm in itertools.permutations(range(c.n_contacts)):
+        order = list(perm)
+        p = nlp.parameters(
+            problem.object, c.points_m[order], wrench[order], opts.clearance_m, opts.manipulability_floor
+        )
+        seeds = solver.postures._aligned_seeds(gripper, nlp, c.points_m[order], p, lo, hi, rng, 400)
+        for x0 in seeds[rng.choice(len(seeds), 50, replace=False)]:
+            post, _ = solver.postures._start(gripper, problem.object, nlp, x0, p, order, wrench, c.points_m, opts)
+            if post is None:
+                continue
+            verified += 1
+            if post.max_abs_torque < best * (1 - 1e-4):
+                better.append(post.max_abs_torque)
+    assert verified >= 5
+    assert not better, f"{len(better)} random starts beat {best}: {sorted(better)[:3]}"
