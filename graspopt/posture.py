@@ -356,7 +356,7 @@ class PostureSolver:
         if not out.converged:
             return None, out.status
         base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
-        post = self._verify(gripper, shape, base, out.x[6 : 6 + gripper.nq], order, wrench[order], pts[order], options)
+        post = self.verify(gripper, shape, base, out.x[6 : 6 + gripper.nq], order, wrench[order], pts[order], options)
         if post is not None:
             post.time_s = out.solve_time
         return post, out.status
@@ -422,7 +422,7 @@ class PostureSolver:
         return np.asarray(X[np.argsort(cost, kind="stable")[:size]])
 
     @staticmethod
-    def _verify(
+    def verify(
         gripper: Gripper,
         shape: Shape,
         base: FloatArray,

@@ -294,7 +294,7 @@ class GraspSolver:
         alpha = float(x[-1]) * F_s
         P_hat, F_hat, T_hat = (np.asarray(v) for v in nlp._unpack(x, p))
         w_ext = w0 + alpha * d
-        cs = self.contacts._polish(shape, model, w_ext, P_hat.T, F_hat.T, T_hat.ravel(), patches, F_s)
+        cs = self.contacts.polish(shape, model, w_ext, P_hat.T, F_hat.T, T_hat.ravel(), patches, F_s)
         chk = check_contact_set(
             shape,
             model,
@@ -313,7 +313,7 @@ class GraspSolver:
         base = np.concatenate([x[off : off + 3] * G, x[off + 3 : off + 6]])
         q = x[off + 6 : off + 6 + gripper.nq]
         wrench = np.concatenate([cs.forces_N, cs.moments_Nm], axis=1)
-        post = self.postures._verify(
+        post = self.postures.verify(
             gripper, shape, base, q, list(range(n)), wrench, cs.points_m, popts, tau_max=gripper.effort
         )
         if post is None:

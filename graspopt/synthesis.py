@@ -532,7 +532,7 @@ class ContactSynthesizer:
         return cost, {"P": P, "patches": patches.reshape(m, n), "X": X.reshape(m, n, nv), "Lam": lam.reshape(m, n, nv)}
 
     # -- polish and canonical form --------------------------------------------------------
-    def _polish(
+    def polish(
         self,
         shape: Shape,
         model: ContactModel,
@@ -671,7 +671,7 @@ class ContactSynthesizer:
             return out.status, None
         t0 = time.perf_counter()
         P_hat, _, F_hat, T_hat = nlp.unpack(out.x, p)
-        polished = self._polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s)
+        polished = self.polish(shape, model, w_ext, P_hat, F_hat, T_hat, patches, F_s)
         if options.stability == "force_closure":
             polished.internal = out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy()
         cs = self._canonical(polished, sym, up)
