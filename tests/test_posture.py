@@ -174,3 +174,20 @@ def test_no_random_posture_start_beats_the_answer(solver, results, name):
                 better.append(post.max_abs_torque)
     assert verified >= 5
     assert not better, f"{len(better)} random starts beat {best}: {sorted(better)[:3]}"
+
+
+def test_a_urdf_of_your_own(tmp_path, solver):
+    """Any URDF through the problem file: the paper's hand scaled up grasps a bigger sphere."""
+    from graspopt.two_finger import two_finger_urdf
+
+    (tmp_path / "big_hand.urdf").write_text(two_finger_urdf(0.06, 0.04, 0.03, link_radius=0.005, name="big_hand"))
+    (tmp_path / "p.toml").write_text(
+        '[object]\nshape = "sphere"\nradius = 0.09\nweight = 8.0\n'
+        '[gripper]\nurdf = "big_hand.urdf"\nfingertips = ["finger_1_tip", "finger_2_tip"]\n'
+    )
+    from graspopt import load_problem
+
+    res = solver.solve(load_problem(tmp_path / "p.toml"))
+    assert res.status == "success", res.message
+    assert res.problem.gripper.urdf_path == (tmp_path / "big_hand.urdf").resolve()
+    assert res.postures[0].fingertip_error_m < 1e-6 and res.postures[0].clearance_m >= 0
