@@ -251,6 +251,22 @@ def table_resolve(n_tasks: int) -> None:
         f"| warm-started from the previous answer | {statistics.median(warm) * 1e3:.1f} | "
         f"{np.percentile(warm, 90) * 1e3:.1f} | {ok_warm}/{n_tasks} | 0 |"
     )
+    # a planner's sweep: the task changes a little from one call to the next
+    sweep, ok_sweep = [], 0
+    prev = first.best
+    for k in range(n_tasks):
+        a = math.radians(2 * k)
+        task = Task(force_N=[0.0, 10.0 * math.cos(a), 10.0 * math.sin(a)])
+        t0 = time.perf_counter()
+        rs = syn.synthesize(p.object, task, p.contact, opts, warm_start=prev)
+        sweep.append(time.perf_counter() - t0)
+        ok_sweep += rs.found
+        if rs.found:
+            prev = rs.best
+    print(
+        f"| warm-started along a sweep (the 10 N force turning 2 deg per task) | {statistics.median(sweep) * 1e3:.1f} "
+        f"| {np.percentile(sweep, 90) * 1e3:.1f} | {ok_sweep}/{n_tasks} | 0 |"
+    )
     print()
 
 
