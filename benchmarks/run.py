@@ -28,7 +28,7 @@ from scipy.optimize import differential_evolution
 
 from graspopt import ContactModel, ContactSynthesizer, GraspSolver, Sphere, Stage1Options, Task
 from graspopt.cases import CASE_STUDIES, case_study
-from graspopt.contacts import skew
+from graspopt.rotations import skew
 
 PENALTY = 100.0
 

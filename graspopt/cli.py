@@ -176,16 +176,8 @@ def _profile(solver: GraspSolver, res: GraspResult) -> tuple[np.ndarray, ...] | 
         return None
     e1, e2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     gripper = solver.gripper(res.problem.gripper)
-    w0 = (
-        res.problem.task.external_wrench(res.problem.object.mass_kg)
-        if res.problem.task.maximize_force is None
-        else np.concatenate(
-            [
-                res.problem.object.mass_kg * res.problem.task.gravity_mps2 + res.problem.task.force_N,
-                res.problem.task.moment_Nm,
-            ]
-        )
-    )
+    # the task's own wrench: its weight and force, without a maximised force
+    w0 = res.problem.task.external_wrench(res.problem.object.mass_kg)
     angles, alphas, _ = solver.capability.profile(
         gripper, res.contacts, res.postures[0], res.problem.contact, w0, (e1, e2), n=48
     )

@@ -33,10 +33,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ProblemError
+from .rotations import skew
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["LIMIT_SURFACES", "MODELS", "ContactModel", "skew"]
+__all__ = ["LIMIT_SURFACES", "MODELS", "ContactModel"]
 
 MODELS = ("frictionless", "hard", "soft")
 LIMIT_SURFACES = ("decoupled", "elliptic")
@@ -49,13 +50,6 @@ def _number(field: str, value: Any, low: float, what: str) -> float:
     if not math.isfinite(v) or v < low:
         raise ProblemError(field, f"expected a finite number {what}, got {value!r}")
     return v
-
-
-def skew(v: FloatArray) -> FloatArray:
-    """Cross-product matrices (..., 3, 3) of vectors (..., 3): ``skew(a) @ b = a x b``."""
-    z = np.zeros(v.shape[:-1])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from .gripper import Gripper, base_transform, euler_zyx
 from .multistart import DESettings, IpoptSolver, de_population, select_distinct
 from .objects import Shape
 from .result import PostureResult
+from .rotations import rotation_about, rotation_between
 from .synthesis import ContactSet
 
 FloatArray = NDArray[np.float64]
@@ -400,8 +401,11 @@ class PostureSolver:
             dp = dp / max(np.linalg.norm(dp), 1e-12)
             db = B[:, 1] - B[:, 0]
             db = db / np.maximum(np.linalg.norm(db, axis=1, keepdims=True), 1e-12)
-            R0 = _align_many(db, dp)
-            turns = [_axis_rotation(dp, t) for t in np.linspace(0, 2 * math.pi, n_turns, endpoint=False)]
+            R0 = rotation_between(db, dp)
+            turns = [
+                rotation_about(dp, math.cos(t), math.sin(t))
+                for t in np.linspace(0, 2 * math.pi, n_turns, endpoint=False)
+            ]
             Rs = np.concatenate([np.einsum("ij,mjk->mik", T, R0) for T in turns])
             qs = np.tile(qs, (n_turns, 1))
             bc = np.tile(bc, (n_turns, 1))
@@ -480,35 +484,3 @@ def _same_posture(a: PostureResult, b: PostureResult) -> bool:
         and float(np.abs(a.base_transform - b.base_transform).max()) < 1e-4
         and max(abs(a.joints[k] - b.joints[k]) for k in a.joints) < 1e-4
     )
-
-
-def _axis_rotation(axis: FloatArray, angle: float) -> FloatArray:
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def _align(a: FloatArray, b: FloatArray) -> FloatArray:
-    """A rotation taking unit vector ``a`` to unit vector ``b``."""
-    v = np.cross(a, b)
-    c = float(a @ b)
-    if np.linalg.norm(v) < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        perp = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-        return _axis_rotation(perp / np.linalg.norm(perp), math.pi)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
-
-
-def _align_many(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Rotations (M, 3, 3) taking each unit vector ``a[m]`` to the unit vector ``b``."""
-    v = np.cross(a, b)
-    c = a @ b
-    K = np.zeros((len(a), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    safe = np.abs(1 + c) > 1e-9
-    R = np.eye(3) + K + (K @ K) / np.where(safe, 1 + c, 1.0)[:, None, None]
-    for m in np.flatnonzero(~safe):  # opposite vectors: a half turn about any perpendicular
-        R[m] = _align(a[m], b)
-    return R

@@ -44,6 +44,7 @@ from .errors import ProblemError
 from .multistart import INFEASIBLE_STATUSES, DESettings, IpoptOutcome, IpoptSolver, de_population, select_distinct
 from .objects import Shape, SmoothShape, Sphere
 from .quality import ferrari_canny
+from .rotations import rotation_about
 from .task import Task
 from .verify import check_contact_set
 
@@ -621,8 +622,7 @@ class ContactSynthesizer:
         best = None
         for sgn in (1.0, -1.0):
             c, s = sgn * vec[:, 0]
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            R = np.eye(3) * c + s * K + (1 - c) * np.outer(a, a)
+            R = rotation_about(a, c, s)
             internal = cs.internal
             if internal is not None and internal.shape[1] >= 3:
                 internal = np.concatenate([internal[:, :3] @ R.T, internal[:, 3:]], axis=1)

@@ -33,6 +33,7 @@ from .errors import GraspoptError
 from .gripper import Gripper
 from .objects import Box, Cylinder, Ellipsoid, Shape, SmoothShape, Sphere
 from .result import GraspResult
+from .rotations import rotation_between
 
 FloatArray = NDArray[np.float64]
 
@@ -73,13 +74,7 @@ def _meshcat() -> Any:
 
 def _rotation_y_to(d: FloatArray) -> FloatArray:
     """A rotation taking +y (Meshcat's cylinder axis) to the unit vector ``d``."""
-    y = np.array([0.0, 1.0, 0.0])
-    v = np.cross(y, d)
-    c = float(y @ d)
-    if np.linalg.norm(v) < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
+    return rotation_between(np.array([0.0, 1.0, 0.0]), d)
 
 
 def _pose(R: FloatArray, t: FloatArray) -> FloatArray:
@@ -93,12 +88,7 @@ def force_scale_m_per_N(result: GraspResult) -> float:
     c = result.contacts
     L = result.problem.object.characteristic_length
     fmax = float(np.linalg.norm(c.forces_N, axis=1).max()) if c is not None and c.n_contacts else 1.0
-    raw = 0.8 * L / max(fmax, 1e-9)
-    k = math.floor(math.log10(raw))
-    for m in (5.0, 2.0, 1.0):
-        if m * 10**k <= raw:
-            return m * 10**k
-    return 10.0**k  # pragma: no cover
+    return _round_down(0.8 * L / max(fmax, 1e-9))
 
 
 def _arrow(vis: Any, tail: FloatArray, head: FloatArray, radius: float, color: int) -> None:
@@ -168,10 +158,7 @@ def build_scene(
     L = shape.characteristic_length
     root = vis[ROOT]
     root.delete()
-    vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
-    vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
-    vis["/Grid"].set_property("visible", False)
-    vis["/Axes"].set_property("visible", False)
+    _white_background(vis)
     geom, T = _object_geometry(shape)
     root["object"].set_object(geom, g.MeshLambertMaterial(color=OBJECT_COLOR, opacity=0.4, transparent=True))
     root["object"].set_transform(T)
@@ -259,6 +246,13 @@ def build_scene(
     # Meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there
     vis["/Cameras/default/rotated/<object>"].set_property("position", [cam[0], cam[2], -cam[1]])
     return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
+
+
+def _white_background(vis: Any) -> None:
+    vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+    vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
 
 
 def _round_down(x: float) -> float:
@@ -367,12 +361,9 @@ def scene_html(
     result: GraspResult, gripper: Gripper | None = None, title: str = "graspopt", profile: tuple[Any, ...] | None = None
 ) -> str:
     """A standalone HTML page of ``result`` (opens offline in any browser); see :func:`build_scene`."""
-    mc = _meshcat()
     window = _RecordingWindow()
-    vis = mc.Visualizer(window=window)
+    vis = _meshcat().Visualizer(window=window)
     info = build_scene(vis, result, gripper, profile)
-    viewer_js = (Path(mc.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
-    commands = json.dumps([base64.b64encode(b).decode("ascii") for b in window.commands()])
     c = result.contacts
     lines = [f"<b>{html.escape(title)}</b> &mdash; status <b>{html.escape(result.status)}</b>"]
     if c is not None:
@@ -396,9 +387,16 @@ def scene_html(
             for k in range(n)
         )
         lines.append(buttons + f'<button onclick="graspoptShowPosture(-1, {n})">all</button>')
+    return _page(window, title, "<br>".join(lines))
+
+
+def _page(window: _RecordingWindow, title: str, legend: str) -> str:
+    """The standalone page: Meshcat's viewer script, the recorded commands and the legend."""
+    viewer_js = (Path(_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+    commands = json.dumps([base64.b64encode(b).decode("ascii") for b in window.commands()])
     return _PAGE.format(
         title=html.escape(title),
-        legend="<br>".join(lines),
+        legend=legend,
         viewer_js=viewer_js.replace("</script>", "<\\/script>"),
         commands=commands,
         root=ROOT,
@@ -429,18 +427,9 @@ def view(result: GraspResult, gripper: Gripper | None = None) -> Any:
 
 def empty_scene_html() -> str:
     """A standalone page with Meshcat's viewer and nothing in the scene (a reference)."""
-    mc = _meshcat()
     window = _RecordingWindow()
-    vis = mc.Visualizer(window=window)
-    vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
-    vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
-    vis["/Grid"].set_property("visible", False)
-    vis["/Axes"].set_property("visible", False)
-    viewer_js = (Path(mc.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
-    commands = json.dumps([base64.b64encode(b).decode("ascii") for b in window.commands()])
-    return _PAGE.format(
-        title="empty", legend="", viewer_js=viewer_js.replace("</script>", "<\\/script>"), commands=commands, root=ROOT
-    )
+    _white_background(_meshcat().Visualizer(window=window))
+    return _page(window, "empty", "")
 
 
 #: the headless Chromium flags that render Meshcat's WebGL in software
