@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from graspopt import ContactModel, ContactSynthesizer, GraspSolver, Sphere, Stage1Options, Task
-from graspopt.cases import CASE_STUDIES, case_study
+from graspopt.model.cases import CASE_STUDIES, case_study
 from graspopt.rotations import skew
 
 PENALTY = 100.0
@@ -163,7 +163,7 @@ COLD = """
 import time
 t0 = time.perf_counter()
 from graspopt import GraspSolver
-from graspopt.cases import case_study
+from graspopt.model.cases import case_study
 s = GraspSolver()
 p = case_study({name!r})
 t1 = time.perf_counter()

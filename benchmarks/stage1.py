@@ -15,7 +15,7 @@ COLD = """
 import time
 t0 = time.perf_counter()
 from graspopt import ContactSynthesizer
-from graspopt.cases import case_study
+from graspopt.model.cases import case_study
 p = case_study({name!r})
 res = ContactSynthesizer().synthesize(p.object, p.task, p.contact, p.solve.stage1())
 assert res.status == "success", res.message
@@ -29,7 +29,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from graspopt import ContactSynthesizer
-    from graspopt.cases import CASE_STUDIES, case_study
+    from graspopt.model.cases import CASE_STUDIES, case_study
 
     print(f"{'case':<26} {'warm median [ms]':>17} {'warm min [ms]':>14} {'cold [s]':>9} {'objective [N^2]':>16}")
     for name in CASE_STUDIES:

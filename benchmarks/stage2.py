@@ -22,7 +22,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from graspopt import GraspSolver
-    from graspopt.cases import CASE_STUDIES, case_study
+    from graspopt.model.cases import CASE_STUDIES, case_study
 
     solver = GraspSolver()
     print(f"{'case':<26} {'stage 2 warm median [ms]':>25} {'max |tau| [N m]':>16} {'graspopt solve [s]':>19}")

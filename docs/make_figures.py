@@ -14,7 +14,7 @@ import numpy as np
 
 from graspopt import GraspSolver, Task
 from graspopt.capability import plot_profile
-from graspopt.cases import CASE_STUDIES, case_study
+from graspopt.model.cases import CASE_STUDIES, case_study
 from graspopt.viz import screenshot, write_html
 
 HERE = Path(__file__).parent

@@ -13,7 +13,7 @@ import time
 from _common import output_dir
 
 from graspopt import GraspSolver, Task
-from graspopt.cases import case_study
+from graspopt.model.cases import case_study
 
 if __name__ == "__main__":
     output_dir(__doc__)

@@ -13,19 +13,23 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
 from . import __version__
-from .cases import CASE_STUDIES, case_study
-from .errors import GraspoptError, GripperError, ProblemError
-from .problem import load_problem
-from .result import GraspResult
-from .solver import GraspSolver
-from .task import Task
+from .errors import GraspoptError, GripperError, ProblemError, ResultError
+from .model.cases import CASE_STUDIES, case_study
+from .model.problem import load_problem
+from .model.task import Task
+from .results.grasp import GraspResult
 
-__all__ = ["main"]
+if TYPE_CHECKING:
+    from .pipeline import GraspSolver
+
+__all__ = ["format_table", "main"]
+
+log = logging.getLogger(__name__)
 
 
 class _UsageError(Exception):
@@ -38,10 +42,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="graspopt", description="Model-based grasp synthesis: contacts, forces and gripper posture.")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=0, help="log what the solvers do (-vv: debug)")
+    p = _Parser(
+        prog="graspopt", description="Model-based grasp synthesis: contacts, forces and gripper posture.", parents=[common]
+    )
     p.add_argument("--version", action="version", version=f"graspopt {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    s = sub.add_parser("solve", help="solve a problem file (TOML or JSON)")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    s = sub.add_parser("solve", help="solve a problem file (TOML or JSON)", parents=[common])
     s.add_argument("problem", help="problem file")
     s.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the result JSON ('-' for stdout)")
     s.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page of the best grasp")
@@ -49,7 +57,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="random seed (overrides solve.seed)")
     s.add_argument("--capability", metavar="DX,DY,DZ", help="wrench capability along this force direction")
     s.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
-    d = sub.add_parser("demo", help="the paper's two case studies, a table on stdout")
+    v = sub.add_parser("view", help="show a saved result JSON: a table, a page or a live viewer", parents=[common])
+    v.add_argument("result", help="result file written by graspopt solve --json")
+    v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page instead of a live viewer")
+    v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
+    d = sub.add_parser("demo", help="the paper's two case studies, a table on stdout", parents=[common])
     d.add_argument("--html-dir", metavar="DIR", help="write one standalone page per case study")
     return p
 
@@ -60,10 +72,9 @@ def _fmt(v: Sequence[float] | np.ndarray, digits: int = 4) -> str:
 
 def format_table(result: GraspResult, title: str = "") -> str:
     """A short human-readable summary of a result."""
-    lines = []
-    if title:
-        lines.append(f"== {title}")
-    lines.append(f"status: {result.status}" + (f" ({result.message})" if result.message else ""))
+    lines = [f"== {title}"] if title else []
+    reason = f" [{result.reason_code}]" if result.reason_code else ""
+    lines.append(f"status: {result.status}{reason}" + (f" ({result.message})" if result.message else ""))
     lines.append(f"external wrench [N, N m]: {_fmt(result.external_wrench, 3)}")
     c = result.contacts
     if c is not None:
@@ -74,18 +85,23 @@ def format_table(result: GraspResult, title: str = "") -> str:
             f"stage 1: objective {c.objective:.6g} N^2, equilibrium residual {c.equilibrium_residual:.2e}, "
             f"force closure {c.force_closure}, {len(result.candidates)} candidate(s)"
         )
+    if result.stage2_note:
+        lines.append(result.stage2_note)
     for k, p in enumerate(result.postures):
-        t = p.base_transform
-        lines.append(f"posture {k}: base at {_fmt(t[:3, 3])} m, max |tau| {p.max_abs_torque:.5f} N m")
+        use = float(np.max(p.effort_use, initial=0.0))
+        lines.append(
+            f"posture {k}: base at {_fmt(p.base_position_m)} m, max |tau| {p.max_abs_torque:.5f} N m "
+            f"({100 * use:.1f} % of its joint's effort)"
+        )
         lines.append("  joints [rad]:  " + ", ".join(f"{n}={v: .4f}" for n, v in p.joints.items()))
         lines.append("  torques [N m]: " + ", ".join(f"{n}={v: .5f}" for n, v in p.torques.items()))
-    if result.capability:
-        cap = result.capability
-        lines.append(
-            f"capability along {_fmt(cap['direction'], 3)}: {cap['alpha']:.4f} N on top of the task "
-            f"(limited by {cap['limiting']})"
-            + (f"; the two-stage grasp holds {cap['two_stage_alpha']:.4f} N" if "two_stage_alpha" in cap else "")
-        )
+    cap = result.capability
+    if cap is not None:
+        line = f"capability along {_fmt(cap.direction[:3], 3)}: {cap.alpha:.4f} N on top of the task"
+        line += f" (limited by {', '.join(cap.active) or 'none'})"
+        if cap.two_stage_alpha is not None:
+            line += f"; the two-stage grasp holds {cap.two_stage_alpha:.4f} N"
+        lines.append(line)
     tm = result.timing
     lines.append(
         f"time: total {tm.total_s * 1e3:.1f} ms (build {tm.build_s * 1e3:.1f}, stage 1 {tm.stage1_s * 1e3:.1f}, "
@@ -94,69 +110,93 @@ def format_table(result: GraspResult, title: str = "") -> str:
     return "\n".join(lines)
 
 
-def _run(argv: Sequence[str] | None) -> int:
-    args = _parser().parse_args(argv)
-    solver = GraspSolver()
-    if args.command == "demo":
-        html_dir = Path(args.html_dir) if args.html_dir else None
-        if html_dir is not None:
-            _check_viz("--html-dir")
-            html_dir.mkdir(parents=True, exist_ok=True)
-        results = {}
-        for name, (title, _) in CASE_STUDIES.items():
-            res = solver.solve(case_study(name))
-            if res.postures:
-                res.capability = solver.capability_of(res, [0.0, 1.0, 0.0]).to_dict()
-            results[name] = res
-            print(format_table(res, title))
-            if html_dir is not None:
-                from .viz import write_html
+def _demo(solver: GraspSolver, html_dir: Path | None) -> int:
+    """The paper's case studies, each grasp's +Y capability, and case 1 read literally."""
+    if html_dir is not None:
+        _check_viz("--html-dir")
+        html_dir.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for name, (title, _) in CASE_STUDIES.items():
+        res = solver.solve(case_study(name))
+        if res.postures:
+            res.capability = solver.capability_of(res, [0.0, 1.0, 0.0])
+        results[name] = res
+        print(format_table(res, title))
+        _page(solver, res, html_dir, name, title)
+        print()
+    title = "case 1 read literally: the largest force along +Y while lifting the weight"
+    best = solver.solve(case_study("case2_weight_only").with_task(Task(maximize_force=np.array([0.0, 1.0, 0.0]))))
+    print(format_table(best, title))
+    case1 = results["case1_force_and_weight"]
+    if case1.postures and best.capability is not None:
+        weight = best.external_wrench
+        held = solver.capability.at_posture(
+            solver.gripper(case1.problem.gripper), case1.contacts, case1.postures[0], weight, [0.0, 1.0, 0.0]  # type: ignore[arg-type]
+        )
+        print(
+            f"for comparison, case 1's two-stage grasp holds {held.alpha:.4g} N along +Y with the weight acting "
+            f"(limited by {', '.join(held.active) or 'none'}); the grasp synthesised for it holds {best.capability.alpha:.4g} N"
+        )
+    _page(solver, best, html_dir, "case1_capability_optimal", title)
+    return 0
 
-                profile = _profile(solver, res)
-                page = write_html(
-                    res, html_dir / f"{name}.html", solver.gripper(res.problem.gripper), title=title, profile=profile
-                )
-                print(f"page: {page}")
-            print()
-        title = "case 1 read literally: the largest force along +Y while lifting the weight"
-        best = solver.solve(case_study("case2_weight_only").with_task(Task(maximize_force=np.array([0.0, 1.0, 0.0]))))
-        print(format_table(best, title))
-        if html_dir is not None:
-            from .viz import write_html
 
-            page = write_html(
-                best,
-                html_dir / "case1_capability_optimal.html",
-                solver.gripper(best.problem.gripper),
-                title=title,
-                profile=_profile(solver, best),
-            )
-            print(f"page: {page}")
-        return 0
+def _page(solver: GraspSolver, res: GraspResult, html_dir: Path | None, name: str, title: str) -> None:
+    if html_dir is None:
+        return
+    from .viz import write_html
+
+    gripper = solver.gripper(res.problem.gripper) if res.postures else None
+    page = write_html(res, html_dir / f"{name}.html", gripper, title=title, profile=_profile(solver, res))
+    print(f"page: {page}")
+
+
+def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     if args.seed is not None:
         if args.seed < 0:
-            raise ProblemError("--seed", f"expected an integer >= 0, got {args.seed}")
+            raise ProblemError("--seed", f"expected an integer >= 0, got {args.seed}", value=args.seed)
         problem = problem.with_seed(args.seed)
     direction = _direction(args.capability) if args.capability is not None else None
-    if args.html or args.view:
-        _check_viz("--html" if args.html else "--view")
-    if args.html and not Path(args.html).resolve().parent.is_dir():
-        raise ProblemError("--html", f"folder {str(Path(args.html).resolve().parent)!r} does not exist")
+    _check_outputs(args)
     res = solver.solve(problem)
     if direction is not None and res.postures:
-        res.capability = solver.capability_of(res, direction).to_dict()
+        res.capability = solver.capability_of(res, direction)
     if not args.quiet:
         print(format_table(res, Path(args.problem).name), file=sys.stderr if args.json_out == "-" else sys.stdout)
     if args.json_out == "-":
         sys.stdout.write(res.to_json() + "\n")
     elif args.json_out:
         res.write_json(args.json_out)
-    gripper = solver.gripper(problem.gripper) if res.postures else None
+    _show(solver, res, args, Path(args.problem).name)
+    return 0 if res.status in ("success", "infeasible", "unreachable") else 1
+
+
+def _view(solver: GraspSolver, args: argparse.Namespace) -> int:
+    res = GraspResult.from_json(args.result)
+    args.view = not args.html
+    _check_outputs(args)
+    if not args.quiet:
+        print(format_table(res, Path(args.result).name))
+    _show(solver, res, args, Path(args.result).name)
+    return 0
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Fail early, as bad input, on a page or viewer that cannot be made."""
+    if args.html or args.view:
+        _check_viz("--html" if args.html else "--view")
+    if args.html and not Path(args.html).resolve().parent.is_dir():
+        folder = str(Path(args.html).resolve().parent)
+        raise ProblemError("--html", f"folder {folder!r} does not exist", value=args.html)
+
+
+def _show(solver: GraspSolver, res: GraspResult, args: argparse.Namespace, title: str) -> None:
+    gripper = solver.gripper(res.problem.gripper) if res.postures else None
     if args.html:
         from .viz import write_html
 
-        write_html(res, args.html, gripper, title=Path(args.problem).name)
+        write_html(res, args.html, gripper, title=title)
     if args.view:
         from .viz import view
 
@@ -167,19 +207,16 @@ def _run(argv: Sequence[str] | None) -> int:
                 time.sleep(3600)
         except KeyboardInterrupt:
             pass
-    return 0 if res.status in ("success", "infeasible", "unreachable") else 1
 
 
 def _profile(solver: GraspSolver, res: GraspResult) -> tuple[np.ndarray, ...] | None:
-    """The capability profile of a grasp over force directions in the Y-Z plane, the weight acting."""
+    """The capability profile of a grasp over force directions in the Y-Z plane, the task acting."""
     if res.contacts is None or not res.postures:
         return None
     e1, e2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     gripper = solver.gripper(res.problem.gripper)
-    # the task's own wrench: its weight and force, without a maximised force
-    w0 = res.problem.task.external_wrench(res.problem.object.mass_kg)
     angles, alphas, _ = solver.capability.profile(
-        gripper, res.contacts, res.postures[0], res.problem.contact, w0, (e1, e2), n=48
+        gripper, res.contacts, res.postures[0], res.external_wrench, (e1, e2), n=48
     )
     return angles, alphas, e1, e2
 
@@ -191,7 +228,7 @@ def _direction(text: str) -> np.ndarray:
     except ValueError:
         d = np.zeros(0)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
-        raise ProblemError("--capability", f"expected three numbers DX,DY,DZ, not all zero; got {text!r}")
+        raise ProblemError("--capability", f"expected three numbers DX,DY,DZ, not all zero; got {text!r}", value=text)
     return d / np.linalg.norm(d)
 
 
@@ -204,15 +241,32 @@ def _check_viz(option: str) -> None:
             raise ProblemError(option, 'needs the viz extra: pip install "graspopt[viz]"')
 
 
+def _run(argv: Sequence[str] | None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.verbose:
+        logging.getLogger("graspopt").setLevel(logging.DEBUG if args.verbose > 1 else logging.INFO)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    from .pipeline import GraspSolver
+
+    solver = GraspSolver()
+    commands: dict[str, Any] = {"demo": lambda: _demo(solver, Path(args.html_dir) if args.html_dir else None)}
+    commands["solve"] = lambda: _solve(solver, args)
+    commands["view"] = lambda: _view(solver, args)
+    return int(commands[args.command]())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``graspopt`` command."""
-    logging.basicConfig(level=logging.WARNING, format="graspopt: %(levelname)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="graspopt: %(levelname)s: %(name)s: %(message)s")
     try:
         return _run(argv)
     except _UsageError as exc:
         print(f"graspopt: error: {exc}", file=sys.stderr)
         return 2
-    except (ProblemError, GripperError) as exc:
+    except (ProblemError, GripperError, ResultError) as exc:
         print(f"graspopt: error: {exc}", file=sys.stderr)
         return 2
     except GraspoptError as exc:

@@ -20,9 +20,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import differential_evolution
 
+from .model.options import DESettings
+
 FloatArray = NDArray[np.float64]
 
-__all__ = ["IPOPT_DEFAULTS", "DESettings", "IpoptOutcome", "IpoptSolver", "de_population", "select_distinct"]
+__all__ = ["IPOPT_DEFAULTS", "IpoptOutcome", "IpoptSolver", "de_population", "select_distinct"]
 
 log = logging.getLogger(__name__)
 
@@ -39,23 +41,6 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 
 #: IPOPT return statuses that mean "this start proved nothing feasible nearby"
 INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed", "Error_In_Step_Computation"})
-
-
-@dataclass(frozen=True)
-class DESettings:
-    """Differential-evolution settings (scipy's names).
-
-    Attributes:
-        popsize: population multiplier (population = popsize * D).
-        maxiter: generations.
-        mutation: differential weight (range gives dithering).
-        recombination: crossover probability.
-    """
-
-    popsize: int = 12
-    maxiter: int = 40
-    mutation: tuple[float, float] = (0.5, 1.0)
-    recombination: float = 0.7
 
 
 def de_population(

@@ -1,13 +1,18 @@
-"""Rotation helpers (numpy) shared by the stages and the viewer."""
+"""Rotation helpers (numpy) shared by the stages and the viewer.
+
+Euler angles are scipy's: ZYX intrinsic, ``R = Rz(yaw) Ry(pitch) Rx(roll)``, the
+hand base's parametrisation in stage 2.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["rotation_about", "rotation_between", "skew"]
+__all__ = ["pose_from_zyx", "rotation_about", "rotation_between", "skew", "zyx_from_matrix"]
 
 
 def skew(v: FloatArray) -> FloatArray:
@@ -39,3 +44,16 @@ def rotation_between(a: FloatArray, b: FloatArray) -> FloatArray:
         perp = np.cross(A[m], [1.0, 0, 0] if abs(A[m, 0]) < 0.9 else [0, 1.0, 0])
         R[m] = rotation_about(perp / np.linalg.norm(perp), -1.0, 0.0)
     return np.asarray(R[0] if single else R)
+
+
+def zyx_from_matrix(R: FloatArray) -> FloatArray:
+    """(yaw, pitch, roll) [rad] of rotation matrices (..., 3, 3), ``R = Rz Ry Rx``."""
+    return np.asarray(Rotation.from_matrix(np.asarray(R, float)).as_euler("ZYX"))
+
+
+def pose_from_zyx(position_m: FloatArray, zyx_rad: FloatArray) -> FloatArray:
+    """The 4x4 ``world_T_frame`` of a position [m] and ZYX angles (yaw, pitch, roll) [rad]."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("ZYX", np.asarray(zyx_rad, float)).as_matrix()
+    T[:3, 3] = np.asarray(position_m, float)
+    return T

@@ -49,7 +49,7 @@ def case_results():
     import json
 
     from graspopt import GraspSolver
-    from graspopt.cases import CASE_STUDIES, case_study
+    from graspopt.model.cases import CASE_STUDIES, case_study
 
     solver = GraspSolver()
     out = {}

@@ -12,7 +12,7 @@ import pytest
 
 from graspopt import ContactModel, GraspSolver, Task
 from graspopt.capability import CapabilitySolver
-from graspopt.cases import case_study
+from graspopt.model.cases import case_study
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,7 @@
-"""Contact models: cones, the polar form, the closed-form squeeze."""
+"""Contact models (numeric): cones, margins, the closed-form squeeze."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -19,29 +18,6 @@ MODELS = [
 def _random_normals(rng, m):
     n = rng.standard_normal((m, 3))
     return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-@pytest.mark.parametrize("model", MODELS, ids=lambda m: f"{m.kind}-{m.limit_surface}")
-def test_polar_form_lands_inside_the_cone_and_round_trips(model, rng):
-    m = 200
-    n = _random_normals(rng, m)
-    z = ca.SX.sym("z", model.n_polar)
-    nn = ca.SX.sym("n", 3)
-    f, t, _ = model.casadi_polar(z, nn, model.mu_eff, model.torsion_eff_m)
-    fun = ca.Function("w", [z, nn], [f, t])
-    for i in range(m):
-        zi = np.concatenate([[rng.uniform(0, 3)], rng.standard_normal(model.n_polar - 1)])[: model.n_polar]
-        if model.n_polar > 1:
-            v = zi[1:4] - (zi[1:4] @ n[i]) * n[i]
-            zi[1:4] = v / max(1.0, np.linalg.norm(v) * 1.01) * rng.uniform(0, 1)
-            if model.n_polar == 5:
-                zi[4] = rng.uniform(-1, 1) * np.sqrt(max(0.0, 1 - zi[1:4] @ zi[1:4]))
-        fi, ti = fun(zi, n[i])
-        fi, ti = np.asarray(fi).ravel(), float(ti)
-        assert model.cone_violation(fi, np.array(ti), n[i]) <= 1e-12
-        x = np.concatenate([fi, [ti]])[: model.n_vars] if model.n_vars > 1 else np.array([-fi @ n[i]])
-        back = model.to_polar(x, n[i], model.mu_eff, model.torsion_eff_m)
-        np.testing.assert_allclose(back[0], zi[0], atol=1e-12)
 
 
 @pytest.mark.parametrize("model", MODELS[1:], ids=lambda m: f"{m.kind}-{m.limit_surface}")

@@ -1,4 +1,4 @@
-"""Gripper loading and the symbolic kinematics against Pinocchio."""
+"""Gripper loading: the URDF through Pinocchio, fingertips, limits, and bad hands refused."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from graspopt import FrameNotFound, ProblemError, UnsupportedJoint, URDFError
-from graspopt.gripper import Gripper, base_transform, euler_zyx
-from graspopt.problem import GripperSpec
-from graspopt.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
+from graspopt.stage2.gripper import Gripper
+from graspopt.model import GripperSpec
+from graspopt.stage2.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "urdf" / "two_finger.urdf"
@@ -54,49 +54,6 @@ def test_scaled_gripper(tmp_path):
         two_finger_urdf(l2=-0.01)
 
 
-def test_symbolic_kinematics_match_pinocchio_at_random_configurations(gripper, rng):
-    ff = pin.buildModelFromUrdf(str(URDF), pin.JointModelFreeFlyer())
-    fd = ff.createData()
-    for _ in range(150):
-        base = np.concatenate([rng.uniform(-0.2, 0.2, 3), rng.uniform(-np.pi, np.pi, 3)])
-        q = rng.uniform(gripper.lower, gripper.upper)
-        T = base_transform(base)
-        qff = np.concatenate([T[:3, 3], pin.Quaternion(T[:3, :3]).coeffs(), q])
-        pin.computeJointJacobians(ff, fd, qff)
-        pin.framesForwardKinematics(ff, fd, qff)
-        P = np.asarray(gripper.fk_tips(base, q))
-        J = np.asarray(gripper.jacobians(base, q))
-        W = rng.standard_normal((6, 2))
-        tau = np.asarray(gripper.torques(base, q, W)).ravel()
-        tau_ref = np.zeros(6)
-        for i, name in enumerate(TIPS):
-            fid = ff.getFrameId(name)
-            np.testing.assert_allclose(P[:, i], fd.oMf[fid].translation, atol=1e-12)
-            Jref = pin.getFrameJacobian(ff, fd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, 6:]
-            np.testing.assert_allclose(J[:, 6 * i : 6 * i + 6], Jref, atol=1e-12)
-            tau_ref += Jref.T @ W[:, i]
-        np.testing.assert_allclose(tau, tau_ref, atol=1e-12)
-
-
-def test_collision_samples_move_with_their_links(gripper, rng):
-    base = np.array([0.01, -0.02, 0.03, 0.3, -0.2, 0.1])
-    q = rng.uniform(gripper.lower, gripper.upper)
-    S = np.asarray(gripper.sample_points(base, q)).T
-    T = base_transform(base)
-    data = gripper.model.createData()
-    pin.forwardKinematics(gripper.model, data, q)
-    for s, p in zip(gripper.samples, S, strict=True):
-        ref = T[:3, :3] @ data.oMi[s.joint].act(s.point_m) + T[:3, 3]
-        np.testing.assert_allclose(p, ref, atol=1e-12)
-
-
-def test_euler_round_trip(rng):
-    for _ in range(50):
-        a = (rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3))
-        T = base_transform([0, 0, 0, *a])
-        np.testing.assert_allclose(base_transform([0, 0, 0, *euler_zyx(T[:3, :3])]), T, atol=1e-12)
-
-
 def test_missing_and_broken_urdf(tmp_path):
     with pytest.raises(URDFError, match="does not exist"):
         Gripper(tmp_path / "nope.urdf", TIPS)
@@ -128,3 +85,22 @@ def test_mimic_and_continuous_joints_are_refused(tmp_path):
     (tmp_path / "c.urdf").write_text(cont)
     with pytest.raises(UnsupportedJoint, match="finger_1_joint_1"):
         Gripper(tmp_path / "c.urdf", TIPS)
+
+
+def test_mimic_detection_reads_the_xml_not_a_pattern(tmp_path):
+    """Single quotes are found, a commented-out mimic is no joint."""
+    text = URDF.read_text()
+    quoted = text.replace(
+        '<joint name="finger_2_joint_3" type="revolute">',
+        "<joint name='finger_2_joint_3' type='revolute'>\n    <mimic joint='finger_1_joint_3'/>",
+    )
+    (tmp_path / "q.urdf").write_text(quoted)
+    with pytest.raises(UnsupportedJoint) as exc:
+        Gripper(tmp_path / "q.urdf", TIPS)
+    assert exc.value.joints == ["finger_2_joint_3"]
+    commented = text.replace(
+        '<joint name="finger_2_joint_3" type="revolute">',
+        '<joint name="finger_2_joint_3" type="revolute">\n    <!-- <mimic joint="finger_1_joint_3"/> -->',
+    )
+    (tmp_path / "c.urdf").write_text(commented)
+    assert Gripper(tmp_path / "c.urdf", TIPS).nq == 6

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from graspopt import Box, Cylinder, Ellipsoid, ProblemError, Sphere, Superquadric, make_shape
+from graspopt.objects.symbolic import symbolic
 from graspopt.objects import SmoothShape
 
 SHAPES = [
@@ -22,7 +23,7 @@ def _casadi_maps(shape):
     p = ca.SX.sym("p", 3)
     sp = ca.SX.sym("sp", len(shape.unit_params()))
     pp = ca.SX.sym("pp", shape.n_patch_params)
-    eq, ineq, n = type(shape).casadi_surface(p, sp, pp)
+    eq, ineq, n = symbolic(shape).surface(p, sp, pp)
     return ca.Function("m", [p, sp, pp], [eq, ineq, n])
 
 
@@ -110,7 +111,7 @@ def test_bad_sizes_name_the_field(kind, size, field):
 def test_casadi_signed_distance_matches_numpy(shape, rng):
     p = ca.SX.sym("p", 3)
     sp = ca.SX.sym("sp", len(shape.unit_params()))
-    f = ca.Function("sd", [p, sp], [type(shape).casadi_signed_distance(p, sp)])
+    f = ca.Function("sd", [p, sp], [symbolic(shape).signed_distance(p, sp)])
     L = shape.characteristic_length
     pts = rng.uniform(-2 * L, 2 * L, (300, 3))
     num = shape.signed_distance(pts)

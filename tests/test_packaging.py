@@ -44,7 +44,7 @@ def test_installed_copy_finds_its_gripper_from_another_folder(wheel, tmp_path):
         timeout=600,
     )
     code = (
-        "import graspopt, pathlib; from graspopt.problem import GripperSpec; from graspopt.gripper import Gripper;"
+        "import graspopt, pathlib; from graspopt.model import GripperSpec; from graspopt.stage2.gripper import Gripper;"
         "p = GripperSpec().urdf_path; print(graspopt.__file__); print(p); Gripper(p, GripperSpec().fingertips)"
     )
     env = {**os.environ, "PYTHONPATH": str(target)}

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from graspopt import GraspSolver, Problem
-from graspopt.cases import case_study
+from graspopt.model.cases import case_study
 from graspopt.objects import make_shape
 
 PROBLEMS = {
@@ -178,7 +178,7 @@ def test_no_random_posture_start_beats_the_answer(solver, results, name):
 
 def test_a_urdf_of_your_own(tmp_path, solver):
     """Any URDF through the problem file: the paper's hand scaled up grasps a bigger sphere."""
-    from graspopt.two_finger import two_finger_urdf
+    from graspopt.stage2.two_finger import two_finger_urdf
 
     (tmp_path / "big_hand.urdf").write_text(two_finger_urdf(0.06, 0.04, 0.03, link_radius=0.005, name="big_hand"))
     (tmp_path / "p.toml").write_text(

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from graspopt import Problem, ProblemError, load_problem
-from graspopt.cases import CASE_STUDIES, case_study
+from graspopt.model.cases import CASE_STUDIES, case_study
 
 BAD_DIR = Path(__file__).parent / "bad_problems"
 #: files whose gripper is bad: the problem loads, the gripper does not (tests/test_cli.py)

@@ -25,7 +25,7 @@ from graspopt import (
     Task,
     make_shape,
 )
-from graspopt.quality import force_closure
+from graspopt.checks.quality import force_closure
 
 SYN = ContactSynthesizer()
 SOLVER = GraspSolver()

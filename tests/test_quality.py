@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from graspopt import ContactModel
-from graspopt.quality import ferrari_canny, force_closure, grasp_matrix
+from graspopt.checks.quality import ferrari_canny, force_closure, grasp_matrix
 
 SOFT = ContactModel("soft", mu=0.5, torsion_m=0.005)
 HARD = ContactModel("hard", mu=0.5)

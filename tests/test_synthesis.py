@@ -8,8 +8,9 @@ from conftest import CASE1, CASE2, PAPER_MASS_KG
 from reference import convex_forces
 
 from graspopt import Box, ContactModel, Cylinder, Ellipsoid, Sphere, Stage1Options, Task
-from graspopt.quality import force_closure
-from graspopt.synthesis import ContactSynthesizer
+from graspopt.checks.quality import force_closure
+from graspopt.stage1 import ContactSynthesizer
+from graspopt.stage1.cones import n_polar
 
 SOFT = ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.25)
 CASES = {
@@ -91,8 +92,8 @@ def test_no_random_start_beats_the_answer(results, synthesizer, name, rng):
     converged = 0
     for _ in range(200):
         pts, patches = shape.sample(rng.random((n, shape.coord_dim)))
-        z = np.concatenate([rng.uniform(0, 2, (n, 1)), rng.uniform(-0.5, 0.5, (n, model.n_polar - 1))], axis=1)[
-            :, : model.n_polar
+        z = np.concatenate([rng.uniform(0, 2, (n, 1)), rng.uniform(-0.5, 0.5, (n, n_polar(model) - 1))], axis=1)[
+            :, : n_polar(model)
         ]
         lam = rng.uniform(-1, 1, (n, model.n_vars))
         p = nlp.parameters(shape, w_hat, model, opts.min_contact_distance_m, patches)

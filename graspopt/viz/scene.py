@@ -17,36 +17,29 @@ so the page opens offline in any browser. Needs the ``viz`` extra
 
 from __future__ import annotations
 
-import base64
-import html
-import json
 import logging
 import math
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import GraspoptError
-from .gripper import Gripper
-from .objects import Box, Cylinder, Ellipsoid, Shape, SmoothShape, Sphere
-from .result import GraspResult
-from .rotations import rotation_between
+from ..errors import GraspoptError
+from ..objects.shapes import Box, Cylinder, Ellipsoid, Shape, SmoothShape, Sphere
+from ..results.grasp import GraspResult
+from ..rotations import rotation_between
+from ..stage2.gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
     "ROOT",
     "build_scene",
-    "empty_scene_html",
-    "find_chromium",
     "force_scale_m_per_N",
-    "scene_html",
-    "screenshot",
+    "meshcat_module",
+    "round_down",
     "view",
-    "write_html",
+    "white_background",
 ]
 
 log = logging.getLogger(__name__)
@@ -61,8 +54,7 @@ CONE_COLOR = 0x1F77B4
 TORSION_COLOR = 0x2CA02C
 SCALE_COLOR = 0x222222
 
-
-def _meshcat() -> Any:
+def meshcat_module() -> Any:
     try:
         import meshcat
         import meshcat.geometry
@@ -88,11 +80,11 @@ def force_scale_m_per_N(result: GraspResult) -> float:
     c = result.contacts
     L = result.problem.object.characteristic_length
     fmax = float(np.linalg.norm(c.forces_N, axis=1).max()) if c is not None and c.n_contacts else 1.0
-    return _round_down(0.8 * L / max(fmax, 1e-9))
+    return round_down(0.8 * L / max(fmax, 1e-9))
 
 
 def _arrow(vis: Any, tail: FloatArray, head: FloatArray, radius: float, color: int) -> None:
-    mc = _meshcat()
+    mc = meshcat_module()
     g = mc.geometry
     d = head - tail
     length = float(np.linalg.norm(d))
@@ -110,7 +102,7 @@ def _arrow(vis: Any, tail: FloatArray, head: FloatArray, radius: float, color: i
 
 
 def _object_geometry(shape: Shape) -> tuple[Any, FloatArray]:
-    g = _meshcat().geometry
+    g = meshcat_module().geometry
     if isinstance(shape, Sphere):
         return g.Sphere(shape.radius_m), np.eye(4)
     if isinstance(shape, Box):
@@ -152,13 +144,13 @@ def build_scene(
     Returns:
         Facts about the scene: ``scale_m_per_N``, ``postures`` (node names).
     """
-    mc = _meshcat()
+    mc = meshcat_module()
     g, tf = mc.geometry, mc.transformations
     shape = result.problem.object
     L = shape.characteristic_length
     root = vis[ROOT]
     root.delete()
-    _white_background(vis)
+    white_background(vis)
     geom, T = _object_geometry(shape)
     root["object"].set_object(geom, g.MeshLambertMaterial(color=OBJECT_COLOR, opacity=0.4, transparent=True))
     root["object"].set_transform(T)
@@ -194,7 +186,7 @@ def build_scene(
                 _arrow(node["torsion_head"], prev - (tip - prev) * 3, tip, 0.015 * L, TORSION_COLOR)
         # the scale arrow: a round number of newtons
         fmax = float(np.linalg.norm(c.forces_N, axis=1).max()) if c.n_contacts else 1.0
-        newtons = _round_down(fmax)
+        newtons = round_down(fmax)
         origin = np.array([-1.6 * L, -1.6 * L, -1.3 * L])
         _arrow(
             root["legend"][f"scale_{newtons:g}_N"],
@@ -227,7 +219,7 @@ def build_scene(
             viz = MeshcatVisualizer(gripper.model, gripper.geometry, visual)
             viz.initViewer(viewer=vis, loadModel=False)
             viz.loadViewerModel(rootNodeName=name)
-            viz.display(np.array([post.joints[j] for j in gripper.joint_names]))
+            viz.display(post.q)
             vis[name].set_transform(post.base_transform)
             vis[name].set_property("visible", k == 0)
             names.append(name)
@@ -248,14 +240,14 @@ def build_scene(
     return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
 
 
-def _white_background(vis: Any) -> None:
+def white_background(vis: Any) -> None:
     vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
     vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
 
 
-def _round_down(x: float) -> float:
+def round_down(x: float) -> float:
     """The largest of 1, 2, 5 x 10^k not above ``x``."""
     if x <= 0:
         return 1.0
@@ -266,221 +258,10 @@ def _round_down(x: float) -> float:
     return 10.0**k  # pragma: no cover
 
 
-class _Node:
-    __slots__ = ("children", "object", "properties", "transform")
-
-    def __init__(self) -> None:
-        self.object: bytes | None = None
-        self.transform: bytes | None = None
-        self.properties: list[bytes] = []
-        self.children: dict[str, _Node] = {}
-
-    def find(self, path: list[str]) -> _Node:
-        node = self
-        for part in path:
-            node = node.children.setdefault(part, _Node())
-        return node
-
-    def walk(self) -> Iterator[_Node]:
-        yield self
-        for child in self.children.values():
-            yield from child.walk()
-
-
-class _RecordingWindow:
-    """Stands in for Meshcat's server: keeps the scene tree the commands build."""
-
-    def __init__(self) -> None:
-        self.tree = _Node()
-
-    def send(self, command: Any) -> None:
-        import umsgpack
-
-        data = command.lower()
-        path = [p for p in data["path"].split("/") if p]
-        packed = umsgpack.packb(data)
-        kind = data["type"]
-        if kind == "set_object":
-            node = self.tree.find(path)
-            node.object, node.properties = packed, []
-        elif kind == "set_transform":
-            self.tree.find(path).transform = packed
-        elif kind == "set_property":
-            self.tree.find(path).properties.append(packed)
-        elif kind == "delete":
-            if path:
-                self.tree.find(path[:-1]).children.pop(path[-1], None)
-            else:
-                self.tree = _Node()
-
-    def commands(self) -> list[bytes]:
-        out: list[bytes] = []
-        for node in self.tree.walk():
-            if node.object is not None:
-                out.append(node.object)
-            out.extend(node.properties)
-            if node.transform is not None:
-                out.append(node.transform)
-        return out
-
-
-_PAGE = """<!DOCTYPE html>
-<html>
-<head><meta charset="utf-8"><title>{title}</title>
-<style>
-body {{ margin: 0; font-family: sans-serif; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#graspopt-legend {{ position: absolute; left: 12px; bottom: 12px; background: rgba(255,255,255,0.9);
-  border: 1px solid #bbb; border-radius: 4px; padding: 8px 10px; font-size: 13px; max-width: 46em; }}
-#graspopt-legend button {{ margin: 4px 4px 0 0; }}
-</style></head>
-<body>
-<div id="meshcat-pane"></div>
-<div id="graspopt-legend">{legend}</div>
-<script>{viewer_js}</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var graspoptCommands = {commands};
-graspoptCommands.forEach(function (b64) {{
-  var raw = atob(b64), bytes = new Uint8Array(raw.length);
-  for (var i = 0; i < raw.length; i++) {{ bytes[i] = raw.charCodeAt(i); }}
-  viewer.handle_command_bytearray(bytes);
-}});
-function graspoptShowPosture(k, n) {{
-  for (var i = 0; i < n; i++) {{
-    viewer.set_property(["{root}", "postures", "posture_" + i], "visible", k < 0 || i === k);
-  }}
-}}
-</script>
-</body>
-</html>
-"""
-
-
-def scene_html(
-    result: GraspResult, gripper: Gripper | None = None, title: str = "graspopt", profile: tuple[Any, ...] | None = None
-) -> str:
-    """A standalone HTML page of ``result`` (opens offline in any browser); see :func:`build_scene`."""
-    window = _RecordingWindow()
-    vis = _meshcat().Visualizer(window=window)
-    info = build_scene(vis, result, gripper, profile)
-    c = result.contacts
-    lines = [f"<b>{html.escape(title)}</b> &mdash; status <b>{html.escape(result.status)}</b>"]
-    if c is not None:
-        fmax = float(np.linalg.norm(c.forces_N, axis=1).max()) if c.n_contacts else 1.0
-        lines.append(
-            f"force arrows: 1 N = {info['scale_m_per_N'] * 1e3:g} mm (the black arrow is {_round_down(fmax):g} N); "
-            f"red: contacts and forces on the object, blue: friction cones, green: torsion"
-        )
-    if profile is not None:
-        lines.append(
-            f"purple: capability profile, {1.5 * result.problem.object.characteristic_length * 1e3:.3g} mm from the "
-            f"centre = {1.5 * result.problem.object.characteristic_length / info['profile_m_per_N']:.3g} N"
-        )
-    n = len(info["postures"])
-    if n:
-        best = result.postures[0]
-        lines.append(f"best posture: max |tau| = {best.max_abs_torque:.4f} N m")
-        buttons = "".join(
-            f'<button onclick="graspoptShowPosture({k}, {n})">posture {k} ({result.postures[k].max_abs_torque:.4f} N m)'
-            "</button>"
-            for k in range(n)
-        )
-        lines.append(buttons + f'<button onclick="graspoptShowPosture(-1, {n})">all</button>')
-    return _page(window, title, "<br>".join(lines))
-
-
-def _page(window: _RecordingWindow, title: str, legend: str) -> str:
-    """The standalone page: Meshcat's viewer script, the recorded commands and the legend."""
-    viewer_js = (Path(_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
-    commands = json.dumps([base64.b64encode(b).decode("ascii") for b in window.commands()])
-    return _PAGE.format(
-        title=html.escape(title),
-        legend=legend,
-        viewer_js=viewer_js.replace("</script>", "<\\/script>"),
-        commands=commands,
-        root=ROOT,
-    )
-
-
-def write_html(
-    result: GraspResult,
-    path: str | Path,
-    gripper: Gripper | None = None,
-    title: str = "graspopt",
-    profile: tuple[Any, ...] | None = None,
-) -> Path:
-    """Write :func:`scene_html` to ``path``; returns the path."""
-    out = Path(path)
-    out.write_text(scene_html(result, gripper, title, profile), encoding="utf-8")
-    return out
-
-
 def view(result: GraspResult, gripper: Gripper | None = None) -> Any:
     """Open a live Meshcat viewer showing ``result``; returns the visualizer (its ``url()``)."""
-    mc = _meshcat()
+    mc = meshcat_module()
     vis = mc.Visualizer()
     build_scene(vis, result, gripper)
     log.info("Meshcat viewer at %s", vis.url())
     return vis
-
-
-def empty_scene_html() -> str:
-    """A standalone page with Meshcat's viewer and nothing in the scene (a reference)."""
-    window = _RecordingWindow()
-    _white_background(_meshcat().Visualizer(window=window))
-    return _page(window, "empty", "")
-
-
-#: the headless Chromium flags that render Meshcat's WebGL in software
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--virtual-time-budget=5000",
-)
-
-
-def find_chromium() -> str | None:
-    """The path of a Chromium (or Chrome) executable, if there is one."""
-    import shutil
-
-    for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
-def screenshot(page: str | Path, png: str | Path, size: tuple[int, int] = (1024, 768), timeout_s: float = 120) -> Path:
-    """Render a standalone page to PNG with headless Chromium.
-
-    Raises:
-        GraspoptError: no Chromium on this machine, or it failed.
-    """
-    import subprocess
-    import tempfile
-
-    exe = find_chromium()
-    if exe is None:
-        raise GraspoptError("no Chromium found (Debian: apt-get install chromium)")
-    out = Path(png).resolve()
-    with tempfile.TemporaryDirectory() as profile:
-        cmd = [
-            exe,
-            *CHROMIUM_FLAGS,
-            f"--user-data-dir={profile}",
-            f"--screenshot={out}",
-            f"--window-size={size[0]},{size[1]}",
-            Path(page).resolve().as_uri(),
-        ]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
-    if r.returncode != 0 or not out.is_file():
-        raise GraspoptError(f"Chromium could not render {page}: exit {r.returncode}")
-    return out

@@ -11,8 +11,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import ContactModel
-from .objects import Shape
+from ..model.contact import ContactModel
+from ..objects.shapes import Shape
 from .quality import force_closure
 
 FloatArray = NDArray[np.float64]

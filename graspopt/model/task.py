@@ -6,32 +6,18 @@ world frame, together with its weight ``m * g``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ProblemError
+from ..errors import ProblemError
+from .validate import vector
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Task", "vector_field"]
-
-
-def vector_field(name: str, value: Any, n: int = 3) -> FloatArray:
-    """Validate a list of ``n`` finite numbers named ``name``; return it as an array."""
-    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != n:
-        raise ProblemError(name, f"expected a list of {n} numbers, got {value!r}")
-    out = []
-    for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise ProblemError(f"{name}[{i}]", f"expected a number, got {v!r}")
-        if not math.isfinite(float(v)):
-            raise ProblemError(f"{name}[{i}]", f"expected a finite number, got {v!r}")
-        out.append(float(v))
-    return np.array(out)
+__all__ = ["Task"]
 
 
 @dataclass(frozen=True)
@@ -53,13 +39,13 @@ class Task:
     maximize_force: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "force_N", vector_field("task.force", self.force_N))
-        object.__setattr__(self, "moment_Nm", vector_field("task.moment", self.moment_Nm))
-        object.__setattr__(self, "gravity_mps2", vector_field("task.gravity", self.gravity_mps2))
+        object.__setattr__(self, "force_N", vector("task.force", self.force_N))
+        object.__setattr__(self, "moment_Nm", vector("task.moment", self.moment_Nm))
+        object.__setattr__(self, "gravity_mps2", vector("task.gravity", self.gravity_mps2))
         if self.maximize_force is not None:
-            d = vector_field("task.maximize_force", self.maximize_force)
+            d = vector("task.maximize_force", self.maximize_force)
             if np.linalg.norm(d) == 0.0:
-                raise ProblemError("task.maximize_force", "expected a non-zero direction, got [0, 0, 0]")
+                raise ProblemError("task.maximize_force", "expected a non-zero direction, got [0, 0, 0]", value=d.tolist())
             object.__setattr__(self, "maximize_force", d / np.linalg.norm(d))
 
     def external_wrench(self, mass_kg: float) -> FloatArray:

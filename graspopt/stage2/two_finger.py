@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from .errors import ProblemError
+from ..errors import ProblemError
 
 __all__ = ["PAPER_DIMENSIONS_M", "two_finger_urdf"]
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..errors import ProblemError
 from .problem import Problem
 
 __all__ = ["CASE_STUDIES", "case_study"]
@@ -30,5 +31,7 @@ CASE_STUDIES: dict[str, tuple[str, dict[str, Any]]] = {
 def case_study(name: str, **solve: Any) -> Problem:
     """The problem of case study ``name`` (a key of :data:`CASE_STUDIES`)."""
     if name not in CASE_STUDIES:
-        raise KeyError(f"unknown case study {name!r}; known: {', '.join(CASE_STUDIES)}")
+        raise ProblemError(
+            "case", f"unknown case study {name!r}; known: {', '.join(CASE_STUDIES)}", value=name, allowed=tuple(CASE_STUDIES)
+        )
     return Problem.from_dict({**_BASE, "task": CASE_STUDIES[name][1], "solve": dict(solve)})

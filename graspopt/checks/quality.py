@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
-from .contacts import ContactModel
+from ..errors import ProblemError
+from ..model.contact import ContactModel
 
 FloatArray = NDArray[np.float64]
 
@@ -148,7 +149,7 @@ def ferrari_canny(
     from scipy.spatial import ConvexHull, QhullError
 
     if norm not in ("L1", "Linf"):
-        raise ValueError(f"norm must be 'L1' or 'Linf', got {norm!r}")
+        raise ProblemError("norm", f"expected 'L1' or 'Linf', got {norm!r}", value=norm, allowed=("L1", "Linf"))
     n = len(points_m)
     per = 2 if model.effective_kind == "soft" else 1
     if norm == "Linf" and model.effective_kind != "frictionless":

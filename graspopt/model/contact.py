@@ -11,29 +11,21 @@ i.e. the pure moment ``m_i = t_i n_i``. The normal component is
 * ``soft``: the hard cone and ``|t| <= gamma f_n`` (``limit_surface="decoupled"``),
   or the elliptic limit surface ``||(f_t/mu, t/gamma)|| <= f_n``.
 
-Cones are exact second-order cones. In the optimiser the internal forces of
-the force-closure test use the smooth form ``mu^2 f_n^2 - ||f_t||^2 >= 0`` with
-``f_n >= 1``. The applied forces use the same cone in polar form,
-``f = f_n (-n + mu v)`` with ``v . n = 0``, ``||v||^2 <= 1`` (and the torsion
-``t = gamma f_n tau``, ``|tau| <= 1``, or ``||v||^2 + tau^2 <= 1`` for the elliptic
-limit surface): exact, and regular at the apex, where a least-force optimum
-often puts a contact that carries no load and where the squared form loses its
-constraint qualification (IPOPT then stops with cone errors of
-``sqrt(tol)`` ~ 1e-5 N).
+Cones are exact second-order cones; this module is the numeric model (plain
+numpy). How the optimisers pose the cones in CasADi is
+:mod:`graspopt.stage1.cones`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ProblemError
-from .rotations import skew
+from ..rotations import skew
+from .validate import choice, number
 
 FloatArray = NDArray[np.float64]
 
@@ -41,15 +33,6 @@ __all__ = ["LIMIT_SURFACES", "MODELS", "ContactModel"]
 
 MODELS = ("frictionless", "hard", "soft")
 LIMIT_SURFACES = ("decoupled", "elliptic")
-
-
-def _number(field: str, value: Any, low: float, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ProblemError(field, f"expected a number {what}, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < low:
-        raise ProblemError(field, f"expected a finite number {what}, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -72,16 +55,11 @@ class ContactModel:
     limit_surface: str = "decoupled"
 
     def __post_init__(self) -> None:
-        if self.kind not in MODELS:
-            raise ProblemError("contact.model", f"unknown contact model {self.kind!r}; allowed: {', '.join(MODELS)}")
-        if self.limit_surface not in LIMIT_SURFACES:
-            raise ProblemError(
-                "contact.limit_surface",
-                f"unknown limit surface {self.limit_surface!r}; allowed: {', '.join(LIMIT_SURFACES)}",
-            )
-        object.__setattr__(self, "mu", _number("contact.mu", self.mu, 0.0, ">= 0"))
-        object.__setattr__(self, "torsion_m", _number("contact.torsion", self.torsion_m, 0.0, ">= 0 in [m]"))
-        object.__setattr__(self, "safety", _number("contact.safety", self.safety, 1.0, ">= 1"))
+        choice("contact.model", self.kind, MODELS)
+        choice("contact.limit_surface", self.limit_surface, LIMIT_SURFACES)
+        object.__setattr__(self, "mu", number("contact.mu", self.mu, 0.0, ">= 0"))
+        object.__setattr__(self, "torsion_m", number("contact.torsion", self.torsion_m, 0.0, ">= 0 in [m]"))
+        object.__setattr__(self, "safety", number("contact.safety", self.safety, 1.0, ">= 1"))
 
     # -- effective model -------------------------------------------------------
     @property
@@ -252,80 +230,3 @@ class ContactModel:
             tu = np.abs(torsion) / (self.torsion_m * np.maximum(fn, 1e-300))
             use = np.hypot(use, tu) if self.limit_surface == "elliptic" else np.maximum(use, tu)
         return np.where(fn > 0, 1.0 - use, -1.0)
-
-    # -- symbolic ----------------------------------------------------------------
-    def casadi_wrench(self, x: ca.SX, normal: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Contact variables -> (force 3x1, torsion scalar) as CasADi expressions."""
-        if self.effective_kind == "frictionless":
-            return -x[0] * normal, ca.SX(0)
-        return x[0:3], (x[3] if self.effective_kind == "soft" else ca.SX(0))
-
-    @property
-    def n_polar(self) -> int:
-        """Optimiser variables per applied contact wrench in polar form.
-
-        1 (f_n), 4 (f_n, v) or 5 (f_n, v, tau).
-        """
-        return {"frictionless": 1, "hard": 4, "soft": 5}[self.effective_kind]
-
-    def casadi_polar(
-        self, z: ca.SX, normal: ca.SX, mu: ca.SX, gamma: ca.SX
-    ) -> tuple[ca.SX, ca.SX, list[tuple[ca.SX, float, float]]]:
-        """Applied wrench from polar variables ``z = (f_n, v, tau)``.
-
-        Returns:
-            ``(force, torsion, constraints)``, each constraint ``(expr, lo, hi)``.
-        """
-        fn = z[0]
-        cons: list[tuple[ca.SX, float, float]] = [(fn, 0.0, ca.inf)]
-        if self.effective_kind == "frictionless":
-            return -fn * normal, ca.SX(0), cons
-        v = z[1:4]
-        f = fn * (-normal + mu * v)
-        cons.append((ca.dot(v, normal), 0.0, 0.0))
-        if self.effective_kind == "hard":
-            cons.append((1.0 - ca.sumsqr(v), 0.0, ca.inf))
-            return f, ca.SX(0), cons
-        tau = z[4]
-        if self.limit_surface == "elliptic":
-            cons.append((1.0 - ca.sumsqr(v) - tau * tau, 0.0, ca.inf))
-        else:
-            cons.append((1.0 - ca.sumsqr(v), 0.0, ca.inf))
-            cons.append((tau, -1.0, 1.0))
-        return f, gamma * fn * tau, cons
-
-    def to_polar(self, x: FloatArray, normals: FloatArray, mu: float, gamma: float) -> FloatArray:
-        """Contact variables (..., n_vars) -> polar variables (..., n_polar).
-
-        Clipped into the cone: a start for the optimiser.
-        """
-        f, t = self.split(x, normals)
-        fn = np.maximum(-np.sum(f * normals, axis=-1), 0.0)
-        if self.effective_kind == "frictionless":
-            return fn[..., None]
-        safe = np.maximum(fn, 1e-12)
-        v = (f + fn[..., None] * normals) / (mu * safe[..., None])
-        nv = np.linalg.norm(v, axis=-1, keepdims=True)
-        v = np.where(nv > 1.0, v / np.maximum(nv, 1e-300), v)
-        parts = [fn[..., None], v]
-        if self.effective_kind == "soft":
-            parts.append(np.clip(t / (gamma * safe), -1.0, 1.0)[..., None])
-        return np.concatenate(parts, axis=-1)
-
-    def casadi_cone(self, x: ca.SX, normal: ca.SX, mu: ca.SX, gamma: ca.SX) -> list[ca.SX]:
-        """Cone constraints, each ``>= 0``, for contact variables ``x``.
-
-        ``mu`` and ``gamma`` are the (shrunk) coefficients, possibly parameters;
-        ``gamma`` is in the same length unit as the torsion variable's moment arm.
-        """
-        if self.effective_kind == "frictionless":
-            return [x[0]]
-        f = x[0:3]
-        fn = -ca.dot(normal, f)
-        ft2 = ca.sumsqr(f) - fn * fn
-        if self.effective_kind == "hard":
-            return [fn, mu * mu * fn * fn - ft2]
-        t = x[3]
-        if self.limit_surface == "elliptic":
-            return [fn, fn * fn - ft2 / (mu * mu) - t * t / (gamma * gamma)]
-        return [fn, mu * mu * fn * fn - ft2, gamma * fn - t, gamma * fn + t]

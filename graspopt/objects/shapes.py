@@ -3,12 +3,10 @@
 The object's frame is the world frame and its centre of mass is the origin.
 Every shape offers
 
-* a **surface map** for the optimiser, in CasADi SX, on *unit* coordinates
-  ``p_hat = p / L`` (``L`` = :attr:`Shape.characteristic_length`): an equality
-  ``eq(p_hat) = 0`` that puts the point on the surface, inequalities
-  ``ineq(p_hat) <= 0`` that keep it on its patch, and the outward normal;
-* the same maps numerically (plain numpy, vectorised over points), used to
-  seed, polish and independently verify solutions;
+* its surface maps numerically (plain numpy, vectorised over points), used to
+  seed, polish and independently verify solutions; their CasADi twins for the
+  optimisers (on unit coordinates ``p_hat = p / L``) are in
+  :mod:`graspopt.objects.symbolic`;
 * a signed distance (negative inside) and an inside test;
 * its mass and characteristic length ``L`` (largest semi-axis / half-extent).
 
@@ -25,11 +23,11 @@ import math
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ProblemError
+from ..errors import ProblemError
+from ..model.validate import positive, positive_vector
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -45,22 +43,6 @@ __all__ = [
     "Superquadric",
     "make_shape",
 ]
-
-
-def _positive(field: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise naming ``field`` if not finite and > 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ProblemError(field, f"expected a positive number in [m], got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v <= 0.0:
-        raise ProblemError(field, f"expected a finite number > 0, got {value!r}")
-    return v
-
-
-def _positive_vector(field: str, value: Any, n: int) -> FloatArray:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != n:
-        raise ProblemError(field, f"expected a list of {n} positive numbers, got {value!r}")
-    return np.array([_positive(f"{field}[{i}]", v) for i, v in enumerate(value)])
 
 
 def _unit_sphere_directions(u: FloatArray) -> FloatArray:
@@ -90,7 +72,7 @@ class Shape(ABC):
     normals_through_centre: ClassVar[bool] = False
 
     def __init__(self, mass_kg: float) -> None:
-        self.mass_kg = _positive("object.mass", mass_kg)
+        self.mass_kg = positive("object.mass", mass_kg, "[kg]")
 
     # -- description ---------------------------------------------------------
     @property
@@ -121,37 +103,12 @@ class Shape(ABC):
 
     # -- optimiser maps (CasADi) -----------------------------------------------
     @classmethod
-    @abstractmethod
-    def casadi_surface(cls, p_hat: ca.SX, shape_par: ca.SX, patch_par: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """Surface map on unit coordinates.
-
-        Args:
-            p_hat: 3x1 point divided by L.
-            shape_par: :meth:`unit_params` as a symbol.
-            patch_par: the patch's parameters (:meth:`patch_params`) as a symbol.
-
-        Returns:
-            ``(eq, ineq, normal)``: scalar ``eq = 0`` on the surface, vector
-            ``ineq <= 0`` on the patch, and the outward unit normal (exact on
-            the surface).
-        """
-
-    @classmethod
     def n_ineq(cls) -> int:
-        """Length of the ``ineq`` vector of :meth:`casadi_surface`."""
+        """Length of the ``ineq`` vector of the CasADi surface map (:mod:`graspopt.objects.symbolic`)."""
         return 0
 
-    @classmethod
-    @abstractmethod
-    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        """Signed distance on unit coordinates (CasADi).
-
-        The same estimate as :meth:`signed_distance`, divided by L; smoothed
-        only where exact forms have a kink (by 1e-9 L).
-        """
-
     def patch_params(self, patch: int) -> FloatArray:
-        """Parameters of patch ``patch`` for :meth:`casadi_surface` (unit lengths)."""
+        """Parameters of patch ``patch`` for the CasADi surface map (unit lengths)."""
         return np.zeros(0)
 
     # -- numeric maps (numpy) --------------------------------------------------
@@ -199,11 +156,6 @@ class SmoothShape(Shape):
 
     charts = ("cartesian", "spherical")
 
-    @classmethod
-    @abstractmethod
-    def casadi_h(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        """``H`` on unit coordinates (CasADi)."""
-
     @abstractmethod
     def h(self, points: FloatArray) -> FloatArray:
         """``H`` at points (M, 3) in [m] (numpy); 1 on the surface."""
@@ -211,30 +163,6 @@ class SmoothShape(Shape):
     @abstractmethod
     def grad_h(self, points: FloatArray) -> FloatArray:
         """Gradient of ``H`` (M, 3) in [1/m] (numpy)."""
-
-    @classmethod
-    def casadi_surface(cls, p_hat: ca.SX, shape_par: ca.SX, patch_par: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        # differentiate on fresh symbols: p_hat may be an expression (spherical chart)
-        p, sp = ca.SX.sym("p", 3), ca.SX.sym("sp", shape_par.numel())
-        h = cls.casadi_h(p, sp)
-        g = ca.gradient(h, p)
-        fun = ca.Function("surface", [p, sp], [h - 1.0, g / ca.norm_2(g)])
-        eq, normal = fun(p_hat, shape_par)
-        return eq, ca.SX(0, 1), normal
-
-    @classmethod
-    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        p, sp = ca.SX.sym("p", 3), ca.SX.sym("sp", shape_par.numel())
-        h = cls.casadi_h(p, sp)
-        fun = ca.Function("sdf", [p, sp], [(h - 1.0) / ca.norm_2(ca.gradient(h, p))])
-        return fun(p_hat, shape_par)
-
-    @classmethod
-    def casadi_spherical(cls, angles: ca.SX, shape_par: ca.SX) -> ca.SX:
-        """Unit-coordinate surface point at polar angle ``theta`` and azimuth ``phi``."""
-        theta, phi = angles[0], angles[1]
-        d = ca.vertcat(ca.sin(theta) * ca.cos(phi), ca.sin(theta) * ca.sin(phi), ca.cos(theta))
-        return d / cls.casadi_h(d, shape_par)
 
     def sample(self, u: FloatArray) -> tuple[FloatArray, IntArray]:
         d = _unit_sphere_directions(u)
@@ -282,7 +210,7 @@ class Sphere(SmoothShape):
 
     def __init__(self, radius_m: float, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radius_m = _positive("object.radius", radius_m)
+        self.radius_m = positive("object.radius", radius_m)
 
     @property
     def characteristic_length(self) -> float:
@@ -296,14 +224,6 @@ class Sphere(SmoothShape):
 
     def symmetry_axes(self) -> list[FloatArray] | None:
         return None
-
-    @classmethod
-    def casadi_h(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        return ca.norm_2(p_hat)
-
-    @classmethod
-    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        return ca.norm_2(p_hat) - 1.0
 
     def h(self, points: FloatArray) -> FloatArray:
         return np.linalg.norm(points, axis=1) / self.radius_m
@@ -327,8 +247,8 @@ class Superquadric(SmoothShape):
 
     def __init__(self, radii_m: Any, exponents: Any, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radii_m = _positive_vector("object.radii", radii_m, 3)
-        ex = _positive_vector("object.exponents", exponents, 2)
+        self.radii_m = positive_vector("object.radii", radii_m, 3)
+        ex = positive_vector("object.exponents", exponents, 2)
         for i, e in enumerate(ex):
             if not 0.1 <= e <= 1.0:
                 raise ProblemError(
@@ -349,13 +269,6 @@ class Superquadric(SmoothShape):
     def symmetry_axes(self) -> list[FloatArray] | None:
         a, b, _ = self.radii_m
         return [np.array([0.0, 0.0, 1.0])] if math.isclose(a, b) and self.exponents[1] == 1.0 else []
-
-    @classmethod
-    def casadi_h(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        a, b, c, e1, e2 = (shape_par[i] for i in range(5))
-        xy = ca.power((p_hat[0] / a) ** 2, 1.0 / e2) + ca.power((p_hat[1] / b) ** 2, 1.0 / e2)
-        f = ca.power(xy, e2 / e1) + ca.power((p_hat[2] / c) ** 2, 1.0 / e1)
-        return ca.power(f, e1 / 2.0)
 
     def _f_parts(self, points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         e1, e2 = self.exponents
@@ -413,10 +326,6 @@ class Ellipsoid(Superquadric):
                 axes.append(np.eye(3)[k])
         return axes
 
-    @classmethod
-    def casadi_h(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        return ca.norm_2(p_hat / shape_par[0:3])
-
     def h(self, points: FloatArray) -> FloatArray:
         return np.asarray(np.linalg.norm(points / self.radii_m, axis=1))
 
@@ -440,7 +349,7 @@ class Box(Shape):
 
     def __init__(self, size_m: Any, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.size_m = _positive_vector("object.size", size_m, 3)
+        self.size_m = positive_vector("object.size", size_m, 3)
         self.half_m = self.size_m / 2.0
 
     @property
@@ -452,13 +361,6 @@ class Box(Shape):
 
     def unit_params(self) -> FloatArray:
         return np.asarray(self.half_m / self.characteristic_length)
-
-    @classmethod
-    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        eps = 1e-9
-        q = ca.fabs(p_hat) - shape_par[0:3]
-        outside = ca.sqrt(ca.sumsqr(ca.fmax(q, 0.0)) + eps * eps) - eps
-        return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0.0)
 
     def symmetry_axes(self) -> list[FloatArray] | None:
         return []
@@ -478,13 +380,6 @@ class Box(Shape):
         return np.concatenate(
             [sign * eye[axis], [self.half_m[axis] / L], eye[i1], [self.half_m[i1] / L], eye[i2], [self.half_m[i2] / L]]
         )
-
-    @classmethod
-    def casadi_surface(cls, p_hat: ca.SX, shape_par: ca.SX, patch_par: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        n, d = patch_par[0:3], patch_par[3]
-        t1, e1, t2, e2 = patch_par[4:7], patch_par[7], patch_par[8:11], patch_par[11]
-        u1, u2 = ca.dot(t1, p_hat), ca.dot(t2, p_hat)
-        return ca.dot(n, p_hat) - d, ca.vertcat(u1 - e1, -u1 - e1, u2 - e2, -u2 - e2), n
 
     def sample(self, u: FloatArray) -> tuple[FloatArray, IntArray]:
         patches = np.minimum((u[:, 0] * 6).astype(np.int64), 5)
@@ -540,8 +435,8 @@ class Cylinder(Shape):
 
     def __init__(self, radius_m: float, height_m: float, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radius_m = _positive("object.radius", radius_m)
-        self.height_m = _positive("object.height", height_m)
+        self.radius_m = positive("object.radius", radius_m)
+        self.height_m = positive("object.height", height_m)
 
     @property
     def characteristic_length(self) -> float:
@@ -561,28 +456,8 @@ class Cylinder(Shape):
     def n_ineq(cls) -> int:
         return 2
 
-    @classmethod
-    def casadi_signed_distance(cls, p_hat: ca.SX, shape_par: ca.SX) -> ca.SX:
-        eps = 1e-9
-        r, hh = shape_par[0], shape_par[1]
-        d0 = ca.sqrt(p_hat[0] ** 2 + p_hat[1] ** 2 + eps * eps) - r
-        d1 = ca.fabs(p_hat[2]) - hh
-        outside = ca.sqrt(ca.fmax(d0, 0.0) ** 2 + ca.fmax(d1, 0.0) ** 2 + eps * eps) - eps
-        return outside + ca.fmin(ca.fmax(d0, d1), 0.0)
-
     def patch_params(self, patch: int) -> FloatArray:
         return np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, -1.0]][int(patch)])
-
-    @classmethod
-    def casadi_surface(cls, p_hat: ca.SX, shape_par: ca.SX, patch_par: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        r, hh = shape_par[0], shape_par[1]
-        w_side, w_cap, sign = patch_par[0], patch_par[1], patch_par[2]
-        x, y, z = p_hat[0], p_hat[1], p_hat[2]
-        rho2 = (x * x + y * y) / (r * r)
-        eq = w_side * (rho2 - 1.0) + w_cap * (sign * z / hh - 1.0)
-        ineq = ca.vertcat(w_side * (z - hh) + w_cap * (rho2 - 1.0), w_side * (-z - hh) - w_cap)
-        normal = w_side * ca.vertcat(x / r, y / r, 0.0) + w_cap * ca.vertcat(0.0, 0.0, sign)
-        return eq, ineq, normal
 
     def sample(self, u: FloatArray) -> tuple[FloatArray, IntArray]:
         r, hh = self.radius_m, self.height_m / 2.0

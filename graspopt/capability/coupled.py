@@ -1,0 +1,277 @@
+"""Capability synthesis: contacts, forces and posture chosen together to maximise the force held.
+
+The literal reading of the paper's case 1 (``task.maximize_force = d``): the
+largest external force along ``d`` the grasp holds on top of the task, with
+the contacts, the forces and the posture all free. One CasADi NLP of (gripper,
+object kind, contact model, stability), built once: the stage-1 constraints
+(:func:`graspopt.stage1.nlp.contact_block`) with the external wrench
+``w0 + alpha d``, the stage-2 constraints (:func:`graspopt.stage2.nlp.reach_constraints`)
+with fingertip ``i`` on contact ``i``, and ``|tau_j| <= tau_max_j``; maximise
+``alpha``. It is started from the two-stage grasps of the task and of the task
+with extra force along ``d``; each seed's capability at its own posture (the
+convex program of :mod:`graspopt.capability.fixed`) is a lower bound, so the
+answer is never below the best seed.
+
+The answer is reported at its limit: the forces that hold ``w0 + alpha d`` and
+their torques, built and verified by the same functions as every other answer.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..checks.contacts import check_contact_set
+from ..errors import SolverError
+from ..model.contact import ContactModel
+from ..model.problem import Problem
+from ..multistart import IpoptSolver
+from ..objects.shapes import Shape
+from ..results.capability import Capability
+from ..results.contact_set import ContactSet
+from ..results.grasp import GraspResult
+from ..results.posture import PostureResult
+from ..stage1.cones import n_polar, to_polar
+from ..stage1.nlp import contact_block
+from ..stage1.synthesizer import polish
+from ..stage2.gripper import Gripper
+from ..stage2.kinematics import zyx_pose
+from ..stage2.nlp import TRANSLATION_BOUND, reach_constraints
+from ..stage2.posture import verify_posture
+from .fixed import ALPHA_BOUND, CapabilitySolver, direction_wrench
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["CapabilitySynthesizer", "CoupledCapabilityProblem"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where each part of the coupled problem's variables lies: ``[C, Z, Lam, xb, q, alpha]``."""
+
+    n: int
+    nz: int
+    n_lam: int
+    nq: int
+
+    @property
+    def contacts_end(self) -> int:
+        return 3 * self.n + self.nz * self.n + self.n_lam
+
+    def pack(self, pts_hat: FloatArray, z: FloatArray, lam: FloatArray | None, xb: FloatArray, q: FloatArray, a: float) -> FloatArray:
+        parts = [pts_hat.ravel(), z.ravel()]
+        if self.n_lam:
+            parts.append((lam if lam is not None else np.ones(self.n_lam)).ravel())
+        return np.concatenate([*parts, xb, q, [a]])
+
+    def base_and_q(self, x: FloatArray, G: float) -> tuple[FloatArray, FloatArray]:
+        """``[x, y, z, yaw, pitch, roll]`` [m, rad] and the joint angles."""
+        o = self.contacts_end
+        return np.concatenate([x[o : o + 3] * G, x[o + 3 : o + 6]]), x[o + 6 : o + 6 + self.nq]
+
+
+class CoupledCapabilityProblem:
+    """The coupled NLP (see the module docstring), with its own variable layout."""
+
+    def __init__(
+        self, gripper: Gripper, shape_cls: type[Shape], n_shape_par: int, model: ContactModel, stability: str
+    ) -> None:
+        n, nq = len(gripper.tip_ids), gripper.nq
+        self.n, self.nq, self.model, self.gripper = n, nq, model, gripper
+        b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian")
+        self.layout = _Layout(n, n_polar(model), b.Lam.numel(), nq)
+        alpha = ca.SX.sym("alpha")
+        w0, d = ca.SX.sym("w0", 6), ca.SX.sym("d", 6)  # both scaled as stage 1 scales its wrench
+        xb, q = ca.SX.sym("xb", 6), ca.SX.sym("q", nq)
+        L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
+        tau_max = ca.SX.sym("tau_max", nq)
+        G = gripper.size_m
+        g1 = ca.substitute(ca.vertcat(*b.g), b.w, w0 + alpha * d)
+        base = ca.vertcat(G * xb[0:3], xb[3:6])
+        targets = L * ca.horzcat(*b.pts)
+        tip_err, clear, manip = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance)
+        W = ca.vertcat(
+            F_s * ca.horzcat(*b.forces),
+            F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
+        )
+        tau = gripper.kinematics.torques(zyx_pose(base), q, W) / tau_max
+        g = ca.vertcat(g1, tip_err, clear, manip - floor, tau)
+        ns = clear.numel()
+        lbg = np.concatenate([b.lb, np.zeros(3 * n), np.zeros(ns), np.zeros(n), -np.ones(nq)])
+        ubg = np.concatenate([b.ub, np.zeros(3 * n), np.full(ns, np.inf), np.full(n, np.inf), np.ones(nq)])
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, alpha)
+        p = ca.vertcat(w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max)
+        reg = 1e-10 * ca.sumsqr(b.Z[1:, :]) if self.layout.nz > 1 else 0
+        self.solver = IpoptSolver(
+            f"capsyn_{gripper.name}_{shape_cls.kind}", x, p, -alpha + reg, g, lbg, ubg, {"ipopt.max_iter": 300}
+        )
+        self._unpack = ca.Function(
+            "capsyn_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)]
+        )
+        nc = self.layout.contacts_end
+        rot = [2 * math.pi, math.pi / 2, 2 * math.pi]
+        self.lbx = np.concatenate(
+            [[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), [-TRANSLATION_BOUND] * 3, -np.array(rot), gripper.lower, [-ALPHA_BOUND]]
+        )
+        self.ubx = np.concatenate(
+            [[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), [TRANSLATION_BOUND] * 3, rot, gripper.upper, [ALPHA_BOUND]]
+        )
+
+    def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Unit points (N, 3), unit forces (N, 3), unit torsions (N,)."""
+        P, F, T = (np.asarray(v) for v in self._unpack(x, p))
+        return P.T, F.T, T.ravel()
+
+
+@dataclass(frozen=True)
+class _Seed:
+    contacts: ContactSet
+    posture: PostureResult
+    capability: Capability
+
+
+class CapabilitySynthesizer:
+    """``task.maximize_force``, its coupled NLPs cached per (gripper, object kind, model, stability)."""
+
+    def __init__(self, fixed: CapabilitySolver) -> None:
+        self.fixed = fixed
+        self._problems: dict[tuple[Any, ...], CoupledCapabilityProblem] = {}
+
+    def problem(self, gripper: Gripper, problem: Problem) -> tuple[CoupledCapabilityProblem, float]:
+        """The (cached) coupled NLP and the time spent building it now."""
+        shape, model, stability = problem.object, problem.contact, problem.solve.stage1.stability
+        key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability)
+        if key not in self._problems:
+            self._problems[key] = CoupledCapabilityProblem(gripper, type(shape), len(shape.unit_params()), model, stability)
+            return self._problems[key], self._problems[key].solver.build_time
+        return self._problems[key], 0.0
+
+    def synthesize(self, problem: Problem, gripper: Gripper, two_stage: Callable[[Problem], GraspResult]) -> GraspResult:
+        """Contacts, forces and posture chosen together to maximise the force along ``task.maximize_force``.
+
+        Args:
+            problem: a problem with ``task.maximize_force`` set.
+            gripper: its hand.
+            two_stage: solves a problem in two stages (the seeds).
+        """
+        t0 = time.perf_counter()
+        d3 = problem.task.maximize_force
+        assert d3 is not None
+        d = direction_wrench(d3)
+        base = replace(problem, task=replace(problem.task, maximize_force=None))
+        first = two_stage(base)
+        if not first.found:
+            first.message = f"no two-stage grasp of the task to start from: {first.message}"
+            return replace(first, problem=problem)
+        w0 = first.external_wrench
+        seeds = self._seeds(gripper, first, w0, d)
+        two_stage_alpha = max((s.capability.alpha for s in seeds), default=0.0)
+        timing = first.timing
+        for frac in (0.5, 1.0):
+            extra = frac * two_stage_alpha
+            if extra > 0:
+                task = replace(base.task, force_N=base.task.force_N + extra * d[:3])
+                r = two_stage(replace(base, task=task))
+                timing.stage1_s, timing.stage2_s = timing.stage1_s + r.timing.stage1_s, timing.stage2_s + r.timing.stage2_s
+                seeds += self._seeds(gripper, r, w0, d) if r.found else []
+        two_stage_alpha = max((s.capability.alpha for s in seeds), default=0.0)  # the best two-stage grasp tried
+        if not seeds:
+            msg = "no posture of the two-stage grasps holds any extra force along the direction"
+            return replace(first, problem=problem, status="unreachable", message=msg, reason_code="no_capability")
+        nlp, build = self.problem(gripper, problem)
+        timing.build_s += build
+        t_c = time.perf_counter()
+        best = max(seeds, key=lambda s: s.capability.alpha)
+        for seed in sorted(seeds, key=lambda s: -s.capability.alpha)[:4]:
+            found = self._coupled(nlp, problem, gripper, seed, w0, d)
+            if found is not None and found.capability.alpha > best.capability.alpha + 1e-9:
+                best = found
+        timing.stage2_s += time.perf_counter() - t_c
+        answer = self._at_limit(problem, gripper, best, two_stage_alpha)
+        timing.total_s = time.perf_counter() - t0
+        cap = answer.capability
+        assert cap is not None
+        answer.message = (
+            f"the grasp holds {cap.alpha:.6g} N along {np.round(d3, 6).tolist()} on top of the task "
+            f"(two-stage grasp: {two_stage_alpha:.6g} N); limited by {', '.join(cap.active) or 'none'}"
+        )
+        answer.timing = timing
+        return answer
+
+    def _seeds(self, gripper: Gripper, res: GraspResult, w0: FloatArray, d: FloatArray) -> list[_Seed]:
+        out = []
+        for post in res.postures:
+            assert res.contacts is not None
+            cap = self.fixed.at_posture(gripper, res.contacts, post, w0, d)
+            if cap.status == "success":
+                out.append(_Seed(res.contacts, post, cap))
+        return out
+
+    def _coupled(
+        self, nlp: CoupledCapabilityProblem, problem: Problem, gripper: Gripper, seed: _Seed, w0: FloatArray, d: FloatArray
+    ) -> _Seed | None:
+        """One coupled IPOPT solve from a seed, polished and verified; None when it fails a check."""
+        shape, model = problem.object, problem.contact
+        L, G = shape.characteristic_length, gripper.size_m
+        F_s = float(gripper.effort.max()) / G
+        cs, post, cap = seed.contacts.reordered(seed.posture.assignment), seed.posture, seed.capability
+        order = post.assignment
+        x_vars = model.to_contact_variables(cap.forces_N[order] / F_s, cap.torsions_Nm[order] / (F_s * L), cs.normals)
+        z0 = to_polar(model, x_vars, cs.normals, model.mu_eff, model.torsion_eff_m / L)
+        xb = np.concatenate([post.base_position_m / G, post.base_zyx_rad])
+        x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s)
+        scale = np.array([F_s] * 3 + [F_s * L] * 3)
+        s1 = problem.solve.stage1
+        p = np.concatenate(
+            [
+                w0 / scale,
+                d / scale * F_s,
+                [model.mu_eff, model.torsion_eff_m / L, s1.min_contact_distance_m / L],
+                shape.unit_params(),
+                *[shape.patch_params(int(k)) for k in cs.patches],
+                [L, problem.solve.stage2.clearance_m, problem.solve.stage2.manipulability_floor, F_s],
+                gripper.effort,
+            ]
+        )
+        out = nlp.solver.solve(x0, p, nlp.lbx, nlp.ubx)
+        alpha = float(out.x[-1]) * F_s
+        if not out.converged or not math.isfinite(alpha):
+            return None
+        P_hat, F_hat, T_hat = nlp.unpack(out.x, p)
+        found = polish(shape, model, w0 + alpha * d, P_hat, F_hat, T_hat, cs.patches, F_s)
+        chk = check_contact_set(
+            shape, model, found.held_wrench, found, min_distance_m=s1.min_contact_distance_m,
+            require_force_closure=s1.stability == "force_closure",
+        )
+        if not chk.ok:
+            log.info("coupled capability answer rejected: %s", "; ".join(chk.problems))
+            return None
+        base, q = nlp.layout.base_and_q(out.x, G)
+        verified = verify_posture(gripper, shape, base, q, list(range(nlp.n)), found, problem.solve.stage2)
+        if verified is None:
+            return None
+        return _Seed(found, verified, self.fixed.at_posture(gripper, found, verified, w0, d))
+
+    def _at_limit(self, problem: Problem, gripper: Gripper, best: _Seed, two_stage_alpha: float) -> GraspResult:
+        """The grasp reported at its limit: the forces holding ``w0 + alpha d``, their posture and torques."""
+        cap = replace(best.capability, two_stage_alpha=two_stage_alpha, synthesis="coupled")
+        limit = best.contacts.with_forces(cap.forces_N, cap.torsions_Nm, cap.held_wrench)
+        post = verify_posture(
+            gripper, problem.object, best.posture.base_vector, best.posture.q, best.posture.assignment, limit,
+            replace(problem.solve.stage2, effort_fraction=1.0),
+        )
+        if post is None:
+            raise SolverError("the capability program's forces do not verify at their posture", solver="clarabel")
+        return GraspResult(
+            "success", "", problem, contacts=limit, candidates=[limit], postures=[post], capability=cap
+        )

@@ -1,0 +1,143 @@
+"""Contact cones as a conic program for Clarabel: the convex problems at fixed contacts.
+
+With the contacts fixed, what the fingers can apply is a product of
+second-order cones (and half-lines), so the force problems graspopt poses at
+fixed contacts are second-order cone programs, solved here by Clarabel, an
+interior-point conic solver that certifies optimality or infeasibility.
+
+Contact variables follow :meth:`ContactModel.wrench_basis`: ``f_n``
+(frictionless), ``f`` (hard), ``(f, t)`` (soft), per contact, side by side.
+Clarabel's form is ``min 1/2 x'Px + q'x  s.t.  A x + s = b,  s in K``; this
+module builds the cone rows ``A x + s = 0, s in K`` of the shrunk cones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .model.contact import ContactModel
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["ConeRows", "ConicProgram", "cone_rows", "solve_conic", "tangent_basis"]
+
+
+def tangent_basis(n: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Two unit vectors that complete the unit normal ``n`` to an orthonormal frame."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
+@dataclass
+class ConeRows:
+    """Cone constraints ``A x + s = 0, s in K`` over the contact variables.
+
+    Attributes:
+        A: the rows (dense, one block of columns per contact).
+        cones: Clarabel cone types, in row order.
+        owner: per cone, the contact it belongs to and what it is (``friction`` or ``torsion``).
+    """
+
+    A: FloatArray
+    cones: list[Any]
+    owner: list[tuple[int, str]] = field(default_factory=list)
+
+
+def cone_rows(model: ContactModel, normals: FloatArray) -> ConeRows:
+    """The shrunk cones of every contact (``mu/safety``, ``torsion/safety``), in [N] and [N m]."""
+    n, nv = len(normals), model.n_vars
+    kind, mu, gam = model.effective_kind, model.mu_eff, model.torsion_eff_m
+    rows: list[FloatArray] = []
+    cones: list[Any] = []
+    owner: list[tuple[int, str]] = []
+
+    def block(i: int, *r: FloatArray) -> None:
+        for v in r:
+            row = np.zeros(n * nv)
+            row[i * nv : (i + 1) * nv] = v
+            rows.append(row)
+
+    for i, nrm in enumerate(normals):
+        if kind == "frictionless":  # s = f_n >= 0
+            block(i, np.array([-1.0]))
+            cones.append(clarabel.NonnegativeConeT(1))
+            owner.append((i, "friction"))
+            continue
+        t1, t2 = tangent_basis(nrm)
+        pad = [0.0] if kind == "soft" else []
+        fn_row = np.array([*(mu * nrm), *pad])  # s0 = -(row . x) = mu f_n
+        if kind == "soft" and model.limit_surface == "elliptic":  # (f_n, f_t / mu, t / gam) in SOC(4)
+            block(i, np.array([*nrm, 0.0]), np.array([*(-t1 / mu), 0.0]), np.array([*(-t2 / mu), 0.0]))
+            block(i, np.array([0.0, 0.0, 0.0, -1.0 / gam]))
+            cones.append(clarabel.SecondOrderConeT(4))
+            owner.append((i, "friction"))
+            continue
+        block(i, fn_row, np.array([*(-t1), *pad]), np.array([*(-t2), *pad]))  # (mu f_n, f_t) in SOC(3)
+        cones.append(clarabel.SecondOrderConeT(3))
+        owner.append((i, "friction"))
+        if kind == "soft":  # gam f_n -+ t >= 0
+            block(i, np.array([*(gam * nrm), 1.0]), np.array([*(gam * nrm), -1.0]))
+            cones.append(clarabel.NonnegativeConeT(2))
+            owner.append((i, "torsion"))
+    return ConeRows(np.array(rows), cones, owner)
+
+
+@dataclass
+class ConicProgram:
+    """A conic program in Clarabel's form; see the module docstring.
+
+    Attributes:
+        P: quadratic cost (dense, symmetric), or None.
+        q: linear cost.
+        A: constraint rows.
+        b: right-hand sides.
+        cones: cone types in row order.
+    """
+
+    P: FloatArray | None
+    q: FloatArray
+    A: FloatArray
+    b: FloatArray
+    cones: list[Any]
+
+
+@dataclass(frozen=True)
+class ConicSolution:
+    """Clarabel's answer.
+
+    Attributes:
+        status: Clarabel's status (``Solved``, ``PrimalInfeasible``, ...).
+        x: primal variables.
+        z: dual variables, one per row.
+        s: slacks, one per row.
+    """
+
+    status: str
+    x: FloatArray
+    z: FloatArray
+    s: FloatArray
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "Solved"
+
+
+def solve_conic(prog: ConicProgram, tol: float = 1e-10, max_iter: int = 200) -> ConicSolution:
+    """Solve with Clarabel (a tight tolerance: these are small programs)."""
+    nx = prog.A.shape[1]
+    P = sp.triu(sp.csc_matrix(prog.P if prog.P is not None else np.zeros((nx, nx)))).tocsc()
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+    settings.tol_infeas_abs = settings.tol_infeas_rel = tol
+    settings.max_iter = max_iter
+    sol = clarabel.DefaultSolver(P, prog.q, sp.csc_matrix(prog.A), prog.b, prog.cones, settings).solve()
+    return ConicSolution(str(sol.status), np.asarray(sol.x, float), np.asarray(sol.z, float), np.asarray(sol.s, float))

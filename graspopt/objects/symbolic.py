@@ -1,0 +1,134 @@
+"""The shapes' surface maps in CasADi, for the optimisers.
+
+Everything is on *unit* coordinates ``p_hat = p / L`` (``L`` the shape's
+characteristic length) and takes the shape's parameters
+(:meth:`Shape.unit_params`) and a patch's parameters
+(:meth:`Shape.patch_params`) as symbols, so one built problem serves every
+size and every patch combination. The numeric twins of these maps, used to
+seed, polish and verify, are the methods of :mod:`graspopt.objects.shapes`.
+
+Per shape kind a :class:`SymbolicShape` gives
+
+* ``surface(p_hat, sp, pp) -> (eq, ineq, normal)``: ``eq = 0`` on the surface,
+  ``ineq <= 0`` on the patch, the outward unit normal (exact on the surface);
+* ``signed_distance(p_hat, sp)``: the same estimate as the numeric
+  ``signed_distance`` divided by L, smoothed only where exact forms have a kink
+  (by 1e-9 L);
+* ``spherical(angles, sp)`` (smooth shapes): the surface point at polar angle
+  and azimuth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..errors import ProblemError
+from .shapes import Shape
+
+__all__ = ["SymbolicShape", "symbolic"]
+
+SX = ca.SX
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class SymbolicShape:
+    """The CasADi maps of one shape kind (see the module docstring)."""
+
+    surface: Callable[[SX, SX, SX], tuple[SX, SX, SX]]
+    signed_distance: Callable[[SX, SX], SX]
+    spherical: Callable[[SX, SX], SX] | None = None
+
+
+# -- smooth shapes: H(p) = 1, H homogeneous of degree 1 ---------------------------------------
+
+
+def _smooth(h: Callable[[SX, SX], SX], sdf: Callable[[SX, SX], SX] | None = None) -> SymbolicShape:
+    def surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
+        # differentiate on fresh symbols: p_hat may be an expression (spherical chart)
+        p, s = SX.sym("p", 3), SX.sym("sp", sp.numel())
+        hp = h(p, s)
+        g = ca.gradient(hp, p)
+        eq, normal = ca.Function("surface", [p, s], [hp - 1.0, g / ca.norm_2(g)])(p_hat, sp)
+        return eq, SX(0, 1), normal
+
+    def signed_distance(p_hat: SX, sp: SX) -> SX:
+        p, s = SX.sym("p", 3), SX.sym("sp", sp.numel())
+        hp = h(p, s)
+        return ca.Function("sdf", [p, s], [(hp - 1.0) / ca.norm_2(ca.gradient(hp, p))])(p_hat, sp)
+
+    def spherical(angles: SX, sp: SX) -> SX:
+        theta, phi = angles[0], angles[1]
+        d = ca.vertcat(ca.sin(theta) * ca.cos(phi), ca.sin(theta) * ca.sin(phi), ca.cos(theta))
+        return d / h(d, sp)
+
+    return SymbolicShape(surface, sdf or signed_distance, spherical)
+
+
+def _h_superquadric(p: SX, sp: SX) -> SX:
+    a, b, c, e1, e2 = (sp[i] for i in range(5))
+    xy = ca.power((p[0] / a) ** 2, 1.0 / e2) + ca.power((p[1] / b) ** 2, 1.0 / e2)
+    f = ca.power(xy, e2 / e1) + ca.power((p[2] / c) ** 2, 1.0 / e1)
+    return ca.power(f, e1 / 2.0)
+
+
+# -- boxes: faces as patches ----------------------------------------------------------------
+
+
+def _box_surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
+    n, d = pp[0:3], pp[3]
+    t1, e1, t2, e2 = pp[4:7], pp[7], pp[8:11], pp[11]
+    u1, u2 = ca.dot(t1, p_hat), ca.dot(t2, p_hat)
+    return ca.dot(n, p_hat) - d, ca.vertcat(u1 - e1, -u1 - e1, u2 - e2, -u2 - e2), n
+
+
+def _box_sdf(p_hat: SX, sp: SX) -> SX:
+    q = ca.fabs(p_hat) - sp[0:3]
+    outside = ca.sqrt(ca.sumsqr(ca.fmax(q, 0.0)) + _EPS * _EPS) - _EPS
+    return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0.0)
+
+
+# -- cylinders about z: side and caps as patches ----------------------------------------------------
+
+
+def _cylinder_surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
+    r, hh = sp[0], sp[1]
+    w_side, w_cap, sign = pp[0], pp[1], pp[2]
+    x, y, z = p_hat[0], p_hat[1], p_hat[2]
+    rho2 = (x * x + y * y) / (r * r)
+    eq = w_side * (rho2 - 1.0) + w_cap * (sign * z / hh - 1.0)
+    ineq = ca.vertcat(w_side * (z - hh) + w_cap * (rho2 - 1.0), w_side * (-z - hh) - w_cap)
+    normal = w_side * ca.vertcat(x / r, y / r, 0.0) + w_cap * ca.vertcat(0.0, 0.0, sign)
+    return eq, ineq, normal
+
+
+def _cylinder_sdf(p_hat: SX, sp: SX) -> SX:
+    r, hh = sp[0], sp[1]
+    d0 = ca.sqrt(p_hat[0] ** 2 + p_hat[1] ** 2 + _EPS * _EPS) - r
+    d1 = ca.fabs(p_hat[2]) - hh
+    outside = ca.sqrt(ca.fmax(d0, 0.0) ** 2 + ca.fmax(d1, 0.0) ** 2 + _EPS * _EPS) - _EPS
+    return outside + ca.fmin(ca.fmax(d0, d1), 0.0)
+
+
+_SYMBOLIC: dict[str, SymbolicShape] = {
+    "sphere": _smooth(lambda p, sp: ca.norm_2(p), lambda p, sp: ca.norm_2(p) - 1.0),
+    "ellipsoid": _smooth(lambda p, sp: ca.norm_2(p / sp[0:3])),
+    "superquadric": _smooth(_h_superquadric),
+    "box": SymbolicShape(_box_surface, _box_sdf),
+    "cylinder": SymbolicShape(_cylinder_surface, _cylinder_sdf),
+}
+
+
+def symbolic(shape: type[Shape] | Shape) -> SymbolicShape:
+    """The CasADi maps of a shape (class or instance).
+
+    Raises:
+        ProblemError: the shape kind has no symbolic form.
+    """
+    kind = shape.kind
+    if kind not in _SYMBOLIC:
+        raise ProblemError("object.shape", f"no CasADi surface map for shape {kind!r}", value=kind)
+    return _SYMBOLIC[kind]

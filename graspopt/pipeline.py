@@ -1,0 +1,142 @@
+"""The whole pipeline: problem -> stage 1 -> stage 2 -> :class:`GraspResult`.
+
+:class:`GraspSolver` keeps every CasADi problem and gripper it builds, so
+planning code that solves many tasks creates one solver and calls
+:meth:`GraspSolver.solve` in a loop without rebuilding anything.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+from .capability.coupled import CapabilitySynthesizer
+from .capability.fixed import CapabilitySolver
+from .errors import ProblemError
+from .model.problem import GripperSpec, Problem
+from .results.capability import Capability
+from .results.grasp import GraspResult, Timing
+from .stage1.synthesizer import ContactSynthesizer, Stage1Result
+from .stage2.gripper import Gripper
+from .stage2.posture import PostureSolver
+
+__all__ = ["GraspSolver", "solve"]
+
+log = logging.getLogger(__name__)
+
+
+class GraspSolver:
+    """Solves grasp problems; holds the built CasADi problems between calls."""
+
+    def __init__(self) -> None:
+        self.contacts = ContactSynthesizer()
+        self.postures = PostureSolver()
+        self.capability = CapabilitySolver()
+        self.synthesis = CapabilitySynthesizer(self.capability)
+        self._grippers: dict[tuple[str, tuple[str, ...]], Gripper] = {}
+
+    def gripper(self, spec: GripperSpec) -> Gripper:
+        """The (cached) gripper of ``spec``.
+
+        Raises:
+            GripperError: a missing or broken URDF, unknown fingertip frames.
+        """
+        key = (str(spec.urdf_path), spec.fingertips)
+        if key not in self._grippers:
+            self._grippers[key] = Gripper(spec.urdf_path, spec.fingertips)
+        return self._grippers[key]
+
+    def solve(self, problem: Problem, warm_start: GraspResult | None = None) -> GraspResult:
+        """Solve both stages of ``problem``.
+
+        Stage 2 tries the stage-1 candidates best first and stops at the first
+        one a posture reaches. ``warm_start``, a previous result for the same
+        object, gripper and contact model, starts both stages from its answer
+        (a planner re-solving for a changed task); where those starts verify,
+        the global search is skipped.
+
+        Returns:
+            A :class:`GraspResult`. ``infeasible`` and ``unreachable`` are answers
+            with a reason in ``message`` and ``reason_code``; ``success`` answers
+            passed the independent checks of :mod:`graspopt.checks`.
+
+        Raises:
+            GripperError: the gripper cannot be loaded (before any solving).
+        """
+        if problem.task.maximize_force is not None:
+            return self.synthesis.synthesize(problem, self.gripper(problem.gripper), self.solve)
+        t0 = time.perf_counter()
+        gripper = self.gripper(problem.gripper) if problem.solve.posture else None
+        warm_c = warm_start.contacts if warm_start is not None else None
+        s1 = self.contacts.synthesize(
+            problem.object, problem.task, problem.contact, problem.solve.stage1, warm_start=warm_c
+        )
+        result = GraspResult(
+            status=s1.status,
+            message=s1.message,
+            problem=problem,
+            reason_code=s1.reason_code,
+            contacts=s1.candidates[0] if s1.candidates else None,
+            candidates=list(s1.candidates),
+            timing=Timing(stage1_s=s1.solve_time, build_s=s1.build_time),
+        )
+        if gripper is None:
+            n, tips = problem.solve.stage1.n_contacts, len(problem.gripper.fingertips)
+            why = f"{n} contacts, {tips} fingertips" if n != tips else "posture = false"
+            result.stage2_note = f"stage 2 skipped: [solve] posture = false ({why})"
+        elif s1.found:
+            warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
+            self._postures(result, gripper, s1, warm_p)
+        result.timing.total_s = time.perf_counter() - t0
+        return result
+
+    def _postures(self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any) -> None:
+        """Stage 2 over the candidates, best first; the first that a posture reaches is the answer."""
+        problem, timing = result.problem, result.timing
+        reasons: list[tuple[str, str]] = []
+        for k, cand in enumerate(s1.candidates):
+            s2 = self.postures.solve(
+                gripper, problem.object, cand, problem.solve.stage2, warm_start=warm_p if k == 0 else None
+            )
+            timing.stage2_s += s2.solve_time - s2.build_time
+            timing.build_s += s2.build_time
+            if s2.postures:
+                result.contacts, result.postures = cand, s2.postures
+                if k > 0:
+                    result.message = f"the best {k} stage-1 contact set(s) are unreachable; this is candidate {k + 1}" + (
+                        f"; {s1.message}" if s1.message else ""
+                    )
+                return
+            reasons.append((s2.reason_code, s2.message))
+        # the most telling reason: a posture exists but needs more torque, else the first candidate's
+        code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0])
+        result.status, result.reason_code = "unreachable", code
+        result.message = f"no posture of {gripper.name} reaches any of the {len(s1.candidates)} stage-1 contact set(s): {why}"
+
+    def capability_of(self, result: GraspResult, direction: Any, posture: int = 0) -> Capability:
+        """Capability of a solved grasp at one of its postures along ``direction``.
+
+        ``direction`` is a force direction (3) or a wrench direction (6); the
+        grasp holds the task's external wrench plus ``alpha * direction``.
+
+        Raises:
+            ProblemError: the result has no posture.
+        """
+        if result.contacts is None or not result.postures:
+            raise ProblemError("capability", f"capability needs a grasp with a posture; this result is {result.status}")
+        gripper = self.gripper(result.problem.gripper)
+        return self.capability.at_posture(
+            gripper, result.contacts, result.postures[posture], result.external_wrench, direction
+        )
+
+
+_DEFAULT: GraspSolver | None = None
+
+
+def solve(problem: Problem) -> GraspResult:
+    """Solve ``problem`` with a process-wide :class:`GraspSolver` (built problems are reused)."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        _DEFAULT = GraspSolver()
+    return _DEFAULT.solve(problem)

@@ -1,0 +1,132 @@
+"""One stage-1 answer: where the fingers touch and what wrenches they apply.
+
+A :class:`ContactSet` keeps its data (points, normals, forces, torsions) and
+the context they answer to (the contact model, the wrench they hold, the
+object's length scale), and *computes* every residual, margin and quality
+figure from them (qpsolvers' ``Solution``): no caller fills one in.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..checks.contacts import equilibrium_residual
+from ..checks.quality import ferrari_canny, force_closure
+from ..model.contact import ContactModel
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = ["ContactSet"]
+
+
+@dataclass(eq=False)
+class ContactSet:
+    """Contacts and the wrenches the fingers apply on the object (object frame = world frame).
+
+    Attributes:
+        points_m: (N, 3) contact points [m].
+        normals: (N, 3) outward unit surface normals.
+        forces_N: (N, 3) forces applied by the fingers on the object [N].
+        torsions_Nm: (N,) torsions about the normals [N m] (soft fingers).
+        patches: (N,) surface patch of each contact.
+        model: the contact model the forces obey.
+        held_wrench: ``[F; M]`` the forces hold, at the COM (the task's external
+            wrench; for a capability-optimal grasp, the task plus the extra force).
+        length_m: the object's characteristic length L (moments over L in quality figures).
+        internal: (N, n_vars) an internal force of the force-closure condition (optimiser
+            units, normal parts >= 1), kept for warm starts; not part of the result file.
+    """
+
+    points_m: FloatArray
+    normals: FloatArray
+    forces_N: FloatArray
+    torsions_Nm: FloatArray
+    patches: IntArray
+    model: ContactModel
+    held_wrench: FloatArray
+    length_m: float
+    internal: FloatArray | None = field(default=None, repr=False)
+
+    @property
+    def n_contacts(self) -> int:
+        return len(self.points_m)
+
+    @property
+    def moments_Nm(self) -> FloatArray:
+        """(N, 3) pure moments applied by the fingers: ``t_i n_i`` [N m]."""
+        return np.asarray(self.torsions_Nm[:, None] * self.normals)
+
+    @property
+    def wrenches(self) -> FloatArray:
+        """(N, 6) contact wrenches ``[f_i; t_i n_i]`` on the object."""
+        return np.concatenate([self.forces_N, self.moments_Nm], axis=1)
+
+    @property
+    def objective(self) -> float:
+        """Stage 1's objective ``sum ||f_i||^2 + (t_i / L)^2`` [N^2]."""
+        return float(np.sum(self.forces_N**2) + np.sum((self.torsions_Nm / self.length_m) ** 2))
+
+    @property
+    def equilibrium_residual(self) -> float:
+        """Norm of ``[sum f + F ; sum p x f + t n + M]`` for the held wrench."""
+        return equilibrium_residual(self.points_m, self.forces_N, self.moments_Nm, self.held_wrench)
+
+    @property
+    def cone_violation(self) -> float:
+        """The largest violation of a shrunk cone [N] (0 inside)."""
+        v = self.model.cone_violation(self.forces_N, self.torsions_Nm, self.normals)
+        return float(np.max(v, initial=0.0))
+
+    @property
+    def friction_margin(self) -> FloatArray:
+        """Per contact: 1 = pure push, 0 = on the true cone, negative outside."""
+        return np.asarray(self.model.friction_margin(self.forces_N, self.torsions_Nm, self.normals))
+
+    @functools.cached_property
+    def _closure(self) -> Any:
+        return force_closure(self.points_m, self.normals, self.model, self.length_m)
+
+    @property
+    def force_closure(self) -> bool:
+        """The independent force-closure test's answer."""
+        return bool(self._closure.closed)
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value of the grasp matrix (moments over L)."""
+        return float(self._closure.sigma_min)
+
+    @functools.cached_property
+    def epsilon(self) -> float:
+        """Ferrari-Canny epsilon over the L1 grasp wrench space (moments over L)."""
+        return ferrari_canny(self.points_m, self.normals, self.model, self.length_m, "L1")
+
+    @functools.cached_property
+    def epsilon_linf(self) -> float:
+        """Ferrari-Canny epsilon over the L-infinity grasp wrench space (slower: a Minkowski sum's hull)."""
+        return ferrari_canny(self.points_m, self.normals, self.model, self.length_m, "Linf", max_points=6000)
+
+    def with_forces(self, forces_N: FloatArray, torsions_Nm: FloatArray, held_wrench: FloatArray) -> ContactSet:
+        """The same contacts with other forces holding another wrench (quality figures are recomputed)."""
+        return ContactSet(
+            self.points_m, self.normals, forces_N, torsions_Nm, self.patches, self.model, held_wrench, self.length_m
+        )
+
+    def reordered(self, order: Any) -> ContactSet:
+        """The contacts in another order."""
+        o = np.asarray(order)
+        return replace(
+            self,
+            points_m=self.points_m[o],
+            normals=self.normals[o],
+            forces_N=self.forces_N[o],
+            torsions_Nm=self.torsions_Nm[o],
+            patches=self.patches[o],
+            internal=None if self.internal is None else self.internal[o],
+        )

@@ -1,0 +1,265 @@
+"""Everything graspopt answers about one problem, and the result file (``"format": "graspopt.result/1"``).
+
+The JSON layout is fixed by INTERFACE.md; fields may be added, never changed.
+:meth:`GraspResult.from_json` reads a result file back: its contact sets,
+postures and capability are rebuilt from the file's numbers and their
+residuals and quality figures recomputed from them, so
+``GraspResult.from_json(r.to_dict()).to_dict() == r.to_dict()``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import GraspoptError, ResultError
+from ..model.problem import Problem
+from ..objects.shapes import Shape, SmoothShape
+from .capability import Capability
+from .contact_set import ContactSet
+from .posture import PostureResult
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["FORMAT", "REASON_CODES", "STATUSES", "GraspResult", "Timing", "to_jsonable"]
+
+FORMAT = "graspopt.result/1"
+STATUSES = ("success", "infeasible", "unreachable", "failed")
+
+#: machine-readable causes of a non-success answer (``reason_code``), for planning code to branch on
+REASON_CODES: dict[str, str] = {
+    "too_few_contacts": "fewer contacts than force closure needs with this contact model",
+    "two_hard_fingers": "two hard-finger contacts are never force closure",
+    "frictionless_sphere": "frictionless forces on a sphere all pass through its centre",
+    "no_force_closure": "every stage-1 start was proved locally infeasible",
+    "stage1_failed": "no stage-1 start converged to a verified contact set",
+    "too_far_apart": "the contacts lie farther apart than the fingertips can span",
+    "over_effort": "a posture reaches the contacts but needs more joint torque than the effort limits give",
+    "no_posture": "no posture reaches the contacts within joint limits, clearance and manipulability floor",
+    "no_capability": "no posture of the two-stage grasps holds any extra force along the direction",
+    "internal": "an internal failure",
+}
+
+
+def to_jsonable(value: Any) -> Any:
+    """Numpy scalars and arrays -> plain Python (full-precision floats; NaN and inf -> null)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+@dataclass
+class Timing:
+    """Wall times in [s]."""
+
+    total_s: float = 0.0
+    stage1_s: float = 0.0
+    stage2_s: float = 0.0
+    build_s: float = 0.0
+
+    def to_dict(self) -> dict[str, float]:
+        return {"total_s": self.total_s, "stage1_s": self.stage1_s, "stage2_s": self.stage2_s, "build_s": self.build_s}
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+@dataclass
+class GraspResult:
+    """Everything graspopt answers about one problem.
+
+    Attributes:
+        status: ``success``, ``infeasible``, ``unreachable`` or ``failed``.
+        message: why, for any status but success (on success, notes such as symmetry).
+        problem: the problem as solved.
+        reason_code: for any status but success, a key of :data:`REASON_CODES`.
+        contacts: the chosen contact set (None when stage 1 found none).
+        candidates: all distinct stage-1 contact sets, best first.
+        postures: postures for the chosen contact set, best first.
+        capability: the wrench-capability block, when asked for.
+        stage2_note: why stage 2 did not run, when it did not.
+        timing: wall times.
+    """
+
+    status: str
+    message: str
+    problem: Problem
+    reason_code: str = ""
+    contacts: ContactSet | None = None
+    candidates: list[ContactSet] = field(default_factory=list)
+    postures: list[PostureResult] = field(default_factory=list)
+    capability: Capability | None = None
+    stage2_note: str = ""
+    timing: Timing = field(default_factory=Timing)
+
+    @property
+    def found(self) -> bool:
+        """True for ``success``."""
+        return self.status == "success"
+
+    @property
+    def external_wrench(self) -> FloatArray:
+        """``[F + m g ; M]``: the task's total external wrench on the object at its COM."""
+        return self.problem.task.external_wrench(self.problem.object.mass_kg)
+
+    # -- the result file -------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The result file as a JSON-ready mapping (INTERFACE.md)."""
+        shape, chart = self.problem.object, self.problem.solve.stage1.chart
+        c = self.contacts
+        stage1: dict[str, Any] = {
+            "objective": c.objective if c else None,
+            "equilibrium_residual": c.equilibrium_residual if c else None,
+            "held_wrench": c.held_wrench.tolist() if c else None,
+            "force_closure": c.force_closure if c else False,
+            "epsilon": c.epsilon if c else None,
+            "epsilon_linf": c.epsilon_linf if c and self.problem.solve.stage1.epsilon_linf else None,
+            "sigma_min": c.sigma_min if c else None,
+            "candidates": [
+                {
+                    "objective": k.objective,
+                    "force_closure": k.force_closure,
+                    "epsilon": k.epsilon,
+                    "held_wrench": k.held_wrench.tolist(),
+                    "contacts": _contacts_to_json(k, shape, chart),
+                }
+                for k in self.candidates
+            ],
+            "time_s": self.timing.stage1_s,
+        }
+        out: dict[str, Any] = {
+            "format": FORMAT,
+            "graspopt_version": _version(),
+            "status": self.status,
+            "message": self.message,
+            "reason_code": self.reason_code,
+            "problem": self.problem.to_dict(),
+            "external_wrench": self.external_wrench.tolist(),
+            "contacts": _contacts_to_json(c, shape, chart) if c else [],
+            "stage1": stage1,
+            "postures": [p.to_dict() for p in self.postures],
+            "stage2_note": self.stage2_note,
+            "timing": self.timing.to_dict(),
+        }
+        if self.capability is not None:
+            out["capability"] = self.capability.to_dict()
+        return to_jsonable(out)  # type: ignore[no-any-return]
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """The result file's text."""
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    def write_json(self, path: str | Path) -> None:
+        """Write the result file."""
+        Path(path).write_text(self.to_json() + "\n", encoding="utf-8")
+
+    @classmethod
+    def from_json(cls, source: str | Path | dict[str, Any]) -> GraspResult:
+        """Read a result file (a path, or its parsed mapping) back.
+
+        Raises:
+            ResultError: not a graspopt result file, or a field is missing or malformed.
+        """
+        path = ""
+        if isinstance(source, dict):
+            data = source
+        else:
+            path = str(source)
+            try:
+                data = json.loads(Path(source).read_text(encoding="utf-8"))
+            except FileNotFoundError:
+                raise ResultError(f"result file {path!r} does not exist", path=path) from None
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ResultError(f"cannot read result file {path!r}: {exc}", path=path) from None
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise ResultError(f"not a graspopt result file (format {got!r}, expected {FORMAT!r})", path=path)
+        try:
+            return _from_dict(data)
+        except GraspoptError as exc:
+            raise ResultError(f"result file {path or '<mapping>'}: bad problem: {exc}", path=path) from None
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ResultError(f"result file {path or '<mapping>'} is malformed: {type(exc).__name__}: {exc}", path=path) from None
+
+
+def _contacts_to_json(cs: ContactSet, shape: Shape, chart: str) -> list[dict[str, Any]]:
+    """The result file's ``contacts`` list."""
+    out = []
+    sph = SmoothShape.spherical_coords(cs.points_m) if chart == "spherical" else cs.points_m
+    margin = cs.friction_margin
+    for i in range(cs.n_contacts):
+        out.append(
+            {
+                "point": cs.points_m[i].tolist(),
+                "normal": cs.normals[i].tolist(),
+                "force": cs.forces_N[i].tolist(),
+                "moment": cs.moments_Nm[i].tolist(),
+                "torsion": float(cs.torsions_Nm[i]),
+                "friction_margin": float(margin[i]),
+                "coords": {
+                    "chart": chart,
+                    "patch": shape.patch_name(int(cs.patches[i])),
+                    "patch_index": int(cs.patches[i]),
+                    "values": sph[i].tolist(),
+                },
+            }
+        )
+    return out
+
+
+def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, held: Any) -> ContactSet:
+    return ContactSet(
+        points_m=np.array([c["point"] for c in items], float).reshape(-1, 3),
+        normals=np.array([c["normal"] for c in items], float).reshape(-1, 3),
+        forces_N=np.array([c["force"] for c in items], float).reshape(-1, 3),
+        torsions_Nm=np.array([c["torsion"] for c in items], float),
+        patches=np.array([c["coords"]["patch_index"] for c in items], dtype=np.int64),
+        model=problem.contact,
+        held_wrench=np.array(held, float),
+        length_m=problem.object.characteristic_length,
+    )
+
+
+def _from_dict(d: dict[str, Any]) -> GraspResult:
+    problem = Problem.from_dict(d["problem"])
+    s1 = d["stage1"]
+    candidates = [_contacts_from_json(k["contacts"], problem, k["held_wrench"]) for k in s1["candidates"]]
+    contacts = None
+    if d["contacts"]:
+        contacts = _contacts_from_json(d["contacts"], problem, s1["held_wrench"])
+        for k in candidates:  # the chosen set is one of the candidates: share it
+            if np.array_equal(k.points_m, contacts.points_m) and np.array_equal(k.forces_N, contacts.forces_N):
+                contacts = k
+    t = d["timing"]
+    return GraspResult(
+        status=d["status"],
+        message=d["message"],
+        problem=problem,
+        reason_code=d.get("reason_code", ""),
+        contacts=contacts,
+        candidates=candidates,
+        postures=[PostureResult.from_dict(p) for p in d["postures"]],
+        capability=Capability.from_dict(d["capability"]) if d.get("capability") else None,
+        stage2_note=d.get("stage2_note", ""),
+        timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"]),
+    )

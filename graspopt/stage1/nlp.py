@@ -1,0 +1,220 @@
+"""Stage 1's NLP in CasADi: the contact constraints (shared with capability synthesis) and the least-force problem.
+
+Default problem ("force closure, least force"), in unit coordinates (lengths
+over the object's characteristic length ``L``, forces over a force scale ``F_s``):
+
+    minimise    sum_i ||f_i||^2 + (t_i / L)^2
+    subject to  equilibrium                 sum f_i + F = 0, sum p_i x f_i + t_i n_i + M = 0
+                p_i on the object surface   (its patch)
+                (f_i, t_i) in the shrunk cone of the contact model
+                ||p_i - p_j|| >= d_min
+                force closure:              sum lam_i = 0, sum p_i x lam_i + tau_i n_i = 0,
+                                            lam_n,i >= 1, (lam_i, tau_i) in the shrunk cone
+
+``stability = "equilibrium"`` drops the force-closure block (the paper's
+Definition 1 alone). Built once per (shape kind, N, contact model, stability,
+chart), parametric in the task wrench, the friction coefficients, the object's
+size and the minimum contact distance, so a new task re-solves without rebuilding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ProblemError
+from ..model.contact import ContactModel
+from ..multistart import IpoptOutcome, IpoptSolver
+from ..objects.shapes import Shape, SmoothShape
+from ..objects.symbolic import symbolic
+from .cones import casadi_cone, casadi_polar, casadi_wrench, n_polar
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = ["ContactBlock", "Stage1Problem", "contact_block"]
+
+#: weight of the regularisation of the polar cone variables in the NLP objective
+POLAR_REG = 1e-10
+
+
+@dataclass
+class ContactBlock:
+    """The stage-1 constraints in CasADi, shared by stage 1 and capability synthesis.
+
+    Symbols (unit coordinates): ``C`` contact coordinates (c x N), ``Z`` polar
+    contact wrenches (n_polar x N), ``Lam`` internal forces (n_vars x N, empty
+    without force closure); parameters ``w`` (scaled external wrench), ``mu``,
+    ``gam`` (torsion over L), ``dmin`` (over L), ``sp`` (shape), ``pp`` (patches).
+    ``g``, ``lb``, ``ub``: the constraints; ``pts``, ``nrms``, ``forces``,
+    ``torsions``: per-contact expressions; ``obj``: the least-force objective.
+    """
+
+    C: ca.SX
+    Z: ca.SX
+    Lam: ca.SX
+    w: ca.SX
+    mu: ca.SX
+    gam: ca.SX
+    dmin: ca.SX
+    sp: ca.SX
+    pp: ca.SX
+    g: list[ca.SX]
+    lb: list[float]
+    ub: list[float]
+    pts: list[ca.SX]
+    nrms: list[ca.SX]
+    forces: list[ca.SX]
+    torsions: list[ca.SX]
+    obj: ca.SX
+
+    def coordinate_bounds(self, chart: str) -> tuple[list[float], list[float]]:
+        """Bounds of one contact's coordinates."""
+        if chart == "cartesian":
+            return [-1.2] * 3, [1.2] * 3
+        return [0.0, -3 * math.pi], [math.pi, 3 * math.pi]
+
+
+def contact_block(
+    shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
+) -> ContactBlock:
+    """Build the stage-1 constraints of N contacts (see :class:`ContactBlock`)."""
+    if chart == "spherical" and not issubclass(shape_cls, SmoothShape):
+        raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}")
+    nv, npp = model.n_vars, shape_cls.n_patch_params
+    fc = stability == "force_closure"
+    C = ca.SX.sym("c", 3 if chart == "cartesian" else 2, n)
+    X = ca.SX.sym("z", n_polar(model), n)
+    Lam = ca.SX.sym("lam", nv, n) if fc else ca.SX(nv, 0)
+    w = ca.SX.sym("w", 6)
+    mu, gam, dmin = ca.SX.sym("mu"), ca.SX.sym("gam"), ca.SX.sym("dmin")
+    sp = ca.SX.sym("sp", n_shape_par)
+    pp = ca.SX.sym("pp", npp, n)
+    g: list[ca.SX] = []
+    lb: list[float] = []
+    ub: list[float] = []
+
+    def add(expr: ca.SX, lo: float, hi: float) -> None:
+        g.append(expr)
+        lb.extend([lo] * expr.numel())
+        ub.extend([hi] * expr.numel())
+
+    sym = symbolic(shape_cls)
+    pts, nrms, forces, torsions = [], [], [], []
+    fsum, msum, lfsum, lmsum = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)
+    obj = ca.SX(0)
+    for i in range(n):
+        if chart == "cartesian":
+            p = C[:, i]
+            eq, ineq, nrm = sym.surface(p, sp, pp[:, i])
+            add(eq, 0.0, 0.0)
+            if ineq.numel():
+                add(ineq, -ca.inf, 0.0)
+        else:
+            assert sym.spherical is not None
+            p = sym.spherical(C[:, i], sp)
+            nrm = sym.surface(p, sp, pp[:, i])[2]
+        pts.append(p)
+        nrms.append(nrm)
+        f, t, cons = casadi_polar(model, X[:, i], nrm, mu, gam)
+        for expr, lo, hi in cons:
+            add(expr, lo, hi)
+        forces.append(f)
+        torsions.append(t)
+        fsum += f
+        msum += ca.cross(p, f) + t * nrm
+        obj += (X[0, i] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
+        # v and tau are free where a contact carries no force: a tiny proximal
+        # term makes them unique there (bias on the forces: ~1e-10 relative)
+        obj += POLAR_REG * ca.sumsqr(X[1:, i])
+        if fc:
+            lf, lt = casadi_wrench(model, Lam[:, i], nrm)
+            for k, c in enumerate(casadi_cone(model, Lam[:, i], nrm, mu, gam)):
+                add(c, 1.0 if k == 0 else 0.0, ca.inf)
+            lfsum += lf
+            lmsum += ca.cross(p, lf) + lt * nrm
+    add(fsum + w[0:3], 0.0, 0.0)
+    if not (shape_cls.normals_through_centre and model.effective_kind == "frictionless"):
+        # (else the moment rows vanish identically, a rank-deficient Jacobian IPOPT stalls on;
+        # a non-zero external moment is rejected before solving)
+        add(msum + w[3:6], 0.0, 0.0)
+    if fc:
+        add(lfsum, 0.0, 0.0)
+        add(lmsum, 0.0, 0.0)
+    for i in range(n):
+        for j in range(i + 1, n):
+            add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
+    return ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, g, lb, ub, pts, nrms, forces, torsions, obj)
+
+
+class Stage1Problem:
+    """The stage-1 NLP of one (shape kind, N, contact model, stability, chart).
+
+    Built once; :meth:`parameters` turns a concrete object, task and friction
+    into the parameter vector; :meth:`solve_from` runs IPOPT from a start.
+
+    Variable layout: ``[coords (c x N), X (n_vars x N), Lam (n_vars x N)]``,
+    all in unit coordinates (column-major per contact).
+    """
+
+    def __init__(
+        self, shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
+    ) -> None:
+        self.shape_cls, self.n, self.model, self.stability, self.chart = shape_cls, n, model, stability, chart
+        b = contact_block(shape_cls, n_shape_par, n, model, stability, chart)
+        self.cdim = b.C.size1()
+        self.nv, self.nz = model.n_vars, n_polar(model)
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam))
+        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp))
+        self.n_params = p.numel()
+        self.nx = x.numel()
+        self.solver = IpoptSolver(
+            f"stage1_{shape_cls.kind}_{n}_{model.effective_kind}",
+            x,
+            p,
+            b.obj,
+            ca.vertcat(*b.g),
+            np.array(b.lb),
+            np.array(b.ub),
+        )
+        self._unpack = ca.Function(
+            "unpack",
+            [x, p],
+            [ca.horzcat(*b.pts), ca.horzcat(*b.nrms), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)],
+            {"cse": True},
+        )
+        lo_c, hi_c = b.coordinate_bounds(chart)
+        self.lbx = np.concatenate([np.tile(lo_c, n), np.full(self.nx - self.cdim * n, -np.inf)])
+        self.ubx = np.concatenate([np.tile(hi_c, n), np.full(self.nx - self.cdim * n, np.inf)])
+        self.build_time = self.solver.build_time
+
+    # -- parameters and layout ----------------------------------------------------
+    def parameters(
+        self, shape: Shape, w_hat: FloatArray, model: ContactModel, d_min_m: float, patches: IntArray
+    ) -> FloatArray:
+        """The parameter vector for a concrete problem (unit coordinates)."""
+        L = shape.characteristic_length
+        pp = [shape.patch_params(int(k)) for k in patches]
+        return np.concatenate(
+            [w_hat, [model.mu_eff, model.torsion_eff_m / L, d_min_m / L], shape.unit_params(), *pp]
+        ).astype(float)
+
+    def pack(self, coords: FloatArray, Z: FloatArray, Lam: FloatArray | None) -> FloatArray:
+        """Variables from per-contact rows: coords (N, c), polar Z (N, n_polar), Lam (N, n_vars)."""
+        parts = [coords.ravel(), Z.ravel()]
+        if self.stability == "force_closure":
+            parts.append((Lam if Lam is not None else np.ones((self.n, self.nv))).ravel())
+        return np.concatenate(parts)
+
+    def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Unit points (N, 3), normals (N, 3), unit forces (N, 3), unit torsions (N,)."""
+        P, Nr, F, T = self._unpack(x, p)
+        return np.asarray(P).T, np.asarray(Nr).T, np.asarray(F).T, np.asarray(T).ravel()
+
+    def solve_from(self, x0: FloatArray, p: FloatArray) -> IpoptOutcome:
+        """Run IPOPT from ``x0`` with parameters ``p``."""
+        return self.solver.solve(x0, p, self.lbx, self.ubx)

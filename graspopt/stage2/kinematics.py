@@ -1,0 +1,152 @@
+"""The hand's kinematics as CasADi functions, built once from its Pinocchio model.
+
+As in adam, every function takes the base as a 4x4 ``world_T_base`` (a CasADi
+SX/MX or a number) and the joint vector ``q``; how the base is parametrised is
+the caller's choice (stage 2 uses a translation and ZYX Euler angles,
+:func:`zyx_pose`). The functions are built from the model's joint placements,
+joint types and axes and frames, and are tested against Pinocchio's
+``framesForwardKinematics`` / ``computeFrameJacobian`` at random configurations.
+
+* ``fk_tips(world_T_base, q) -> (3, N)`` fingertip positions in the world;
+* ``jacobians(world_T_base, q) -> (6, N nq)`` the fingertips' LOCAL_WORLD_ALIGNED
+  Jacobians, side by side;
+* ``torques(world_T_base, q, W) -> (nq,)`` ``tau = sum_i J_i^T W_i`` for contact
+  wrenches ``W`` (6, N) applied at the fingertips;
+* ``sample_points(world_T_base, q) -> (3, S)`` the centres of the collision
+  spheres (:mod:`graspopt.stage2.collision`);
+* ``manipulability(world_T_base, q) -> (N,)`` each finger's normalised
+  ``sqrt(det(Jv Jv^T)) / reach^k``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .gripper import Gripper
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["HandKinematics", "zyx_pose", "zyx_rotation"]
+
+_REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+_PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
+#: Pinocchio joint types graspopt models (1-DOF revolute and prismatic)
+SUPPORTED_JOINTS = frozenset({*_REVOLUTE, *_PRISMATIC, "JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"})
+
+
+def zyx_rotation(yaw: ca.SX, pitch: ca.SX, roll: ca.SX) -> ca.SX:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` as a CasADi 3x3."""
+    cz, sz, cy, sy, cx, sx = ca.cos(yaw), ca.sin(yaw), ca.cos(pitch), ca.sin(pitch), ca.cos(roll), ca.sin(roll)
+    rz = ca.vertcat(ca.horzcat(cz, -sz, 0), ca.horzcat(sz, cz, 0), ca.horzcat(0, 0, 1))
+    ry = ca.vertcat(ca.horzcat(cy, 0, sy), ca.horzcat(0, 1, 0), ca.horzcat(-sy, 0, cy))
+    rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cx, -sx), ca.horzcat(0, sx, cx))
+    return rz @ ry @ rx
+
+
+def zyx_pose(base: ca.SX) -> ca.SX:
+    """The 4x4 ``world_T_base`` of ``base = [x, y, z, yaw, pitch, roll]`` (CasADi)."""
+    R = zyx_rotation(base[3], base[4], base[5])
+    return ca.vertcat(ca.horzcat(R, base[0:3]), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+
+
+def _axis_angle(axis: FloatArray, q: ca.SX) -> ca.SX:
+    """Rodrigues rotation about a constant unit axis (CasADi)."""
+    x, y, z = (float(a) for a in axis)
+    c, s = ca.cos(q), ca.sin(q)
+    C = 1 - c
+    return ca.vertcat(
+        ca.horzcat(c + x * x * C, x * y * C - z * s, x * z * C + y * s),
+        ca.horzcat(y * x * C + z * s, c + y * y * C, y * z * C - x * s),
+        ca.horzcat(z * x * C - y * s, z * y * C + x * s, c + z * z * C),
+    )
+
+
+def joint_axis(joint: object) -> tuple[str, FloatArray]:
+    """(``revolute`` | ``prismatic``, unit axis in the joint frame) of a Pinocchio joint model."""
+    sn = joint.shortname()  # type: ignore[attr-defined]
+    if sn in _REVOLUTE:
+        return "revolute", np.array(_REVOLUTE[sn])
+    if sn in _PRISMATIC:
+        return "prismatic", np.array(_PRISMATIC[sn])
+    kind = "revolute" if sn == "JointModelRevoluteUnaligned" else "prismatic"
+    return kind, np.asarray(joint.extract().axis, float)  # type: ignore[attr-defined]
+
+
+class HandKinematics:
+    """The CasADi kinematics of a :class:`~graspopt.stage2.gripper.Gripper` (see the module docstring)."""
+
+    def __init__(self, gripper: Gripper) -> None:
+        model = gripper.model
+        T = ca.SX.sym("world_T_base", 4, 4)
+        q = ca.SX.sym("q", gripper.nq)
+        Rs: list[ca.SX] = [T[0:3, 0:3]]
+        ps: list[ca.SX] = [T[0:3, 3]]
+        axes_w: list[ca.SX | None] = [None]
+        kinds: list[str] = [""]
+        for j in range(1, model.njoints):
+            parent, M = model.parents[j], model.jointPlacements[j]
+            Rp = Rs[parent] @ ca.DM(M.rotation)
+            pp = ps[parent] + Rs[parent] @ ca.DM(M.translation)
+            kind, axis = joint_axis(model.joints[j])
+            qi = q[model.joints[j].idx_q]
+            if kind == "revolute":
+                Rs.append(Rp @ _axis_angle(axis, qi))
+                ps.append(pp)
+            else:
+                Rs.append(Rp)
+                ps.append(pp + Rp @ ca.DM(axis) * qi)
+            axes_w.append(Rp @ ca.DM(axis))  # the joint axis in the world (unchanged by its own motion)
+            kinds.append(kind)
+        tips, jacs = [], []
+        for fid in gripper.tip_ids:
+            fr = model.frames[fid]
+            j = fr.parentJoint
+            p_tip = ps[j] + Rs[j] @ ca.DM(fr.placement.translation)
+            tips.append(p_tip)
+            J = ca.SX.zeros(6, gripper.nq)
+            for k in model.supports[j]:
+                if k == 0:
+                    continue
+                a, col = axes_w[k], model.joints[k].idx_v
+                if kinds[k] == "revolute":
+                    J[0:3, col] = ca.cross(a, p_tip - ps[k])
+                    J[3:6, col] = a
+                else:
+                    J[0:3, col] = a
+            jacs.append(J)
+        self._functions(gripper, T, q, ps, Rs, tips, jacs)
+
+    def _functions(
+        self,
+        gripper: Gripper,
+        T: ca.SX,
+        q: ca.SX,
+        ps: list[ca.SX],
+        Rs: list[ca.SX],
+        tips: list[ca.SX],
+        jacs: list[ca.SX],
+    ) -> None:
+        n, opts = len(gripper.tip_ids), {"cse": True}
+        samples = [ps[s.joint] + Rs[s.joint] @ ca.DM(s.point_m) for s in gripper.samples]
+        self.fk_tips = ca.Function("fk_tips", [T, q], [ca.horzcat(*tips)], ["world_T_base", "q"], ["tips"], opts)
+        self.jacobians = ca.Function("jacobians", [T, q], [ca.horzcat(*jacs)], ["world_T_base", "q"], ["J"], opts)
+        W = ca.SX.sym("W", 6, n)
+        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
+        self.torques = ca.Function("torques", [T, q, W], [tau], ["world_T_base", "q", "W"], ["tau"], opts)
+        S = ca.horzcat(*samples) if samples else ca.SX(3, 0)
+        self.sample_points = ca.Function("samples", [T, q], [S], ["world_T_base", "q"], ["S"], opts)
+        manips = []
+        for i, fj in enumerate(gripper.finger_joints):
+            Jv = jacs[i][0:3, fj]
+            A = Jv @ Jv.T if len(fj) >= 3 else Jv.T @ Jv
+            ell = max(gripper.reach_m[i], 1e-9)
+            manips.append(ca.sqrt(ca.fmax(ca.det(A), 0.0) + 1e-30) / ell ** min(len(fj), 3))
+        self.manipulability = ca.Function(
+            "manipulability", [T, q], [ca.vertcat(*manips)], ["world_T_base", "q"], ["w"], opts
+        )
+        self.sample_radii = np.array([s.radius_m for s in gripper.samples])
