@@ -135,7 +135,7 @@ def table_baseline(budget_s: float) -> None:
     syn = ContactSynthesizer()
     for name in CASE_STUDIES:
         p = case_study(name)
-        opts = p.solve.stage1()
+        opts = p.solve.stage1
         syn.synthesize(p.object, p.task, p.contact, opts)
         times = []
         for seed in range(5):
@@ -144,7 +144,7 @@ def table_baseline(budget_s: float) -> None:
             times.append(time.perf_counter() - t0)
         t_ours = statistics.median(times)
         w = p.task.external_wrench(p.object.mass_kg)
-        base = PenaltyBaseline(p.object.radius_m, w, p.contact, p.solve.min_contact_distance_m)
+        base = PenaltyBaseline(p.object.radius_m, w, p.contact, p.solve.stage1.min_contact_distance_m)
         out = base.run(r.best.objective, seed=0, budget_s=budget_s)
         if out["reached"] is not None:
             t_base, obj_b, viol_b = out["reached"]
@@ -167,7 +167,7 @@ from graspopt.model.cases import case_study
 s = GraspSolver()
 p = case_study({name!r})
 t1 = time.perf_counter()
-s1 = s.contacts.synthesize(p.object, p.task, p.contact, p.solve.stage1())
+s1 = s.contacts.synthesize(p.object, p.task, p.contact, p.solve.stage1)
 t2 = time.perf_counter()
 r = s.solve(p)
 t3 = time.perf_counter()
@@ -198,7 +198,7 @@ def table_cold_warm(repeat: int) -> None:
             tot.append(time.perf_counter() - t0)
             s1.append(r.timing.stage1_s)
             s2.append(r.timing.stage2_s)
-        st = solver.contacts.synthesize(p.object, p.task, p.contact, p.solve.stage1())
+        st = solver.contacts.synthesize(p.object, p.task, p.contact, p.solve.stage1)
         breakdown.append((name, st.solve_time, st.timings))
         print(
             f"| {name} | {imp:.2f} | {cold1:.2f} | {cold:.2f} | {statistics.median(s1) * 1e3:.1f} | "
@@ -224,7 +224,7 @@ def table_resolve(n_tasks: int) -> None:
     rng = np.random.default_rng(0)
     p = case_study("case1_force_and_weight")
     syn = ContactSynthesizer()
-    opts = p.solve.stage1()
+    opts = p.solve.stage1
     first = syn.synthesize(p.object, p.task, p.contact, opts)
     tasks = [Task(force_N=rng.uniform(-10, 10, 3), moment_Nm=rng.uniform(-0.05, 0.05, 3)) for _ in range(n_tasks)]
     full, warm, builds, ok_full, ok_warm = [], [], 0.0, 0, 0

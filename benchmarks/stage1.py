@@ -17,7 +17,7 @@ t0 = time.perf_counter()
 from graspopt import ContactSynthesizer
 from graspopt.model.cases import case_study
 p = case_study({name!r})
-res = ContactSynthesizer().synthesize(p.object, p.task, p.contact, p.solve.stage1())
+res = ContactSynthesizer().synthesize(p.object, p.task, p.contact, p.solve.stage1)
 assert res.status == "success", res.message
 print(time.perf_counter() - t0)
 """
@@ -35,11 +35,11 @@ def main() -> None:
     for name in CASE_STUDIES:
         p = case_study(name)
         syn = ContactSynthesizer()
-        res = syn.synthesize(p.object, p.task, p.contact, p.solve.stage1())  # build
+        res = syn.synthesize(p.object, p.task, p.contact, p.solve.stage1)  # build
         times = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            res = syn.synthesize(p.object, p.task, p.contact, p.solve.stage1())
+            res = syn.synthesize(p.object, p.task, p.contact, p.solve.stage1)
             times.append(time.perf_counter() - t0)
         cold = float(
             subprocess.run(

@@ -32,7 +32,7 @@ def main() -> None:
         s1 = res.contacts
         assert s1 is not None
         gripper = solver.gripper(p.gripper)
-        opts = solver.posture_options(p)
+        opts = p.solve.stage2
         times = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()

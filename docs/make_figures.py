@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from graspopt import GraspSolver, Task
-from graspopt.capability import plot_profile
+from graspopt.capability.profile import plot_profile
 from graspopt.model.cases import CASE_STUDIES, case_study
 from graspopt.viz import screenshot, write_html
 
@@ -36,9 +36,7 @@ if __name__ == "__main__":
     w0 = weight_only.task.external_wrench(weight_only.object.mass_kg)
     for label, res in (("two-stage grasp of case 1", two_stage), ("capability-optimal grasp (+Y)", best)):
         g = solver.gripper(res.problem.gripper)
-        angles, alphas, _ = solver.capability.profile(
-            g, res.contacts, res.postures[0], res.problem.contact, w0, (e1, e2), n=72
-        )
+        angles, alphas, _ = solver.capability.profile(g, res.contacts, res.postures[0], w0, (e1, e2), n=72)
         curves[label] = alphas
     print(
         plot_profile(

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.2.0"
 
-from .errors import (  # noqa: E402
+from .errors import (
     FrameNotFound,
     GraspoptError,
     GripperError,
@@ -26,7 +26,7 @@ from .errors import (  # noqa: E402
     UnsupportedJoint,
     URDFError,
 )
-from .model import (  # noqa: E402
+from .model import (
     ContactModel,
     DESettings,
     GripperSpec,
@@ -38,8 +38,8 @@ from .model import (  # noqa: E402
     case_study,
     load_problem,
 )
-from .objects import Box, Cylinder, Ellipsoid, Shape, Sphere, Superquadric, make_shape  # noqa: E402
-from .results import Capability, ContactSet, GraspResult, PostureResult  # noqa: E402
+from .objects import Box, Cylinder, Ellipsoid, Shape, Sphere, Superquadric, make_shape
+from .results import Capability, ContactSet, GraspResult, PostureResult
 
 if TYPE_CHECKING:
     from .pipeline import GraspSolver, solve
@@ -55,6 +55,7 @@ def __getattr__(name: str) -> Any:
 
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module 'graspopt' has no attribute {name!r}")
+
 
 __all__ = [
     "Box",

@@ -11,25 +11,27 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from . import __version__
 from .errors import GraspoptError, GripperError, ProblemError, ResultError
 from .model.cases import CASE_STUDIES, case_study
-from .model.problem import load_problem
+from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
+from .results.capability import Capability
 from .results.grasp import GraspResult
 
 if TYPE_CHECKING:
     from .pipeline import GraspSolver
+    from .stage2.gripper import Gripper
 
 __all__ = ["format_table", "main"]
 
-log = logging.getLogger(__name__)
+log = logging.getLogger("graspopt.cli")  # not __name__: "__main__" under python -m graspopt.cli
 
 
 class _UsageError(Exception):
@@ -42,11 +44,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("-v", "--verbose", action="count", default=0, help="log what the solvers do (-vv: debug)")
-    p = _Parser(
-        prog="graspopt", description="Model-based grasp synthesis: contacts, forces and gripper posture.", parents=[common]
+    common = _Parser(add_help=False)
+    # SUPPRESS: a sub-command's default must not reset a -v given before it (graspopt -v solve ...)
+    common.add_argument(
+        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="log what graspopt does (-vv: debug)"
     )
+    about = "Model-based grasp synthesis: contacts, forces and gripper posture."
+    p = _Parser(prog="graspopt", description=about, parents=[common])
     p.add_argument("--version", action="version", version=f"graspopt {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a problem file (TOML or JSON)", parents=[common])
@@ -57,9 +61,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="random seed (overrides solve.seed)")
     s.add_argument("--capability", metavar="DX,DY,DZ", help="wrench capability along this force direction")
     s.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
-    v = sub.add_parser("view", help="show a saved result JSON: a table, a page or a live viewer", parents=[common])
+    v = sub.add_parser("view", help="show a saved result JSON: its table, a page, a live viewer", parents=[common])
     v.add_argument("result", help="result file written by graspopt solve --json")
-    v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page instead of a live viewer")
+    v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page of the grasp")
+    v.add_argument("--live", dest="view", action="store_true", help="open a live Meshcat viewer")
     v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
     d = sub.add_parser("demo", help="the paper's two case studies, a table on stdout", parents=[common])
     d.add_argument("--html-dir", metavar="DIR", help="write one standalone page per case study")
@@ -88,26 +93,35 @@ def format_table(result: GraspResult, title: str = "") -> str:
     if result.stage2_note:
         lines.append(result.stage2_note)
     for k, p in enumerate(result.postures):
-        use = float(np.max(p.effort_use, initial=0.0))
+        use = p.effort_use
+        j = int(np.argmax(use)) if len(use) else 0
+        over = "" if p.within_effort else ", over its limit: [solve] torque_limits = false"
         lines.append(
             f"posture {k}: base at {_fmt(p.base_position_m)} m, max |tau| {p.max_abs_torque:.5f} N m "
-            f"({100 * use:.1f} % of its joint's effort)"
+            f"({100 * float(np.max(use, initial=0.0)):.1f} % of the effort of {p.joint_names[j]}{over})"
         )
         lines.append("  joints [rad]:  " + ", ".join(f"{n}={v: .4f}" for n, v in p.joints.items()))
         lines.append("  torques [N m]: " + ", ".join(f"{n}={v: .5f}" for n, v in p.torques.items()))
-    cap = result.capability
-    if cap is not None:
-        line = f"capability along {_fmt(cap.direction[:3], 3)}: {cap.alpha:.4f} N on top of the task"
-        line += f" (limited by {', '.join(cap.active) or 'none'})"
-        if cap.two_stage_alpha is not None:
-            line += f"; the two-stage grasp holds {cap.two_stage_alpha:.4f} N"
-        lines.append(line)
+    if result.capability is not None:
+        lines.append(_capability_line(result.capability))
     tm = result.timing
     lines.append(
         f"time: total {tm.total_s * 1e3:.1f} ms (build {tm.build_s * 1e3:.1f}, stage 1 {tm.stage1_s * 1e3:.1f}, "
         f"stage 2 {tm.stage2_s * 1e3:.1f})"
     )
     return "\n".join(lines)
+
+
+def _capability_line(cap: Capability) -> str:
+    """The table's capability line."""
+    moment = "" if np.allclose(cap.direction[3:], 0.0) else f" (moment part {_fmt(cap.direction[3:], 3)})"
+    line = f"capability along {_fmt(cap.direction[:3], 3)}{moment}: "
+    if cap.status != "success":
+        return line + f"{cap.status} ({cap.solver_status or 'no status'})"
+    line += f"{cap.alpha:.4f} N on top of the task (limited by {', '.join(cap.active) or 'none'})"
+    if cap.two_stage_alpha is not None:
+        line += f"; the two-stage grasp holds {cap.two_stage_alpha:.4f} N"
+    return line
 
 
 def _demo(solver: GraspSolver, html_dir: Path | None) -> int:
@@ -127,18 +141,23 @@ def _demo(solver: GraspSolver, html_dir: Path | None) -> int:
     title = "case 1 read literally: the largest force along +Y while lifting the weight"
     best = solver.solve(case_study("case2_weight_only").with_task(Task(maximize_force=np.array([0.0, 1.0, 0.0]))))
     print(format_table(best, title))
-    case1 = results["case1_force_and_weight"]
-    if case1.postures and best.capability is not None:
-        weight = best.external_wrench
-        held = solver.capability.at_posture(
-            solver.gripper(case1.problem.gripper), case1.contacts, case1.postures[0], weight, [0.0, 1.0, 0.0]  # type: ignore[arg-type]
-        )
-        print(
-            f"for comparison, case 1's two-stage grasp holds {held.alpha:.4g} N along +Y with the weight acting "
-            f"(limited by {', '.join(held.active) or 'none'}); the grasp synthesised for it holds {best.capability.alpha:.4g} N"
-        )
+    print(_compare_with_case1(solver, results["case1_force_and_weight"], best))
     _page(solver, best, html_dir, "case1_capability_optimal", title)
     return 0
+
+
+def _compare_with_case1(solver: GraspSolver, case1: GraspResult, best: GraspResult) -> str:
+    """What case 1's own two-stage grasp holds along +Y with the weight alone acting, beside the synthesised one."""
+    if case1.contacts is None or not case1.postures or best.capability is None:
+        return "(no comparison: case 1 has no posture or the synthesis found no grasp)"
+    gripper = solver.gripper(case1.problem.gripper)
+    weight = best.external_wrench  # the task's own wrench: the weight alone
+    held = solver.capability.at_posture(gripper, case1.contacts, case1.postures[0], weight, [0.0, 1.0, 0.0])
+    return (
+        f"for comparison, case 1's two-stage grasp holds {held.alpha:.4g} N along +Y with the weight acting "
+        f"(limited by {', '.join(held.active) or 'none'}); the grasp synthesised for it holds "
+        f"{best.capability.alpha:.4g} N"
+    )
 
 
 def _page(solver: GraspSolver, res: GraspResult, html_dir: Path | None, name: str, title: str) -> None:
@@ -159,7 +178,9 @@ def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
         problem = problem.with_seed(args.seed)
     direction = _direction(args.capability) if args.capability is not None else None
     _check_outputs(args)
+    log.info("solving %s: %s", args.problem, _summary(problem))
     res = solver.solve(problem)
+    log.info("%s: %s%s", args.problem, res.status, f" [{res.reason_code}]" if res.reason_code else "")
     if direction is not None and res.postures:
         res.capability = solver.capability_of(res, direction)
     if not args.quiet:
@@ -168,35 +189,53 @@ def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
         sys.stdout.write(res.to_json() + "\n")
     elif args.json_out:
         res.write_json(args.json_out)
-    _show(solver, res, args, Path(args.problem).name)
+        log.info("result written to %s", args.json_out)
+    _show(solver.gripper, res, args, Path(args.problem).name)
     return 0 if res.status in ("success", "infeasible", "unreachable") else 1
 
 
-def _view(solver: GraspSolver, args: argparse.Namespace) -> int:
+def _summary(problem: Problem) -> str:
+    """One line on what is solved, for the log."""
+    s1 = problem.solve.stage1
+    stage2 = f"stage 2 with {Path(problem.gripper.urdf).name}" if problem.solve.posture else "stage 1 only"
+    return f"{problem.object.kind}, {s1.n_contacts} {problem.contact.kind} contacts, {s1.starts} starts, {stage2}"
+
+
+def _view(args: argparse.Namespace) -> int:
     res = GraspResult.from_json(args.result)
-    args.view = not args.html
+    log.info("read %s: %s, %d posture(s)", args.result, res.status, len(res.postures))
     _check_outputs(args)
     if not args.quiet:
         print(format_table(res, Path(args.result).name))
-    _show(solver, res, args, Path(args.result).name)
+
+    def gripper(spec: GripperSpec) -> Gripper:
+        from .stage2.gripper import Gripper
+
+        return Gripper(spec.urdf_path, spec.fingertips)
+
+    _show(gripper, res, args, Path(args.result).name)
     return 0
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
     """Fail early, as bad input, on a page or viewer that cannot be made."""
     if args.html or args.view:
-        _check_viz("--html" if args.html else "--view")
+        _check_viz("--html" if args.html else "--live" if args.command == "view" else "--view")
     if args.html and not Path(args.html).resolve().parent.is_dir():
         folder = str(Path(args.html).resolve().parent)
         raise ProblemError("--html", f"folder {folder!r} does not exist", value=args.html)
 
 
-def _show(solver: GraspSolver, res: GraspResult, args: argparse.Namespace, title: str) -> None:
-    gripper = solver.gripper(res.problem.gripper) if res.postures else None
+def _show(load: Callable[[GripperSpec], Gripper], res: GraspResult, args: argparse.Namespace, title: str) -> None:
+    """Write the page and open the viewer that ``args`` ask for; ``load`` gives the hand."""
+    if not (args.html or args.view):
+        return
+    gripper = load(res.problem.gripper) if res.postures else None
     if args.html:
         from .viz import write_html
 
         write_html(res, args.html, gripper, title=title)
+        log.info("page written to %s", args.html)
     if args.view:
         from .viz import view
 
@@ -237,25 +276,31 @@ def _check_viz(option: str) -> None:
     import importlib.util
 
     for mod in ("meshcat", "umsgpack"):
-        if importlib.util.find_spec(mod) is None:
+        try:
+            missing = importlib.util.find_spec(mod) is None
+        except (ImportError, ValueError):
+            missing = True
+        if missing:
             raise ProblemError(option, 'needs the viz extra: pip install "graspopt[viz]"')
 
 
 def _run(argv: Sequence[str] | None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    if args.verbose:
-        logging.getLogger("graspopt").setLevel(logging.DEBUG if args.verbose > 1 else logging.INFO)
+    verbose = getattr(args, "verbose", 0)
+    if verbose:
+        logging.getLogger("graspopt").setLevel(logging.DEBUG if verbose > 1 else logging.INFO)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    if args.command == "view":
+        return _view(args)
     from .pipeline import GraspSolver
 
     solver = GraspSolver()
-    commands: dict[str, Any] = {"demo": lambda: _demo(solver, Path(args.html_dir) if args.html_dir else None)}
-    commands["solve"] = lambda: _solve(solver, args)
-    commands["view"] = lambda: _view(solver, args)
-    return int(commands[args.command]())
+    if args.command == "demo":
+        return _demo(solver, Path(args.html_dir) if args.html_dir else None)
+    return _solve(solver, args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

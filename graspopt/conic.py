@@ -114,30 +114,61 @@ class ConicSolution:
     """Clarabel's answer.
 
     Attributes:
-        status: Clarabel's status (``Solved``, ``PrimalInfeasible``, ...).
+        status: Clarabel's status (``Solved``, ``AlmostSolved``, ``PrimalInfeasible``, ...).
         x: primal variables.
         z: dual variables, one per row.
         s: slacks, one per row.
+        tol: the gap and feasibility tolerance the answer was asked for.
     """
 
     status: str
     x: FloatArray
     z: FloatArray
     s: FloatArray
+    tol: float = 0.0
 
     @property
     def solved(self) -> bool:
-        return self.status == "Solved"
+        """An optimum: to ``tol`` (``Solved``) or to Clarabel's reduced tolerances (``AlmostSolved``)."""
+        return self.status in ("Solved", "AlmostSolved")
+
+    @property
+    def primal_infeasible(self) -> bool:
+        """Clarabel certified that no point meets the constraints."""
+        return self.status in ("PrimalInfeasible", "AlmostPrimalInfeasible")
+
+    @property
+    def dual_infeasible(self) -> bool:
+        """Clarabel certified a ray along which the cost decreases without bound (the problem is unbounded)."""
+        return self.status in ("DualInfeasible", "AlmostDualInfeasible")
 
 
-def solve_conic(prog: ConicProgram, tol: float = 1e-10, max_iter: int = 200) -> ConicSolution:
-    """Solve with Clarabel (a tight tolerance: these are small programs)."""
+#: Clarabel statuses that are numerical stalls, not answers: worth a retry at a looser tolerance
+_STALLS = ("AlmostSolved", "MaxIterations", "InsufficientProgress", "NumericalError")
+
+
+def _clarabel(prog: ConicProgram, tol: float, max_iter: int) -> ConicSolution:
     nx = prog.A.shape[1]
     P = sp.triu(sp.csc_matrix(prog.P if prog.P is not None else np.zeros((nx, nx)))).tocsc()
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
-    settings.tol_infeas_abs = settings.tol_infeas_rel = tol
     settings.max_iter = max_iter
     sol = clarabel.DefaultSolver(P, prog.q, sp.csc_matrix(prog.A), prog.b, prog.cones, settings).solve()
-    return ConicSolution(str(sol.status), np.asarray(sol.x, float), np.asarray(sol.z, float), np.asarray(sol.s, float))
+    x, z, s = (np.asarray(v, float) for v in (sol.x, sol.z, sol.s))
+    return ConicSolution(str(sol.status), x, z, s, tol)
+
+
+def solve_conic(prog: ConicProgram, tol: float = 1e-9, max_iter: int = 200) -> ConicSolution:
+    """Solve with Clarabel at a tight tolerance (these are small programs).
+
+    Near the optimum, a gap of 1e-10 can stall on round-off (Clarabel then
+    answers ``AlmostSolved``, met only at its reduced tolerances, about 5e-5); a
+    stall is retried at ``100 tol`` and the better of the two answers kept.
+    Infeasibility certificates keep Clarabel's own tolerances.
+    """
+    first = _clarabel(prog, tol, max_iter)
+    if first.status not in _STALLS:
+        return first
+    second = _clarabel(prog, 100 * tol, max_iter)
+    return second if second.status == "Solved" or not first.solved else first

@@ -83,8 +83,8 @@ class GraspSolver:
         )
         if gripper is None:
             n, tips = problem.solve.stage1.n_contacts, len(problem.gripper.fingertips)
-            why = f"{n} contacts, {tips} fingertips" if n != tips else "posture = false"
-            result.stage2_note = f"stage 2 skipped: [solve] posture = false ({why})"
+            why = f"{n} contacts, the gripper has {tips} fingertips" if n != tips else "[solve] posture = false"
+            result.stage2_note = f"stage 2 skipped: {why}"
         elif s1.found:
             warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
             self._postures(result, gripper, s1, warm_p)
@@ -104,15 +104,18 @@ class GraspSolver:
             if s2.postures:
                 result.contacts, result.postures = cand, s2.postures
                 if k > 0:
-                    result.message = f"the best {k} stage-1 contact set(s) are unreachable; this is candidate {k + 1}" + (
-                        f"; {s1.message}" if s1.message else ""
+                    result.message = (
+                        f"the best {k} stage-1 contact set(s) are unreachable; this is candidate {k + 1}"
+                        + (f"; {s1.message}" if s1.message else "")
                     )
                 return
             reasons.append((s2.reason_code, s2.message))
         # the most telling reason: a posture exists but needs more torque, else the first candidate's
         code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0])
         result.status, result.reason_code = "unreachable", code
-        result.message = f"no posture of {gripper.name} reaches any of the {len(s1.candidates)} stage-1 contact set(s): {why}"
+        result.message = (
+            f"no posture of {gripper.name} reaches any of the {len(s1.candidates)} stage-1 contact set(s): {why}"
+        )
 
     def capability_of(self, result: GraspResult, direction: Any, posture: int = 0) -> Capability:
         """Capability of a solved grasp at one of its postures along ``direction``.

@@ -6,6 +6,8 @@ hand base's parametrisation in stage 2.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -47,8 +49,14 @@ def rotation_between(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def zyx_from_matrix(R: FloatArray) -> FloatArray:
-    """(yaw, pitch, roll) [rad] of rotation matrices (..., 3, 3), ``R = Rz Ry Rx``."""
-    return np.asarray(Rotation.from_matrix(np.asarray(R, float)).as_euler("ZYX"))
+    """(yaw, pitch, roll) [rad] of rotation matrices (..., 3, 3), ``R = Rz Ry Rx``.
+
+    At gimbal lock (pitch = +-pi/2) roll is set to 0 and yaw carries the turn: the
+    same rotation (scipy warns of it; the angles are still exact).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+        return np.asarray(Rotation.from_matrix(np.asarray(R, float)).as_euler("ZYX"))
 
 
 def pose_from_zyx(position_m: FloatArray, zyx_rad: FloatArray) -> FloatArray:

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from conftest import strip_times
+
+import graspopt
+from graspopt.cli import format_table, main
 
 BAD = sorted(p for p in (Path(__file__).parent / "bad_problems").iterdir() if p.suffix in (".toml", ".json"))
 CASE1 = """
@@ -25,16 +30,22 @@ torsion = 0.005
 """
 
 
-def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+def run(*args: str, cwd: Path | None = None, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "graspopt.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+        [sys.executable, "-m", "graspopt.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300, env=env
     )
+
+
+def without_viz(tmp_path: Path) -> dict[str, str]:
+    """An environment whose interpreter cannot import Meshcat (as after ``pip install .`` alone)."""
+    site = tmp_path / "site"
+    site.mkdir(exist_ok=True)
+    (site / "sitecustomize.py").write_text("import sys\nfor n in ('meshcat', 'umsgpack'):\n    sys.modules[n] = None\n")
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(site), os.environ.get("PYTHONPATH")) if p)}
 
 
 def test_bad_inputs_exit_2_with_one_line_and_write_nothing(tmp_path):
     """All bad files in one process per file would be slow: sample the corpus in-process too."""
-    from graspopt.cli import main
-
     for path in BAD:
         out = tmp_path / f"{path.stem}.json"
         code = main(["solve", str(path), "--json", str(out), "-q"])
@@ -71,13 +82,25 @@ def test_usage_errors_are_one_line():
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+def test_bare_graspopt_prints_usage_and_exits_2():
+    r = run()
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert r.stderr.startswith("usage: graspopt")
+    for command in ("solve", "view", "demo"):
+        assert command in r.stderr
+    assert "Traceback" not in r.stderr
+
+
 def test_solve_writes_the_result_json(tmp_path):
     (tmp_path / "case1.toml").write_text(CASE1)
     r = run("solve", "case1.toml", "--json", "out.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "status: success" in r.stdout
+    assert "INFO" not in r.stderr  # no -v: no log lines
     res = json.loads((tmp_path / "out.json").read_text())
     assert res["format"] == "graspopt.result/1"
+    assert res["graspopt_version"] == graspopt.__version__
     assert res["status"] == "success"
     assert res["external_wrench"] == pytest.approx([0, 10, -5, 0, 0, 0])
     assert len(res["contacts"]) == 2
@@ -130,8 +153,135 @@ def test_demo_prints_both_case_studies_and_writes_pages(tmp_path):
     assert r.returncode == 0, r.stderr
     for words in ("case 1", "case 2", "max |tau|", "capability along", "read literally"):
         assert words in r.stdout
+    # case 1 read literally is compared with case 1's own grasp, not case 2's: with the weight alone acting the
+    # same grasp holds exactly 10 N more along +Y than on top of case 1's task (the capability LP is linear in alpha)
+    case1 = r.stdout.split("== case 2")[0]
+    on_top = float(re.search(r"capability along \[ 0\.000,  1\.000,  0\.000\]: ([0-9.]+) N", case1).group(1))
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("for comparison"))
+    held = float(re.search(r"case 1's two-stage grasp holds ([0-9.]+) N", line).group(1))
+    assert held == pytest.approx(on_top + 10.0, abs=0.05), line
+    limits = re.search(r"limited by ([^)]*)\)", line).group(1).split(", ")
+    assert len(limits) >= 2, line  # every active constraint is named, not one
     assert {p.name for p in tmp_path.glob("*.html")} == {
         "case1_force_and_weight.html",
         "case2_weight_only.html",
         "case1_capability_optimal.html",
     }
+
+
+@pytest.mark.parametrize("before", [True, False], ids=["graspopt -v solve", "graspopt solve -v"])
+def test_verbose_logs_info_lines_on_stderr(tmp_path, before):
+    (tmp_path / "p.toml").write_text(CASE1 + "[solve]\nposture = false\n")
+    args = ["-v", "solve", "p.toml", "-q"] if before else ["solve", "p.toml", "-q", "-v"]
+    r = run(*args, "--json", "out.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    info = [line for line in r.stderr.splitlines() if line.startswith("graspopt: INFO: graspopt")]
+    assert any("p.toml: success" in line for line in info), r.stderr
+    assert any("out.json" in line for line in info), r.stderr
+    assert r.stdout == ""
+
+
+# -- graspopt view: a saved result shown again ----------------------------------------------------
+@pytest.fixture
+def saved(case_results, tmp_path):
+    """Case 1's result file, as solve --json writes it."""
+    res, _, data = case_results["case1_force_and_weight"]
+    path = tmp_path / "case1.json"
+    path.write_text(json.dumps(data))
+    return res, path
+
+
+def test_view_prints_the_saved_results_table(saved, capsys):
+    res, path = saved
+    assert main(["view", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.strip() == format_table(res, path.name)  # the same figures as the solved result's table
+    assert "status: success" in out and "posture 0" in out and "69.4908 N^2" in out
+
+
+def test_view_writes_a_page_with_meshcats_viewer(saved, tmp_path, capsys):
+    import meshcat
+
+    _, path = saved
+    page = tmp_path / "page.html"
+    assert main(["view", str(path), "--html", str(page), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    text = page.read_text(encoding="utf-8")
+    viewer_js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+    assert viewer_js[:2000].replace("</script>", "<\\/script>") in text
+    assert "new MeshCat.Viewer" in text and "handle_command_bytearray" in text
+    assert "posture 0" in text  # the legend's posture buttons: the gripper was drawn
+
+
+@pytest.mark.parametrize(
+    "text", ["", "{", '{"format": "graspopt.result/99"}', '{"format": "graspopt.result/1", "status": "success"}']
+)
+def test_view_of_a_bad_file_is_bad_input(tmp_path, capsys, text):
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    assert main(["view", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("graspopt: error:") and "bad.json" in lines[0], captured.err
+
+
+def test_view_of_a_missing_file_is_one_line_without_traceback(tmp_path):
+    r = run("view", str(tmp_path / "nothere.json"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nothere.json" in lines[0] and "does not exist" in lines[0], r.stderr
+
+
+def test_view_page_without_the_viz_extra_names_it(saved, tmp_path):
+    _, path = saved
+    page = tmp_path / "page.html"
+    r = run("view", str(path), "--html", str(page), env=without_viz(tmp_path))
+    assert r.returncode == 2
+    assert 'pip install "graspopt[viz]"' in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr and not page.exists()
+    table = run("view", str(path), env=without_viz(tmp_path))  # the table needs no viewer
+    assert table.returncode == 0 and "status: success" in table.stdout, table.stderr
+
+
+# -- the table says when stage 2 was skipped, and why ---------------------------------------------
+@pytest.mark.parametrize(
+    ("solve", "why"),
+    [
+        ("posture = false", "posture = false"),
+        ("contacts = 3\nposture = false", "3 contacts, the gripper has 2 fingertips"),
+    ],
+)
+def test_table_says_when_stage_2_was_skipped(tmp_path, capsys, solve, why):
+    (tmp_path / "p.toml").write_text(CASE1 + f"[solve]\n{solve}\n")
+    out = tmp_path / "out.json"
+    assert main(["solve", str(tmp_path / "p.toml"), "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "status: success" in table and "posture 0" not in table
+    note = [line for line in table.splitlines() if line.startswith("stage 2 skipped")]
+    assert len(note) == 1 and why in note[0], table
+    res = json.loads(out.read_text())
+    assert res["postures"] == [] and res["stage2_note"] == note[0]
+    assert main(["view", str(out)]) == 0  # and so does the saved result's
+    assert note[0] in capsys.readouterr().out
+
+
+def test_table_with_torque_limits_off_says_which_joint_is_over(tmp_path, capsys):
+    """500 N along +Y: without torque limits a posture is reported, over the URDF effort, and says so."""
+    import pinocchio as pin
+
+    from graspopt.model import GripperSpec
+
+    (tmp_path / "p.toml").write_text(
+        CASE1.replace("[0.0, 10.0, 0.0]", "[0.0, 500.0, 0.0]") + "[solve]\ntorque_limits = false\n"
+    )
+    out = tmp_path / "out.json"
+    assert main(["solve", str(tmp_path / "p.toml"), "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    posture = json.loads(out.read_text())["postures"][0]
+    model = pin.buildModelFromUrdf(str(GripperSpec().urdf_path))
+    effort = {model.names[j]: float(model.effortLimit[model.joints[j].idx_v]) for j in range(1, model.njoints)}
+    over = max(posture["torques"], key=lambda n: abs(posture["torques"][n]) / effort[n])
+    assert abs(posture["torques"][over]) > effort[over]
+    line = next(line for line in table.splitlines() if line.startswith("posture 0"))
+    assert f"effort of {over}, over its limit" in line, line

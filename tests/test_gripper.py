@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 from graspopt import FrameNotFound, ProblemError, UnsupportedJoint, URDFError
-from graspopt.stage2.gripper import Gripper
 from graspopt.model import GripperSpec
+from graspopt.stage2.gripper import Gripper
 from graspopt.stage2.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from graspopt import Box, Cylinder, Ellipsoid, ProblemError, Sphere, Superquadric, make_shape
-from graspopt.objects.symbolic import symbolic
 from graspopt.objects import SmoothShape
+from graspopt.objects.symbolic import symbolic
 
 SHAPES = [
     Sphere(0.05, 0.5),

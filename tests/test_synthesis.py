@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from conftest import CASE1, CASE2, PAPER_MASS_KG
 from reference import convex_forces
+from test_quality import independent_force_closure, shrunk
 
 from graspopt import Box, ContactModel, Cylinder, Ellipsoid, Sphere, Stage1Options, Task
-from graspopt.checks.quality import force_closure
+from graspopt.checks.quality import FORCE_CLOSURE_SAFETY, force_closure
 from graspopt.stage1 import ContactSynthesizer
-from graspopt.stage1.cones import n_polar
+from graspopt.stage1.cones import CLOSURE_SAFETY, n_polar
 
 SOFT = ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.25)
 CASES = {
@@ -57,7 +58,9 @@ def test_answer_is_in_equilibrium_inside_the_cones_and_on_the_surface(results, n
 def test_force_closure_is_confirmed_independently(results, name):
     shape, _, model = CASES[name]
     c = results[name].best
-    fc = force_closure(c.points_m, c.normals, model, shape.characteristic_length, edges=16)
+    L = shape.characteristic_length
+    assert independent_force_closure(c.points_m, c.normals, shrunk(model, FORCE_CLOSURE_SAFETY), L)
+    fc = force_closure(c.points_m, c.normals, model, L)
     assert fc.closed, fc.reason
     assert fc.rank == 6 and fc.sigma_min > 1e-3
 
@@ -218,3 +221,57 @@ def test_frictionless_equilibrium_under_weight_is_possible(synthesizer, paper_sp
     )
     assert res.status == "success", res.message
     assert res.best.force_closure is False
+
+
+def _soft(mu: float, safety: float) -> ContactModel:
+    return ContactModel("soft", mu=mu, torsion_m=0.005, safety=safety)
+
+
+#: the problems issue 9 found failing at safety 1: (object, task, contact model, N)
+SAFETY_ONE = {
+    "sphere_mu0.9": (Sphere(0.05, PAPER_MASS_KG), CASE1, _soft(0.9, 1.0), 2),
+    "sphere_mu0.5": (Sphere(0.05, PAPER_MASS_KG), CASE2, _soft(0.5, 1.0), 2),
+    "ellipsoid": (CASES["ellipsoid"][0], CASES["ellipsoid"][1], _soft(0.9, 1.0), 2),
+    "three_hard": (Sphere(0.05, PAPER_MASS_KG), CASE2, ContactModel("hard", mu=0.9, safety=1.0), 3),
+    "three_hard_1.001": (Sphere(0.05, PAPER_MASS_KG), CASE2, ContactModel("hard", mu=0.9, safety=1.001), 3),
+    "three_hard_1.05": (Sphere(0.05, PAPER_MASS_KG), CASE2, ContactModel("hard", mu=0.9, safety=1.05), 3),
+}
+
+
+@pytest.mark.parametrize("name", SAFETY_ONE)
+def test_safety_one_gives_a_verified_force_closure_grasp(synthesizer, name):
+    """Issue 9: these ended ``failed`` "(IPOPT: Solve_Succeeded)": IPOPT converged, the check refused.
+
+    The NLP's internal force may lie on the cone mu / safety, which at safety 1 is
+    the true cone, while the independent test asked for one strictly inside an
+    8-edge pyramid inscribed in it (cos(pi/8) = 0.92 of mu: every safety below
+    1.08 could fail). Now the NLP keeps its internal force inside mu / 1.01 and
+    the test asks for one inside mu / 1.005, exactly.
+    """
+    shape, task, model, n = SAFETY_ONE[name]
+    res = synthesizer.synthesize(shape, task, model, Stage1Options(n_contacts=n))
+    assert res.status == "success", res.message
+    c = res.best
+    w = task.external_wrench(shape.mass_kg)
+    r = np.concatenate([c.forces_N.sum(0) + w[:3], (np.cross(c.points_m, c.forces_N) + c.moments_Nm).sum(0) + w[3:]])
+    assert np.linalg.norm(r) < 1e-8
+    fn = -np.sum(c.forces_N * c.normals, axis=1)
+    ft = np.linalg.norm(c.forces_N + fn[:, None] * c.normals, axis=1)
+    assert np.all(ft <= model.mu / model.safety * fn + 1e-8)
+    assert np.all(np.abs(c.torsions_Nm) <= model.torsion_eff_m * fn + 1e-10)
+    L = shape.characteristic_length
+    # force closure by the linear program over inscribed cones, with the margin the NLP promises
+    assert independent_force_closure(c.points_m, c.normals, shrunk(model, FORCE_CLOSURE_SAFETY), L)
+    _, _, obj_ref = convex_forces(c.points_m, c.normals, model, w, L)
+    assert c.objective == pytest.approx(obj_ref, rel=1e-6)
+
+
+def test_the_nlp_promises_more_closure_margin_than_the_check_asks():
+    assert CLOSURE_SAFETY > FORCE_CLOSURE_SAFETY > 1.0
+
+
+def test_safety_one_costs_no_more_than_safety_above_one(synthesizer, paper_sphere):
+    """More friction never needs more force: J*(safety 1) <= J*(1.25), and 1.001 is within 0.1 % of 1."""
+    j = {s: synthesizer.synthesize(paper_sphere, CASE1, _soft(0.9, s)).best.objective for s in (1.0, 1.001, 1.25)}
+    assert j[1.0] <= j[1.25] * (1 + 1e-9)
+    assert j[1.001] == pytest.approx(j[1.0], rel=1e-3)

@@ -39,20 +39,25 @@ from ..results.capability import Capability
 from ..results.contact_set import ContactSet
 from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
-from ..stage1.cones import n_polar, to_polar
+from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block
 from ..stage1.synthesizer import polish
 from ..stage2.gripper import Gripper
 from ..stage2.kinematics import zyx_pose
 from ..stage2.nlp import TRANSLATION_BOUND, reach_constraints
 from ..stage2.posture import verify_posture
-from .fixed import ALPHA_BOUND, CapabilitySolver, direction_wrench
+from .fixed import CapabilitySolver, direction_wrench
 
 FloatArray = NDArray[np.float64]
 
 __all__ = ["CapabilitySynthesizer", "CoupledCapabilityProblem"]
 
 log = logging.getLogger(__name__)
+
+#: the coupled NLP's bound on |alpha|, in units of its force scale (largest effort / hand size)
+ALPHA_BOUND = 1e3
+#: an alpha above -this [N] is "holds no extra force", not "falls short"
+_ZERO_N = 1e-6
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,9 @@ class _Layout:
     def contacts_end(self) -> int:
         return 3 * self.n + self.nz * self.n + self.n_lam
 
-    def pack(self, pts_hat: FloatArray, z: FloatArray, lam: FloatArray | None, xb: FloatArray, q: FloatArray, a: float) -> FloatArray:
+    def pack(
+        self, pts_hat: FloatArray, z: FloatArray, lam: FloatArray | None, xb: FloatArray, q: FloatArray, a: float
+    ) -> FloatArray:
         parts = [pts_hat.ravel(), z.ravel()]
         if self.n_lam:
             parts.append((lam if lam is not None else np.ones(self.n_lam)).ravel())
@@ -110,7 +117,9 @@ class CoupledCapabilityProblem:
         lbg = np.concatenate([b.lb, np.zeros(3 * n), np.zeros(ns), np.zeros(n), -np.ones(nq)])
         ubg = np.concatenate([b.ub, np.zeros(3 * n), np.full(ns, np.inf), np.full(n, np.inf), np.ones(nq)])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, alpha)
-        p = ca.vertcat(w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max)
+        p = ca.vertcat(
+            w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc
+        )
         reg = 1e-10 * ca.sumsqr(b.Z[1:, :]) if self.layout.nz > 1 else 0
         self.solver = IpoptSolver(
             f"capsyn_{gripper.name}_{shape_cls.kind}", x, p, -alpha + reg, g, lbg, ubg, {"ipopt.max_iter": 300}
@@ -121,7 +130,14 @@ class CoupledCapabilityProblem:
         nc = self.layout.contacts_end
         rot = [2 * math.pi, math.pi / 2, 2 * math.pi]
         self.lbx = np.concatenate(
-            [[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), [-TRANSLATION_BOUND] * 3, -np.array(rot), gripper.lower, [-ALPHA_BOUND]]
+            [
+                [-1.2] * (3 * n),
+                np.full(nc - 3 * n, -np.inf),
+                [-TRANSLATION_BOUND] * 3,
+                -np.array(rot),
+                gripper.lower,
+                [-ALPHA_BOUND],
+            ]
         )
         self.ubx = np.concatenate(
             [[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), [TRANSLATION_BOUND] * 3, rot, gripper.upper, [ALPHA_BOUND]]
@@ -131,6 +147,38 @@ class CoupledCapabilityProblem:
         """Unit points (N, 3), unit forces (N, 3), unit torsions (N,)."""
         P, F, T = (np.asarray(v) for v in self._unpack(x, p))
         return P.T, F.T, T.ravel()
+
+
+def _held(alpha: float) -> str:
+    """What a capability means in words; never "holds" a negative force."""
+    if alpha >= -_ZERO_N:
+        return f"holds {max(alpha, 0.0):.6g} N"
+    return f"falls {-alpha:.6g} N short of the task"
+
+
+def _summarised(answer: GraspResult, d3: Any) -> GraspResult:
+    """The answer's message (every active constraint named) and, when it cannot even hold the task, its status.
+
+    A negative alpha (possible when stage 2 only reports torques,
+    ``torque_limits = false``) means no grasp found holds the task within the
+    effort limits: the answer is ``unreachable`` (``over_effort``).
+    """
+    cap = answer.capability
+    assert cap is not None and cap.two_stage_alpha is not None
+    along = f"along {np.round(np.asarray(d3, float), 6).tolist()}"
+    limits = ", ".join(cap.active) or "none"
+    if cap.alpha >= -_ZERO_N:
+        answer.message = (
+            f"the grasp {_held(cap.alpha)} {along} on top of the task "
+            f"(two-stage grasp: {_held(cap.two_stage_alpha)}); limited by {limits}"
+        )
+        return answer
+    answer.status, answer.reason_code = "unreachable", "over_effort"
+    answer.message = (
+        f"no grasp found holds the task within the joint effort limits: the best {_held(cap.alpha)} {along} "
+        f"(two-stage grasp: {_held(cap.two_stage_alpha)}); limited by {limits}"
+    )
+    return answer
 
 
 @dataclass(frozen=True)
@@ -152,11 +200,15 @@ class CapabilitySynthesizer:
         shape, model, stability = problem.object, problem.contact, problem.solve.stage1.stability
         key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability)
         if key not in self._problems:
-            self._problems[key] = CoupledCapabilityProblem(gripper, type(shape), len(shape.unit_params()), model, stability)
+            self._problems[key] = CoupledCapabilityProblem(
+                gripper, type(shape), len(shape.unit_params()), model, stability
+            )
             return self._problems[key], self._problems[key].solver.build_time
         return self._problems[key], 0.0
 
-    def synthesize(self, problem: Problem, gripper: Gripper, two_stage: Callable[[Problem], GraspResult]) -> GraspResult:
+    def synthesize(
+        self, problem: Problem, gripper: Gripper, two_stage: Callable[[Problem], GraspResult]
+    ) -> GraspResult:
         """Contacts, forces and posture chosen together to maximise the force along ``task.maximize_force``.
 
         Args:
@@ -175,15 +227,19 @@ class CapabilitySynthesizer:
             return replace(first, problem=problem)
         w0 = first.external_wrench
         seeds = self._seeds(gripper, first, w0, d)
-        two_stage_alpha = max((s.capability.alpha for s in seeds), default=0.0)
+        first_alpha = max((s.capability.alpha for s in seeds), default=0.0)
         timing = first.timing
-        for frac in (0.5, 1.0):
-            extra = frac * two_stage_alpha
-            if extra > 0:
-                task = replace(base.task, force_N=base.task.force_N + extra * d[:3])
-                r = two_stage(replace(base, task=task))
-                timing.stage1_s, timing.stage2_s = timing.stage1_s + r.timing.stage1_s, timing.stage2_s + r.timing.stage2_s
-                seeds += self._seeds(gripper, r, w0, d) if r.found else []
+        # two-stage grasps of the task with extra force along d: a ladder from what the first grasp
+        # holds and from the task's own load (a grasp made for more force usually holds more)
+        load = float(np.linalg.norm(w0[:3]))
+        for extra in sorted({e for e in (0.5 * first_alpha, first_alpha, load, 2 * load) if e > 0}):
+            task = replace(base.task, force_N=base.task.force_N + extra * d[:3])
+            r = two_stage(replace(base, task=task))
+            timing.stage1_s, timing.stage2_s = (
+                timing.stage1_s + r.timing.stage1_s,
+                timing.stage2_s + r.timing.stage2_s,
+            )
+            seeds += self._seeds(gripper, r, w0, d) if r.found else []
         two_stage_alpha = max((s.capability.alpha for s in seeds), default=0.0)  # the best two-stage grasp tried
         if not seeds:
             msg = "no posture of the two-stage grasps holds any extra force along the direction"
@@ -199,14 +255,8 @@ class CapabilitySynthesizer:
         timing.stage2_s += time.perf_counter() - t_c
         answer = self._at_limit(problem, gripper, best, two_stage_alpha)
         timing.total_s = time.perf_counter() - t0
-        cap = answer.capability
-        assert cap is not None
-        answer.message = (
-            f"the grasp holds {cap.alpha:.6g} N along {np.round(d3, 6).tolist()} on top of the task "
-            f"(two-stage grasp: {two_stage_alpha:.6g} N); limited by {', '.join(cap.active) or 'none'}"
-        )
         answer.timing = timing
-        return answer
+        return _summarised(answer, d3)
 
     def _seeds(self, gripper: Gripper, res: GraspResult, w0: FloatArray, d: FloatArray) -> list[_Seed]:
         out = []
@@ -218,7 +268,13 @@ class CapabilitySynthesizer:
         return out
 
     def _coupled(
-        self, nlp: CoupledCapabilityProblem, problem: Problem, gripper: Gripper, seed: _Seed, w0: FloatArray, d: FloatArray
+        self,
+        nlp: CoupledCapabilityProblem,
+        problem: Problem,
+        gripper: Gripper,
+        seed: _Seed,
+        w0: FloatArray,
+        d: FloatArray,
     ) -> _Seed | None:
         """One coupled IPOPT solve from a seed, polished and verified; None when it fails a check."""
         shape, model = problem.object, problem.contact
@@ -231,6 +287,7 @@ class CapabilitySynthesizer:
         xb = np.concatenate([post.base_position_m / G, post.base_zyx_rad])
         x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s)
         scale = np.array([F_s] * 3 + [F_s * L] * 3)
+        mu_fc, gam_fc_m = closure_coefficients(model)
         s1 = problem.solve.stage1
         p = np.concatenate(
             [
@@ -241,6 +298,7 @@ class CapabilitySynthesizer:
                 *[shape.patch_params(int(k)) for k in cs.patches],
                 [L, problem.solve.stage2.clearance_m, problem.solve.stage2.manipulability_floor, F_s],
                 gripper.effort,
+                [mu_fc, gam_fc_m / L],
             ]
         )
         out = nlp.solver.solve(x0, p, nlp.lbx, nlp.ubx)
@@ -250,7 +308,11 @@ class CapabilitySynthesizer:
         P_hat, F_hat, T_hat = nlp.unpack(out.x, p)
         found = polish(shape, model, w0 + alpha * d, P_hat, F_hat, T_hat, cs.patches, F_s)
         chk = check_contact_set(
-            shape, model, found.held_wrench, found, min_distance_m=s1.min_contact_distance_m,
+            shape,
+            model,
+            found.held_wrench,
+            found,
+            min_distance_m=s1.min_contact_distance_m,
             require_force_closure=s1.stability == "force_closure",
         )
         if not chk.ok:
@@ -267,11 +329,14 @@ class CapabilitySynthesizer:
         cap = replace(best.capability, two_stage_alpha=two_stage_alpha, synthesis="coupled")
         limit = best.contacts.with_forces(cap.forces_N, cap.torsions_Nm, cap.held_wrench)
         post = verify_posture(
-            gripper, problem.object, best.posture.base_vector, best.posture.q, best.posture.assignment, limit,
+            gripper,
+            problem.object,
+            best.posture.base_vector,
+            best.posture.q,
+            best.posture.assignment,
+            limit,
             replace(problem.solve.stage2, effort_fraction=1.0),
         )
         if post is None:
             raise SolverError("the capability program's forces do not verify at their posture", solver="clarabel")
-        return GraspResult(
-            "success", "", problem, contacts=limit, candidates=[limit], postures=[post], capability=cap
-        )
+        return GraspResult("success", "", problem, contacts=limit, candidates=[limit], postures=[post], capability=cap)

@@ -15,19 +15,27 @@ contacts fixed this is a second-order cone program; graspopt solves it with
 Clarabel (:mod:`graspopt.conic`) and names the binding constraints by their
 duals: every torque limit or cone whose dual is non-zero is active, the largest
 dual (the largest gain in alpha per unit of relaxation) first.
+
+A joint whose effort is 0 or not finite has no limit (as in stage 2). The
+program has no bound on ``alpha``: when nothing limits the direction Clarabel
+certifies it unbounded (``status = "unbounded"``, ``alpha = inf``), and when no
+multiple of the direction lets the grasp hold ``w0`` it certifies it
+infeasible (``status = "infeasible"``, ``alpha = nan``); either way
+:attr:`Capability.active` says so in words and nothing is raised.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conic import ConeRows, ConicProgram, cone_rows, solve_conic
+from ..conic import ConeRows, ConicProgram, ConicSolution, cone_rows, solve_conic
 from ..errors import ProblemError
 from ..results.capability import Capability
 from ..results.contact_set import ContactSet
@@ -36,12 +44,13 @@ from ..stage2.gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ALPHA_BOUND", "CapabilitySolver", "capability", "direction_wrench"]
+__all__ = ["CapabilitySolver", "capability", "direction_wrench"]
 
-#: largest |alpha| searched, in units of the torque-derived force scale
-ALPHA_BOUND = 1e3
-#: a dual below this (relative to the largest) is not active
+#: an elasticity below this share of the largest is not active (raised to 1e3 x the solve tolerance)
 _DUAL_TOL = 1e-7
+#: ``active`` of an answer that is not an optimum
+UNBOUNDED = "unbounded: no joint torque limit or contact cone limits this direction"
+INFEASIBLE = "infeasible: no force along this direction, of either sign, lets the grasp hold w0 within its limits"
 
 
 def direction_wrench(direction: Any) -> FloatArray:
@@ -53,42 +62,78 @@ def direction_wrench(direction: Any) -> FloatArray:
     d = np.asarray(direction, float).ravel()
     if d.shape not in ((3,), (6,)) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
         raise ProblemError(
-            "direction", f"a direction is 3 (force) or 6 (wrench) finite numbers, not all zero; got {direction!r}"
+            "direction",
+            f"a direction is 3 (force) or 6 (wrench) finite numbers, not all zero; got {direction!r}",
+            value=direction,
+            allowed="3 or 6 finite numbers, not all zero",
         )
     if d.shape == (3,):
         d = np.concatenate([d, np.zeros(3)])
     return np.asarray(d / np.linalg.norm(d))
 
 
+def _wrench(w0: Any) -> FloatArray:
+    """``w0`` as 6 finite numbers.
+
+    Raises:
+        ProblemError: anything else.
+    """
+    w = np.asarray(w0, float).ravel()
+    if w.shape != (6,) or not np.all(np.isfinite(w)):
+        message = f"w0 is a wrench [F; M] of 6 finite numbers; got {w0!r}"
+        raise ProblemError("w0", message, value=w0, allowed="6 finite numbers")
+    return w
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The capability program's rows: 6 of equilibrium, ``+-tau_j / tau_max_j <= 1`` per limited joint, the cones."""
+
+    limited: NDArray[np.intp]  # indices of the joints with a limit
+    cones: ConeRows
+    torque_map: FloatArray  # nq x (n n_vars): tau [N m] per unit contact variable [N, N m]
+    F_s: float  # the force scale of the variables y = x / F_s [N]
+
+    @property
+    def r_tau(self) -> int:
+        return 6
+
+
+def _force_scale(jacobians: list[FloatArray], tau_max: FloatArray, w0: FloatArray) -> float:
+    """A force of the size the limits allow: the largest effort over the largest lever arm, else ``|w0|``."""
+    if tau_max.size:
+        lever = max(float(np.abs(np.concatenate([J[:3] for J in jacobians], axis=1)).max()), 1e-6)
+        return float(np.max(tau_max)) / lever
+    return max(float(np.linalg.norm(w0[:3])), 1.0)
+
+
 def _program(
-    contacts: ContactSet, jacobians: list[FloatArray], tau_max: FloatArray, w0: FloatArray, d: FloatArray, F_s: float
-) -> tuple[ConicProgram, ConeRows, int, FloatArray]:
-    """The SOCP in scaled variables ``y = x / F_s``, ``a = alpha / F_s``; returns it and its row layout."""
+    contacts: ContactSet, jacobians: list[FloatArray], tau_max: FloatArray, w0: FloatArray, d: FloatArray
+) -> tuple[ConicProgram, _Layout]:
+    """The SOCP in scaled variables ``[y, a] = [x, alpha] / F_s``; maximise ``a``."""
     model, n = contacts.model, contacts.n_contacts
-    nv = model.n_vars
     B = np.concatenate(list(model.wrench_basis(contacts.points_m, contacts.normals)), axis=1)  # 6 x n nv
     # joint torques of the contact variables: tau = sum_i J_i^T [f_i; t_i n_i] (the wrench at the fingertip)
     local = model.wrench_basis(np.zeros_like(contacts.points_m), contacts.normals)  # n x 6 x nv
-    T = np.concatenate([jacobians[i].T @ local[i] for i in range(n)], axis=1)
-    T = T / tau_max[:, None] * F_s  # rows: tau_j / tau_max_j per unit y
+    torque_map = np.concatenate([jacobians[i].T @ local[i] for i in range(n)], axis=1)
+    limited = np.flatnonzero(np.isfinite(tau_max) & (tau_max > 0))
+    F_s = _force_scale(jacobians, tau_max[limited], w0)
+    T = torque_map[limited] / tau_max[limited, None] * F_s  # rows: tau_j / tau_max_j per unit y
     cones = cone_rows(model, contacts.normals)
-    nx = n * nv + 1
-    eq = np.column_stack([B, d])  # B y + a d = -w0 / F_s
+    pad = np.zeros((len(T), 1))
     A = np.vstack(
         [
-            eq,
-            np.column_stack([T, np.zeros(len(T))]),
-            np.column_stack([-T, np.zeros(len(T))]),
+            np.column_stack([B, d]),  # B y + a d = -w0 / F_s
+            np.hstack([T, pad]),
+            np.hstack([-T, pad]),
             np.column_stack([cones.A, np.zeros(len(cones.A))]),
-            np.eye(1, nx, nx - 1),
-            -np.eye(1, nx, nx - 1),
         ]
     )
-    b = np.concatenate([-w0 / F_s, np.ones(2 * len(T)), np.zeros(len(cones.A)), [ALPHA_BOUND, ALPHA_BOUND]])
-    kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * len(T)), *cones.cones, clarabel.NonnegativeConeT(2)]
-    q = np.zeros(nx)
+    b = np.concatenate([-w0 / F_s, np.ones(2 * len(T)), np.zeros(len(cones.A))])
+    kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * len(T)), *cones.cones]
+    q = np.zeros(A.shape[1])
     q[-1] = -1.0
-    return ConicProgram(None, q, A, b, kinds), cones, 6, T
+    return ConicProgram(None, q, A, b, kinds), _Layout(limited, cones, torque_map, F_s)
 
 
 def capability(
@@ -96,7 +141,7 @@ def capability(
     jacobians: list[FloatArray],
     tau_max_Nm: FloatArray,
     joint_names: list[str] | tuple[str, ...],
-    w0: FloatArray,
+    w0: Any,
     direction: Any,
 ) -> Capability:
     """The largest ``alpha`` held along ``direction`` on top of ``w0`` (see the module docstring).
@@ -104,72 +149,72 @@ def capability(
     Args:
         contacts: the contacts (their forces are not used: the program chooses them).
         jacobians: per contact, the 6 x nq Jacobian of the fingertip touching it (zeros if none).
-        tau_max_Nm: (nq,) joint torque limits.
+        tau_max_Nm: (nq,) joint torque limits (0 or inf: no limit).
         joint_names: names of the nq joints.
         w0: the wrench that acts besides the one being maximised.
         direction: 3-D force direction or 6-D wrench direction.
+
+    Raises:
+        ProblemError: ``direction`` or ``w0`` is not a valid wrench.
     """
     t0 = time.perf_counter()
-    d = direction_wrench(direction)
-    model, n, nq = contacts.model, contacts.n_contacts, len(tau_max_Nm)
-    lever = max(float(np.abs(np.concatenate([J[:3] for J in jacobians], axis=1)).max()), 1e-6)
-    F_s = float(np.max(tau_max_Nm)) / lever
-    prog, cones, r_tau, T = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w0, d, F_s)
+    d, w = direction_wrench(direction), _wrench(w0)
+    prog, layout = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w, d)
     sol = solve_conic(prog)
-    w0 = np.asarray(w0, float)
+    names = tuple(joint_names)
     if not sol.solved:
-        status = "infeasible" if "Infeasible" in sol.status else "failed"
-        nan = float("nan")
+        alpha, status, active = _unsolved(sol)
+        n, t = contacts.n_contacts, time.perf_counter() - t0
         return Capability(
-            d, w0, nan, [], np.zeros((n, 3)), np.zeros(n), tuple(joint_names), np.zeros(nq), status, sol.status,
-            time.perf_counter() - t0,
+            d, w, alpha, active, np.zeros((n, 3)), np.zeros(n), names, np.zeros(len(names)), status, sol.status, t
         )
-    y, alpha = sol.x[:-1], float(sol.x[-1]) * F_s
-    forces, torsions = model.split(y.reshape(n, model.n_vars) * F_s, contacts.normals)
-    tau = (T @ y) * np.asarray(tau_max_Nm, float)
-    active = _active(sol.z, sol.s, r_tau, cones, joint_names)
-    if abs(alpha) >= ALPHA_BOUND * F_s * (1 - 1e-6):
-        active.insert(0, "no joint or cone limits this direction within the search bound")
+    model, F_s = contacts.model, layout.F_s
+    x = sol.x[:-1] * F_s
+    forces, torsions = model.split(x.reshape(contacts.n_contacts, model.n_vars), contacts.normals)
     return Capability(
-        d, w0, alpha, active, forces, torsions, tuple(joint_names), tau, "success", sol.status, time.perf_counter() - t0
-    )
+        d, w, float(sol.x[-1]) * F_s, _active(sol, layout, names), forces, torsions, names,
+        layout.torque_map @ x, "success", sol.status, time.perf_counter() - t0,
+    )  # fmt: skip
 
 
-def _active(
-    z: FloatArray,
-    slack: FloatArray,
-    r_tau: int,
-    cones: ConeRows,
-    joint_names: list[str] | tuple[str, ...],
-) -> list[str]:
+def _unsolved(sol: ConicSolution) -> tuple[float, str, list[str]]:
+    """``(alpha, status, active)`` of a program Clarabel did not solve to an optimum."""
+    if sol.dual_infeasible:
+        return math.inf, "unbounded", [UNBOUNDED]
+    if sol.primal_infeasible:
+        return math.nan, "infeasible", [INFEASIBLE]
+    return math.nan, "failed", [f"failed: Clarabel stopped with {sol.status}"]
+
+
+def _active(sol: ConicSolution, layout: _Layout, joint_names: tuple[str, ...]) -> list[str]:
     """The limits with a non-zero dual, ranked by the elasticity of alpha to each.
 
     A limit's elasticity is the gain in alpha per relative relaxation of it (its
     dual times its size): ``z_j`` for a torque row ``|tau_j| / tau_max_j <= 1``,
     ``z_0 s_0`` for a friction cone (``s_0 = mu f_n``) and the pair's dual sum
-    times ``gamma f_n`` for a torsion limit. A contact whose normal force is zero
-    at a non-zero dual (it would have to pull) is listed after them.
+    times ``gamma f_n`` for a torsion limit. A contact whose cone is at its apex
+    (normal force 0) at a non-zero dual (it would have to pull) is listed after them.
     """
-    nq = len(joint_names)
-    items: list[tuple[float, str]] = []
-    for j in range(nq):
-        items.append((float(max(z[r_tau + j], z[r_tau + nq + j])), f"joint {joint_names[j]}"))
-    lost: list[str] = []
-    row = r_tau + 2 * nq
-    for (i, what), cone in zip(cones.owner, cones.cones, strict=True):
+    z, slack, m = sol.z, sol.s, len(layout.limited)
+    r = layout.r_tau
+    items = [(float(max(z[r + k], z[r + m + k])), f"joint {joint_names[j]}") for k, j in enumerate(layout.limited)]
+    apex: list[tuple[float, str]] = []
+    row = r + 2 * m
+    s_max = max(1.0, float(np.abs(slack).max(initial=0.0)))
+    for (i, what), cone in zip(layout.cones.owner, layout.cones.cones, strict=True):
         dim = int(cone.dim)
         zc, sc = z[row : row + dim], slack[row : row + dim]
         row += dim
         if what == "torsion":
             items.append((float(zc.sum() * sc.sum() / 2), f"torsion limit of contact {i}"))
-            continue
-        if float(np.linalg.norm(zc)) > 1e-9 and sc[0] <= 1e-9 * max(1.0, float(np.abs(slack).max())):
-            lost.append(f"contact {i} loses contact (normal force 0)")
+        elif sc[0] <= 1e-7 * s_max:
+            apex.append((float(np.linalg.norm(zc)), f"contact {i} loses contact (normal force 0)"))
         elif dim > 1:
             items.append((float(zc[0] * sc[0]), f"cone of contact {i}"))
-    top = max((v for v, _ in items), default=0.0)
-    ranked = [name for v, name in sorted(items, key=lambda t: -t[0]) if v > max(_DUAL_TOL * top, 1e-12)]
-    return ranked + lost
+    top = max((v for v, _ in items + apex), default=0.0)
+    floor = max(_DUAL_TOL, 1e3 * sol.tol) * top
+    ranked = [name for v, name in sorted(items, key=lambda t: -t[0]) if v > floor]
+    return ranked + [name for v, name in sorted(apex, key=lambda t: -t[0]) if v > floor]
 
 
 class CapabilitySolver:

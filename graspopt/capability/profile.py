@@ -51,5 +51,3 @@ def plot_profile(
     fig.savefig(path)
     plt.close(fig)
     return path
-
-

@@ -80,7 +80,8 @@ def check_contacts(
 
     Equilibrium, shrunk cones, points on the surface, normals equal to the
     surface normals, pairwise distance, and (if asked) force closure by the
-    independent linear-programming test.
+    independent test of :func:`~graspopt.checks.quality.force_closure` (exact
+    cones, an internal force inside ``mu / 1.005`` verified in numpy).
     """
     problems: list[str] = []
     res = equilibrium_residual(points_m, forces_N, torsions_Nm[:, None] * normals, external_wrench)
@@ -105,7 +106,7 @@ def check_contacts(
         problems.append(f"contacts {dmin:.3g} m apart < {min_distance_m:g} m")
     fc = force_closure(points_m, normals, model, shape.characteristic_length)
     if require_force_closure and not fc.closed:
-        problems.append("not force closure by the independent test")
+        problems.append(f"not force closure by the independent test: {fc.reason}")
     return ContactCheck(not problems, res, viol, surf, dmin, fc.closed, fc.sigma_min, problems)
 
 

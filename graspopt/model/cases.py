@@ -32,6 +32,9 @@ def case_study(name: str, **solve: Any) -> Problem:
     """The problem of case study ``name`` (a key of :data:`CASE_STUDIES`)."""
     if name not in CASE_STUDIES:
         raise ProblemError(
-            "case", f"unknown case study {name!r}; known: {', '.join(CASE_STUDIES)}", value=name, allowed=tuple(CASE_STUDIES)
+            "case",
+            f"unknown case study {name!r}; known: {', '.join(CASE_STUDIES)}",
+            value=name,
+            allowed=tuple(CASE_STUDIES),
         )
     return Problem.from_dict({**_BASE, "task": CASE_STUDIES[name][1], "solve": dict(solve)})

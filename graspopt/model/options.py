@@ -223,4 +223,3 @@ class SolveOptions:
             holder = {"stage1": self.stage1, "both": self.stage1, "stage2": self.stage2, "solve": self}[where]
             out[key] = getattr(holder, attr)
         return out
-

@@ -150,7 +150,9 @@ def _object(obj: Any, task: Task) -> Shape:
     kind = obj.get("shape")
     if not isinstance(kind, str) or kind not in SIZE_FIELDS:
         what = "missing" if kind is None else f"unknown shape {kind!r}"
-        raise ProblemError("object.shape", f"{what}; allowed: {', '.join(SIZE_FIELDS)}", value=kind, allowed=SIZE_FIELDS)
+        raise ProblemError(
+            "object.shape", f"{what}; allowed: {', '.join(SIZE_FIELDS)}", value=kind, allowed=SIZE_FIELDS
+        )
     check_keys("object", obj, ("shape", "mass", "weight", *SIZE_FIELDS[kind]))
     if "mass" in obj and "weight" in obj:
         raise ProblemError("object", "give mass (kg) or weight (N), not both")

@@ -45,7 +45,9 @@ class Task:
         if self.maximize_force is not None:
             d = vector("task.maximize_force", self.maximize_force)
             if np.linalg.norm(d) == 0.0:
-                raise ProblemError("task.maximize_force", "expected a non-zero direction, got [0, 0, 0]", value=d.tolist())
+                raise ProblemError(
+                    "task.maximize_force", "expected a non-zero direction, got [0, 0, 0]", value=d.tolist()
+                )
             object.__setattr__(self, "maximize_force", d / np.linalg.norm(d))
 
     def external_wrench(self, mass_kg: float) -> FloatArray:

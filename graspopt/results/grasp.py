@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GraspoptError, ResultError
-from ..model.problem import Problem
+from ..model.problem import BUNDLED_GRIPPERS, GripperSpec, Problem
 from ..objects.shapes import Shape, SmoothShape
 from .capability import Capability
 from .contact_set import ContactSet
@@ -163,7 +163,7 @@ class GraspResult:
         }
         if self.capability is not None:
             out["capability"] = self.capability.to_dict()
-        return to_jsonable(out)  # type: ignore[no-any-return]
+        return to_jsonable(out)
 
     def to_json(self, indent: int | None = 2) -> str:
         """The result file's text."""
@@ -177,29 +177,40 @@ class GraspResult:
     def from_json(cls, source: str | Path | dict[str, Any]) -> GraspResult:
         """Read a result file (a path, or its parsed mapping) back.
 
+        Contact sets, postures and capability are rebuilt from the file's
+        numbers; residuals, margins and quality figures are recomputed from them.
+
         Raises:
-            ResultError: not a graspopt result file, or a field is missing or malformed.
+            ResultError: the file cannot be read, is not a graspopt result file, or a field is
+                missing or malformed (one line, naming the file and, for the problem, the field).
         """
-        path = ""
-        if isinstance(source, dict):
-            data = source
-        else:
-            path = str(source)
-            try:
-                data = json.loads(Path(source).read_text(encoding="utf-8"))
-            except FileNotFoundError:
-                raise ResultError(f"result file {path!r} does not exist", path=path) from None
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-                raise ResultError(f"cannot read result file {path!r}: {exc}", path=path) from None
+        path = str(source) if isinstance(source, (str, Path)) else ""
+        data = _read(Path(source)) if isinstance(source, (str, Path)) else source
+        where = f"result file {path!r}" if path else "result mapping"
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             got = data.get("format") if isinstance(data, dict) else type(data).__name__
-            raise ResultError(f"not a graspopt result file (format {got!r}, expected {FORMAT!r})", path=path)
+            raise ResultError(
+                f"{where} is not a graspopt result file (format {got!r}; graspopt {_version()} reads {FORMAT!r})",
+                path=path,
+            )
         try:
             return _from_dict(data)
         except GraspoptError as exc:
-            raise ResultError(f"result file {path or '<mapping>'}: bad problem: {exc}", path=path) from None
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise ResultError(f"result file {path or '<mapping>'} is malformed: {type(exc).__name__}: {exc}", path=path) from None
+            raise ResultError(f"{where}: bad problem: {exc}", path=path, field=exc.field) from None
+        except KeyError as exc:
+            raise ResultError(f"{where} is malformed: missing key {exc}", path=path) from None
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ResultError(f"{where} is malformed: {type(exc).__name__}: {exc}", path=path) from None
+
+
+def _read(path: Path) -> Any:
+    """A result file's parsed JSON."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ResultError(f"result file {str(path)!r} does not exist", path=str(path)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ResultError(f"cannot read result file {str(path)!r}: {exc}", path=str(path)) from None
 
 
 def _contacts_to_json(cs: ContactSet, shape: Shape, chart: str) -> list[dict[str, Any]]:
@@ -240,8 +251,29 @@ def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, held: Any
     )
 
 
+def _bundled_name(urdf: Any) -> Any:
+    """A bundled gripper's name for its path in a result file (written by this or another install)."""
+    if not isinstance(urdf, str):
+        return urdf
+    path = Path(urdf)
+    for name in BUNDLED_GRIPPERS:
+        here = GripperSpec(name).urdf_path
+        installed = path.name == here.name and path.parent.name == "urdf" and path.parent.parent.name == "graspopt"
+        if installed or path == here or path.resolve() == here.resolve():
+            return name
+    return urdf
+
+
+def _problem_from_json(p: dict[str, Any]) -> Problem:
+    """The ``problem`` block; a bundled gripper's path reads back as the bundled gripper."""
+    gripper = p.get("gripper")
+    if isinstance(gripper, dict) and "urdf" in gripper:
+        p = {**p, "gripper": {**gripper, "urdf": _bundled_name(gripper["urdf"])}}
+    return Problem.from_dict(p)
+
+
 def _from_dict(d: dict[str, Any]) -> GraspResult:
-    problem = Problem.from_dict(d["problem"])
+    problem = _problem_from_json(d["problem"])
     s1 = d["stage1"]
     candidates = [_contacts_from_json(k["contacts"], problem, k["held_wrench"]) for k in s1["candidates"]]
     contacts = None

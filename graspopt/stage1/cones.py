@@ -7,7 +7,8 @@ at its apex, where a least-force optimum often leaves a contact unloaded and the
 squared form loses its constraint qualification (IPOPT then stops with cone
 errors of ``sqrt(tol)`` ~ 1e-5 N). The internal forces of the force-closure
 test use the squared form ``mu^2 f_n^2 - ||f_t||^2 >= 0`` (their normal part is
-at least 1, far from the apex). See :mod:`graspopt.model.contact` for the
+at least 1, far from the apex), with the coefficients of
+:func:`closure_coefficients`. See :mod:`graspopt.model.contact` for the
 models themselves.
 """
 
@@ -21,7 +22,18 @@ from ..model.contact import ContactModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["casadi_cone", "casadi_polar", "casadi_wrench", "n_polar", "to_polar"]
+__all__ = [
+    "CLOSURE_SAFETY",
+    "casadi_cone",
+    "casadi_polar",
+    "casadi_wrench",
+    "closure_coefficients",
+    "n_polar",
+    "to_polar",
+]
+
+#: the internal force of the NLP's force-closure condition lies in the cones of mu / max(safety, 1.01)
+CLOSURE_SAFETY = 1.01
 
 #: one constraint: (expression, lower bound, upper bound)
 Constraint = tuple[ca.SX, float, float]
@@ -80,6 +92,25 @@ def to_polar(model: ContactModel, x: FloatArray, normals: FloatArray, mu: float,
     if model.effective_kind == "soft":
         parts.append(np.clip(t / (gamma * safe), -1.0, 1.0)[..., None])
     return np.concatenate(parts, axis=-1)
+
+
+def closure_coefficients(model: ContactModel) -> tuple[float, float]:
+    """``(mu, torsion [m])`` of the cones the NLP's force-closure internal force must lie in.
+
+    The true coefficients over ``max(safety, CLOSURE_SAFETY)``: the model's own
+    shrunk cones where its safety is at least 1.01 (then the grasp's force
+    closure is as robust as its forces), else cones 1 % inside the true ones. A
+    force-closure condition in the true cones themselves would admit an
+    internal force on their surface, which is the boundary of force closure,
+    not force closure: at safety 1 the least-force optimum sits there. The
+    independent test (:func:`graspopt.checks.quality.force_closure`) asks for an
+    internal force inside ``mu / 1.005``, so every answer passes it with room to
+    spare.
+    """
+    s = max(model.safety, CLOSURE_SAFETY)
+    if model.effective_kind == "frictionless":
+        return 0.0, 0.0
+    return model.mu / s, (model.torsion_m / s if model.effective_kind == "soft" else 0.0)
 
 
 def casadi_cone(model: ContactModel, x: ca.SX, normal: ca.SX, mu: ca.SX, gamma: ca.SX) -> list[ca.SX]:

@@ -9,8 +9,11 @@ over the object's characteristic length ``L``, forces over a force scale ``F_s``
                 (f_i, t_i) in the shrunk cone of the contact model
                 ||p_i - p_j|| >= d_min
                 force closure:              sum lam_i = 0, sum p_i x lam_i + tau_i n_i = 0,
-                                            lam_n,i >= 1, (lam_i, tau_i) in the shrunk cone
+                                            lam_n,i >= 1, (lam_i, tau_i) in the closure cone
 
+The closure cone has the true coefficients over ``max(safety, 1.01)``
+(:func:`~graspopt.stage1.cones.closure_coefficients`): the shrunk cone, but
+never the true cone itself, whose surface is the boundary of force closure.
 ``stability = "equilibrium"`` drops the force-closure block (the paper's
 Definition 1 alone). Built once per (shape kind, N, contact model, stability,
 chart), parametric in the task wrench, the friction coefficients, the object's
@@ -31,7 +34,7 @@ from ..model.contact import ContactModel
 from ..multistart import IpoptOutcome, IpoptSolver
 from ..objects.shapes import Shape, SmoothShape
 from ..objects.symbolic import symbolic
-from .cones import casadi_cone, casadi_polar, casadi_wrench, n_polar
+from .cones import casadi_cone, casadi_polar, casadi_wrench, closure_coefficients, n_polar
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -49,7 +52,8 @@ class ContactBlock:
     Symbols (unit coordinates): ``C`` contact coordinates (c x N), ``Z`` polar
     contact wrenches (n_polar x N), ``Lam`` internal forces (n_vars x N, empty
     without force closure); parameters ``w`` (scaled external wrench), ``mu``,
-    ``gam`` (torsion over L), ``dmin`` (over L), ``sp`` (shape), ``pp`` (patches).
+    ``gam`` (torsion over L), ``dmin`` (over L), ``sp`` (shape), ``pp`` (patches),
+    ``mu_fc``, ``gam_fc`` (the closure cone's coefficients).
     ``g``, ``lb``, ``ub``: the constraints; ``pts``, ``nrms``, ``forces``,
     ``torsions``: per-contact expressions; ``obj``: the least-force objective.
     """
@@ -63,6 +67,8 @@ class ContactBlock:
     dmin: ca.SX
     sp: ca.SX
     pp: ca.SX
+    mu_fc: ca.SX
+    gam_fc: ca.SX
     g: list[ca.SX]
     lb: list[float]
     ub: list[float]
@@ -80,9 +86,18 @@ class ContactBlock:
 
 
 def contact_block(
-    shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
+    shape_cls: type[Shape],
+    n_shape_par: int,
+    n: int,
+    model: ContactModel,
+    stability: str,
+    chart: str,
 ) -> ContactBlock:
-    """Build the stage-1 constraints of N contacts (see :class:`ContactBlock`)."""
+    """Build the stage-1 constraints of N contacts (see :class:`ContactBlock`).
+
+    The internal forces' cones take their own parameters ``mu_fc``, ``gam_fc``
+    (give them :func:`~graspopt.stage1.cones.closure_coefficients`).
+    """
     if chart == "spherical" and not issubclass(shape_cls, SmoothShape):
         raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}")
     nv, npp = model.n_vars, shape_cls.n_patch_params
@@ -92,6 +107,7 @@ def contact_block(
     Lam = ca.SX.sym("lam", nv, n) if fc else ca.SX(nv, 0)
     w = ca.SX.sym("w", 6)
     mu, gam, dmin = ca.SX.sym("mu"), ca.SX.sym("gam"), ca.SX.sym("dmin")
+    mu_fc, gam_fc = ca.SX.sym("mu_fc"), ca.SX.sym("gam_fc")
     sp = ca.SX.sym("sp", n_shape_par)
     pp = ca.SX.sym("pp", npp, n)
     g: list[ca.SX] = []
@@ -133,7 +149,7 @@ def contact_block(
         obj += POLAR_REG * ca.sumsqr(X[1:, i])
         if fc:
             lf, lt = casadi_wrench(model, Lam[:, i], nrm)
-            for k, c in enumerate(casadi_cone(model, Lam[:, i], nrm, mu, gam)):
+            for k, c in enumerate(casadi_cone(model, Lam[:, i], nrm, mu_fc, gam_fc)):
                 add(c, 1.0 if k == 0 else 0.0, ca.inf)
             lfsum += lf
             lmsum += ca.cross(p, lf) + lt * nrm
@@ -148,7 +164,7 @@ def contact_block(
     for i in range(n):
         for j in range(i + 1, n):
             add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
-    return ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, g, lb, ub, pts, nrms, forces, torsions, obj)
+    return ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, mu_fc, gam_fc, g, lb, ub, pts, nrms, forces, torsions, obj)
 
 
 class Stage1Problem:
@@ -169,7 +185,7 @@ class Stage1Problem:
         self.cdim = b.C.size1()
         self.nv, self.nz = model.n_vars, n_polar(model)
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam))
-        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp))
+        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), b.mu_fc, b.gam_fc)
         self.n_params = p.numel()
         self.nx = x.numel()
         self.solver = IpoptSolver(
@@ -199,8 +215,15 @@ class Stage1Problem:
         """The parameter vector for a concrete problem (unit coordinates)."""
         L = shape.characteristic_length
         pp = [shape.patch_params(int(k)) for k in patches]
+        mu_fc, gam_fc_m = closure_coefficients(model)
         return np.concatenate(
-            [w_hat, [model.mu_eff, model.torsion_eff_m / L, d_min_m / L], shape.unit_params(), *pp]
+            [
+                w_hat,
+                [model.mu_eff, model.torsion_eff_m / L, d_min_m / L],
+                shape.unit_params(),
+                *pp,
+                [mu_fc, gam_fc_m / L],
+            ]
         ).astype(float)
 
     def pack(self, coords: FloatArray, Z: FloatArray, Lam: FloatArray | None) -> FloatArray:

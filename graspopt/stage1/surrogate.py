@@ -87,4 +87,5 @@ def surrogate(
                 cost += PENALTY * np.maximum(0.0, dmin - dij) / dmin
     return cost, {"P": P, "patches": patches.reshape(m, n), "X": X.reshape(m, n, nv), "Lam": lam.reshape(m, n, nv)}
 
+
 # -- polish and canonical form --------------------------------------------------------

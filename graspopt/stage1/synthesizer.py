@@ -241,7 +241,14 @@ class ContactSynthesizer:
 
     def problem(self, shape: Shape, model: ContactModel, options: Stage1Options) -> tuple[Stage1Problem, float]:
         """The (cached) NLP for this structure and the time spent building it now."""
-        key = (type(shape), options.n_contacts, model.effective_kind, model.limit_surface, options.stability, options.chart)
+        key = (
+            type(shape),
+            options.n_contacts,
+            model.effective_kind,
+            model.limit_surface,
+            options.stability,
+            options.chart,
+        )
         if key not in self._problems:
             self._problems[key] = Stage1Problem(
                 type(shape), len(shape.unit_params()), options.n_contacts, model, options.stability, options.chart
@@ -320,8 +327,23 @@ class ContactSynthesizer:
     @staticmethod
     def _answer(run: _Run, elapsed: float, build: float) -> Stage1Result:
         distinct = run.distinct()
-        common = {"build_time": build, "starts": len(run.outcomes), "outcomes": run.outcomes, "timings": run.timings}
         converged = sum(1 for s in run.outcomes if s == "Solve_Succeeded")
+
+        def result(status: str, message: str, reason_code: str = "") -> Stage1Result:
+            return Stage1Result(
+                status,
+                message,
+                distinct if status == "success" else [],
+                run.w_ext,
+                elapsed,
+                build_time=build,
+                reason_code=reason_code,
+                starts=len(run.outcomes),
+                converged=converged,
+                outcomes=run.outcomes,
+                timings=run.timings,
+            )
+
         if distinct:
             msg = ""
             if run.sym is not None:
@@ -330,16 +352,18 @@ class ContactSynthesizer:
                     f"the optimum is unique only up to a rotation about the load axis {axis}; "
                     f"reported is the member whose contacts lie in the plane with normal {plane}"
                 )
-            return Stage1Result("success", msg, distinct, run.w_ext, elapsed, converged=converged, **common)
+            return result("success", msg)
         what = "equilibrium and the friction cones" + (
             " with force closure" if run.options.stability == "force_closure" else ""
         )
         if run.outcomes and all(s in INFEASIBLE_STATUSES for s in run.outcomes):
-            msg = f"no contact set satisfies {what}: IPOPT proved every one of {len(run.outcomes)} starts locally infeasible"
-            return Stage1Result(
-                "infeasible", msg, [], run.w_ext, elapsed, reason_code="no_force_closure", converged=converged, **common
+            n = len(run.outcomes)
+            return result(
+                "infeasible",
+                f"no contact set satisfies {what}: IPOPT proved every one of {n} starts locally infeasible",
+                "no_force_closure",
             )
-        msg = f"no start gave a verified contact set satisfying {what} (IPOPT: {', '.join(sorted(set(run.outcomes)))})"
-        return Stage1Result(
-            "failed", msg, [], run.w_ext, elapsed, reason_code="stage1_failed", converged=converged, **common
+        ipopt = ", ".join(sorted(set(run.outcomes)))
+        return result(
+            "failed", f"no start gave a verified contact set satisfying {what} (IPOPT: {ipopt})", "stage1_failed"
         )

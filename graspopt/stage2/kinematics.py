@@ -74,7 +74,7 @@ def joint_axis(joint: object) -> tuple[str, FloatArray]:
     if sn in _PRISMATIC:
         return "prismatic", np.array(_PRISMATIC[sn])
     kind = "revolute" if sn == "JointModelRevoluteUnaligned" else "prismatic"
-    return kind, np.asarray(joint.extract().axis, float)  # type: ignore[attr-defined]
+    return kind, np.asarray(joint.extract().axis, dtype=np.float64)  # type: ignore[attr-defined]
 
 
 class HandKinematics:

@@ -37,7 +37,7 @@ from .kinematics import zyx_pose
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["TRANSLATION_BOUND", "PostureProblem", "reach_constraints"]
+__all__ = ["TRANSLATION_BOUND", "PostureProblem", "inverse_limits", "reach_constraints"]
 
 #: weight of the sum of squares that breaks ties in the max-torque objective
 TIE_BREAK = 1e-3
@@ -60,7 +60,14 @@ def reach_constraints(
     """Stage 2's constraint expressions, shared with capability synthesis.
 
     Args:
+        gripper: the hand.
+        shape_cls: the object's kind.
         base: ``[x, y, z, yaw, pitch, roll]`` in [m] and [rad].
+        q: joint angles.
+        targets: (3, N) the contact of each fingertip [m].
+        sp: the object's shape parameters over its characteristic length.
+        L: the object's characteristic length [m].
+        clearance: the collision spheres' least distance from the object [m].
 
     Returns:
         ``(tip_err, clear, manip)``: fingertip-minus-target over the gripper size

@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..checks.posture import check_posture
+from ..checks.posture import EFFORT_RTOL, check_posture
 from ..model.options import PostureOptions
 from ..multistart import de_population, select_distinct
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
-from ..rotations import pose_from_zyx
+from ..rotations import pose_from_zyx, zyx_from_matrix
 from .gripper import Gripper
 from .nlp import PostureProblem, inverse_limits
 from .seeding import aligned_seeds, base_frame_tips
@@ -40,6 +40,9 @@ FloatArray = NDArray[np.float64]
 __all__ = ["PostureSolver", "Stage2Result", "verify_posture"]
 
 log = logging.getLogger(__name__)
+
+#: Pinocchio's prismatic joint models (the others stage 2 supports are revolute)
+PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
 
 
 @dataclass
@@ -101,7 +104,7 @@ def verify_posture(
         joint_names=tuple(gripper.joint_names),
         q=q,
         base_position_m=np.asarray(base[:3], float).copy(),
-        base_zyx_rad=np.asarray(base[3:6], float).copy(),
+        base_zyx_rad=zyx_from_matrix(T[:3, :3]),  # the same rotation, its angles in scipy's canonical range
         tau_Nm=tau,
         effort_Nm=np.asarray(gripper.effort, float),
         assignment=list(order),
@@ -157,12 +160,15 @@ class _Attempt:
         options, nlp = self.options, self.nlp
         p = self.parameters(order)
         lo, hi = self.bounds()
-        rng = np.random.default_rng(options.seed + a)
-        fitted = np.clip(aligned_seeds(self.gripper, self.contacts.points_m[order], nlp.G, rng), lo, hi)
+        fitted = np.clip(aligned_seeds(self.gripper, self.contacts.points_m[order], nlp.G, options.seed + a), lo, hi)
         size = options.de.popsize * len(lo)
         init = fitted[np.argsort(nlp.surrogate(fitted, p), kind="stable")[:size]]
         members, _ = de_population(
-            lambda u: nlp.surrogate(lo + u * (hi - lo), p), len(lo), options.seed + a, options.de, init=(init - lo) / (hi - lo)
+            lambda u: nlp.surrogate(lo + u * (hi - lo), p),
+            len(lo),
+            options.seed + a,
+            options.de,
+            init=(init - lo) / (hi - lo),
         )
         cand = list(lo + members * (hi - lo))
         best_here: list[float] = []
@@ -245,8 +251,8 @@ class PostureSolver:
         postures = attempt.distinct()
         if postures:
             return Stage2Result(postures, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)
-        code, msg = self._why_none(attempt)
-        return Stage2Result([], msg, time.perf_counter() - t0, build, code, attempt.outcomes)
+        code, msg, postures = self._why_none(attempt)
+        return Stage2Result(postures, msg, time.perf_counter() - t0, build, code, attempt.outcomes)
 
     def _too_far_apart(self, gripper: Gripper, contacts: ContactSet) -> str:
         pts, n = contacts.points_m, contacts.n_contacts
@@ -259,29 +265,71 @@ class PostureSolver:
             "the object is too large for the hand"
         )
 
-    def _why_none(self, attempt: _Attempt) -> tuple[str, str]:
-        """``(reason_code, message)`` when no posture verified: over the effort limits, or out of reach."""
-        options = attempt.options
+    def _why_none(self, attempt: _Attempt) -> tuple[str, str, list[PostureResult]]:
+        """Why no posture verified: ``(reason_code, message, [])``, over the effort limits or out of reach.
+
+        With the limits on, and unless no posture could exceed them
+        (:func:`_torque_bound_Nm`), stage 2 is solved again with them as a report only.
+        Postures it finds within the limits (IPOPT missed them with the limits
+        on) are the answer: ``("", "", postures)``.
+        """
+        options, gripper = attempt.options, attempt.gripper
+        limited = inverse_limits(gripper, options) > 0
+        limit = np.where(limited, np.asarray(gripper.effort, float) * options.effort_fraction, np.inf)
+        if options.torque_limits and np.any(_torque_bound_Nm(gripper, attempt.contacts) > limit):
+            free = self.solve(gripper, attempt.shape, attempt.contacts, replace(options, torque_limits=False))
+            within = [r for r in free.postures if np.all(np.abs(r.tau_Nm) <= limit * (1 + EFFORT_RTOL))]
+            if within:
+                return "", "", within
+            if free.postures:
+                return "over_effort", _over_effort_message(free.postures, limit), []
         tried = f"IPOPT from {len(attempt.outcomes)} starts: {', '.join(sorted(set(attempt.outcomes)))}"
-        if options.torque_limits:
-            free = replace(options, torque_limits=False)
-            report = self.solve(attempt.gripper, attempt.shape, attempt.contacts, free)
-            if report.postures:
-                best = report.postures[0]
-                limit = np.asarray(attempt.gripper.effort, float) * options.effort_fraction
-                over = [j for j in np.argsort(-best.effort_use) if abs(best.tau_Nm[j]) > limit[j] * (1 + 1e-6)]
-                needs = ", ".join(
-                    f"joint {best.joint_names[j]} would need {abs(best.tau_Nm[j]):.4g} N m > {limit[j]:.4g} N m"
-                    for j in over
-                )
-                return "over_effort", (
-                    f"no posture holds the contact forces within the joint effort limits: at the least-torque "
-                    f"posture {needs}"
-                )
-        return "no_posture", (
-            "no posture puts the fingertips on the contacts within the joint limits, clearance and manipulability "
-            f"floor ({tried})"
+        return (
+            "no_posture",
+            (
+                "no posture puts the fingertips on the contacts within the joint limits, clearance and manipulability "
+                f"floor ({tried})"
+            ),
+            [],
         )
+
+
+def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
+    """An upper bound of each ``|tau_j|`` over every posture and assignment [N m].
+
+    A fingertip at most ``L`` (its chain's length from the root) from any joint's
+    axis, with the largest contact force ``f`` and moment ``m``, loads a revolute
+    joint by at most ``f L + m`` and a prismatic one by at most ``f``.
+    """
+    model = gripper.model
+    f = float(np.linalg.norm(contacts.wrenches[:, :3], axis=1).max())
+    m = float(np.linalg.norm(contacts.wrenches[:, 3:], axis=1).max())
+    prismatic = {model.joints[k].idx_q for k in range(1, model.njoints) if model.joints[k].shortname() in PRISMATIC}
+    bound = np.zeros(gripper.nq)
+    for fid, joints in zip(gripper.tip_ids, gripper.finger_joints, strict=True):
+        frame = model.frames[fid]
+        chain = float(np.linalg.norm(frame.placement.translation)) + sum(
+            float(np.linalg.norm(model.jointPlacements[k].translation))
+            for k in model.supports[frame.parentJoint]
+            if k > 0
+        )
+        for j in joints:
+            bound[j] += f if j in prismatic else f * chain + m
+    return bound
+
+
+def _over_effort_message(postures: list[PostureResult], limit_Nm: FloatArray) -> str:
+    """The joints over their limit, and the torque each needs, at the posture that overloads its joints least."""
+    best = min(postures, key=lambda r: float(np.max(np.abs(r.tau_Nm) / limit_Nm)))
+    use = np.abs(best.tau_Nm) / limit_Nm
+    over = [int(j) for j in np.argsort(-use, kind="stable") if use[j] > 1 + EFFORT_RTOL]
+    needs = ", ".join(
+        f"joint {best.joint_names[j]} would need {abs(best.tau_Nm[j]):.4g} N m > {limit_Nm[j]:.4g} N m" for j in over
+    )
+    return (
+        "no posture holds the contact forces within the joint effort limits: at the least-overloaded posture "
+        f"found without them, {needs}"
+    )
 
 
 def _same_posture(a: PostureResult, b: PostureResult) -> bool:

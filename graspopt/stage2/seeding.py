@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ from .gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["aligned_seeds", "base_frame_tips"]
+__all__ = ["aligned_seeds", "base_frame_tips", "random_postures"]
 
 
 def base_frame_tips(gripper: Gripper, qs: FloatArray) -> FloatArray:
@@ -24,7 +25,7 @@ def base_frame_tips(gripper: Gripper, qs: FloatArray) -> FloatArray:
 
 
 def _fit_rotations(B: FloatArray, targets: FloatArray, qs: FloatArray, n_turns: int) -> tuple[FloatArray, ...]:
-    """Rotations taking each fingertip set ``B`` (M, N, 3) onto ``targets``: Kabsch, or for two tips the segment turned."""
+    """Rotations taking each fingertip set ``B`` (M, N, 3) onto ``targets``: Kabsch, or two tips' segment turned."""
     n, m = targets.shape[0], len(B)
     bc = B.mean(axis=1)
     if n == 2:
@@ -47,11 +48,30 @@ def _fit_rotations(B: FloatArray, targets: FloatArray, qs: FloatArray, n_turns: 
     return np.einsum("mji,mjk,mlk->mil", Vt, D, U), qs, bc
 
 
+@functools.lru_cache(maxsize=16)
+def random_postures(gripper: Gripper, seed: int, n_q: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``n_q`` joint vectors uniform within the limits, their fingertips in the base frame and distances apart.
+
+    Drawn by ``numpy.random.default_rng(seed)`` and kept (read-only) for the next call
+    with the same gripper and seed: a planner's loop re-solves one hand many times.
+
+    Returns:
+        ``(qs (n_q, nq), tips (n_q, N, 3), distances (n_q, N (N - 1) / 2))`` [rad, m, m].
+    """
+    qs = np.random.default_rng(seed).uniform(gripper.lower, gripper.upper, (n_q, gripper.nq))
+    B = base_frame_tips(gripper, qs)
+    iu = np.triu_indices(B.shape[1], 1)
+    dist = np.linalg.norm(B[:, :, None, :] - B[:, None, :, :], axis=3)[:, iu[0], iu[1]]
+    for a in (qs, B, dist):
+        a.setflags(write=False)
+    return qs, B, dist
+
+
 def aligned_seeds(
     gripper: Gripper,
     targets: FloatArray,
     G: float,
-    rng: np.random.Generator,
+    seed: int,
     n_q: int = 2000,
     n_keep: int = 160,
     n_turns: int = 8,
@@ -67,7 +87,7 @@ def aligned_seeds(
         gripper: the hand.
         targets: (N, 3) the contact of each fingertip [m].
         G: the hand's size [m] (the base translation is given over it).
-        rng: random numbers.
+        seed: seed of the random joint vectors (:func:`random_postures`).
         n_q: random joint vectors drawn.
         n_keep: those kept whose fingertip distances best match the contacts'.
         n_turns: turns about the segment for two fingertips.
@@ -75,11 +95,8 @@ def aligned_seeds(
     Returns:
         (M, 6 + nq) rows ``[t / G, yaw, pitch, roll, q]``.
     """
-    n = len(gripper.tip_ids)
-    qs = rng.uniform(gripper.lower, gripper.upper, (n_q, gripper.nq))
-    B = base_frame_tips(gripper, qs)
-    iu = np.triu_indices(n, 1)
-    dist_b = np.linalg.norm(B[:, :, None, :] - B[:, None, :, :], axis=3)[:, iu[0], iu[1]]
+    qs, B, dist_b = random_postures(gripper, seed, n_q)
+    iu = np.triu_indices(len(targets), 1)
     dist_p = np.linalg.norm(targets[:, None, :] - targets[None, :, :], axis=2)[iu]
     keep = np.argsort(np.abs(dist_b - dist_p).max(axis=1), kind="stable")[:n_keep]
     Rs, qs, bc = _fit_rotations(B[keep], targets, qs[keep], n_turns)

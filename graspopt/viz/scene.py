@@ -54,7 +54,9 @@ CONE_COLOR = 0x1F77B4
 TORSION_COLOR = 0x2CA02C
 SCALE_COLOR = 0x222222
 
+
 def meshcat_module() -> Any:
+    """The ``meshcat`` package (the viz extra), or a GraspoptError saying how to install it."""
     try:
         import meshcat
         import meshcat.geometry
@@ -241,6 +243,7 @@ def build_scene(
 
 
 def white_background(vis: Any) -> None:
+    """A white background, no grid and no axes."""
     vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
     vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
     vis["/Grid"].set_property("visible", False)

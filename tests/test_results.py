@@ -1,0 +1,277 @@
+"""Result files read back: ``GraspResult.from_json`` round-trips exactly, bad files say why, INTERFACE.md keeps up.
+
+The read-back results recompute their residuals and quality figures from the
+file's numbers; the tests compare those with numpy and scipy computed here from
+the same numbers, and with the file itself.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import graspopt
+from graspopt import ContactModel, GraspResult, ResultError, Task
+from graspopt.model.cases import case_study
+from graspopt.results import FORMAT, REASON_CODES, STATUSES
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ROOT = Path(__file__).resolve().parents[1]
+INTERFACE = (ROOT / "docs" / "INTERFACE.md").read_text(encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return graspopt.GraspSolver()
+
+
+@pytest.fixture(scope="module")
+def variants(solver, case_results):
+    """Results of every kind, by name: the case studies with and without capability, and the other answers."""
+    case1 = case_study("case1_force_and_weight")
+    out = {name: res for name, (res, _, _) in case_results.items()}
+    for name, res in case_results.items():
+        with_cap = copy.copy(res[0])
+        with_cap.capability = solver.capability_of(with_cap, [0.0, 1.0, 0.0])
+        out[f"{name}+capability"] = with_cap
+    out["stage1_only"] = solver.solve(replace(case1, solve=replace(case1.solve, posture=False)))
+    out["three_contacts"] = solver.solve(
+        graspopt.Problem.from_dict(
+            {"object": {"shape": "sphere", "radius": 0.05, "weight": 5.0}, "solve": {"contacts": 3}}
+        )
+    )
+    out["infeasible"] = solver.solve(replace(case1, contact=ContactModel("hard", mu=0.9)))
+    out["unreachable"] = solver.solve(case1.with_task(Task(force_N=[0.0, 500.0, 0.0])))
+    out["maximize_force"] = solver.solve(
+        case_study("case2_weight_only").with_task(Task(maximize_force=[0.0, 1.0, 0.0]))
+    )
+    return out
+
+
+NAMES = [
+    "case1_force_and_weight",
+    "case2_weight_only",
+    "case1_force_and_weight+capability",
+    "case2_weight_only+capability",
+    "stage1_only",
+    "three_contacts",
+    "infeasible",
+    "unreachable",
+    "maximize_force",
+]
+
+
+def test_the_variants_are_what_they_say(variants):
+    v = variants
+    assert v["case1_force_and_weight"].status == v["case2_weight_only"].status == "success"
+    assert v["case1_force_and_weight+capability"].capability is not None
+    assert v["stage1_only"].status == "success" and not v["stage1_only"].postures
+    assert "stage 2 skipped" in v["stage1_only"].stage2_note
+    assert "3 contacts, the gripper has 2 fingertips" in v["three_contacts"].stage2_note
+    assert v["infeasible"].status == "infeasible" and v["infeasible"].contacts is None
+    assert v["unreachable"].status == "unreachable" and v["unreachable"].contacts is not None
+    assert v["maximize_force"].capability is not None and v["maximize_force"].capability.synthesis == "coupled"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_round_trip_is_exact(variants, name, tmp_path):
+    res = variants[name]
+    d = res.to_dict()
+    assert GraspResult.from_json(d).to_dict() == d
+    assert GraspResult.from_json(json.loads(res.to_json())).to_dict() == d  # through the text
+    path = tmp_path / "r.json"
+    res.write_json(path)
+    again = GraspResult.from_json(path)
+    assert again.to_dict() == d
+    assert GraspResult.from_json(str(path)).to_dict() == d
+    assert again.status == res.status and again.reason_code == res.reason_code and again.message == res.message
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_file_says_its_format_version_and_reason(variants, name):
+    d = variants[name].to_dict()
+    assert d["format"] == FORMAT
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert d["graspopt_version"] == version == graspopt.__version__
+    assert d["status"] in STATUSES
+    assert (d["reason_code"] == "") == (d["status"] == "success")
+    assert d["reason_code"] == "" or d["reason_code"] in REASON_CODES
+    # the external wrench is always the task's own: F + m g ; M, from the problem block
+    p = d["problem"]
+    own = np.array(p["task"]["force"]) + p["object"]["mass"] * np.array(p["task"]["gravity"])
+    np.testing.assert_allclose(d["external_wrench"], [*own, *p["task"]["moment"]], atol=1e-12)
+
+
+def test_case_results_fixture_json_reads_back(case_results):
+    """The conftest's JSON (parsed text) of both case studies reads back to the same file."""
+    for res, _, data in case_results.values():
+        assert GraspResult.from_json(data).to_dict() == data == json.loads(res.to_json())
+
+
+def test_the_input_mapping_is_not_changed(case_results):
+    _, _, data = case_results["case1_force_and_weight"]
+    before = copy.deepcopy(data)
+    GraspResult.from_json(data)
+    assert data == before
+
+
+def _residual(d) -> float:
+    """``|[sum f + F ; sum p x f + m + M]|`` from a result file's numbers."""
+    P = np.array([c["point"] for c in d["contacts"]])
+    F = np.array([c["force"] for c in d["contacts"]])
+    Mc = np.array([c["moment"] for c in d["contacts"]])
+    w = np.array(d["stage1"]["held_wrench"])
+    return float(np.linalg.norm(np.concatenate([F.sum(0) + w[:3], np.cross(P, F).sum(0) + Mc.sum(0) + w[3:]])))
+
+
+@pytest.mark.parametrize("name", ["case1_force_and_weight+capability", "case2_weight_only", "maximize_force"])
+def test_read_back_figures_match_numpy_on_the_files_numbers(variants, name):
+    """Residuals, base poses, effort use and the held wrench recomputed from the file's numbers, independently."""
+    d = variants[name].to_dict()
+    res = GraspResult.from_json(d)
+    s1, contacts = d["stage1"], d["contacts"]
+    F = np.array([c["force"] for c in contacts])
+    resid = _residual(d)
+    assert res.contacts.equilibrium_residual == pytest.approx(resid, abs=1e-12)
+    assert s1["equilibrium_residual"] == pytest.approx(resid, abs=1e-12)
+    T = np.array([c["torsion"] for c in contacts])
+    L = max(d["problem"]["object"]["radius"], 1e-300)
+    assert s1["objective"] == pytest.approx(np.sum(F**2) + np.sum((T / L) ** 2), rel=1e-12)
+    for p in d["postures"]:
+        R = Rotation.from_euler("ZYX", p["base_zyx"]).as_matrix()
+        np.testing.assert_allclose(np.array(p["base_transform"])[:3, :3], R, atol=1e-12)
+        np.testing.assert_allclose(np.array(p["base_transform"])[:3, 3], p["base_position"], atol=0)
+        assert p["q"] == list(p["joints"].values())
+        use = max(abs(p["torques"][n]) / p["effort"][n] for n in p["joints"])
+        assert p["max_effort_use"] == pytest.approx(use, rel=1e-12)
+        assert p["max_abs_torque"] == pytest.approx(max(abs(t) for t in p["torques"].values()), rel=1e-15)
+    cap = d.get("capability")
+    if cap is not None:
+        direction = np.array(cap["direction"])
+        direction = np.concatenate([direction, np.zeros(6 - len(direction))])
+        np.testing.assert_allclose(cap["held_wrench"], np.array(cap["w0"]) + cap["alpha"] * direction, atol=1e-12)
+        assert cap["limiting"] == (cap["active"][0] if cap["active"] else "none")
+
+
+def test_read_back_results_compute_their_figures_from_the_numbers(case_results):
+    """A force changed in the file changes the recomputed residual: nothing is copied from the file."""
+    _, _, data = case_results["case2_weight_only"]
+    d = copy.deepcopy(data)
+    d["contacts"][0]["force"][0] += 1.0
+    res = GraspResult.from_json(d)
+    assert _residual(d) > 1.0
+    assert res.contacts.equilibrium_residual == pytest.approx(_residual(d), rel=1e-12)
+    assert res.to_dict()["stage1"]["equilibrium_residual"] == pytest.approx(_residual(d), rel=1e-12)
+
+
+def test_a_bundled_gripper_reads_back_as_the_bundled_gripper(case_results):
+    """A result written by another install names the bundled URDF by that install's path."""
+    _, _, data = case_results["case1_force_and_weight"]
+    d = copy.deepcopy(data)
+    d["problem"]["gripper"]["urdf"] = "/elsewhere/site-packages/graspopt/urdf/two_finger.urdf"
+    res = GraspResult.from_json(d)
+    assert res.problem.gripper.urdf == "two_finger"
+    assert res.to_dict() == data
+
+
+def _broken(case_results):
+    _, _, data = case_results["case1_force_and_weight"]
+
+    def edit(fn):
+        d = copy.deepcopy(data)
+        fn(d)
+        return d
+
+    return {
+        "wrong format": edit(lambda d: d.update(format="graspopt.result/99")),
+        "no format": edit(lambda d: d.pop("format")),
+        "a list": [1, 2],
+        "missing stage1": edit(lambda d: d.pop("stage1")),
+        "bad radius": edit(lambda d: d["problem"]["object"].update(radius=-1.0)),
+        "ragged point": edit(lambda d: d["contacts"][0].update(point=[0.0, 1.0])),
+        "text force": edit(lambda d: d["contacts"][0].update(force="ten")),
+        "postures not a list": edit(lambda d: d.update(postures=5)),
+        "problem not a table": edit(lambda d: d.update(problem=3)),
+        "posture missing q": edit(lambda d: d["postures"][0].pop("q")),
+    }
+
+
+def test_bad_mappings_raise_one_line_result_errors(case_results):
+    for what, d in _broken(case_results).items():
+        with pytest.raises(ResultError) as err:
+            GraspResult.from_json(d)
+        assert len(str(err.value).splitlines()) == 1, what
+        assert isinstance(err.value, graspopt.GraspoptError)
+
+
+def test_bad_files_raise_result_errors_naming_the_file(tmp_path):
+    cases = {"missing.json": None, "empty.json": "", "not_json.json": "{", "problem.json": '{"object": {}}'}
+    for name, text in cases.items():
+        path = tmp_path / name
+        if text is not None:
+            path.write_text(text)
+        with pytest.raises(ResultError) as err:
+            GraspResult.from_json(path)
+        assert name in str(err.value), name
+        assert err.value.path == str(path)
+        assert len(str(err.value).splitlines()) == 1
+
+
+def test_bad_field_in_the_problem_names_it(case_results):
+    _, _, data = case_results["case1_force_and_weight"]
+    d = copy.deepcopy(data)
+    d["problem"]["object"]["radius"] = -1.0
+    with pytest.raises(ResultError, match=r"object\.radius") as err:
+        GraspResult.from_json(d)
+    assert err.value.field == "object.radius"
+
+
+# -- INTERFACE.md keeps up with the file -------------------------------------------------------
+def _documented(key: str) -> bool:
+    return re.search(rf"`{re.escape(key)}`", INTERFACE) is not None
+
+
+def _blocks(d):
+    """The result file's blocks whose keys INTERFACE.md must name."""
+    yield "top level", d
+    yield "stage1", d["stage1"]
+    yield "timing", d["timing"]
+    for c in d["contacts"][:1]:
+        yield "contacts[]", c
+        yield "contacts[].coords", c["coords"]
+    for k in d["stage1"]["candidates"][:1]:
+        yield "stage1.candidates[]", k
+    for p in d["postures"][:1]:
+        yield "postures[]", p
+    if d.get("capability"):
+        yield "capability", d["capability"]
+
+
+def test_interface_md_names_every_key_of_the_result_file(variants):
+    missing = set()
+    for name in NAMES:
+        for block, mapping in _blocks(variants[name].to_dict()):
+            missing |= {f"{block}: {key}" for key in mapping if not _documented(key)}
+    assert not missing, f"keys of the result JSON missing from docs/INTERFACE.md: {sorted(missing)}"
+
+
+def test_interface_md_lists_every_reason_code_status_and_solve_key():
+    from graspopt.model.options import SOLVE_KEYS
+
+    assert not [c for c in REASON_CODES if not _documented(c)], "reason codes missing from INTERFACE.md"
+    assert not [s for s in STATUSES if not _documented(s)], "statuses missing from INTERFACE.md"
+    assert not [k for k in SOLVE_KEYS if not re.search(rf"^#? ?{k} +=", INTERFACE, re.M)], "[solve] keys missing"
+    for words in ("graspopt view", "-v", "--html", "--live", "graspopt_version"):
+        assert words in INTERFACE, words
