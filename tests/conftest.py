@@ -30,6 +30,21 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
 
 
+#: one model of each kind (and both soft limit surfaces), for the contact-model tests
+CONTACT_MODELS = [
+    ContactModel("frictionless"),
+    ContactModel("hard", mu=0.6),
+    ContactModel("soft", mu=0.9, torsion_m=0.005),
+    ContactModel("soft", mu=0.5, torsion_m=0.01, limit_surface="elliptic"),
+]
+
+
+def random_normals(rng: np.random.Generator, m: int) -> np.ndarray:
+    """``m`` random unit vectors."""
+    n = rng.standard_normal((m, 3))
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 CASE1 = Task(force_N=[0.0, 10.0, 0.0])
 CASE2 = Task()
 

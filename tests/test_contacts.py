@@ -4,20 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import CONTACT_MODELS as MODELS
+from conftest import random_normals as _random_normals
 
 from graspopt import ContactModel, ProblemError
-
-MODELS = [
-    ContactModel("frictionless"),
-    ContactModel("hard", mu=0.6),
-    ContactModel("soft", mu=0.9, torsion_m=0.005),
-    ContactModel("soft", mu=0.5, torsion_m=0.01, limit_surface="elliptic"),
-]
-
-
-def _random_normals(rng, m):
-    n = rng.standard_normal((m, 3))
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 @pytest.mark.parametrize("model", MODELS[1:], ids=lambda m: f"{m.kind}-{m.limit_surface}")

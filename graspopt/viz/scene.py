@@ -144,12 +144,10 @@ def build_scene(
             closed curve about the object (radius proportional to alpha).
 
     Returns:
-        Facts about the scene: ``scale_m_per_N``, ``postures`` (node names).
+        Facts about the scene: ``scale_m_per_N``, ``postures`` (node names), ``profile_m_per_N``.
     """
-    mc = meshcat_module()
-    g, tf = mc.geometry, mc.transformations
+    g = meshcat_module().geometry
     shape = result.problem.object
-    L = shape.characteristic_length
     root = vis[ROOT]
     root.delete()
     white_background(vis)
@@ -157,76 +155,97 @@ def build_scene(
     root["object"].set_object(geom, g.MeshLambertMaterial(color=OBJECT_COLOR, opacity=0.4, transparent=True))
     root["object"].set_transform(T)
     scale = force_scale_m_per_N(result)
-    c = result.contacts
-    if c is not None:
-        mu = result.problem.contact.mu if result.problem.contact.effective_kind != "frictionless" else 0.0
-        for i in range(c.n_contacts):
-            node = root["contacts"][f"contact_{i}"]
-            p, n, f = c.points_m[i], c.normals[i], c.forces_N[i]
-            node["point"].set_object(g.Sphere(0.05 * L), g.MeshLambertMaterial(color=CONTACT_COLOR))
-            node["point"].set_transform(tf.translation_matrix(p))
-            _arrow(node["force"], p - scale * f, p, 0.025 * L, FORCE_COLOR)
-            if mu > 0:
-                h = 0.5 * L
-                cone = g.Cylinder(h, radius=0.0, radiusTop=mu * h, radiusBottom=0.0)
-                node["friction_cone"].set_object(
-                    cone, g.MeshLambertMaterial(color=CONE_COLOR, opacity=0.25, transparent=True)
-                )
-                node["friction_cone"].set_transform(_pose(_rotation_y_to(n), p + n * h / 2))
-            t = float(c.torsions_Nm[i])
-            if abs(t) > 1e-9 * max(1.0, float(np.linalg.norm(f))):
-                ring_r = 0.18 * L
-                a1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
-                a1 /= np.linalg.norm(a1)
-                a2 = np.cross(n, a1)
-                ang = np.linspace(0, 1.6 * math.pi, 40) * np.sign(t)
-                ring = p + 0.1 * L * n + ring_r * (np.outer(np.cos(ang), a1) + np.outer(np.sin(ang), a2))
-                node["torsion"].set_object(
-                    g.Line(g.PointsGeometry(ring.T), g.LineBasicMaterial(color=TORSION_COLOR, linewidth=3))
-                )
-                tip, prev = ring[-1], ring[-2]
-                _arrow(node["torsion_head"], prev - (tip - prev) * 3, tip, 0.015 * L, TORSION_COLOR)
-        # the scale arrow: a round number of newtons
-        fmax = float(np.linalg.norm(c.forces_N, axis=1).max()) if c.n_contacts else 1.0
-        newtons = round_down(fmax)
-        origin = np.array([-1.6 * L, -1.6 * L, -1.3 * L])
-        _arrow(
-            root["legend"][f"scale_{newtons:g}_N"],
-            origin,
-            origin + np.array([newtons * scale, 0, 0]),
-            0.02 * L,
-            SCALE_COLOR,
-        )
-    profile_scale = 0.0
-    if profile is not None:
-        angles, alphas, e1, e2 = profile
-        alphas = np.maximum(np.nan_to_num(np.asarray(alphas, float)), 0.0)
-        profile_scale = 1.5 * L / max(float(alphas.max()), 1e-9)
-        dirs = np.outer(np.cos(angles), e1) + np.outer(np.sin(angles), e2)
-        curve = dirs * (alphas * profile_scale)[:, None]
-        curve = np.vstack([curve, curve[:1]])
-        root["capability_profile"].set_object(
-            g.Line(g.PointsGeometry(curve.T), g.LineBasicMaterial(color=0x9467BD, linewidth=3))
-        )
-    names = []
-    if result.postures:
-        if gripper is None:
-            gripper = Gripper(result.problem.gripper.urdf_path, result.problem.gripper.fingertips)
-        import pinocchio as pin
-        from pinocchio.visualize import MeshcatVisualizer
+    if result.contacts is not None:
+        _draw_contacts(root, result, scale)
+    profile_scale = _draw_profile(root, profile, shape.characteristic_length) if profile is not None else 0.0
+    if result.postures and gripper is None:
+        gripper = Gripper(result.problem.gripper.urdf_path, result.problem.gripper.fingertips)
+    names = _draw_postures(vis, result, gripper) if result.postures and gripper is not None else []
+    _set_camera(vis, result, gripper)
+    return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
 
-        visual = pin.buildGeomFromUrdf(gripper.model, str(gripper.urdf_path), pin.GeometryType.VISUAL)
-        for k, post in enumerate(result.postures):
-            name = f"{ROOT}/postures/posture_{k}"
-            viz = MeshcatVisualizer(gripper.model, gripper.geometry, visual)
-            viz.initViewer(viewer=vis, loadModel=False)
-            viz.loadViewerModel(rootNodeName=name)
-            viz.display(post.q)
-            vis[name].set_transform(post.base_transform)
-            vis[name].set_property("visible", k == 0)
-            names.append(name)
-    # a camera that frames the object and the hand: across the fingers' plane (the palm's
-    # y axis), turned a little and raised, so both fingers show in profile
+
+def _draw_contacts(root: Any, result: GraspResult, scale: float) -> None:
+    """Contact points, force arrows to scale, friction cones, torsion rings and the scale arrow."""
+    mc = meshcat_module()
+    g, tf = mc.geometry, mc.transformations
+    c = result.contacts
+    assert c is not None
+    L = result.problem.object.characteristic_length
+    mu = result.problem.contact.mu if result.problem.contact.effective_kind != "frictionless" else 0.0
+    for i in range(c.n_contacts):
+        node = root["contacts"][f"contact_{i}"]
+        p, n, f = c.points_m[i], c.normals[i], c.forces_N[i]
+        node["point"].set_object(g.Sphere(0.05 * L), g.MeshLambertMaterial(color=CONTACT_COLOR))
+        node["point"].set_transform(tf.translation_matrix(p))
+        _arrow(node["force"], p - scale * f, p, 0.025 * L, FORCE_COLOR)
+        if mu > 0:
+            h = 0.5 * L
+            cone = g.Cylinder(h, radius=0.0, radiusTop=mu * h, radiusBottom=0.0)
+            node["friction_cone"].set_object(
+                cone, g.MeshLambertMaterial(color=CONE_COLOR, opacity=0.25, transparent=True)
+            )
+            node["friction_cone"].set_transform(_pose(_rotation_y_to(n), p + n * h / 2))
+        t = float(c.torsions_Nm[i])
+        if abs(t) > 1e-9 * max(1.0, float(np.linalg.norm(f))):
+            _torsion_ring(node, p, n, t, L)
+    # the scale arrow: a round number of newtons
+    newtons = round_down(float(np.linalg.norm(c.forces_N, axis=1).max()) if c.n_contacts else 1.0)
+    origin = np.array([-1.6 * L, -1.6 * L, -1.3 * L])
+    end = origin + np.array([newtons * scale, 0, 0])
+    _arrow(root["legend"][f"scale_{newtons:g}_N"], origin, end, 0.02 * L, SCALE_COLOR)
+
+
+def _torsion_ring(node: Any, p: FloatArray, n: FloatArray, t: float, L: float) -> None:
+    """An arc about the normal, turning with the torsion's sign, with an arrow head."""
+    g = meshcat_module().geometry
+    a1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    a1 /= np.linalg.norm(a1)
+    a2 = np.cross(n, a1)
+    ang = np.linspace(0, 1.6 * math.pi, 40) * np.sign(t)
+    ring = p + 0.1 * L * n + 0.18 * L * (np.outer(np.cos(ang), a1) + np.outer(np.sin(ang), a2))
+    node["torsion"].set_object(g.Line(g.PointsGeometry(ring.T), g.LineBasicMaterial(color=TORSION_COLOR, linewidth=3)))
+    tip, prev = ring[-1], ring[-2]
+    _arrow(node["torsion_head"], prev - (tip - prev) * 3, tip, 0.015 * L, TORSION_COLOR)
+
+
+def _draw_profile(root: Any, profile: tuple[Any, ...], L: float) -> float:
+    """A capability profile as a closed curve about the object; returns its scale [m/N]."""
+    g = meshcat_module().geometry
+    angles, alphas, e1, e2 = profile
+    alphas = np.maximum(np.nan_to_num(np.asarray(alphas, float), posinf=0.0), 0.0)
+    profile_scale = 1.5 * L / max(float(alphas.max()), 1e-9)
+    dirs = np.outer(np.cos(angles), e1) + np.outer(np.sin(angles), e2)
+    curve = dirs * (alphas * profile_scale)[:, None]
+    curve = np.vstack([curve, curve[:1]])
+    root["capability_profile"].set_object(
+        g.Line(g.PointsGeometry(curve.T), g.LineBasicMaterial(color=0x9467BD, linewidth=3))
+    )
+    return profile_scale
+
+
+def _draw_postures(vis: Any, result: GraspResult, gripper: Gripper) -> list[str]:
+    """The gripper at each posture (Pinocchio's MeshcatVisualizer), the best one visible."""
+    import pinocchio as pin
+    from pinocchio.visualize import MeshcatVisualizer
+
+    visual = pin.buildGeomFromUrdf(gripper.model, str(gripper.urdf_path), pin.GeometryType.VISUAL)
+    names = []
+    for k, post in enumerate(result.postures):
+        name = f"{ROOT}/postures/posture_{k}"
+        viz = MeshcatVisualizer(gripper.model, gripper.geometry, visual)
+        viz.initViewer(viewer=vis, loadModel=False)
+        viz.loadViewerModel(rootNodeName=name)
+        viz.display(post.q)
+        vis[name].set_transform(post.base_transform)
+        vis[name].set_property("visible", k == 0)
+        names.append(name)
+    return names
+
+
+def _set_camera(vis: Any, result: GraspResult, gripper: Gripper | None) -> None:
+    """A camera across the fingers' plane (the palm's y axis), turned a little and raised."""
+    tf = meshcat_module().transformations
     look = np.array([1.0, -0.8, 0.0])
     if result.postures:
         y_palm = result.postures[0].base_transform[:3, 1]
@@ -235,11 +254,11 @@ def build_scene(
     cos30, sin30 = math.cos(math.radians(30)), math.sin(math.radians(30))
     look = np.array([cos30 * look[0] - sin30 * look[1], sin30 * look[0] + cos30 * look[1], look[2] + 0.35])
     look /= np.linalg.norm(look)
+    L = result.problem.object.characteristic_length
     cam = 1.9 * (L + 0.5 * (gripper.size_m if gripper is not None else 0.0)) * look
     vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, 0.0]))
     # Meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there
     vis["/Cameras/default/rotated/<object>"].set_property("position", [cam[0], cam[2], -cam[1]])
-    return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
 
 
 def white_background(vis: Any) -> None:
