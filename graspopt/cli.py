@@ -18,8 +18,10 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from . import __version__
+from .batch.cli import add_batch_parser, batch_main
 from .errors import GraspoptError, GripperError, ProblemError, ResultError
 from .model.cases import CASE_STUDIES, case_study
+from .model.presets import hands_table
 from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
 from .results.capability import Capability
@@ -68,6 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
     d = sub.add_parser("demo", help="the paper's two case studies, a table on stdout", parents=[common])
     d.add_argument("--html-dir", metavar="DIR", help="write one standalone page per case study")
+    add_batch_parser(sub, common)
+    sub.add_parser("hands", help="the preset hands and their fingertips", parents=[common])
     return p
 
 
@@ -211,7 +215,7 @@ def _view(args: argparse.Namespace) -> int:
     def gripper(spec: GripperSpec) -> Gripper:
         from .stage2.gripper import Gripper
 
-        return Gripper(spec.urdf_path, spec.fingertips)
+        return Gripper.from_spec(spec)
 
     _show(gripper, res, args, Path(args.result).name)
     return 0
@@ -295,6 +299,11 @@ def _run(argv: Sequence[str] | None) -> int:
         return 2
     if args.command == "view":
         return _view(args)
+    if args.command == "batch":
+        return batch_main(args)
+    if args.command == "hands":
+        sys.stdout.write(hands_table() + "\n")
+        return 0
     from .pipeline import GraspSolver
 
     solver = GraspSolver()

@@ -34,7 +34,7 @@ class GraspSolver:
         self.postures = PostureSolver()
         self.capability = CapabilitySolver()
         self.synthesis = CapabilitySynthesizer(self.capability)
-        self._grippers: dict[tuple[str, tuple[str, ...]], Gripper] = {}
+        self._grippers: dict[GripperSpec, Gripper] = {}
 
     def gripper(self, spec: GripperSpec) -> Gripper:
         """The (cached) gripper of ``spec``.
@@ -42,10 +42,9 @@ class GraspSolver:
         Raises:
             GripperError: a missing or broken URDF, unknown fingertip frames.
         """
-        key = (str(spec.urdf_path), spec.fingertips)
-        if key not in self._grippers:
-            self._grippers[key] = Gripper(spec.urdf_path, spec.fingertips)
-        return self._grippers[key]
+        if spec not in self._grippers:
+            self._grippers[spec] = Gripper.from_spec(spec)
+        return self._grippers[spec]
 
     def solve(self, problem: Problem, warm_start: GraspResult | None = None) -> GraspResult:
         """Solve both stages of ``problem``.

@@ -8,8 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspopt import FrameNotFound, ProblemError, UnsupportedJoint, URDFError
+from graspopt import FrameNotFound, GripperError, ProblemError, UnsupportedJoint, URDFError
 from graspopt.model import GripperSpec
+from graspopt.model.hand import FingertipSpec
 from graspopt.stage2.gripper import Gripper
 from graspopt.stage2.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 
@@ -70,15 +71,21 @@ def test_unknown_fingertip_lists_valid_frames():
     assert "finger_1_tip" in exc.value.valid
 
 
-def test_mimic_and_continuous_joints_are_refused(tmp_path):
+def test_mimic_joints_are_coupled_and_continuous_joints_refused(tmp_path):
     text = URDF.read_text()
     mimic = text.replace(
         '<joint name="finger_2_joint_3" type="revolute">',
-        '<joint name="finger_2_joint_3" type="revolute">\n    <mimic joint="finger_1_joint_3"/>',
+        '<joint name="finger_2_joint_3" type="revolute">\n    <mimic joint="finger_1_joint_3" multiplier="-0.5"/>',
     )
     (tmp_path / "m.urdf").write_text(mimic)
-    with pytest.raises(UnsupportedJoint, match="mimic"):
-        Gripper(tmp_path / "m.urdf", TIPS)
+    g = Gripper(tmp_path / "m.urdf", TIPS)
+    assert g.nq == 5 and "finger_2_joint_3" not in g.joint_names and len(g.model_joint_names) == 6
+    assert [(m.name, m.master, m.multiplier, m.offset) for m in g.mimic] == [
+        ("finger_2_joint_3", "finger_1_joint_3", -0.5, 0.0)
+    ]
+    q = np.linspace(-0.5, 0.5, 5)
+    values = g.joint_values(q)
+    assert values["finger_2_joint_3"] == pytest.approx(-0.5 * values["finger_1_joint_3"], abs=1e-15)
     cont = text.replace(
         '<joint name="finger_1_joint_1" type="revolute">', '<joint name="finger_1_joint_1" type="continuous">'
     )
@@ -87,20 +94,54 @@ def test_mimic_and_continuous_joints_are_refused(tmp_path):
         Gripper(tmp_path / "c.urdf", TIPS)
 
 
-def test_mimic_detection_reads_the_xml_not_a_pattern(tmp_path):
-    """Single quotes are found, a commented-out mimic is no joint."""
+def test_mimic_is_read_from_the_xml_not_a_pattern(tmp_path):
+    """Single quotes are read, a commented-out mimic couples nothing; a master outside the hand is refused."""
     text = URDF.read_text()
     quoted = text.replace(
         '<joint name="finger_2_joint_3" type="revolute">',
         "<joint name='finger_2_joint_3' type='revolute'>\n    <mimic joint='finger_1_joint_3'/>",
     )
     (tmp_path / "q.urdf").write_text(quoted)
-    with pytest.raises(UnsupportedJoint) as exc:
-        Gripper(tmp_path / "q.urdf", TIPS)
-    assert exc.value.joints == ["finger_2_joint_3"]
+    assert [m.name for m in Gripper(tmp_path / "q.urdf", TIPS).mimic] == ["finger_2_joint_3"]
     commented = text.replace(
         '<joint name="finger_2_joint_3" type="revolute">',
         '<joint name="finger_2_joint_3" type="revolute">\n    <!-- <mimic joint="finger_1_joint_3"/> -->',
     )
     (tmp_path / "c.urdf").write_text(commented)
     assert Gripper(tmp_path / "c.urdf", TIPS).nq == 6
+    outside = text.replace(
+        '<joint name="finger_2_joint_3" type="revolute">',
+        '<joint name="finger_2_joint_3" type="revolute">\n    <mimic joint="finger_1_joint_2"/>',
+    )
+    (tmp_path / "o.urdf").write_text(outside)
+    with pytest.raises(UnsupportedJoint, match="not part of the hand") as exc:
+        Gripper(tmp_path / "o.urdf", ["finger_2_tip", "finger_2_distal"], root_link="finger_2_base")
+    assert exc.value.joints == ["finger_2_joint_3"]
+
+
+def test_fingertip_fixed_to_the_root_and_unknown_links_are_named():
+    with pytest.raises(GripperError, match=r"'palm'.*fixed to the root link"):
+        Gripper(URDF, ("finger_1_tip", "palm"))
+    with pytest.raises(GripperError, match="link 'thumb' not found"):
+        Gripper(URDF, ("finger_1_tip", FingertipSpec(kind="point", link="thumb", normal=(0.0, 0.0, 1.0))))
+    with pytest.raises(GripperError, match="root_link: link 'wrist' not found"):
+        Gripper(URDF, TIPS, root_link="wrist")
+    with pytest.raises(GripperError, match=r"gripper\.effort: joint 'thumb_joint' not found"):
+        Gripper(URDF, TIPS, effort={"thumb_joint": 1.0})
+
+
+def test_the_paper_hand_is_unchanged_by_the_new_loader():
+    """The bundled hand through the prepared URDF: the same model as Pinocchio's own parse of the file."""
+    g = Gripper(URDF, TIPS)
+    ref = pin.buildModelFromUrdf(str(URDF))
+    assert g.nq == ref.nq == 6 and g.joint_names == [ref.names[j] for j in range(1, ref.njoints)]
+    assert g.tip_ids == [ref.getFrameId(t) for t in TIPS]
+    np.testing.assert_array_equal(g.effort, ref.effortLimit)
+    np.testing.assert_array_equal(g.mimic_matrix, np.eye(6))
+    assert g.mimic == () and g.stiffness is None and g.assignments() == [(0, 1), (1, 0)]
+    q = np.linspace(-1, 1, 6)
+    data = ref.createData()
+    pin.framesForwardKinematics(ref, data, q)
+    np.testing.assert_array_equal(
+        g.pin_tip_positions(np.eye(4), q), [data.oMf[ref.getFrameId(t)].translation for t in TIPS]
+    )

@@ -126,10 +126,10 @@ def _verify(res, post, rng, limited=None):
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         tau += np.vstack([R @ J[:3], R @ J[3:]]).T @ np.concatenate([c["force"], c["moment"]])
     assert np.abs(np.array([post["torques"][n] for n in names]) - tau).max() < 1e-9
-    assert post["max_abs_torque"] == pytest.approx(np.abs(tau).max(), abs=1e-12)
+    assert post["max_abs_torque"] == pytest.approx(np.abs(tau).max(), abs=1e-9)  # as the torques themselves
     effort = np.asarray(model.effortLimit)
     assert [post["effort"][n] for n in names] == effort.tolist()
-    assert post["max_effort_use"] == pytest.approx(np.max(np.abs(tau) / effort), rel=1e-12)
+    assert post["max_effort_use"] == pytest.approx(np.max(np.abs(tau) / effort), abs=1e-9 / effort.min())
     if limited:
         assert np.all(np.abs(tau) <= prob["solve"]["effort_fraction"] * effort * (1 + EFFORT_RTOL)), tau
     _verify_clearance(prob, model, data, geom, gdata, T, rng)
@@ -313,7 +313,7 @@ def test_no_random_posture_start_beats_the_answer(case_results, name):
     better, verified = [], 0
     for perm in itertools.permutations(range(c.n_contacts)):
         order = list(perm)
-        p = nlp.parameters(problem.object, c.points_m[order], c.wrenches[order], options)
+        p = nlp.parameters(problem.object, c.points_m[order], c.wrenches[order], options, c.points_m[order])
         hand, obj = js["problem"]["gripper"], js["problem"]["object"]
         for x0 in _random_starts(hand["urdf"], hand["fingertips"], obj, c.points_m[order], nlp.G, rng, 30, 0.01):
             out = nlp.solver.solve(nlp.start_vector(x0, p), p, nlp.lbx, nlp.ubx)

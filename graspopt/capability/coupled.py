@@ -105,13 +105,14 @@ class CoupledCapabilityProblem:
         G = gripper.size_m
         g1 = ca.substitute(ca.vertcat(*b.g), b.w, w0 + alpha * d)
         base = ca.vertcat(G * xb[0:3], xb[3:6])
-        targets = L * ca.horzcat(*b.pts)
+        contacts_m = L * ca.horzcat(*b.pts)  # where the forces act; a sphere tip's centre sits r out along n
+        targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
         tip_err, clear, manip = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance)
         W = ca.vertcat(
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
         )
-        tau = gripper.kinematics.torques(zyx_pose(base), q, W) / tau_max
+        tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) / tau_max
         g = ca.vertcat(g1, tip_err, clear, manip - floor, tau)
         ns = clear.numel()
         lbg = np.concatenate([b.lb, np.zeros(3 * n), np.zeros(ns), np.zeros(n), -np.ones(nq)])

@@ -224,7 +224,7 @@ class CapabilitySolver:
         self, gripper: Gripper, contacts: ContactSet, posture: PostureResult, w0: FloatArray, direction: Any
     ) -> Capability:
         """The capability of a contact set held at a stage-2 posture."""
-        Js = gripper.pin_jacobians(posture.base_transform, posture.q)
+        Js = gripper.pin_jacobians(posture.base_transform, posture.q, contacts.points_m[posture.assignment])
         by_contact: list[FloatArray] = [np.zeros((6, gripper.nq))] * contacts.n_contacts
         for tip, k in enumerate(posture.assignment):
             by_contact[k] = Js[tip]

@@ -285,6 +285,7 @@ def check_posture(
     *,
     manipulability_floor: float,
     effort_Nm: FloatArray | None,
+    points_m: FloatArray | None = None,
 ) -> PostureCheck:
     """Check a posture from its numbers alone.
 
@@ -297,10 +298,11 @@ def check_posture(
         wrenches: (N, 6) each fingertip's wrench on the object ``[f; m]``.
         manipulability_floor: the floor each finger must reach.
         effort_Nm: joint torque limits to respect, or None to report only.
+        points_m: (N, 3) where each fingertip's force acts (the contacts); default its tip frame.
     """
     tips = gripper.pin_tip_positions(base_T, q)
     err = float(np.linalg.norm(tips - targets_m, axis=1).max())
-    tau = gripper.pin_torques(base_T, q, wrenches)
+    tau = gripper.pin_torques(base_T, q, wrenches, points_m)
     clearance = hand_clearance(gripper, shape, base_T, q)
     manip = gripper.pin_manipulability(base_T, q)
     problems = []

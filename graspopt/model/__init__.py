@@ -6,7 +6,9 @@ here imports CasADi or a stage; the stages import this.
 
 from .cases import CASE_STUDIES, case_study
 from .contact import LIMIT_SURFACES, MODELS, ContactModel
+from .hand import FingertipSpec, MimicJoint
 from .options import CHARTS, POSTURE_OBJECTIVES, STABILITIES, DESettings, PostureOptions, SolveOptions, Stage1Options
+from .presets import PRESETS, hands_table
 from .problem import BUNDLED_GRIPPERS, GripperSpec, Problem, load_problem
 from .task import Task
 
@@ -17,15 +19,19 @@ __all__ = [
     "LIMIT_SURFACES",
     "MODELS",
     "POSTURE_OBJECTIVES",
+    "PRESETS",
     "STABILITIES",
     "ContactModel",
     "DESettings",
+    "FingertipSpec",
     "GripperSpec",
+    "MimicJoint",
     "PostureOptions",
     "Problem",
     "SolveOptions",
     "Stage1Options",
     "Task",
     "case_study",
+    "hands_table",
     "load_problem",
 ]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -18,9 +19,11 @@ import numpy as np
 from ..errors import ProblemError
 from ..objects.shapes import SIZE_FIELDS, Shape, make_shape
 from .contact import ContactModel
+from .hand import FingertipSpec, as_fingertip
 from .options import SOLVE_KEYS, SolveOptions
+from .presets import preset
 from .task import Task
-from .validate import check_keys, number
+from .validate import check_keys, integer, number, positive
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -35,20 +38,88 @@ BUNDLED_GRIPPERS: dict[str, tuple[str, ...]] = {"two_finger": ("finger_1_tip", "
 _SECTIONS = ("object", "task", "contact", "gripper", "solve")
 _TASK_KEYS = ("force", "moment", "gravity", "maximize_force")
 _CONTACT_KEYS = ("model", "mu", "torsion", "safety", "limit_surface")
-_GRIPPER_KEYS = ("urdf", "fingertips")
+_GRIPPER_KEYS = (
+    "preset",
+    "urdf",
+    "package_dirs",
+    "root_link",
+    "fingertips",
+    "fingers",
+    "effort",
+    "stiffness",
+    "assignment",
+)
+
+JointValues = tuple[tuple[str, float], ...]
+
+
+def _joint_values(field: str, value: Any, unit: str) -> JointValues:
+    """``{joint = value}`` (positive, finite) as a tuple of pairs."""
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, (list, tuple)) and all(isinstance(v, (list, tuple)) and len(v) == 2 for v in value):
+        items = [(k, v) for k, v in value]
+    else:
+        raise ProblemError(field, f"expected a table of joint = value in {unit}, got {value!r}", value=value)
+    out = []
+    for name, v in items:
+        if not isinstance(name, str) or not name:
+            raise ProblemError(field, f"expected joint names, got {name!r}", value=name)
+        out.append((name, positive(f"{field}.{name}", v, unit)))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
 class GripperSpec:
-    """Which gripper reaches the contacts.
+    """Which hand reaches the contacts, and how it is described.
+
+    Validated on construction (from a file or in code); whatever needs the
+    URDF itself (frames, links, joints, meshes) is checked when the gripper is
+    loaded (:class:`~graspopt.stage2.gripper.Gripper`), raising a
+    :class:`~graspopt.errors.GripperError`.
 
     Attributes:
         urdf: a bundled gripper name (``two_finger``) or a path to a URDF file.
-        fingertips: fingertip frame names, one per contact.
+        fingertips: the grasping fingertips, one per contact (frame names or
+            :class:`~graspopt.model.hand.FingertipSpec`; names are read as frames).
+        package_dirs: folders searched first for ``package://`` meshes.
+        root_link: the link whose subtree is the hand (None: the URDF's root link).
+        effort: ``(joint, N m)`` pairs overriding the URDF's effort limits.
+        stiffness: ``(joint, N m / rad)`` pairs: a position-controlled joint's
+            stiffness, giving each posture's setpoints ``q + tau / K``.
+        assignment: the contact each fingertip takes (None: stage 2 tries them all).
+        preset: the preset the spec was filled from (:mod:`graspopt.model.presets`).
     """
 
     urdf: str = "two_finger"
-    fingertips: tuple[str, ...] = BUNDLED_GRIPPERS["two_finger"]
+    fingertips: tuple[FingertipSpec, ...] = tuple(FingertipSpec(frame=f) for f in BUNDLED_GRIPPERS["two_finger"])
+    package_dirs: tuple[str, ...] = ()
+    root_link: str | None = None
+    effort: JointValues = ()
+    stiffness: JointValues = ()
+    assignment: tuple[int, ...] | None = None
+    preset: str | None = None
+
+    def __post_init__(self) -> None:
+        tips = self.fingertips
+        if isinstance(tips, (str, Mapping)) or not isinstance(tips, (list, tuple)) or len(tips) < 2:
+            raise ProblemError(
+                "gripper.fingertips", f"expected a list of at least 2 fingertips, got {tips!r}", value=tips
+            )
+        parsed = tuple(as_fingertip(t, f"gripper.fingertips[{i}]") for i, t in enumerate(tips))
+        labels = [t.label for t in parsed]
+        if len(set(labels)) != len(labels):
+            raise ProblemError("gripper.fingertips", f"names must be distinct, got {labels!r}", value=labels)
+        object.__setattr__(self, "fingertips", parsed)
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        if self.root_link is not None and (not isinstance(self.root_link, str) or not self.root_link):
+            raise ProblemError(
+                "gripper.root_link", f"expected a link name, got {self.root_link!r}", value=self.root_link
+            )
+        object.__setattr__(self, "effort", _joint_values("gripper.effort", self.effort, "[N m]"))
+        object.__setattr__(self, "stiffness", _joint_values("gripper.stiffness", self.stiffness, "[N m/rad]"))
+        if self.assignment is not None:
+            object.__setattr__(self, "assignment", _assignment(self.assignment, len(parsed)))
 
     @property
     def urdf_path(self) -> Path:
@@ -57,8 +128,58 @@ class GripperSpec:
             return Path(__file__).resolve().parents[1] / "urdf" / f"{self.urdf}.urdf"
         return Path(self.urdf).resolve()
 
+    @property
+    def fingertip_names(self) -> tuple[str, ...]:
+        """The fingertips' names (labels), in order."""
+        return tuple(t.label for t in self.fingertips)
+
+    @property
+    def effort_Nm(self) -> dict[str, float]:
+        """The effort overrides by joint [N m]."""
+        return dict(self.effort)
+
+    @property
+    def stiffness_Nm_per_rad(self) -> dict[str, float]:
+        """The joint stiffnesses by joint [N m/rad] (or [N/m] for prismatic joints)."""
+        return dict(self.stiffness)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"urdf": str(self.urdf_path), "fingertips": list(self.fingertips)}
+        """The ``[gripper]`` table as understood (keys left at their defaults are left out)."""
+        out: dict[str, Any] = {"preset": self.preset} if self.preset else {}
+        out["urdf"] = str(self.urdf_path)
+        if self.package_dirs:
+            out["package_dirs"] = list(self.package_dirs)
+        if self.root_link:
+            out["root_link"] = self.root_link
+        out["fingertips"] = [t.to_value() for t in self.fingertips]
+        for key, pairs in (("effort", self.effort), ("stiffness", self.stiffness)):
+            if pairs:
+                out[key] = dict(pairs)
+        if self.assignment is not None:
+            out["assignment"] = list(self.assignment)
+        return out
+
+    def canonical_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` with a bundled or preset hand named rather than given as a path (install-independent)."""
+        out = self.to_dict()
+        if self.urdf in BUNDLED_GRIPPERS:
+            out["urdf"] = self.urdf
+        elif self.preset and self.urdf == preset(self.preset).urdf_path():
+            del out["urdf"]
+        return out
+
+
+def _assignment(value: Any, n: int) -> tuple[int, ...]:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (list, tuple)):
+        raise ProblemError("gripper.assignment", f"expected a list of contact indices, got {value!r}", value=value)
+    out = tuple(integer(f"gripper.assignment[{i}]", v, 0) for i, v in enumerate(value))
+    if sorted(out) != list(range(n)):
+        raise ProblemError(
+            "gripper.assignment",
+            f"expected the contact index of each of the {n} fingertips, each of 0..{n - 1} once, got {list(value)!r}",
+            value=list(value),
+        )
+    return out
 
 
 @dataclass(frozen=True)
@@ -169,27 +290,80 @@ def _object(obj: Any, task: Task) -> Shape:
     return make_shape(kind, mass, **{k: v for k, v in obj.items() if k not in ("shape", "mass", "weight")})
 
 
-def _gripper(gt: Any, base_dir: Path | None) -> GripperSpec:
-    """The ``[gripper]`` table; relative URDF paths resolve against ``base_dir``."""
-    urdf = gt.get("urdf", "two_finger")
+def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
+    """The ``[gripper]`` table; a preset fills what it leaves out; relative paths resolve against ``base_dir``."""
+    filled: dict[str, Any] = {}
+    name = gt.get("preset")
+    if name is not None:
+        p = preset(name)
+        filled = {"urdf": p.urdf_path(), "root_link": p.root_link, "fingertips": p.fingertips}
+    urdf = gt.get("urdf", filled.get("urdf", "two_finger"))
     if not isinstance(urdf, str) or not urdf:
         raise ProblemError("gripper.urdf", f"expected a bundled gripper name or a URDF path, got {urdf!r}", value=urdf)
     if urdf not in BUNDLED_GRIPPERS:
-        path = Path(urdf)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
-        urdf = str(path.resolve())
-    tips = gt.get("fingertips", BUNDLED_GRIPPERS.get(urdf))
+        urdf = str(_resolve(Path(urdf), base_dir))
+    tips = gt.get("fingertips", filled.get("fingertips", BUNDLED_GRIPPERS.get(urdf)))
     if tips is None:
-        raise ProblemError("gripper.fingertips", "missing; a URDF of your own needs its fingertip frame names")
+        raise ProblemError(
+            "gripper.fingertips", "missing; a URDF of your own needs its fingertips (frame names or tables)"
+        )
     if isinstance(tips, str) or not isinstance(tips, (list, tuple)) or len(tips) < 2:
-        raise ProblemError("gripper.fingertips", f"expected a list of at least 2 frame names, got {tips!r}", value=tips)
-    for i, t in enumerate(tips):
-        if not isinstance(t, str) or not t:
-            raise ProblemError(f"gripper.fingertips[{i}]", f"expected a frame name, got {t!r}", value=t)
-    if len(set(tips)) != len(tips):
-        raise ProblemError("gripper.fingertips", f"names must be distinct, got {list(tips)!r}", value=list(tips))
-    return GripperSpec(urdf, tuple(tips))
+        raise ProblemError("gripper.fingertips", f"expected a list of at least 2 fingertips, got {tips!r}", value=tips)
+    parsed = [as_fingertip(t, f"gripper.fingertips[{i}]") for i, t in enumerate(tips)]
+    if "fingers" in gt:
+        parsed = _fingers(gt["fingers"], parsed)
+    return GripperSpec(
+        urdf,
+        tuple(parsed),
+        package_dirs=_package_dirs(gt.get("package_dirs", ()), base_dir),
+        root_link=gt.get("root_link", filled.get("root_link")),
+        effort=gt.get("effort", ()),
+        stiffness=gt.get("stiffness", ()),
+        assignment=gt.get("assignment"),
+        preset=name,
+    )
+
+
+def _resolve(path: Path, base_dir: Path | None) -> Path:
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    return path.resolve()
+
+
+def _package_dirs(value: Any, base_dir: Path | None) -> tuple[str, ...]:
+    """``package_dirs``: folders (one, or a list), each of which must exist."""
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, (list, tuple)):
+        raise ProblemError("gripper.package_dirs", f"expected a list of folders, got {value!r}", value=value)
+    out = []
+    for i, d in enumerate(items):
+        if not isinstance(d, str) or not d:
+            raise ProblemError(f"gripper.package_dirs[{i}]", f"expected a folder, got {d!r}", value=d)
+        path = _resolve(Path(d), base_dir)
+        if not path.is_dir():
+            raise ProblemError(f"gripper.package_dirs[{i}]", f"folder {str(path)!r} does not exist", value=d)
+        out.append(str(path))
+    return tuple(out)
+
+
+def _fingers(value: Any, tips: list[FingertipSpec]) -> list[FingertipSpec]:
+    """The fingertips ``fingers`` picks, by name, in its order."""
+    by_name = {t.label: t for t in tips}
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) or len(value) < 2:
+        raise ProblemError(
+            "gripper.fingers", f"expected a list of at least 2 fingertip names, got {value!r}", value=value
+        )
+    if len(set(map(str, value))) != len(value):
+        raise ProblemError("gripper.fingers", f"names must be distinct, got {list(value)!r}", value=list(value))
+    for i, v in enumerate(value):
+        if v not in by_name:
+            raise ProblemError(
+                f"gripper.fingers[{i}]",
+                f"no fingertip {v!r}; fingertips: {', '.join(by_name)}",
+                value=v,
+                allowed=tuple(by_name),
+            )
+    return [by_name[v] for v in value]
 
 
 def _solve(s: Any, n_tips: int) -> SolveOptions:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model.hand import MimicJoint
 from ..rotations import pose_from_zyx, zyx_from_matrix
 
 FloatArray = NDArray[np.float64]
@@ -23,12 +24,19 @@ class PostureResult:
     parametrisation, ``world_R_base = Rz(yaw) Ry(pitch) Rx(roll)``) and given as a
     4x4 too; joints as ``q`` in the model's order with their names.
 
+    A hand with coupled (mimic) joints has one coordinate per actuator: ``q``,
+    ``tau_Nm`` and ``effort_Nm`` are per actuator (a coupled joint's torque is
+    summed into its actuator's, times its multiplier), while :attr:`joints` and
+    :attr:`torques` give every joint of the model, coupled ones included, and
+    :attr:`actuator_torques` the actuators'. Without coupled joints the two
+    coincide.
+
     Attributes:
-        joint_names: the hand's joints, in the model's order.
+        joint_names: the hand's actuated joints (one per coordinate), in the model's order.
         q: (nq,) joint angles [rad] (or [m] for prismatic joints).
         base_position_m: (3,) the URDF root link's origin in the world [m].
         base_zyx_rad: (3,) its orientation as (yaw, pitch, roll) [rad].
-        tau_Nm: (nq,) joint torques ``tau = sum_i J_i^T [f_i; m_i]`` [N m].
+        tau_Nm: (nq,) actuator torques ``tau = sum_i J_i(p_i)^T [f_i; m_i]`` [N m].
         effort_Nm: (nq,) the effort limits the torques answer to [N m].
         assignment: contact index of each fingertip, in fingertip order.
         fingertip_error_m: largest fingertip-to-contact distance [m] (Pinocchio).
@@ -36,6 +44,10 @@ class PostureResult:
         manipulability: per finger, normalised.
         objective: the stage-2 objective's value.
         time_s: solve time [s].
+        mimic: the hand's coupled joints (``q_j = multiplier * q_master + offset``).
+        mimic_tau_Nm: each coupled joint's own torque [N m], in ``mimic`` order.
+        stiffness_Nm_per_rad: (nq,) the actuators' stiffness (inf: rigid), or None
+            for a torque-controlled hand; gives :attr:`setpoints`.
     """
 
     joint_names: tuple[str, ...]
@@ -50,6 +62,9 @@ class PostureResult:
     manipulability: list[float]
     objective: float = 0.0
     time_s: float = 0.0
+    mimic: tuple[MimicJoint, ...] = ()
+    mimic_tau_Nm: FloatArray = field(default_factory=lambda: np.zeros(0))
+    stiffness_Nm_per_rad: FloatArray | None = None
 
     @classmethod
     def from_transform(cls, base_transform: FloatArray, **fields: Any) -> PostureResult:
@@ -69,13 +84,36 @@ class PostureResult:
 
     @property
     def joints(self) -> dict[str, float]:
-        """Joint angles by name."""
-        return {n: float(v) for n, v in zip(self.joint_names, self.q, strict=True)}
+        """Every joint's angle by name, coupled joints included (after the actuated ones)."""
+        out = {n: float(v) for n, v in zip(self.joint_names, self.q, strict=True)}
+        for mj in self.mimic:
+            out[mj.name] = mj.multiplier * out[mj.master] + mj.offset
+        return out
 
     @property
     def torques(self) -> dict[str, float]:
-        """Joint torques by name [N m]."""
+        """Every joint's own torque by name [N m], coupled joints included (after the actuated ones).
+
+        An actuator's own joint carries its actuator torque less what the joints coupled to it take.
+        """
+        out = self.actuator_torques
+        for mj, tau in zip(self.mimic, self.mimic_tau_Nm, strict=True):
+            out[mj.master] -= mj.multiplier * float(tau)
+        out.update({mj.name: float(tau) for mj, tau in zip(self.mimic, self.mimic_tau_Nm, strict=True)})
+        return out
+
+    @property
+    def actuator_torques(self) -> dict[str, float]:
+        """The actuators' torques by name [N m]: ``tau_Nm``, a coupled joint's torque summed into its actuator's."""
         return {n: float(v) for n, v in zip(self.joint_names, self.tau_Nm, strict=True)}
+
+    @property
+    def setpoints(self) -> dict[str, float] | None:
+        """Position setpoints ``q + tau / K`` of a position-controlled hand, by actuator (None without stiffness)."""
+        if self.stiffness_Nm_per_rad is None:
+            return None
+        sp = self.q + self.tau_Nm / self.stiffness_Nm_per_rad
+        return {n: float(v) for n, v in zip(self.joint_names, sp, strict=True)}
 
     @property
     def max_abs_torque(self) -> float:
@@ -93,8 +131,14 @@ class PostureResult:
         return bool(np.all(np.abs(self.tau_Nm) <= self.effort_Nm * (1 + 1e-6)))
 
     def to_dict(self) -> dict[str, Any]:
-        """The result file's posture entry."""
-        return {
+        """The result file's posture entry.
+
+        ``joints`` and ``torques`` name every joint of the model; a hand with
+        coupled joints adds ``mimic`` (each coupled joint's actuator, multiplier
+        and offset) and ``actuator_torques``; a stiffness adds ``stiffness`` and
+        ``setpoints`` (per actuator).
+        """
+        out: dict[str, Any] = {
             "base_transform": self.base_transform.tolist(),
             "base_position": self.base_position_m.tolist(),
             "base_zyx": self.base_zyx_rad.tolist(),
@@ -111,17 +155,34 @@ class PostureResult:
             "objective": self.objective,
             "time_s": self.time_s,
         }
+        if self.mimic:
+            out["mimic"] = {mj.name: mj.to_dict() for mj in self.mimic}
+            out["actuator_torques"] = self.actuator_torques
+        if self.stiffness_Nm_per_rad is not None:
+            k = self.stiffness_Nm_per_rad
+            out["stiffness"] = {n: float(v) for n, v in zip(self.joint_names, k, strict=True) if np.isfinite(v)}
+            out["setpoints"] = self.setpoints
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PostureResult:
         """The inverse of :meth:`to_dict`."""
-        names = tuple(d["joints"])
+        mimic = tuple(
+            MimicJoint(name, m["joint"], float(m["multiplier"]), float(m["offset"]))
+            for name, m in d.get("mimic", {}).items()
+        )
+        coupled = {mj.name for mj in mimic}
+        names = tuple(n for n in d["joints"] if n not in coupled)
+        tau = d.get("actuator_torques", d["torques"])
+        stiffness = None
+        if "stiffness" in d:
+            stiffness = np.array([float(d["stiffness"].get(n, np.inf)) for n in names])
         return cls(
             joint_names=names,
             q=np.array(d["q"], float),
             base_position_m=np.array(d["base_position"], float),
             base_zyx_rad=np.array(d["base_zyx"], float),
-            tau_Nm=np.array([d["torques"][n] for n in names], float),
+            tau_Nm=np.array([tau[n] for n in names], float),
             effort_Nm=np.array([d["effort"][n] for n in names], float),
             assignment=[int(a) for a in d["assignment"]],
             fingertip_error_m=float(d["fingertip_error"]),
@@ -129,4 +190,7 @@ class PostureResult:
             manipulability=[float(v) for v in d["manipulability"]],
             objective=float(d["objective"]),
             time_s=float(d["time_s"]),
+            mimic=mimic,
+            mimic_tau_Nm=np.array([float(d["torques"][mj.name]) for mj in mimic]),
+            stiffness_Nm_per_rad=stiffness,
         )

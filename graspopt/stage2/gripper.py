@@ -1,38 +1,64 @@
-"""Grippers: a URDF loaded by Pinocchio, its limits, fingertips and collision model.
+"""Grippers: a URDF loaded by Pinocchio, its limits, fingertips, coupled joints and collision model.
 
 Pinocchio parses the URDF and is the kinematics reference: the ``pin_*``
 methods compute fingertip positions, Jacobians and torques with Pinocchio
 alone (the verifier's numbers); the optimisers use the CasADi functions of
 :class:`~graspopt.stage2.kinematics.HandKinematics` built from the same model.
 
-The gripper base (the URDF root link) floats in the world with 6 DOF (paper
-stage 14); its pose is a 4x4 ``world_T_base``.
+The URDF first goes through :func:`~graspopt.model.hand.prepare_urdf`: its
+``package://`` meshes are resolved (a missing package or mesh is named) and,
+given a root link, the subtree under it is the hand. The hand's base (that root
+link) floats in the world with 6 DOF (paper stage 14); its pose is a 4x4
+``world_T_base``.
+
+**Coupled joints.** Pinocchio reads ``<mimic>`` itself
+(``buildModelFromXML(..., mimic=True)``): a mimic joint has no coordinate of its
+own, ``q_mimic = multiplier * q_master + offset``. So ``q`` (``nq`` entries, named
+by :attr:`Gripper.joint_names`) holds one coordinate per actuator, and a
+Jacobian's column of an actuator sums the columns of the joints it drives: the
+torques ``J^T w`` are the **actuator** torques, the ones the effort limits (of
+the actuated joints) constrain. :meth:`Gripper.model_q` gives the angle of every
+joint of the model and :meth:`Gripper.pin_joint_torques` every joint's own
+torque, both from a second Pinocchio model without the coupling.
+
+**Fingertips** (:class:`~graspopt.model.hand.FingertipSpec`): every fingertip
+becomes a Pinocchio frame at its reference point (a frame's own origin, a
+sphere tip's centre, a declared point, a pad's centre), so ``tip_ids`` are
+frames for every kind. A sphere tip's centre is at ``contact + radius * n``
+(:meth:`Gripper.tip_targets`) and its force acts at the contact: pass the
+contact points to :meth:`Gripper.pin_torques` to get ``sum_i J_i(p_i)^T w_i``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
+import itertools
 import logging
 import math
 import os
+import re
 import sys
 import tempfile
-import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
+from ..model.hand import FingertipSpec, MimicJoint, PreparedURDF, as_fingertip, prepare_urdf
 from .collision import CollisionSample, collision_samples
 from .kinematics import SUPPORTED_JOINTS, HandKinematics
 
+if TYPE_CHECKING:
+    from ..model.problem import GripperSpec
+
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Gripper"]
+__all__ = ["Gripper", "mesh_vertices"]
 
 log = logging.getLogger(__name__)
 
@@ -59,114 +85,286 @@ def _captured_stderr() -> Iterator[list[str]]:
             out.append(tmp.read().decode("utf-8", "replace"))
 
 
-def mimic_joints(path: Path) -> list[str]:
-    """Names of the joints that carry a ``<mimic>`` element (an XML parse: comments are not joints)."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise URDFError(f"gripper.urdf: cannot parse {str(path)!r} as XML ({exc})", path=str(path)) from None
-    return [j.get("name", "?") for j in root.iter("joint") if j.find("mimic") is not None]
+def _first_line(parser_output: list[str], exc: Exception) -> str:
+    detail = " ".join(parser_output).strip().splitlines()
+    return detail[0].strip() if detail else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
-def _load_model(path: Path) -> pin.Model:
-    if not path.is_file():
-        raise URDFError(f"gripper.urdf: URDF file {str(path)!r} does not exist", path=str(path))
-    mimic = mimic_joints(path)
-    if mimic:
-        raise UnsupportedJoint(
-            f"gripper.urdf: mimic joints are not supported ({', '.join(mimic)}): graspopt treats every joint as "
-            "independently actuated; replace the coupling by independent joints",
-            joints=mimic,
-        )
+def _load_models(prepared: PreparedURDF) -> tuple[pin.Model, pin.Model]:
+    """``(model with the mimic coupling, model with every joint free)`` of a prepared URDF."""
+    path = str(prepared.path)
     try:
         with _captured_stderr() as parser_output:
-            model = pin.buildModelFromUrdf(str(path))
+            full = pin.buildModelFromXML(prepared.xml)
+            model = pin.buildModelFromXML(prepared.xml, mimic=True) if prepared.mimic else pin.Model(full)
+    except TypeError:  # a Pinocchio without mimic support (before 3.4)
+        raise UnsupportedJoint(
+            f"gripper.urdf: mimic joints ({', '.join(m.name for m in prepared.mimic)}) need Pinocchio >= 3.4, "
+            f"this is {pin.__version__}",
+            joints=[m.name for m in prepared.mimic],
+        ) from None
     except (RuntimeError, ValueError) as exc:
-        detail = " ".join(parser_output).strip().splitlines()
-        first = detail[0].strip() if detail else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise URDFError(f"gripper.urdf: cannot parse {str(path)!r} as URDF ({first})", path=str(path)) from None
+        first = _first_line(parser_output, exc)
+        raise URDFError(f"gripper.urdf: cannot parse {path!r} as URDF ({first})", path=path) from None
     bad = [
-        f"{model.names[j]} ({model.joints[j].shortname()})"
-        for j in range(1, model.njoints)
-        if model.joints[j].nq != 1 or model.joints[j].nv != 1 or model.joints[j].shortname() not in SUPPORTED_JOINTS
+        f"{full.names[j]} ({prepared.joints.get(full.names[j], '?')}: {full.joints[j].shortname()})"
+        for j in range(1, full.njoints)
+        if full.joints[j].nq != 1 or full.joints[j].nv != 1 or full.joints[j].shortname() not in SUPPORTED_JOINTS
     ]
     if bad:
         raise UnsupportedJoint(
-            f"gripper.urdf: only 1-DOF revolute and prismatic joints are supported; got {', '.join(bad)}",
+            "gripper.urdf: only 1-DOF revolute and prismatic joints (and their mimics) are supported; "
+            f"got {', '.join(bad)}",
             joints=[b.split(" ")[0] for b in bad],
         )
-    return model
+    if list(model.names) != list(full.names):  # pragma: no cover - Pinocchio orders both the same
+        raise GripperError("gripper.urdf: Pinocchio ordered the coupled and free models differently")
+    return model, full
+
+
+def _tip_placement(model: pin.Model, tip: FingertipSpec) -> tuple[int, pin.SE3]:
+    """``(parent frame id, tip placement in the parent joint's frame)`` of a fingertip."""
+    names = [f.name for f in model.frames]
+    if tip.frame:
+        if not model.existFrame(tip.frame):
+            raise FrameNotFound(tip.frame, names, field="gripper.fingertips")
+        fid = model.getFrameId(tip.frame)
+    else:
+        links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        if not model.existFrame(tip.link, pin.FrameType.BODY):
+            raise GripperError(
+                f"gripper.fingertips: link {tip.link!r} not found; links: {', '.join(sorted(links))}",
+                field="gripper.fingertips",
+            )
+        fid = model.getFrameId(tip.link, pin.FrameType.BODY)
+    return fid, model.frames[fid].placement * pin.SE3(np.eye(3), np.asarray(tip.point_m, float))
+
+
+def mesh_vertices(gripper: Gripper, link: str) -> FloatArray:
+    """(V, 3) vertices of a link's collision meshes in the link's frame (as Pinocchio loaded them) [m]."""
+    fid = gripper.model.getFrameId(link, pin.FrameType.BODY)
+    body = gripper.model.frames[fid]
+    out = []
+    for obj in gripper.geometry.geometryObjects:
+        if obj.parentFrame == fid and hasattr(obj.geometry, "vertices"):
+            M = body.placement.actInv(obj.placement)
+            out.append(np.asarray(obj.geometry.vertices(), float) @ M.rotation.T + M.translation)
+    return np.concatenate(out) if out else np.zeros((0, 3))
 
 
 class Gripper:
-    """A gripper from a URDF: Pinocchio model, limits, fingertips and collision model.
+    """A gripper from a URDF: Pinocchio model, limits, fingertips, coupled joints and collision model.
 
     Args:
         urdf_path: the URDF file.
-        fingertips: fingertip frame names, one per contact.
+        fingertips: the grasping fingertips, one per contact: frame names or
+            :class:`~graspopt.model.hand.FingertipSpec`.
         sample_spacing_m: largest spacing of the collision spheres on boxes [m].
         tip_exclusion_m: radius around each fingertip frame inside which the
             distal link may touch the object [m]; default twice the distal
             link's collision radius.
+        package_dirs: folders searched first for ``package://`` meshes.
+        root_link: the link whose subtree is the hand (None: the URDF's root link).
+        effort: effort limits by joint overriding the URDF's [N m] (actuated joints).
+        stiffness: joint stiffnesses by joint [N m/rad] (actuated joints).
+        assignment: the contact each fingertip takes (None: any).
 
     Raises:
-        URDFError: missing or unparsable file.
+        URDFError: missing or unparsable file, a missing package or mesh.
         FrameNotFound: a fingertip frame is not in the model (lists the valid ones).
-        UnsupportedJoint: mimic joints, or joints with more than one DOF.
+        GripperError: an unknown link, root link or joint, a fingertip fixed to the root.
+        UnsupportedJoint: joints with more than one DOF, a mimic of a joint outside the hand.
     """
 
     def __init__(
         self,
         urdf_path: str | Path,
-        fingertips: Sequence[str],
+        fingertips: Sequence[str | FingertipSpec],
         sample_spacing_m: float = 0.006,
         tip_exclusion_m: float | None = None,
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        root_link: str | None = None,
+        effort: Mapping[str, float] | None = None,
+        stiffness: Mapping[str, float] | None = None,
+        assignment: Sequence[int] | None = None,
     ) -> None:
-        path = Path(urdf_path)
-        self.model = _load_model(path)
-        self.urdf_path = path.resolve()
-        self.name = self.model.name
-        self.data = self.model.createData()
-        self.fingertips = tuple(fingertips)
+        self.prepared = prepare_urdf(urdf_path, package_dirs, root_link)
+        self.urdf_path, self.urdf_xml, self.root_link = self.prepared.path, self.prepared.xml, self.prepared.root_link
+        self.model, self.full_model = _load_models(self.prepared)
+        #: the hand's name (the robot's, and the root link's for a hand cut out of it; an identifier)
+        self.name = re.sub(r"\W+", "_", f"{self.model.name}_{self.root_link}" if self.prepared.cut else self.model.name)
+        self.fingertips = tuple(as_fingertip(t) for t in fingertips)
+        self.fingertip_names = tuple(t.label for t in self.fingertips)
         self.tip_ids = self._tip_frames()
-        self.nq = self.model.nq
-        self.joint_names = [self.model.names[j] for j in range(1, self.model.njoints)]
-        self.lower = np.asarray(self.model.lowerPositionLimit, float).copy()
-        self.upper = np.asarray(self.model.upperPositionLimit, float).copy()
-        self.effort = np.asarray(self.model.effortLimit, float).copy()
-        unlimited = ~np.isfinite(self.lower) | ~np.isfinite(self.upper) | (self.lower >= self.upper)
-        self.lower[unlimited], self.upper[unlimited] = -math.pi, math.pi
-        #: q indices of the joints that move each fingertip
-        self.finger_joints: list[list[int]] = []
-        for fid in self.tip_ids:
-            j = self.model.frames[fid].parentJoint
-            self.finger_joints.append([self.model.joints[k].idx_q for k in self.model.supports[j] if k > 0])
-        if any(not fj for fj in self.finger_joints):
-            raise GripperError(
-                "gripper.fingertips: a fingertip frame is fixed to the root link (no joint moves it)",
-                field="gripper.fingertips",
-            )
-        self.reach_m = [self._chain_length(fid) for fid in self.tip_ids]
-        self.size_m = max(self.reach_m) + max(
-            float(np.linalg.norm(self.model.jointPlacements[fj0].translation))
-            for fj0 in (self.model.supports[self.model.frames[f].parentJoint][1] for f in self.tip_ids)
-        )
-        self.geometry = pin.buildGeomFromUrdf(self.model, str(path), pin.GeometryType.COLLISION)
+        self.data, self.full_data = self.model.createData(), self.full_model.createData()
+        self._coordinates()
+        #: the actuators' effort limits [N m] (the URDF's, overridden by ``effort``)
+        self.effort: FloatArray = self._joint_values("gripper.effort", effort or {}, self.urdf_effort)
+        self.stiffness: FloatArray | None = None
+        if stiffness:
+            self.stiffness = self._joint_values("gripper.stiffness", stiffness, np.full(self.nq, np.inf))
+        self.assignment = None if assignment is None else tuple(int(a) for a in assignment)
+        self._fingers()
+        self.geometry = self._geometry(pin.GeometryType.COLLISION)
         tips = [(self.model.frames[f].parentJoint, self.model.frames[f].placement.translation) for f in self.tip_ids]
         self.samples: list[CollisionSample]
         self.samples, self.tip_exclusion_m = collision_samples(self.geometry, tips, sample_spacing_m, tip_exclusion_m)
 
+    @classmethod
+    def from_spec(cls, spec: GripperSpec, **kwargs: Any) -> Gripper:
+        """The gripper a problem's ``[gripper]`` table describes (``kwargs``: the collision options)."""
+        return cls(
+            spec.urdf_path,
+            spec.fingertips,
+            package_dirs=spec.package_dirs,
+            root_link=spec.root_link,
+            effort=spec.effort_Nm,
+            stiffness=spec.stiffness_Nm_per_rad,
+            assignment=spec.assignment,
+            **kwargs,
+        )
+
+    # -- loading ------------------------------------------------------------------------------
     def _tip_frames(self) -> list[int]:
+        """Frame ids of the fingertips' reference points (frames added where a tip is not a frame's origin)."""
         if len(self.fingertips) < 2:
             raise GripperError(
-                f"gripper.fingertips: need at least 2 fingertip frames, got {list(self.fingertips)}",
+                f"gripper.fingertips: need at least 2 fingertips, got {list(self.fingertip_names)}",
                 field="gripper.fingertips",
             )
-        names = [f.name for f in self.model.frames]
+        ids = []
         for tip in self.fingertips:
-            if tip not in names:
-                raise FrameNotFound(tip, names, field="gripper.fingertips")
-        return [self.model.getFrameId(tip) for tip in self.fingertips]
+            fid, placement = _tip_placement(self.model, tip)
+            frame = self.model.frames[fid]
+            if frame.parentJoint == 0:
+                raise GripperError(
+                    f"gripper.fingertips: fingertip {tip.label!r}{'' if tip.label == tip.where else f' ({tip.where})'} "
+                    f"is fixed to the root link {self.root_link!r}: no joint moves it",
+                    field="gripper.fingertips",
+                )
+            if tip.frame and not any(tip.point_m):
+                ids.append(fid)
+                continue
+            name = f"{tip.label}#tip"
+            for model in (self.model, self.full_model):
+                model.addFrame(pin.Frame(name, frame.parentJoint, fid, placement, pin.FrameType.OP_FRAME))
+            ids.append(self.model.getFrameId(name))
+        return ids
+
+    def _coordinates(self) -> None:
+        """Coordinates (one per actuator), their limits, and the coupling of every joint of the model."""
+        m, full = self.model, self.full_model
+        self.nq = m.nq
+        coords = sorted((m.joints[j].idx_q, j) for j in range(1, m.njoints) if m.joints[j].nq > 0)
+        #: the actuated joints, one per entry of q
+        self.joint_names = [m.names[j] for _, j in coords]
+        #: every joint of the model (coupled ones included), in the model's order
+        self.model_joint_names = [m.names[j] for j in range(1, m.njoints)]
+        masters = dict(zip(m.mimicking_joints, m.mimicked_joints, strict=True)) if self.prepared.mimic else {}
+        #: per joint index j: (coordinate, multiplier, offset) with q_j = multiplier * q[coordinate] + offset
+        self.coupling: list[tuple[int, float, float]] = [(-1, 0.0, 0.0)]
+        mimic = []
+        for j in range(1, m.njoints):
+            if j in masters:
+                jm = m.joints[j].extract()
+                self.coupling.append((m.joints[masters[j]].idx_q, float(jm.scaling), float(jm.offset)))
+                mimic.append(MimicJoint(m.names[j], m.names[masters[j]], float(jm.scaling), float(jm.offset)))
+            else:
+                self.coupling.append((m.joints[j].idx_q, 1.0, 0.0))
+        self.mimic: tuple[MimicJoint, ...] = tuple(mimic)
+        #: q_model = mimic_matrix @ q + mimic_offset (q_model in the free model's order)
+        self.mimic_matrix = np.zeros((full.nq, self.nq))
+        self.mimic_offset = np.zeros(full.nq)
+        for j in range(1, full.njoints):
+            c, s, b = self.coupling[j]
+            self.mimic_matrix[full.joints[j].idx_q, c] = s
+            self.mimic_offset[full.joints[j].idx_q] = b
+        self.lower: FloatArray = np.asarray(m.lowerPositionLimit, float).copy()
+        self.upper: FloatArray = np.asarray(m.upperPositionLimit, float).copy()
+        self.urdf_effort: FloatArray = np.asarray(m.effortLimit, float).copy()
+        self._mimic_limits()
+        if self.mimic:
+            self._check_coupling()
+        unlimited = ~np.isfinite(self.lower) | ~np.isfinite(self.upper) | (self.lower >= self.upper)
+        self.lower[unlimited], self.upper[unlimited] = -math.pi, math.pi
+
+    def _check_coupling(self) -> None:
+        """Pinocchio's coupled model against the free one through the mimic map, at a few configurations.
+
+        Guards against Pinocchio versions or URDFs where its mimic support goes wrong
+        (a mimic joint parsed before its master, an unaligned mimic axis).
+        """
+        rng = np.random.default_rng(0)
+        data, full_data = self.model.createData(), self.full_model.createData()
+        for _ in range(3):
+            q = rng.uniform(-1.0, 1.0, self.nq)
+            pin.framesForwardKinematics(self.model, data, q)
+            pin.framesForwardKinematics(self.full_model, full_data, self.model_q(q))
+            worst = max(
+                float(np.abs(data.oMf[f].homogeneous - full_data.oMf[f].homogeneous).max())
+                for f in range(self.model.nframes)
+            )
+            if worst > 1e-9:
+                raise UnsupportedJoint(
+                    f"gripper.urdf: Pinocchio {pin.__version__} couples the mimic joints of {self.model.name!r} "
+                    f"wrongly (frames {worst:.3g} m apart from the uncoupled model); update Pinocchio",
+                    joints=[mj.name for mj in self.mimic],
+                )
+
+    def _mimic_limits(self) -> None:
+        """Narrow each actuator's range so that the joints it drives stay within their own limits."""
+        full = self.full_model
+        for j in range(1, full.njoints):
+            c, s, b = self.coupling[j]
+            lo, hi = (
+                float(full.lowerPositionLimit[full.joints[j].idx_q]),
+                float(full.upperPositionLimit[full.joints[j].idx_q]),
+            )
+            if s == 0.0 or not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi or (s, b) == (1.0, 0.0):
+                continue
+            a, z = sorted(((lo - b) / s, (hi - b) / s))
+            if max(a, self.lower[c]) < min(z, self.upper[c]):
+                self.lower[c], self.upper[c] = max(a, self.lower[c]), min(z, self.upper[c])
+
+    def _joint_values(self, field: str, values: Mapping[str, float], base: FloatArray) -> FloatArray:
+        """``base`` with the given joints' values set (actuated joints only)."""
+        out = np.asarray(base, float).copy()
+        mimic = {mj.name: mj.master for mj in self.mimic}
+        for name, v in values.items():
+            if name in mimic:
+                raise GripperError(
+                    f"{field}: joint {name!r} is coupled to {mimic[name]!r} (mimic); give the value of {mimic[name]!r}",
+                    field=field,
+                )
+            if name not in self.joint_names:
+                raise GripperError(
+                    f"{field}: joint {name!r} not found; joints: {', '.join(self.joint_names)}", field=field
+                )
+            out[self.joint_names.index(name)] = float(v)
+        return out
+
+    def _fingers(self) -> None:
+        """Each finger's coordinates, reach and the hand's size."""
+        m = self.model
+        #: q indices of the joints that move each fingertip
+        self.finger_joints: list[list[int]] = []
+        for fid in self.tip_ids:
+            j = m.frames[fid].parentJoint
+            self.finger_joints.append(sorted({self.coupling[k][0] for k in m.supports[j] if k > 0}))
+        self.reach_m = [self._chain_length(fid) for fid in self.tip_ids]
+        self.size_m = max(self.reach_m) + max(
+            float(np.linalg.norm(m.jointPlacements[fj0].translation))
+            for fj0 in (m.supports[m.frames[f].parentJoint][1] for f in self.tip_ids)
+        )
+        #: per fingertip: radius [m], and for points and pads the outward normal, in-plane axes and size in its frame
+        self.tip_radii = np.array([t.radius_m for t in self.fingertips])
+        self.tip_normals_local = np.array(
+            [t.normal if t.normal is not None else (0.0, 0.0, 0.0) for t in self.fingertips]
+        )
+        axes = [t.pad_axes() if t.normal is not None else (np.zeros(3), np.zeros(3)) for t in self.fingertips]
+        self.tip_axes_local = np.array([np.stack(a) for a in axes]).reshape(len(self.fingertips), 2, 3)
+        self.tip_sizes = np.array([t.size_m if t.size_m is not None else (0.0, 0.0) for t in self.fingertips])
 
     def _chain_length(self, fid: int) -> float:
         """Sum of the link offsets from the finger's first joint to the fingertip [m]."""
@@ -177,10 +375,66 @@ class Gripper:
             length += float(np.linalg.norm(self.model.jointPlacements[k].translation))
         return length
 
+    def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        try:
+            with _captured_stderr() as parser_output:
+                return pin.buildGeomFromUrdfString(self.model, self.urdf_xml, kind)
+        except (RuntimeError, ValueError) as exc:
+            first = _first_line(parser_output, exc)
+            raise URDFError(f"gripper.urdf: cannot load the geometry of {str(self.urdf_path)!r} ({first})") from None
+
+    def visual_geometry(self) -> pin.GeometryModel:
+        """Pinocchio's visual geometry model of the hand (meshes resolved, the hand's subtree only)."""
+        return self._geometry(pin.GeometryType.VISUAL)
+
     @functools.cached_property
     def kinematics(self) -> HandKinematics:
         """The CasADi kinematics, built on first use."""
         return HandKinematics(self)
+
+    # -- the model's joints and the posture's extras -------------------------------------------------
+    def model_q(self, q: FloatArray) -> FloatArray:
+        """Every joint's angle (the free model's ``q``, coupled joints included) from the coordinates ``q``."""
+        return np.asarray(self.mimic_matrix @ np.asarray(q, float) + self.mimic_offset)
+
+    def joint_values(self, q: FloatArray) -> dict[str, float]:
+        """Every joint's angle by name [rad] or [m], coupled joints included."""
+        qm = self.model_q(q)
+        full = self.full_model
+        return {full.names[j]: float(qm[full.joints[j].idx_q]) for j in range(1, full.njoints)}
+
+    def assignments(self) -> list[tuple[int, ...]]:
+        """The fingertip-to-contact assignments stage 2 tries: the fixed one, or every permutation."""
+        n = len(self.tip_ids)
+        return [self.assignment] if self.assignment is not None else list(itertools.permutations(range(n)))
+
+    def tip_targets(self, points_m: FloatArray, normals: FloatArray) -> FloatArray:
+        """(N, 3) where each fingertip's reference point goes for contacts at ``points_m`` with outward ``normals``.
+
+        A sphere tip's centre is ``p + radius * n``; the other kinds' points are the contact itself.
+        """
+        return np.asarray(points_m, float) + self.tip_radii[:, None] * np.asarray(normals, float)
+
+    def setpoints(self, q: FloatArray, tau_Nm: FloatArray) -> FloatArray | None:
+        """Position setpoints ``q + tau / K`` of a position-controlled hand (None without stiffness)."""
+        if self.stiffness is None:
+            return None
+        return np.asarray(q, float) + np.asarray(tau_Nm, float) / self.stiffness
+
+    def posture_details(
+        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
+    ) -> dict[str, Any]:
+        """The :class:`~graspopt.results.posture.PostureResult` fields about coupled joints and stiffness.
+
+        ``{"mimic", "mimic_tau_Nm", "stiffness_Nm_per_rad"}``: the couplings, each
+        coupled joint's own torque (Pinocchio, free model) and the stiffness per coordinate.
+        """
+        if self.mimic:
+            tau = self.pin_joint_torques(base_T, q, wrenches, points_m)
+            own = np.array([tau[self.model_joint_names.index(mj.name)] for mj in self.mimic])
+        else:
+            own = np.zeros(0)
+        return {"mimic": self.mimic, "mimic_tau_Nm": own, "stiffness_Nm_per_rad": self.stiffness}
 
     # -- numeric reference (Pinocchio) --------------------------------------------------------
     def pin_forward(self, q: FloatArray) -> None:
@@ -189,24 +443,75 @@ class Gripper:
         pin.framesForwardKinematics(self.model, self.data, q)
 
     def pin_tip_positions(self, base_T: FloatArray, q: FloatArray) -> FloatArray:
-        """(N, 3) fingertip positions in the world, by Pinocchio."""
+        """(N, 3) fingertip reference points (sphere tips: their centres) in the world, by Pinocchio."""
         self.pin_forward(q)
         R, t = base_T[:3, :3], base_T[:3, 3]
         return np.array([R @ self.data.oMf[f].translation + t for f in self.tip_ids])
 
-    def pin_jacobians(self, base_T: FloatArray, q: FloatArray) -> list[FloatArray]:
-        """6 x nq LOCAL_WORLD_ALIGNED fingertip Jacobians in the world, by Pinocchio."""
+    def pin_tip_normals(self, base_T: FloatArray, q: FloatArray) -> FloatArray:
+        """(N, 3) outward normals of point and pad tips in the world (zero rows for the other kinds)."""
         self.pin_forward(q)
         R = base_T[:3, :3]
+        return np.array(
+            [R @ self.data.oMf[f].rotation @ n for f, n in zip(self.tip_ids, self.tip_normals_local, strict=True)]
+        )
+
+    def pin_contact_points(self, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
+        """(N, 3) where each tip touches an object whose outward normals there are ``normals``: ``centre - r n``."""
+        return self.pin_tip_positions(base_T, q) - self.tip_radii[:, None] * np.asarray(normals, float)
+
+    def pin_jacobians(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray | None = None) -> list[FloatArray]:
+        """6 x nq LOCAL_WORLD_ALIGNED fingertip Jacobians in the world, by Pinocchio.
+
+        With ``points_m`` (N, 3) in the world, the Jacobian of each point rigidly
+        attached to its fingertip's link (the contact point of a sphere tip);
+        without, of the tips' reference points.
+        """
+        self.pin_forward(q)
+        R, t = base_T[:3, :3], base_T[:3, 3]
         out = []
-        for f in self.tip_ids:
-            J = pin.getFrameJacobian(self.model, self.data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            out.append(np.vstack([R @ J[:3], R @ J[3:]]))
+        for i, f in enumerate(self.tip_ids):
+            J = pin.getFrameJacobian(self.model, self.data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(
+                6, self.nq
+            )
+            Jv, Jw = R @ J[:3], R @ J[3:]
+            if points_m is not None:
+                d = np.asarray(points_m[i], float) - (R @ self.data.oMf[f].translation + t)
+                Jv = Jv - pin.skew(d) @ Jw  # v_p = v_o + w x (p - o)
+            out.append(np.vstack([Jv, Jw]))
         return out
 
-    def pin_torques(self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray) -> FloatArray:
-        """``tau = sum_i J_i^T w_i`` by Pinocchio; ``wrenches`` (N, 6) = [f; m] per fingertip."""
-        return np.asarray(sum(J.T @ w for J, w in zip(self.pin_jacobians(base_T, q), wrenches, strict=True)))
+    def pin_torques(
+        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
+    ) -> FloatArray:
+        """Actuator torques ``tau = sum_i J_i(p_i)^T w_i`` by Pinocchio; ``wrenches`` (N, 6) = [f; m] per fingertip.
+
+        ``points_m``: where each force acts (the contacts; default the tips' reference points).
+        """
+        Js = self.pin_jacobians(base_T, q, points_m)
+        return np.asarray(sum(J.T @ w for J, w in zip(Js, wrenches, strict=True)))
+
+    def pin_joint_torques(
+        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
+    ) -> FloatArray:
+        """Every joint's own torque (coupled joints included, in :attr:`model_joint_names` order), by Pinocchio.
+
+        Computed on the model without the coupling at :meth:`model_q`; the
+        actuator torques are ``mimic_matrix.T @`` these.
+        """
+        full, data, qm = self.full_model, self.full_data, self.model_q(q)
+        pin.computeJointJacobians(full, data, qm)
+        pin.framesForwardKinematics(full, data, qm)
+        R, t = base_T[:3, :3], base_T[:3, 3]
+        tau = np.zeros(full.nv)
+        for i, f in enumerate(self.tip_ids):
+            fid = full.getFrameId(self.model.frames[f].name)
+            J = pin.getFrameJacobian(full, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, full.nv)
+            Jv, Jw = R @ J[:3], R @ J[3:]
+            if points_m is not None:
+                Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[fid].translation + t)) @ Jw
+            tau += np.vstack([Jv, Jw]).T @ np.asarray(wrenches[i], float)
+        return np.array([tau[full.joints[j].idx_v] for j in range(1, full.njoints)])
 
     def pin_manipulability(self, base_T: FloatArray, q: FloatArray) -> list[float]:
         """Normalised manipulability of each finger, from Pinocchio's Jacobians."""

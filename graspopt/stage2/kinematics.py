@@ -6,12 +6,22 @@ the caller's choice (stage 2 uses a translation and ZYX Euler angles,
 :func:`zyx_pose`). The functions are built from the model's joint placements,
 joint types and axes and frames, and are tested against Pinocchio's
 ``framesForwardKinematics`` / ``computeFrameJacobian`` at random configurations.
+Coupled (mimic) joints move with their actuator, ``q_j = multiplier * q[c] + offset``,
+and their Jacobian columns add to the actuator's: torques are actuator torques.
 
-* ``fk_tips(world_T_base, q) -> (3, N)`` fingertip positions in the world;
+* ``fk_tips(world_T_base, q) -> (3, N)`` (also ``tip_centres``) the fingertips'
+  reference points in the world: a frame's origin, a sphere tip's centre (to be
+  put at ``contact + radius * n``), a declared point, a pad's centre;
 * ``jacobians(world_T_base, q) -> (6, N nq)`` the fingertips' LOCAL_WORLD_ALIGNED
-  Jacobians, side by side;
+  Jacobians at those points, side by side;
 * ``torques(world_T_base, q, W) -> (nq,)`` ``tau = sum_i J_i^T W_i`` for contact
-  wrenches ``W`` (6, N) applied at the fingertips;
+  wrenches ``W`` (6, N) applied at those points;
+* ``jacobians_at(world_T_base, q, P) -> (6, N nq)`` and ``torques_at(world_T_base,
+  q, W, P) -> (nq,)`` the same with each force applied at ``P[:, i]`` (world), a
+  point rigidly attached to fingertip ``i``'s link (a sphere tip's contact);
+* ``tip_normals(world_T_base, q) -> (3, N)`` the outward normals of point and
+  pad tips in the world (zero columns for the other kinds), and
+  ``tip_axes(world_T_base, q) -> (3, 2 N)`` the pads' in-plane axes ``u_i, v_i``;
 * ``sample_points(world_T_base, q) -> (3, S)`` the centres of the collision
   spheres (:mod:`graspopt.stage2.collision`);
 * ``manipulability(world_T_base, q) -> (N,)`` each finger's normalised
@@ -81,19 +91,22 @@ class HandKinematics:
     """The CasADi kinematics of a :class:`~graspopt.stage2.gripper.Gripper` (see the module docstring)."""
 
     def __init__(self, gripper: Gripper) -> None:
-        model = gripper.model
+        full = gripper.full_model
         T = ca.SX.sym("world_T_base", 4, 4)
         q = ca.SX.sym("q", gripper.nq)
         Rs: list[ca.SX] = [T[0:3, 0:3]]
         ps: list[ca.SX] = [T[0:3, 3]]
         axes_w: list[ca.SX | None] = [None]
         kinds: list[str] = [""]
-        for j in range(1, model.njoints):
-            parent, M = model.parents[j], model.jointPlacements[j]
+        for j in range(1, full.njoints):
+            parent, M = full.parents[j], full.jointPlacements[j]
             Rp = Rs[parent] @ ca.DM(M.rotation)
             pp = ps[parent] + Rs[parent] @ ca.DM(M.translation)
-            kind, axis = joint_axis(model.joints[j])
-            qi = q[model.joints[j].idx_q]
+            kind, axis = joint_axis(full.joints[j])
+            coord, scale, offset = gripper.coupling[j]
+            qi = q[coord]
+            if (scale, offset) != (1.0, 0.0):
+                qi = scale * qi + offset  # a mimic joint
             if kind == "revolute":
                 Rs.append(Rp @ _axis_angle(axis, qi))
                 ps.append(pp)
@@ -102,23 +115,9 @@ class HandKinematics:
                 ps.append(pp + Rp @ ca.DM(axis) * qi)
             axes_w.append(Rp @ ca.DM(axis))  # the joint axis in the world (unchanged by its own motion)
             kinds.append(kind)
-        tips, jacs = [], []
-        for fid in gripper.tip_ids:
-            fr = model.frames[fid]
-            j = fr.parentJoint
-            p_tip = ps[j] + Rs[j] @ ca.DM(fr.placement.translation)
-            tips.append(p_tip)
-            J = ca.SX.zeros(6, gripper.nq)
-            for k in model.supports[j]:
-                if k == 0:
-                    continue
-                a, col = axes_w[k], model.joints[k].idx_v
-                if kinds[k] == "revolute":
-                    J[0:3, col] = ca.cross(a, p_tip - ps[k])
-                    J[3:6, col] = a
-                else:
-                    J[0:3, col] = a
-            jacs.append(J)
+        self._frames = _Frames(gripper, Rs, ps, axes_w, kinds)
+        tips = [self._frames.tip(i) for i in range(len(gripper.tip_ids))]
+        jacs = [self._frames.jacobian(i, tips[i]) for i in range(len(gripper.tip_ids))]
         self._functions(gripper, T, q, ps, Rs, tips, jacs)
 
     def _functions(
@@ -134,10 +133,12 @@ class HandKinematics:
         n, opts = len(gripper.tip_ids), {"cse": True}
         samples = [ps[s.joint] + Rs[s.joint] @ ca.DM(s.point_m) for s in gripper.samples]
         self.fk_tips = ca.Function("fk_tips", [T, q], [ca.horzcat(*tips)], ["world_T_base", "q"], ["tips"], opts)
+        self.tip_centres = self.fk_tips
         self.jacobians = ca.Function("jacobians", [T, q], [ca.horzcat(*jacs)], ["world_T_base", "q"], ["J"], opts)
         W = ca.SX.sym("W", 6, n)
         tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
         self.torques = ca.Function("torques", [T, q, W], [tau], ["world_T_base", "q", "W"], ["tau"], opts)
+        self._at_points(gripper, T, q, W)
         S = ca.horzcat(*samples) if samples else ca.SX(3, 0)
         self.sample_points = ca.Function("samples", [T, q], [S], ["world_T_base", "q"], ["S"], opts)
         manips = []
@@ -150,3 +151,67 @@ class HandKinematics:
             "manipulability", [T, q], [ca.vertcat(*manips)], ["world_T_base", "q"], ["w"], opts
         )
         self.sample_radii = np.array([s.radius_m for s in gripper.samples])
+
+    def _at_points(self, gripper: Gripper, T: ca.SX, q: ca.SX, W: ca.SX) -> None:
+        """The functions of the contact points and the tips' surface directions."""
+        n, opts = len(gripper.tip_ids), {"cse": True}
+        P = ca.SX.sym("P", 3, n)
+        jacs = [self._frames.jacobian(i, P[:, i]) for i in range(n)]
+        self.jacobians_at = ca.Function(
+            "jacobians_at", [T, q, P], [ca.horzcat(*jacs)], ["world_T_base", "q", "P"], ["J"], opts
+        )
+        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
+        self.torques_at = ca.Function("torques_at", [T, q, W, P], [tau], ["world_T_base", "q", "W", "P"], ["tau"], opts)
+        normals = [self._frames.direction(i, gripper.tip_normals_local[i]) for i in range(n)]
+        axes = [self._frames.direction(i, gripper.tip_axes_local[i, k]) for i in range(n) for k in range(2)]
+        self.tip_normals = ca.Function(
+            "tip_normals", [T, q], [ca.horzcat(*normals)], ["world_T_base", "q"], ["n"], opts
+        )
+        self.tip_axes = ca.Function("tip_axes", [T, q], [ca.horzcat(*axes)], ["world_T_base", "q"], ["uv"], opts)
+
+
+class _Frames:
+    """The joints' frames and axes in the world, for the fingertips' positions, directions and Jacobians."""
+
+    def __init__(
+        self, gripper: Gripper, Rs: list[ca.SX], ps: list[ca.SX], axes_w: list[ca.SX | None], kinds: list[str]
+    ):
+        self.gripper, self.Rs, self.ps, self.axes_w, self.kinds = gripper, Rs, ps, axes_w, kinds
+
+    def _frame(self, i: int) -> tuple[int, object]:
+        fr = self.gripper.model.frames[self.gripper.tip_ids[i]]
+        return fr.parentJoint, fr.placement
+
+    def tip(self, i: int) -> ca.SX:
+        """Fingertip ``i``'s reference point in the world."""
+        j, M = self._frame(i)
+        return self.ps[j] + self.Rs[j] @ ca.DM(M.translation)  # type: ignore[attr-defined]
+
+    def direction(self, i: int, local: FloatArray) -> ca.SX:
+        """A direction fixed in fingertip ``i``'s frame, in the world."""
+        j, M = self._frame(i)
+        return self.Rs[j] @ ca.DM(M.rotation @ np.asarray(local, float))  # type: ignore[attr-defined]
+
+    def jacobian(self, i: int, point: ca.SX) -> ca.SX:
+        """The 6 x nq Jacobian of ``point`` (world) rigidly attached to fingertip ``i``'s link.
+
+        A coupled joint's column adds, times its multiplier, to its actuator's.
+        """
+        g = self.gripper
+        j, _ = self._frame(i)
+        J = ca.SX.zeros(6, g.nq)
+        for k in g.full_model.supports[j]:
+            if k == 0:
+                continue
+            a = self.axes_w[k]
+            col, scale, _ = g.coupling[k]
+            lin = ca.cross(a, point - self.ps[k]) if self.kinds[k] == "revolute" else a
+            ang = a if self.kinds[k] == "revolute" else ca.SX.zeros(3)
+            if scale != 1.0:
+                lin, ang = scale * lin, scale * ang
+            if J[:, col].is_zero():
+                J[0:3, col], J[3:6, col] = lin, ang
+            else:
+                J[0:3, col] += lin
+                J[3:6, col] += ang
+        return J

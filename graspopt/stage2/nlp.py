@@ -104,11 +104,12 @@ class PostureProblem:
         xb, q = ca.SX.sym("xb", 6), ca.SX.sym("q", nq)  # xb = [t / G, yaw, pitch, roll]
         s = ca.SX.sym("s", 1 if objective == "max_torque" else 0)
         targets, W, sp = ca.SX.sym("targets", 3, n), ca.SX.sym("W", 6, n), ca.SX.sym("sp", n_shape_par)
+        P = ca.SX.sym("P", 3, n)  # the contact points, where the forces act
         L, clearance, floor, tau_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("tau_s")
         inv_lim = ca.SX.sym("inv_lim", nq)
         base = ca.vertcat(self.G * xb[0:3], xb[3:6])
         tip_err, clear_g, manip = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance)
-        tau = gripper.kinematics.torques(zyx_pose(base), q, W) / tau_s
+        tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, P) / tau_s
         use = tau * tau_s * inv_lim  # |tau_j| / limit_j
         ns = clear_g.numel()
         g = [tip_err, clear_g, manip - floor, use]
@@ -122,7 +123,7 @@ class PostureProblem:
         else:
             f = ca.sumsqr(tau)
         x = ca.vertcat(xb, q, s)
-        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim)
+        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P))
         self.nx = x.numel()
         self.solver = IpoptSolver(
             f"stage2_{gripper.name}_{shape_cls.kind}",
@@ -154,7 +155,7 @@ class PostureProblem:
         self.build_time = self.solver.build_time
 
     def parameters(
-        self, shape: Shape, targets_m: FloatArray, wrenches: FloatArray, options: PostureOptions
+        self, shape: Shape, targets_m: FloatArray, wrenches: FloatArray, options: PostureOptions, points_m: FloatArray
     ) -> FloatArray:
         """Parameters: targets (N, 3) [m], wrenches (N, 6) [N, N m] in fingertip order."""
         F = max(float(np.abs(wrenches[:, :3]).max()), float(np.abs(wrenches[:, 3:]).max()) / self.G, 1e-9)
@@ -165,6 +166,7 @@ class PostureProblem:
                 shape.unit_params(),
                 [shape.characteristic_length, options.clearance_m, options.manipulability_floor, F * self.G],
                 inverse_limits(self.gripper, options),
+                points_m.ravel(),
             ]
         )
 

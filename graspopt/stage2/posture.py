@@ -14,7 +14,6 @@ says which joints would need how much torque (``over_effort``).
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 import time
@@ -88,8 +87,9 @@ def verify_posture(
         shape,
         T,
         q,
-        contacts.points_m[order],
+        gripper.tip_targets(contacts.points_m[order], contacts.normals[order]),
         contacts.wrenches[order],
+        points_m=contacts.points_m[order],
         manipulability_floor=options.manipulability_floor,
         effort_Nm=effort if options.torque_limits else None,
     )
@@ -112,6 +112,7 @@ def verify_posture(
         clearance_m=chk.clearance_m,
         manipulability=chk.manipulability,
         objective=obj,
+        **gripper.posture_details(T, q, contacts.wrenches[order], contacts.points_m[order]),
     )
 
 
@@ -129,7 +130,9 @@ class _Attempt:
 
     def parameters(self, order: list[int]) -> FloatArray:
         c = self.contacts
-        return self.nlp.parameters(self.shape, c.points_m[order], c.wrenches[order], self.options)
+        pts = c.points_m[order]
+        targets = self.gripper.tip_targets(pts, c.normals[order])
+        return self.nlp.parameters(self.shape, targets, c.wrenches[order], self.options, pts)
 
     def start(self, x0: FloatArray, p: FloatArray, order: list[int]) -> PostureResult | None:
         """One IPOPT start from ``x0 = [t/G, yaw, pitch, roll, q]``; the verified posture or None."""
@@ -160,7 +163,16 @@ class _Attempt:
         options, nlp = self.options, self.nlp
         p = self.parameters(order)
         lo, hi = self.bounds()
-        fitted = np.clip(aligned_seeds(self.gripper, self.contacts.points_m[order], nlp.G, options.seed + a), lo, hi)
+        fitted = np.clip(
+            aligned_seeds(
+                self.gripper,
+                self.gripper.tip_targets(self.contacts.points_m[order], self.contacts.normals[order]),
+                nlp.G,
+                options.seed + a,
+            ),
+            lo,
+            hi,
+        )
         size = options.de.popsize * len(lo)
         init = fitted[np.argsort(nlp.surrogate(fitted, p), kind="stable")[:size]]
         members, _ = de_population(
@@ -246,7 +258,7 @@ class PostureSolver:
             x0 = np.concatenate([warm_start.base_position_m / nlp.G, warm_start.base_zyx_rad, warm_start.q])
             if attempt.start(x0, attempt.parameters(order), order) is not None:
                 return Stage2Result(attempt.found, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)
-        for a, perm in enumerate(itertools.permutations(range(n))):
+        for a, perm in enumerate(gripper.assignments()):
             attempt.assignment(a, list(perm))
         postures = attempt.distinct()
         if postures:
@@ -306,15 +318,22 @@ def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
     m = float(np.linalg.norm(contacts.wrenches[:, 3:], axis=1).max())
     prismatic = {model.joints[k].idx_q for k in range(1, model.njoints) if model.joints[k].shortname() in PRISMATIC}
     bound = np.zeros(gripper.nq)
-    for fid, joints in zip(gripper.tip_ids, gripper.finger_joints, strict=True):
+    # a coupled actuator carries each coupled joint's torque times its multiplier; a sphere tip's
+    # contact lies its radius beyond the tip frame
+    gain = max([1.0, *(abs(mj.multiplier) for mj in gripper.mimic)])
+    for fid, joints, radius in zip(gripper.tip_ids, gripper.finger_joints, gripper.tip_radii, strict=True):
         frame = model.frames[fid]
-        chain = float(np.linalg.norm(frame.placement.translation)) + sum(
-            float(np.linalg.norm(model.jointPlacements[k].translation))
-            for k in model.supports[frame.parentJoint]
-            if k > 0
+        chain = (
+            float(radius)
+            + float(np.linalg.norm(frame.placement.translation))
+            + sum(
+                float(np.linalg.norm(model.jointPlacements[k].translation))
+                for k in model.supports[frame.parentJoint]
+                if k > 0
+            )
         )
         for j in joints:
-            bound[j] += f if j in prismatic else f * chain + m
+            bound[j] += gain * (f if j in prismatic else f * chain + m)
     return bound
 
 

@@ -1,0 +1,90 @@
+"""``graspopt batch SPEC --out results.jsonl``: the command (registered by :mod:`graspopt.cli`).
+
+Exit status: 0 the batch ran to its end (every problem has a record, whatever
+its status), 2 bad input (the spec or an option; nothing solved), 1 an
+internal failure, 130 interrupted (Ctrl-C; the finished records are kept and a
+rerun resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import ProblemError
+from .api import ENGINES, solve_many
+from .records import read_records, write_parquet
+from .spec import load_spec
+
+__all__ = ["add_batch_parser", "batch_main"]
+
+
+def add_batch_parser(subparsers: Any, common: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``batch`` command to the ``graspopt`` parser's subparsers."""
+    b = subparsers.add_parser(
+        "batch", help="solve many problems: a folder, a JSON Lines file or a TOML grid", parents=[common]
+    )
+    b.add_argument("spec", help="a folder of problem files, a .jsonl file of problems, or a .toml grid")
+    b.add_argument(
+        "--out", required=True, metavar="RESULTS.jsonl", help="records file (JSON Lines); a rerun resumes it"
+    )
+    b.add_argument("--workers", type=int, metavar="N", help="worker processes (ray: actors); default one per CPU")
+    b.add_argument("--engine", choices=ENGINES, default="local", help="local processes (default) or a Ray cluster")
+    b.add_argument("--address", metavar="ADDR", help="the Ray cluster to join (default: start a local one)")
+    b.add_argument("--timeout", type=float, metavar="S", help="per-problem timeout in seconds (recorded failed)")
+    b.add_argument("--seed", type=int, help="batch seed: each problem's seed derives from it and its id (default 0)")
+    b.add_argument("--retry-failed", action="store_true", help="solve the failed records of --out again")
+    b.add_argument("--parquet", metavar="OUT.parquet", help="also write the records' flat fields (needs pyarrow)")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no table")
+    return b
+
+
+def _note(text: str) -> None:
+    sys.stderr.write(f"graspopt: {text}\n")
+
+
+def batch_main(args: argparse.Namespace) -> int:
+    """Run ``graspopt batch``; the exit status.
+
+    Raises:
+        ProblemError: a spec or option that cannot be used (the command line exits 2).
+    """
+    spec = load_spec(args.spec)
+    seed = spec.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ProblemError("--seed", f"expected an integer >= 0, got {seed}", value=seed)
+    out = Path(args.out)
+    if not out.resolve().parent.is_dir():
+        raise ProblemError("--out", f"folder {str(out.resolve().parent)!r} does not exist", value=args.out)
+    parquet = args.parquet
+    if parquet is not None and importlib.util.find_spec("pyarrow") is None:
+        _note("--parquet skipped: it needs pyarrow (pip install pyarrow); the JSON Lines records are written")
+        parquet = None
+    run = solve_many(
+        spec,
+        workers=args.workers,
+        engine=args.engine,
+        address=args.address,
+        timeout_s=args.timeout,
+        seed=seed,
+        out=out,
+        retry_failed=args.retry_failed,
+        quiet=args.quiet,
+    )
+    if run.records is not None and run.records.repair_note:
+        _note(f"resuming: {run.records.repair_note}")
+    interrupted = False
+    try:
+        run.run()
+    except KeyboardInterrupt:
+        interrupted = True
+    if not args.quiet:
+        sys.stdout.write(run.summary.table() + "\n")
+    if parquet is not None:
+        n = write_parquet(read_records(out), parquet)
+        if not args.quiet:
+            sys.stdout.write(f"parquet: {n} row(s) in {parquet}\n")
+    return 130 if interrupted else 0

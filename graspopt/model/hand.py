@@ -1,0 +1,416 @@
+"""A hand's description: its fingertips, its coupled joints, and its URDF made ready for Pinocchio.
+
+Fingertips (the ``[gripper] fingertips`` list) come in four kinds:
+
+* ``"link_3.0_tip"`` or ``{ frame = "link_3.0_tip" }``, a plain point: the frame's
+  origin (plus ``point``) touches the contact and the force acts there;
+* ``{ frame = "link_3.0_tip", radius = 0.012 }`` or ``{ link = "...", point = [...],
+  radius = ... }``, a **sphere** tip: the tip's sphere touches the contact, so its
+  centre is at ``contact + radius * n`` (``n`` the object's outward normal there),
+  and the force acts at the contact point, on the sphere's surface;
+* ``{ link = "...", point = [...], normal = [...] }``, a declared **point** with its
+  outward normal (in the link's frame): the point touches the contact and the
+  normal opposes the object's;
+* ``{ link = "...", point = [...], normal = [...], size = [w, h] }``, a flat **pad**:
+  the ``w`` x ``h`` rectangle centred at ``point`` whose normal opposes the
+  object's; the contact may lie anywhere on it. Its first side ``w`` runs along
+  ``axis`` (default: the link frame's x, y or z axis least aligned with the
+  normal, made orthogonal to it), its second along ``normal x axis``.
+
+Every table may give a ``name`` (default: the frame or link) that ``fingers``
+picks fingertips by. :func:`prepare_urdf` turns a URDF file into the text
+Pinocchio parses: ``package://`` and relative mesh paths resolved (a missing
+package or mesh is named), and, given a ``root_link``, only the subtree under it
+kept, so that a hand is cut out of a whole robot's URDF without editing files.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import GripperError, ProblemError, UnsupportedJoint, URDFError
+from .validate import positive, positive_vector, vector
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "FINGERTIP_KINDS",
+    "FingertipSpec",
+    "MimicJoint",
+    "PreparedURDF",
+    "default_package_dirs",
+    "example_robot_data_dir",
+    "prepare_urdf",
+    "resolve_mesh",
+]
+
+#: the fingertip kinds, see the module docstring
+FINGERTIP_KINDS = ("frame", "sphere", "point", "pad")
+_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis")
+
+
+def _unit(field: str, value: Any) -> tuple[float, float, float]:
+    v = vector(field, value)
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise ProblemError(field, f"expected a non-zero direction, got {list(value)!r}", value=value)
+    return (float(v[0] / n), float(v[1] / n), float(v[2] / n))
+
+
+@dataclass(frozen=True)
+class FingertipSpec:
+    """One fingertip of a hand (see the module docstring for the kinds).
+
+    Attributes:
+        kind: ``frame``, ``sphere``, ``point`` or ``pad``.
+        frame: the frame it is fixed to (``""`` when given by ``link``).
+        link: the link it is fixed to (``""`` when given by ``frame``).
+        point_m: the tip's reference point in that frame [m]: the plain point, the
+            sphere's centre, the declared point or the pad's centre.
+        radius_m: the sphere's radius [m] (0 for the other kinds).
+        normal: unit outward normal of a point or pad in that frame (None otherwise).
+        size_m: a pad's ``(w, h)`` [m] (None otherwise).
+        axis: the direction of a pad's ``w`` side (None: chosen as documented).
+        name: the label ``fingers`` uses (default: the frame or link).
+    """
+
+    kind: str = "frame"
+    frame: str = ""
+    link: str = ""
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius_m: float = 0.0
+    normal: tuple[float, float, float] | None = None
+    size_m: tuple[float, float] | None = None
+    axis: tuple[float, float, float] | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in FINGERTIP_KINDS:
+            raise ProblemError("gripper.fingertips", f"unknown fingertip kind {self.kind!r}", allowed=FINGERTIP_KINDS)
+        if bool(self.frame) == bool(self.link):
+            raise ProblemError("gripper.fingertips", "a fingertip is fixed to exactly one frame or one link")
+        if (self.kind == "sphere") != (self.radius_m > 0) or (self.kind in ("point", "pad")) != (
+            self.normal is not None
+        ):
+            raise ProblemError("gripper.fingertips", f"inconsistent {self.kind} fingertip on {self.where!r}")
+        if (self.kind == "pad") != (self.size_m is not None):
+            raise ProblemError("gripper.fingertips", f"a pad needs a size, and only a pad has one ({self.where!r})")
+
+    @property
+    def where(self) -> str:
+        """The frame or link the tip is fixed to."""
+        return self.frame or self.link
+
+    @property
+    def label(self) -> str:
+        """The name ``fingers`` and the results use."""
+        return self.name or self.where
+
+    @classmethod
+    def parse(cls, field: str, value: Any) -> FingertipSpec:
+        """A fingertip from a frame name or a table; a bad one raises :class:`ProblemError` naming ``field``."""
+        if isinstance(value, str):
+            if not value:
+                raise ProblemError(field, "expected a frame name, got ''", value=value)
+            return cls(frame=value)
+        if not isinstance(value, Mapping):
+            raise ProblemError(field, f"expected a frame name or a table, got {value!r}", value=value)
+        for key in value:
+            if key not in _TIP_KEYS:
+                raise ProblemError(f"{field}.{key}", f"unknown key; allowed: {', '.join(_TIP_KEYS)}", allowed=_TIP_KEYS)
+        names = {k: value[k] for k in ("name", "frame", "link") if k in value}
+        for k, v in names.items():
+            if not isinstance(v, str) or not v:
+                raise ProblemError(f"{field}.{k}", f"expected a non-empty name, got {v!r}", value=v)
+        if ("frame" in value) == ("link" in value):
+            raise ProblemError(field, "give the frame or the link the fingertip is fixed to (one of them)")
+        return cls._from_table(field, value)
+
+    @classmethod
+    def _from_table(cls, field: str, t: Mapping[str, Any]) -> FingertipSpec:
+        pt = vector(f"{field}.point", t["point"]) if "point" in t else np.zeros(3)
+        common: dict[str, Any] = {
+            "frame": t.get("frame", ""),
+            "link": t.get("link", ""),
+            "point_m": (float(pt[0]), float(pt[1]), float(pt[2])),
+            "name": t.get("name", ""),
+        }
+        if "radius" in t:
+            if "normal" in t or "size" in t or "axis" in t:
+                raise ProblemError(field, "a sphere tip (radius) has no normal, size or axis")
+            return cls(kind="sphere", radius_m=positive(f"{field}.radius", t["radius"]), **common)
+        if "normal" not in t:
+            if "size" in t or "axis" in t:
+                raise ProblemError(f"{field}.normal", "missing; a pad (size, axis) needs its outward normal")
+            return cls(kind="frame", **common)
+        normal = _unit(f"{field}.normal", t["normal"])
+        if "size" not in t:
+            if "axis" in t:
+                raise ProblemError(f"{field}.axis", "only a pad (with a size) has an axis")
+            return cls(kind="point", normal=normal, **common)
+        size = positive_vector(f"{field}.size", t["size"], 2)
+        axis = None
+        if "axis" in t:
+            axis = _unit(f"{field}.axis", t["axis"])
+            if abs(float(np.dot(axis, normal))) > 1 - 1e-6:
+                raise ProblemError(f"{field}.axis", "must not be parallel to the normal", value=t["axis"])
+        return cls(kind="pad", normal=normal, size_m=(float(size[0]), float(size[1])), axis=axis, **common)
+
+    def pad_axes(self) -> tuple[FloatArray, FloatArray]:
+        """A pad's (or point's) in-plane unit axes ``(u, v)`` in its frame: ``u`` along ``w``, ``v = n x u``."""
+        if self.normal is None:
+            raise GripperError(f"gripper.fingertips: {self.label!r} is a {self.kind} tip, without a surface normal")
+        n = np.asarray(self.normal)
+        a = np.asarray(self.axis) if self.axis is not None else np.eye(3)[int(np.argmin(np.abs(n)))]
+        u = a - float(a @ n) * n
+        u = u / np.linalg.norm(u)
+        return u, np.cross(n, u)
+
+    def to_value(self) -> str | dict[str, Any]:
+        """The problem file's entry: a plain frame as its name, else a table."""
+        if self.kind == "frame" and self.frame and not self.name and not any(self.point_m):
+            return self.frame
+        out: dict[str, Any] = {"name": self.name} if self.name else {}
+        out["frame" if self.frame else "link"] = self.where
+        if any(self.point_m) or self.link:
+            out["point"] = list(self.point_m)
+        if self.kind == "sphere":
+            out["radius"] = self.radius_m
+        if self.normal is not None:
+            out["normal"] = list(self.normal)
+        if self.size_m is not None:
+            out["size"] = list(self.size_m)
+        if self.axis is not None:
+            out["axis"] = list(self.axis)
+        return out
+
+
+def as_fingertip(value: str | FingertipSpec, field: str = "gripper.fingertips") -> FingertipSpec:
+    """A :class:`FingertipSpec` from a frame name (or itself)."""
+    return value if isinstance(value, FingertipSpec) else FingertipSpec.parse(field, value)
+
+
+@dataclass(frozen=True)
+class MimicJoint:
+    """A joint coupled to another: ``q[name] = multiplier * q[master] + offset``.
+
+    Attributes:
+        name: the coupled (mimic) joint.
+        master: the joint it follows (the actuated one).
+        multiplier: the coupling ratio.
+        offset: the coupling offset [rad] or [m].
+    """
+
+    name: str
+    master: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"joint": self.master, "multiplier": self.multiplier, "offset": self.offset}
+
+
+# -- the URDF as Pinocchio reads it ------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=1)
+def example_robot_data_dir() -> Path | None:
+    """The ``robots`` folder of the installed example-robot-data wheel (``graspopt[hands]``), or None."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    robots = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    return robots if robots.is_dir() else None
+
+
+def default_package_dirs(urdf_path: Path) -> list[Path]:
+    """Where ``package://`` URIs are looked for by default: the folders above the URDF, then example-robot-data.
+
+    A folder ``D`` serves ``package://pkg/rest`` as ``D/pkg/rest`` (or ``D/rest`` when
+    ``D`` is itself named ``pkg``). example-robot-data's URDFs name their meshes
+    ``package://example-robot-data/robots/...``, served by its ``share`` folder.
+    """
+    dirs = list(Path(urdf_path).resolve().parent.parents)
+    dirs.insert(0, Path(urdf_path).resolve().parent)
+    robots = example_robot_data_dir()
+    if robots is not None:
+        dirs += [robots.parent.parent, robots]
+    dirs += [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+    return list(dict.fromkeys(dirs))
+
+
+def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[Path], where: str = "") -> Path:
+    """The file of a URDF mesh reference (``package://``, ``file://``, absolute or relative to the URDF).
+
+    Raises:
+        URDFError: no package folder of that name, or no such mesh (naming what was searched).
+    """
+    of = f" of {where}" if where else ""
+    if filename.startswith("package://"):
+        pkg, _, rest = filename[len("package://") :].partition("/")
+        roots = [d / pkg for d in package_dirs if (d / pkg).is_dir()] + [d for d in package_dirs if d.name == pkg]
+        if not roots:
+            searched = ", ".join(str(d) for d in package_dirs) or "nothing"
+            raise URDFError(
+                f"gripper.package_dirs: package {pkg!r} of mesh {filename!r}{of} not found; searched {searched}",
+                field="gripper.package_dirs",
+            )
+        for root in roots:
+            if (root / rest).is_file():
+                return (root / rest).resolve()
+        raise URDFError(
+            f"gripper.urdf: mesh {filename!r}{of} not found in package {pkg!r} ({', '.join(map(str, roots))})",
+        )
+    path = Path(filename[len("file://") :] if filename.startswith("file://") else filename)
+    path = path if path.is_absolute() else urdf_dir / path
+    if not path.is_file():
+        raise URDFError(f"gripper.urdf: mesh {filename!r}{of} not found ({path})")
+    return path.resolve()
+
+
+@dataclass(frozen=True)
+class PreparedURDF:
+    """A URDF made ready for Pinocchio.
+
+    Attributes:
+        xml: the URDF text (meshes as absolute paths; the subtree under ``root_link``).
+        path: the source file.
+        root_link: the hand's root link (the floating base).
+        links: the links kept.
+        joints: the joints kept, by name: their type.
+        mimic: the coupled joints.
+        package_dirs: the folders ``package://`` was resolved against.
+        cut: whether the hand is a part of the URDF (its root link is not the URDF's).
+    """
+
+    xml: str
+    path: Path
+    root_link: str
+    links: tuple[str, ...]
+    joints: dict[str, str]
+    mimic: tuple[MimicJoint, ...]
+    package_dirs: tuple[Path, ...]
+    cut: bool = False
+
+
+def _parse(path: Path) -> ET.Element:
+    if not path.is_file():
+        raise URDFError(f"gripper.urdf: URDF file {str(path)!r} does not exist", path=str(path))
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise URDFError(f"gripper.urdf: cannot parse {str(path)!r} as XML ({exc})", path=str(path)) from None
+    if root.tag != "robot":
+        raise URDFError(f"gripper.urdf: {str(path)!r} is not a URDF (its root element is <{root.tag}>)", path=str(path))
+    return root
+
+
+def _endpoint(joint: ET.Element, tag: str) -> str:
+    el = joint.find(tag)
+    if el is None or not el.get("link"):
+        raise URDFError(f"gripper.urdf: joint {joint.get('name', '?')!r} has no <{tag} link=...>")
+    return str(el.get("link"))
+
+
+def _subtree(robot: ET.Element, root_link: str | None) -> tuple[str, list[str], list[ET.Element]]:
+    """``(root link, links under it, joints under it)``; the URDF's own root when ``root_link`` is None."""
+    links = [str(link.get("name")) for link in robot.findall("link")]
+    joints = robot.findall("joint")
+    children: dict[str, list[ET.Element]] = {}
+    for j in joints:
+        children.setdefault(_endpoint(j, "parent"), []).append(j)
+    if root_link is None:
+        child_links = {_endpoint(j, "child") for j in joints}
+        roots = [name for name in links if name not in child_links]
+        if len(roots) != 1:
+            raise URDFError(f"gripper.urdf: expected one root link, found {roots}; set gripper.root_link")
+        root_link = roots[0]
+    elif root_link not in links:
+        raise GripperError(
+            f"gripper.root_link: link {root_link!r} not found; links: {', '.join(sorted(links))}",
+            field="gripper.root_link",
+        )
+    kept, kept_joints, todo = [root_link], [], [root_link]
+    while todo:
+        for j in children.get(todo.pop(), []):
+            kept_joints.append(j)
+            kept.append(_endpoint(j, "child"))
+            todo.append(kept[-1])
+    return root_link, kept, kept_joints
+
+
+def _mimic(joints: Iterable[ET.Element]) -> tuple[MimicJoint, ...]:
+    """The ``<mimic>`` couplings of the kept joints; a master outside them is refused."""
+    names = {str(j.get("name")) for j in joints}
+    out = []
+    for j in joints:
+        m = j.find("mimic")
+        if m is None:
+            continue
+        master = m.get("joint", "")
+        if master not in names:
+            raise UnsupportedJoint(
+                f"gripper.urdf: joint {j.get('name')!r} mimics {master!r}, which is not part of the hand",
+                joints=[str(j.get("name"))],
+            )
+        try:
+            out.append(
+                MimicJoint(str(j.get("name")), master, float(m.get("multiplier", 1.0)), float(m.get("offset", 0.0)))
+            )
+        except ValueError:
+            raise URDFError(f"gripper.urdf: joint {j.get('name')!r} has a malformed <mimic>") from None
+    return tuple(out)
+
+
+def prepare_urdf(
+    path: str | Path, package_dirs: Sequence[str | Path] = (), root_link: str | None = None
+) -> PreparedURDF:
+    """The URDF text Pinocchio parses: meshes resolved, cut at ``root_link``.
+
+    Args:
+        path: the URDF file.
+        package_dirs: folders searched first for ``package://`` URIs (then :func:`default_package_dirs`).
+        root_link: the link whose subtree is the hand (None: the URDF's root).
+
+    Raises:
+        URDFError: a missing or unparsable file, a missing package or mesh.
+        GripperError: an unknown root link.
+        UnsupportedJoint: a coupled joint whose master is not in the hand.
+    """
+    path = Path(path).resolve()
+    robot = _parse(path)
+    dirs = tuple(dict.fromkeys([Path(d).resolve() for d in package_dirs] + default_package_dirs(path)))
+    root, links, joints = _subtree(robot, root_link)
+    keep = set(links)
+    out = ET.Element("robot", dict(robot.attrib))
+    out.extend(m for m in robot.findall("material"))
+    for link in robot.findall("link"):
+        if link.get("name") in keep:
+            out.append(link)
+            for kind in ("visual", "collision"):
+                for el in link.findall(kind):
+                    for mesh in el.iter("mesh"):
+                        where = f"link {link.get('name')!r} ({kind})"
+                        mesh.set("filename", str(resolve_mesh(mesh.get("filename", ""), path.parent, dirs, where)))
+    out.extend(joints)
+    return PreparedURDF(
+        xml=ET.tostring(out, encoding="unicode"),
+        path=path,
+        root_link=root,
+        links=tuple(links),
+        joints={str(j.get("name")): str(j.get("type")) for j in joints},
+        mimic=_mimic(joints),
+        package_dirs=dirs,
+        cut=len(links) < len(robot.findall("link")),
+    )

@@ -1,0 +1,234 @@
+"""Hands that work out of the box: ``[gripper] preset = "allegro_right"``.
+
+A preset fills the ``[gripper]`` table's ``urdf``, ``root_link`` and
+``fingertips``; keys given next to it override what it fills (``fingers``
+picks a subset of its fingertips by name). All but ``two_finger`` (the paper's
+hand, bundled) use the URDFs of the ``example-robot-data`` wheel
+(``pip install graspopt[hands]``); their ``package://`` meshes resolve against
+its own folder.
+
+How each fingertip was measured, from the URDF's own collision geometry:
+
+* **Allegro** (right and left): each finger's ``link_*_tip`` link carries one
+  collision sphere of radius 12 mm centred on the link's origin (its visual
+  mesh spans the same +-12 mm), so the tip is the sphere ``{frame, radius =
+  0.012}``.
+* **G1 Dex3** (cut out of ``g1_29dof_with_hand_rev_1_0.urdf`` at
+  ``*_hand_palm_link``): the distal links are meshes without a tip frame. The
+  tip is the least-squares sphere (algebraic fit, :func:`fit_sphere`) through
+  the collision mesh's vertices within 8 mm of its far end along the finger
+  (``+x`` for index and middle, ``-y``/``+y`` for the left/right thumb): radius
+  9.42 mm, centred 8.8 mm behind the end and 4.3 mm off the axis towards the
+  back of the finger. Against a plane whose normal is within 60 degrees of the
+  finger's axis (towards the palm) the mesh stays 0.3-0.65 mm inside the sphere;
+  at 75 degrees it reaches 0.15 mm beyond it and at 90 degrees (the flat palmar
+  side) 3.6 mm: that side is a pad, not a sphere (give a ``size``d pad instead).
+* **Panda hand** (cut out of ``panda.urdf`` at ``panda_hand``; the second finger
+  is the first's mimic): each finger's "rubber tip" collision box (17.5 x 15.2 x
+  18.5 mm at ``(0, +-7.58, 45.25) mm``) gives a flat pad: its inner face, 17.5 mm
+  (along x) by 18.5 mm (along z), at ``y = +-0.02 mm``, normal towards the other
+  finger. The jaw opens 0 to 80 mm.
+* **Baxter electric gripper** (cut out of ``baxter.urdf`` at
+  ``left_gripper_base_link``; the right finger is the left's mimic with
+  multiplier -1): the tip boxes (42 x 6.5 x 37 mm) of the "standard narrow"
+  fingers give flat pads on their inner faces, 42 mm (x) by 37 mm (z), at
+  ``y = -+7.75 mm`` of ``l_gripper_*_finger_tip``; the pads are 16 to 57.7 mm apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ProblemError
+from .hand import FingertipSpec, example_robot_data_dir
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["PRESETS", "HandPreset", "fit_sphere", "hands_table", "preset", "presets"]
+
+
+@dataclass(frozen=True)
+class HandPreset:
+    """A hand graspopt knows.
+
+    Attributes:
+        name: the preset's name.
+        description: one line about the hand.
+        urdf: ``two_finger`` (bundled) or the URDF's path inside example-robot-data's ``robots`` folder.
+        root_link: where the hand is cut out of the URDF (None: its root).
+        fingertips: the fingertips, named.
+    """
+
+    name: str
+    description: str
+    urdf: str
+    root_link: str | None
+    fingertips: tuple[FingertipSpec, ...]
+
+    @property
+    def bundled(self) -> bool:
+        """Whether the URDF ships with graspopt (else with example-robot-data)."""
+        return self.urdf == "two_finger"
+
+    def urdf_path(self) -> str:
+        """The URDF's absolute path (``two_finger`` for the bundled hand).
+
+        Raises:
+            ProblemError: example-robot-data is not installed.
+        """
+        if self.bundled:
+            return self.urdf
+        robots = example_robot_data_dir()
+        if robots is None:
+            raise ProblemError(
+                "gripper.preset",
+                f"{self.name!r} needs the example-robot-data wheel: pip install 'graspopt[hands]'",
+                value=self.name,
+            )
+        return str(robots / self.urdf)
+
+
+def _sphere(name: str, frame: str, radius_m: float) -> FingertipSpec:
+    return FingertipSpec(kind="sphere", frame=frame, radius_m=radius_m, name=name)
+
+
+def _link_sphere(name: str, link: str, centre_m: tuple[float, float, float], radius_m: float) -> FingertipSpec:
+    return FingertipSpec(kind="sphere", link=link, point_m=centre_m, radius_m=radius_m, name=name)
+
+
+def _pad(
+    name: str, link: str, point_m: tuple[float, float, float], sign: float, size_m: tuple[float, float]
+) -> FingertipSpec:
+    """A pad whose normal is ``sign * y`` of its link and whose ``w`` side runs along x."""
+    return FingertipSpec(
+        kind="pad", link=link, point_m=point_m, normal=(0.0, sign, 0.0), size_m=size_m, axis=(1.0, 0.0, 0.0), name=name
+    )
+
+
+def _allegro(side: str) -> HandPreset:
+    tips = (("thumb", "15.0"), ("index", "3.0"), ("middle", "7.0"), ("ring", "11.0"))
+    return HandPreset(
+        f"allegro_{side}",
+        f"Wonik Allegro hand ({side}), 16 joints, four fingers with 12 mm sphere tips",
+        f"allegro_hand_description/urdf/allegro_{side}_hand.urdf",
+        None,
+        tuple(_sphere(n, f"link_{k}_tip", 0.012) for n, k in tips),
+    )
+
+
+#: Dex3's tip sphere (see the module docstring): radius, distance behind the end, offset towards the back [m]
+DEX3_TIP_RADIUS_M = 0.00942
+_DEX3_END_M, _DEX3_BACK_M = 0.04319, 0.00429
+
+
+def _dex3(side: str) -> HandPreset:
+    s = 1.0 if side == "left" else -1.0  # the right hand is the left one mirrored in y
+    tips = (
+        _link_sphere("thumb", f"{side}_hand_thumb_2_link", (-_DEX3_BACK_M, -s * _DEX3_END_M, 0.0), DEX3_TIP_RADIUS_M),
+        _link_sphere("index", f"{side}_hand_index_1_link", (_DEX3_END_M, s * _DEX3_BACK_M, 0.0), DEX3_TIP_RADIUS_M),
+        _link_sphere("middle", f"{side}_hand_middle_1_link", (_DEX3_END_M, s * _DEX3_BACK_M, 0.0), DEX3_TIP_RADIUS_M),
+    )
+    return HandPreset(
+        f"dex3_{side}",
+        f"Unitree Dex3-1 hand ({side}) of the G1 humanoid, 7 joints, three fingers",
+        "g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf",
+        f"{side}_hand_palm_link",
+        tips,
+    )
+
+
+#: every preset, by name
+PRESETS: dict[str, HandPreset] = {
+    p.name: p
+    for p in (
+        _allegro("right"),
+        _allegro("left"),
+        HandPreset(
+            "panda_hand",
+            "Franka Emika Panda parallel gripper, one actuated (mimic-coupled) prismatic joint, 0-80 mm",
+            "panda_description/urdf/panda.urdf",
+            "panda_hand",
+            (
+                _pad("left", "panda_leftfinger", (0.0, -0.00002, 0.04525), -1.0, (0.0175, 0.0185)),
+                _pad("right", "panda_rightfinger", (0.0, 0.00002, 0.04525), 1.0, (0.0175, 0.0185)),
+            ),
+        ),
+        _dex3("left"),
+        _dex3("right"),
+        HandPreset(
+            "baxter_gripper",
+            "Rethink Baxter electric parallel gripper (left arm), standard narrow fingers, 16-58 mm",
+            "baxter_description/urdf/baxter.urdf",
+            "left_gripper_base_link",
+            (
+                _pad("left", "l_gripper_l_finger_tip", (0.0, -0.00775, -0.015), -1.0, (0.042, 0.037)),
+                _pad("right", "l_gripper_r_finger_tip", (0.0, 0.00775, -0.015), 1.0, (0.042, 0.037)),
+            ),
+        ),
+        HandPreset(
+            "two_finger",
+            "the paper's two-finger hand (bundled), 6 joints, fingertip frames on the distal links' ends",
+            "two_finger",
+            None,
+            (FingertipSpec(frame="finger_1_tip"), FingertipSpec(frame="finger_2_tip")),
+        ),
+    )
+}
+
+
+def presets() -> list[HandPreset]:
+    """Every preset, in the order :func:`hands_table` lists them."""
+    return list(PRESETS.values())
+
+
+def preset(name: object) -> HandPreset:
+    """The preset of that name.
+
+    Raises:
+        ProblemError: an unknown name (lists the presets).
+    """
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ProblemError(
+            "gripper.preset",
+            f"unknown hand {name!r}; presets: {', '.join(PRESETS)}",
+            value=name,
+            allowed=tuple(PRESETS),
+        )
+    return PRESETS[name]
+
+
+def _describe(tip: FingertipSpec) -> str:
+    if tip.kind == "sphere":
+        return f"{tip.label} (sphere r={1000 * tip.radius_m:.2f} mm on {tip.where})"
+    if tip.kind == "pad" and tip.size_m is not None:
+        return f"{tip.label} (pad {1000 * tip.size_m[0]:.1f}x{1000 * tip.size_m[1]:.1f} mm on {tip.where})"
+    return f"{tip.label} ({tip.kind})" if tip.label == tip.where else f"{tip.label} ({tip.kind} {tip.where})"
+
+
+def hands_table() -> str:
+    """The presets as a text table (``graspopt hands``): name, URDF, root link, fingertips."""
+    installed = example_robot_data_dir() is not None
+    lines = []
+    for p in presets():
+        source = "bundled" if p.bundled else Path(p.urdf).name + ("" if installed else " (needs graspopt[hands])")
+        root = f", root link {p.root_link}" if p.root_link else ""
+        lines.append(f"{p.name}: {p.description}")
+        lines.append(f"    urdf {source}{root}")
+        lines.append("    fingertips: " + ", ".join(_describe(t) for t in p.fingertips))
+    return "\n".join(lines)
+
+
+def fit_sphere(points: FloatArray) -> tuple[FloatArray, float]:
+    """The least-squares sphere through points (algebraic fit): ``(centre, radius)``.
+
+    Solves ``|p|^2 = 2 p . c + (r^2 - |c|^2)`` for ``c`` and ``r`` in the least-squares sense.
+    """
+    P = np.asarray(points, float)
+    A = np.column_stack([2 * P, np.ones(len(P))])
+    sol, *_ = np.linalg.lstsq(A, np.einsum("ij,ij->i", P, P), rcond=None)
+    c = sol[:3]
+    return c, float(np.sqrt(sol[3] + c @ c))
