@@ -39,8 +39,9 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.mu_strategy": "adaptive",
 }
 
-#: IPOPT return statuses that mean "this start proved nothing feasible nearby"
-INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed", "Error_In_Step_Computation"})
+#: IPOPT return statuses that mean "this start proved nothing feasible nearby": a stationary point of the
+#: infeasibility (a failed restoration phase or step computation is a numerical stall, not a finding)
+INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 
 
 def de_population(

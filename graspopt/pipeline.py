@@ -19,11 +19,16 @@ from .results.capability import Capability
 from .results.grasp import GraspResult, Timing
 from .stage1.synthesizer import ContactSynthesizer, Stage1Result
 from .stage2.gripper import Gripper
-from .stage2.posture import PostureSolver
+from .stage2.posture import ALL_ASSIGNMENTS_UP_TO, PostureSeed, PostureSolver
+from .stage2.reach import CoupledReach
 
 __all__ = ["GraspSolver", "solve"]
 
 log = logging.getLogger(__name__)
+
+#: stage-1 candidates a hand with more than ALL_ASSIGNMENTS_UP_TO fingertips tries in two stages before the coupled
+#: fallback (each costs several assignments' searches; the fallback moves the contacts to where the hand reaches)
+MANY_FINGER_CANDIDATES = 1
 
 
 class GraspSolver:
@@ -34,6 +39,7 @@ class GraspSolver:
         self.postures = PostureSolver()
         self.capability = CapabilitySolver()
         self.synthesis = CapabilitySynthesizer(self.capability)
+        self.reach = CoupledReach()
         self._grippers: dict[GripperSpec, Gripper] = {}
 
     def gripper(self, spec: GripperSpec) -> Gripper:
@@ -76,6 +82,7 @@ class GraspSolver:
             message=s1.message,
             problem=problem,
             reason_code=s1.reason_code,
+            proof=s1.proof,
             contacts=s1.candidates[0] if s1.candidates else None,
             candidates=list(s1.candidates),
             timing=Timing(stage1_s=s1.solve_time, build_s=s1.build_time),
@@ -91,10 +98,18 @@ class GraspSolver:
         return result
 
     def _postures(self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any) -> None:
-        """Stage 2 over the candidates, best first; the first that a posture reaches is the answer."""
+        """Stage 2 over the candidates, best first; the first that a posture reaches is the answer.
+
+        When it reaches none, contacts, forces and posture are solved together
+        (:mod:`graspopt.stage2.reach`) before the answer is ``unreachable``. A
+        hand with more than three fingertips tries only the first
+        :data:`MANY_FINGER_CANDIDATES` candidates in two stages.
+        """
         problem, timing = result.problem, result.timing
         reasons: list[tuple[str, str]] = []
-        for k, cand in enumerate(s1.candidates):
+        attempts: list[tuple[Any, list[PostureSeed]]] = []
+        many = len(gripper.tip_ids) > ALL_ASSIGNMENTS_UP_TO
+        for k, cand in enumerate(s1.candidates[:MANY_FINGER_CANDIDATES] if many else s1.candidates):
             s2 = self.postures.solve(
                 gripper, problem.object, cand, problem.solve.stage2, warm_start=warm_p if k == 0 else None
             )
@@ -109,12 +124,39 @@ class GraspSolver:
                     )
                 return
             reasons.append((s2.reason_code, s2.message))
+            attempts.append((cand, s2.seeds))
         # the most telling reason: a posture exists but needs more torque, else the first candidate's
         code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0])
+        tried = f"{len(reasons)} of {len(s1.candidates)}" if len(reasons) < len(s1.candidates) else str(len(reasons))
+        two_stage = f"no posture of {gripper.name} reaches any of the {tried} stage-1 contact set(s) tried: {why}"
+        if self._coupled(result, gripper, attempts, two_stage):
+            return
         result.status, result.reason_code = "unreachable", code
-        result.message = (
-            f"no posture of {gripper.name} reaches any of the {len(s1.candidates)} stage-1 contact set(s): {why}"
+        result.message = f"{two_stage}; {result.message}" if result.message else two_stage
+
+    def _coupled(self, result: GraspResult, gripper: Gripper, attempts: list[Any], two_stage: str) -> bool:
+        """The coupled fallback; True when it found a grasp (then ``result`` holds it), else its note in the message."""
+        problem, timing = result.problem, result.timing
+        stage2, build = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
+        timing.build_s += build
+        fb = self.reach.solve(problem, gripper, stage2, attempts)
+        timing.build_s += fb.build_time
+        timing.stage2_s += fb.solve_time - fb.build_time
+        if fb.contacts is None or fb.posture is None:
+            result.message = fb.message
+            return False
+        # the least-torque posture at the new contacts, started from the coupled one
+        s2 = self.postures.solve(
+            gripper, problem.object, fb.contacts, problem.solve.stage2, warm_start=fb.posture, warm_only=True
         )
+        timing.stage2_s += s2.solve_time - s2.build_time
+        result.status, result.reason_code = "success", ""
+        result.contacts, result.postures = fb.contacts, s2.postures or [fb.posture]
+        result.candidates = [fb.contacts, *result.candidates]
+        result.message = (
+            f"{two_stage}; contacts, forces and posture solved together found this grasp ({fb.starts} coupled start(s))"
+        )
+        return True
 
     def capability_of(self, result: GraspResult, direction: Any, posture: int = 0) -> Capability:
         """Capability of a solved grasp at one of its postures along ``direction``.

@@ -133,8 +133,8 @@ def test_case2_cannot_be_lifted_beyond_its_weight(case_results, solver):
 
 @pytest.fixture(scope="module")
 def near_limit(solver):
-    """Case 1 pulled with 70 N along +Y: a posture uses ~99 % of an effort limit."""
-    res = solver.solve(case_study("case1_force_and_weight").with_task(Task(force_N=[0.0, 70.0, 0.0])))
+    """Case 1 pulled with 95 N along +Y: a posture uses ~99 % of an effort limit."""
+    res = solver.solve(case_study("case1_force_and_weight").with_task(Task(force_N=[0.0, 95.0, 0.0])))
     assert res.status == "success", res.message
     return res, json.loads(res.to_json())
 

@@ -1,9 +1,11 @@
 """Stage 2, verified from the result JSON and the URDF alone with Pinocchio.
 
 Every posture a test here gets back goes through :func:`_verify`: fingertips on
-their contacts (1e-6 m), torques equal to ``J^T w`` (1e-9 N m), within the
-URDF's effort limits (when the limits are on), joint limits, and the hand
-outside the object (numpy points filling each collision primitive).
+their contacts (a sphere tip's centre at ``p + r n``, 1e-6 m), torques equal to
+``J(p)^T w`` with each fingertip's Jacobian taken at its contact point (1e-9 N m),
+within the URDF's effort limits (when the limits are on), joint limits, and the
+hand outside the object (numpy points filling each collision primitive: at most
+0.2 mm inside, 0.5 mm for a fingertip's own link within 5 mm of its tip).
 """
 
 from __future__ import annotations
@@ -80,6 +82,11 @@ def _sdf(obj, p):
     return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
 
 
+def _frame(tip):
+    """A fingertip entry's frame name (a plain name, or a table's ``frame``)."""
+    return tip if isinstance(tip, str) else tip["frame"]
+
+
 def _zyx(yaw, pitch, roll):
     cy, sy, cp, sp, cr, sr = (
         math.cos(yaw),
@@ -120,11 +127,16 @@ def _verify(res, post, rng, limited=None):
     pin.updateGeometryPlacements(model, data, geom, gdata)
     tau = np.zeros(model.nv)
     for i, tip in enumerate(tips):
-        fid = model.getFrameId(tip)
+        fid = model.getFrameId(_frame(tip))
+        radius = 0.0 if isinstance(tip, str) else tip.get("radius", 0.0)
         c = res["contacts"][post["assignment"][i]]
-        assert np.linalg.norm(R @ data.oMf[fid].translation + t - np.array(c["point"])) < 1e-6
+        p, n = np.array(c["point"]), np.array(c["normal"])
+        frame_w = R @ data.oMf[fid].translation + t
+        assert np.linalg.norm(frame_w - (p + radius * n)) < 1e-6
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        tau += np.vstack([R @ J[:3], R @ J[3:]]).T @ np.concatenate([c["force"], c["moment"]])
+        Jv, Jw = R @ J[:3], R @ J[3:]
+        Jv = Jv - np.cross(p - frame_w, Jw.T).T  # the contact point's velocity: v + w x (p - frame)
+        tau += np.vstack([Jv, Jw]).T @ np.concatenate([c["force"], c["moment"]])
     assert np.abs(np.array([post["torques"][n] for n in names]) - tau).max() < 1e-9
     assert post["max_abs_torque"] == pytest.approx(np.abs(tau).max(), abs=1e-9)  # as the torques themselves
     effort = np.asarray(model.effortLimit)
@@ -137,18 +149,25 @@ def _verify(res, post, rng, limited=None):
 
 
 def _verify_clearance(prob, model, data, geom, gdata, T, rng):
-    """Points filling every collision primitive stay outside the object, but near a fingertip on its own link."""
-    tip_frames = [model.getFrameId(tip) for tip in prob["gripper"]["fingertips"]]
-    tips = {model.frames[f].parentJoint: data.oMf[f].translation for f in tip_frames}
-    radii = [g.geometry.radius for g in geom.geometryObjects if g.parentJoint in tips and hasattr(g.geometry, "radius")]
-    excl = max(2 * max(radii, default=0.0), 0.004)  # the documented default: twice the distal links' radius
-    worst = np.inf
+    """Points filling every collision primitive stay outside the object: at most 0.2 mm inside, 0.5 mm for a
+    fingertip's own link within 5 mm of its tip (issue 11's rule)."""
+    tips = {}
+    for tip in prob["gripper"]["fingertips"]:
+        f = model.getFrameId(_frame(tip))
+        radius = 0.0 if isinstance(tip, str) else tip.get("radius", 0.0)
+        tips[model.frames[f].parentJoint] = (data.oMf[f].translation, radius + 0.005)
+    worst_other, worst_tip = np.inf, np.inf
     for k, go in enumerate(geom.geometryObjects):
         pts = _interior_points(go.geometry, rng) @ np.array(gdata.oMg[k].rotation).T + gdata.oMg[k].translation
+        near = np.zeros(len(pts), bool)
         if go.parentJoint in tips:
-            pts = pts[np.linalg.norm(pts - tips[go.parentJoint], axis=1) >= excl]
-        worst = min(worst, float(_sdf(prob["object"], pts @ T[:3, :3].T + T[:3, 3]).min()))
-    assert worst >= 0.0, f"gripper {-worst:.2e} m inside the object"
+            centre, zone = tips[go.parentJoint]
+            near = np.linalg.norm(pts - centre, axis=1) <= zone
+        d = _sdf(prob["object"], pts @ T[:3, :3].T + T[:3, 3])
+        worst_other = min(worst_other, float(d[~near].min(initial=np.inf)))
+        worst_tip = min(worst_tip, float(d[near].min(initial=np.inf)))
+    assert worst_other >= -2e-4, f"gripper {-worst_other:.2e} m inside the object"
+    assert worst_tip >= -5e-4, f"a fingertip's own link {-worst_tip:.2e} m inside the object near its tip"
 
 
 def _verify_all(res, rng, limited=None):
@@ -219,18 +238,19 @@ def test_torque_limits_off_reports_torques_over_the_effort(push_500, rng):
 
 
 def test_a_binding_effort_limit_changes_the_posture(tmp_path, solver, case_results, rng):
-    """Joint 3 limited to 5 mN m (it carries 13 mN m at case 1's answer): another posture, at its limit."""
-    (tmp_path / "weak.urdf").write_text(two_finger_urdf(effort_Nm=(0.5, 0.5, 0.005), name="weak_hand"))
-    gripper = {"urdf": str(tmp_path / "weak.urdf"), "fingertips": ["finger_1_tip", "finger_2_tip"]}
+    """Joint 3 limited to 1 mN m (it carries about 1.8 mN m at case 1's answer): another posture, at its limit."""
+    (tmp_path / "weak.urdf").write_text(two_finger_urdf(effort_Nm=(0.5, 0.5, 0.001), name="weak_hand"))
+    tips = [{"frame": f"finger_{k}_tip", "radius": 0.003} for k in (1, 2)]  # the round tips of two_finger_urdf
+    gripper = {"urdf": str(tmp_path / "weak.urdf"), "fingertips": tips}
     res = json.loads(
         solver.solve(Problem.from_dict({**PAPER, "gripper": gripper, "task": {"force": [0, 10, 0]}})).to_json()
     )
     assert res["status"] == "success", res["message"]
     unlimited = case_results[CASE1][0].postures[0]
-    assert abs(unlimited.torques["finger_1_joint_3"]) > 0.01  # the premise
+    assert abs(unlimited.torques["finger_1_joint_3"]) > 0.0015  # the premise
     for tau, post in zip(_verify_all(res, rng), res["postures"], strict=True):
         j3 = [list(post["joints"]).index(n) for n in ("finger_1_joint_3", "finger_2_joint_3")]
-        assert np.abs(tau[j3]).max() == pytest.approx(0.005, rel=1e-4)
+        assert np.abs(tau[j3]).max() == pytest.approx(0.001, rel=1e-4)
         assert np.abs(tau).max() > unlimited.max_abs_torque
 
 
@@ -262,7 +282,8 @@ def test_a_urdf_of_your_own(tmp_path, solver, rng):
     (tmp_path / "big_hand.urdf").write_text(two_finger_urdf(0.06, 0.04, 0.03, link_radius=0.005, name="big_hand"))
     (tmp_path / "p.toml").write_text(
         '[object]\nshape = "sphere"\nradius = 0.09\nweight = 8.0\n'
-        '[gripper]\nurdf = "big_hand.urdf"\nfingertips = ["finger_1_tip", "finger_2_tip"]\n'
+        '[gripper]\nurdf = "big_hand.urdf"\n'
+        'fingertips = [{ frame = "finger_1_tip", radius = 0.005 }, { frame = "finger_2_tip", radius = 0.005 }]\n'
     )
     res = solver.solve(load_problem(tmp_path / "p.toml"))
     assert res.status == "success", res.message
@@ -281,7 +302,7 @@ def _random_starts(urdf, tips, obj, targets, G, rng, m, clear_m):
     """
     model = pin.buildModelFromUrdf(urdf)
     data = model.createData()
-    frames = [model.getFrameId(t) for t in tips]
+    frames = [model.getFrameId(_frame(t)) for t in tips]
     d_contacts = np.linalg.norm(targets[1] - targets[0])
     b = (targets[1] - targets[0]) / d_contacts
     out = []
@@ -313,9 +334,11 @@ def test_no_random_posture_start_beats_the_answer(case_results, name):
     better, verified = [], 0
     for perm in itertools.permutations(range(c.n_contacts)):
         order = list(perm)
-        p = nlp.parameters(problem.object, c.points_m[order], c.wrenches[order], options, c.points_m[order])
         hand, obj = js["problem"]["gripper"], js["problem"]["object"]
-        for x0 in _random_starts(hand["urdf"], hand["fingertips"], obj, c.points_m[order], nlp.G, rng, 30, 0.01):
+        radii = np.array([0.0 if isinstance(t, str) else t.get("radius", 0.0) for t in hand["fingertips"]])
+        centres = c.points_m[order] + radii[:, None] * c.normals[order]  # where the tip spheres' centres go
+        p = nlp.parameters(problem.object, centres, c.wrenches[order], options, c.points_m[order])
+        for x0 in _random_starts(hand["urdf"], hand["fingertips"], obj, centres, nlp.G, rng, 30, 0.01):
             out = nlp.solver.solve(nlp.start_vector(x0, p), p, nlp.lbx, nlp.ubx)
             if not out.converged:
                 continue
@@ -338,7 +361,7 @@ def test_the_torque_bound_that_skips_the_over_effort_report_holds(case_results, 
     bound = _torque_bound_Nm(gripper, res.contacts)
     model = pin.buildModelFromUrdf(js["problem"]["gripper"]["urdf"])
     data = model.createData()
-    frames = [model.getFrameId(t) for t in js["problem"]["gripper"]["fingertips"]]
+    frames = [model.getFrameId(_frame(t)) for t in js["problem"]["gripper"]["fingertips"]]
     worst = np.zeros(model.nv)
     for _ in range(2000):
         q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)

@@ -109,7 +109,10 @@ def test_defaults_are_filled_in(tmp_path):
     assert d["contact"] == {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25, "limit_surface": "decoupled"}
     assert d["solve"]["stability"] == "force_closure"
     assert d["solve"]["min_contact_distance"] == 0.01
-    assert d["gripper"]["fingertips"] == ["finger_1_tip", "finger_2_tip"]
+    assert d["gripper"]["fingertips"] == [
+        {"frame": "finger_1_tip", "radius": 0.003},
+        {"frame": "finger_2_tip", "radius": 0.003},
+    ]
     assert Path(d["gripper"]["urdf"]).is_absolute()
 
 
@@ -181,10 +184,11 @@ def test_fingertip_tables_and_their_round_trip(tmp_path):
     assert FingertipSpec.parse("x", {"frame": "f"}) == FingertipSpec(frame="f")
 
 
-def test_default_gripper_table_is_unchanged():
+def test_default_gripper_table_is_the_paper_hand_with_round_tips():
+    """The bundled hand's distal links end in 3 mm spheres centred on the tip frames (two_finger_urdf's default)."""
     assert _gripper({}).gripper.to_dict() == {
         "urdf": str(Path(__file__).resolve().parents[1] / "graspopt" / "urdf" / "two_finger.urdf"),
-        "fingertips": ["finger_1_tip", "finger_2_tip"],
+        "fingertips": [{"frame": "finger_1_tip", "radius": 0.003}, {"frame": "finger_2_tip", "radius": 0.003}],
     }
 
 

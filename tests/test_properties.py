@@ -24,7 +24,6 @@ from test_quality import independent_force_closure, shrunk
 from graspopt import (
     ContactModel,
     ContactSynthesizer,
-    Cylinder,
     GraspoptError,
     GraspSolver,
     Problem,
@@ -40,14 +39,15 @@ from graspopt.results import REASON_CODES
 SYN = ContactSynthesizer()
 SOLVER = GraspSolver()
 
-#: stage-1 examples and the floors measured on them: 211 success, 12 failed (IPOPT's iteration limit, 3
-#: contacts: issue 10), 72 infeasible with the reason mechanics confirms, 5 infeasible by IPOPT alone
-#: (frictionless boxes and cylinders): successes / (successes + failed) = 0.946. Hypothesis draws some
-#: values from the package's own constants, so an edit anywhere can move the examples: hence the margins.
+#: stage-1 examples and the floors measured on them (issue 10): about 250 success, 0 failed, the rest
+#: infeasible with the reason mechanics confirms (frictionless cylinders and ellipsoids with two equal
+#: radii included: surfaces of revolution), 0 infeasible by IPOPT alone. Before issue 10: 211 success,
+#: 12 failed, 5 unconfirmed. Hypothesis draws some values from the package's own constants, so an edit
+#: anywhere can move the examples: hence the margins.
 STAGE1_EXAMPLES = 300
-STAGE1_SUCCESS_FLOOR = 0.92
-STAGE1_FAILED_MAX = 18
-STAGE1_UNCONFIRMED_MAX = 10
+STAGE1_SUCCESS_FLOOR = 0.98
+STAGE1_FAILED_MAX = 3
+STAGE1_UNCONFIRMED_MAX = 3
 #: full-pipeline examples and the share that must end ``success`` (measured 18 success, 7 unreachable)
 PIPELINE_EXAMPLES = 25
 PIPELINE_SUCCESS_FLOOR = 0.6
@@ -163,9 +163,7 @@ def assert_force_closure(shape, model, c):
 def expected_reason(shape, task, model, opts) -> tuple[str, bool] | None:
     """``(reason code, known up front)`` where mechanics says no answer exists, checked numerically here.
 
-    Known up front: graspopt answers before solving. Not up front (a
-    frictionless cylinder under a moment about its axis): graspopt finds out by
-    solving, so ``failed`` is a possible answer too.
+    Known up front: graspopt answers ``infeasible`` before solving, with ``proof = "analytic"``.
     """
     kind, n, fc = model.effective_kind, opts.n_contacts, opts.stability == "force_closure"
     rng = np.random.default_rng(0)
@@ -184,10 +182,13 @@ def expected_reason(shape, task, model, opts) -> tuple[str, bool] | None:
         # every normal force passes through the centre (the origin): none has a moment about it
         assert np.abs(np.cross(pts, nrm)).max() < 1e-12 * shape.radius_m
         return "frictionless_sphere", True
-    if kind == "frictionless" and isinstance(shape, Cylinder) and (fc or abs(moment[2]) > 1e-7):
-        # every normal force meets the axis (z) or parallels it: none has a moment about it
-        assert np.abs(np.cross(pts, nrm)[:, 2]).max() < 1e-12 * shape.characteristic_length
-        return "no_force_closure", False
+    if kind == "frictionless" and not isinstance(shape, Sphere):
+        # a surface of revolution about a coordinate axis (a cylinder, an ellipsoid with two equal radii):
+        # every normal force meets the axis or parallels it, so none has a moment about it
+        arms = np.abs(np.cross(pts, nrm)).max(axis=0)
+        for k in np.flatnonzero(arms < 1e-8 * shape.characteristic_length):  # graspopt: radii equal to 1e-9
+            if fc or moment[k] != 0.0:
+                return "frictionless_axisymmetric", True
     return None
 
 
@@ -213,12 +214,14 @@ def stage1_outcome(setup) -> str:
     assert res.reason_code in REASON_CODES
     if res.status == "failed":
         assert reason is None or not reason[1], f"failed where graspopt knows up front: {reason}"
-        assert res.reason_code == "stage1_failed"
+        assert res.reason_code == "stage1_failed" and res.proof == "none"
         return "failed"
     if reason is not None:
         assert res.reason_code == reason[0]
+        assert res.proof == "analytic"
         return "infeasible"
     assert res.reason_code == "no_force_closure"
+    assert res.proof in ("certificate", "none")
     return "infeasible_unproven"
 
 
@@ -259,17 +262,21 @@ def check_pipeline_answer(p: Problem, res) -> None:
         pin.framesForwardKinematics(model, data, q)
         R, t = T[:3, :3], T[:3, 3]
         tips, tau = [], np.zeros(model.nv)
-        wrench = np.concatenate([res.contacts.forces_N, res.contacts.moments_Nm], axis=1)[post.assignment]
-        for name, w in zip(p.gripper.fingertips, wrench, strict=True):
-            fid = model.getFrameId(name)
-            tips.append(R @ data.oMf[fid].translation + t)
+        c = res.contacts.reordered(post.assignment)  # contact i is fingertip i's
+        for tip, w, pt, n in zip(p.gripper.fingertips, c.wrenches, c.points_m, c.normals, strict=True):
+            fid = model.getFrameId(getattr(tip, "where", tip))  # a frame name, or a FingertipSpec on a frame
+            frame_w = R @ data.oMf[fid].translation + t
+            radius = getattr(tip, "radius_m", 0.0)  # a sphere tip's centre lies its radius out along the normal
+            tips.append(frame_w - radius * n)
             J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            tau += np.vstack([R @ J[:3], R @ J[3:]]).T @ w
-        assert np.abs(np.array(tips) - res.contacts.points_m[post.assignment]).max() < 1e-6
+            Jv, Jw = R @ J[:3], R @ J[3:]
+            Jv = Jv - np.cross(pt - frame_w, Jw.T).T  # the force acts at the contact point
+            tau += np.vstack([Jv, Jw]).T @ w
+        assert np.abs(np.array(tips) - c.points_m).max() < 1e-6
         assert np.abs(tau - post.tau_Nm).max() < 1e-9
         assert np.all(np.abs(tau) <= effort * (1 + 1e-6))
         assert np.all(q >= model.lowerPositionLimit - 1e-9) and np.all(q <= model.upperPositionLimit + 1e-9)
-        assert hand_clearance(gripper, p.object, T, q) >= -1e-9
+        assert hand_clearance(gripper, p.object, T, q) >= -2e-4  # issue 11's rule: at most 0.2 mm inside
 
 
 def test_full_pipeline_answers_verify_and_meet_the_success_floor():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import CASE1, CASE2, PAPER_MASS_KG
-from reference import convex_forces
+from reference import convex_forces, kkt_residuals
 from test_quality import independent_force_closure, shrunk
 
 from graspopt import Box, ContactModel, Cylinder, Ellipsoid, Sphere, Stage1Options, Task
@@ -76,6 +76,12 @@ def test_forces_equal_the_convex_optimum_at_the_same_contacts(results, name):
     assert np.linalg.norm(c.forces_N - f_ref) <= 1e-6 * scale
     assert np.linalg.norm(c.torsions_Nm - t_ref) <= 1e-6 * scale * shape.characteristic_length
     assert c.objective == pytest.approx(obj_ref, rel=1e-6)
+    # and exactly: the KKT conditions in numpy, with the multiplier graspopt reports and with a fitted one
+    w, L = task.external_wrench(shape.mass_kg), shape.characteristic_length
+    assert c.force_status == "optimal"
+    for y in (c.equilibrium_multiplier, None):
+        kkt = kkt_residuals(c.points_m, c.normals, c.forces_N, c.torsions_Nm, model, w, L, y)
+        assert kkt.worst() <= 1e-8, kkt
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -202,6 +208,102 @@ def test_impossible_force_closure_is_an_answer(synthesizer, paper_sphere, model,
     assert res.status == "infeasible"
     assert words in res.message
     assert res.candidates == []
+    assert res.proof == "analytic"
+
+
+@pytest.mark.parametrize(
+    ("shape", "stability", "moment"),
+    [
+        (Cylinder(0.03, 0.1, 0.3), "force_closure", [0.0, 0.0, 0.0]),
+        (Cylinder(0.03, 0.1, 0.3), "equilibrium", [0.0, 0.0, 0.02]),
+        (Ellipsoid([0.04, 0.04, 0.06], 0.3), "equilibrium", [0.0, 0.0, -0.01]),
+        (Ellipsoid([0.06, 0.03, 0.03], 0.3), "force_closure", [0.0, 0.0, 0.0]),
+    ],
+)
+def test_frictionless_surfaces_of_revolution_resist_no_moment_about_their_axis(synthesizer, shape, stability, moment):
+    """Every normal of a surface of revolution meets its axis or parallels it (checked here on 500 points)."""
+    rng = np.random.default_rng(0)
+    pts, patches = shape.sample(rng.random((500, shape.coord_dim)))
+    arms = np.abs(np.cross(pts, shape.normals(pts, patches))).max(axis=0)
+    assert arms.min() < 1e-15  # one coordinate axis gets no moment from any contact
+    task = Task(moment_Nm=moment)
+    res = synthesizer.synthesize(shape, task, ContactModel("frictionless"), Stage1Options(7, stability))
+    assert (res.status, res.reason_code, res.proof) == ("infeasible", "frictionless_axisymmetric", "analytic")
+    assert "axis" in res.message
+
+
+def test_frictionless_box_placements_are_certified_infeasible(synthesizer):
+    """A load three frictionless contacts on this box cannot hold: confirmed by HiGHS, one LP per face assignment.
+
+    With a contact on face k (outward normal n_k, half-extents h), f = -f_n n_k and the
+    moment n_k x q with q = f_n p: the face is a polyhedral cone in (f_n, q).
+    """
+    from itertools import combinations_with_replacement
+
+    from scipy.optimize import linprog
+
+    box = Box([0.0727, 0.0503, 0.1325], 0.516)
+    task = Task(force_N=[2.6, 0.8, -0.3], moment_Nm=[-0.01, 0.05, -0.11])
+    res = synthesizer.synthesize(box, task, ContactModel("frictionless"), Stage1Options(3, "equilibrium"))
+    assert (res.status, res.reason_code, res.proof) == ("infeasible", "no_placement", "certificate"), res.message
+    w, h = task.external_wrench(box.mass_kg), box.size_m / 2
+    for faces in combinations_with_replacement(range(6), 3):
+        A_eq, b_eq, A_ub = np.zeros((9, 12)), np.concatenate([-w, np.zeros(3)]), []
+        for i, k in enumerate(faces):
+            a, nk = k // 2, np.eye(3)[k // 2] * (1 if k % 2 == 0 else -1)
+            A_eq[:3, 4 * i] = -nk
+            A_eq[3:6, 4 * i + 1 : 4 * i + 4] = [[0, -nk[2], nk[1]], [nk[2], 0, -nk[0]], [-nk[1], nk[0], 0]]
+            A_eq[6 + i, 4 * i + 1 + a], A_eq[6 + i, 4 * i] = 1.0, -nk[a] * h[a]
+            for j in {0, 1, 2} - {a}:
+                for sgn in (1.0, -1.0):
+                    row = np.zeros(12)
+                    row[4 * i + 1 + j], row[4 * i] = sgn, -h[j]
+                    A_ub.append(row)
+        bounds = [(0, None), (None, None), (None, None), (None, None)] * 3
+        lp = linprog(np.zeros(12), A_ub=np.array(A_ub), b_ub=np.zeros(len(A_ub)), A_eq=A_eq, b_eq=b_eq, bounds=bounds)
+        assert lp.status == 2, (faces, lp.message)  # infeasible
+
+
+def test_a_stalled_start_is_restarted_before_failed(monkeypatch, paper_sphere, soft):
+    """IPOPT stops every seeded start at its iteration limit: restarts from where they stopped still give the answer."""
+    import graspopt.multistart as ms
+
+    original, calls = ms.IpoptSolver.solve, {"n": 0}
+
+    def stalls_first(self, x0, p, lbx, ubx):
+        out = original(self, x0, p, lbx, ubx)
+        calls["n"] += 1
+        if calls["n"] > 4:
+            return out
+        # the first four starts stop early, somewhere on the way
+        early = original(self, 0.5 * (x0 + out.x), p, lbx, ubx)
+        return ms.IpoptOutcome(early.x, early.objective, "Maximum_Iterations_Exceeded", False, 200, out.solve_time)
+
+    monkeypatch.setattr(ms.IpoptSolver, "solve", stalls_first)
+    res = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft)
+    assert res.status == "success", res.message
+    assert res.outcomes[:4] == ["Maximum_Iterations_Exceeded"] * 4 and "Solve_Succeeded" in res.outcomes[4:]
+    assert res.best.objective == pytest.approx(69.4908, abs=1e-4)
+
+
+def test_seeds_on_patches_that_cannot_carry_the_load_are_followed_by_fresh_ones(synthesizer):
+    """DE's population settles on the top cap and the side, which cannot hold this load with mu' = 0.15.
+
+    Two contacts on the side, nearly opposite, can: friction on both carries the vertical load.
+    """
+    cyl = Cylinder(0.03127, 0.13994, 0.1188)
+    task = Task(force_N=[-3.178, 0.009, -0.111], moment_Nm=[0.0, -0.015, 0.0])
+    model = ContactModel("soft", mu=0.3, torsion_m=0.00908, safety=2.0, limit_surface="elliptic")
+    opts = Stage1Options(n_contacts=2, stability="equilibrium", min_contact_distance_m=0.005, seed=5)
+    res = synthesizer.synthesize(cyl, task, model, opts)
+    assert res.status == "success", res.message
+    c = res.best
+    assert np.all(np.abs(c.normals[:, 2]) < 1e-12)  # both on the side
+    w = task.external_wrench(cyl.mass_kg)
+    r = np.concatenate([c.forces_N.sum(0) + w[:3], (np.cross(c.points_m, c.forces_N) + c.moments_Nm).sum(0) + w[3:]])
+    assert np.linalg.norm(r) < 1e-8
+    _, _, obj = convex_forces(c.points_m, c.normals, model, w, cyl.characteristic_length)
+    assert c.objective == pytest.approx(obj, rel=1e-6)
 
 
 def test_frictionless_sphere_cannot_resist_a_pure_moment(synthesizer, paper_sphere):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
 import re
 
@@ -11,11 +12,26 @@ import pytest
 
 pytest.importorskip("meshcat")
 from graspopt import viz
+from graspopt.model.hand import example_robot_data_dir
+
+#: the bundled hand's fingertips: spheres of the link radius on the tip frames
+ROUND_TIPS = tuple({"frame": f"finger_{k}_tip", "radius": 0.003} for k in (1, 2))
 
 
 @pytest.fixture(scope="module")
-def solved(case_results):
-    return {name: (res, gripper) for name, (res, gripper, _) in case_results.items()}
+def solved():
+    """Both case studies with the bundled (round-tipped) hand: name -> (GraspResult, Gripper)."""
+    from graspopt import GraspSolver
+    from graspopt.model.cases import CASE_STUDIES, case_study
+    from graspopt.model.problem import GripperSpec
+
+    solver = GraspSolver()
+    out = {}
+    for name in CASE_STUDIES:
+        problem = dataclasses.replace(case_study(name), gripper=GripperSpec("two_finger", ROUND_TIPS))
+        res = solver.solve(problem)
+        out[name] = (res, solver.gripper(problem.gripper))
+    return out
 
 
 def _commands(page: str) -> list[dict]:
@@ -82,3 +98,78 @@ def test_page_renders_in_headless_chromium(solved, tmp_path, name):
     assert none < 0.01
     assert full > 0.05, f"only {full:.3f} of the pixels are coloured"
     assert full > 10 * none + 0.02
+
+
+def _panda_grasp():
+    """The Panda hand (cut out of panda.urdf, package:// meshes) holding a 50 mm cube between its pads,
+    checked by coal; the result built by hand from that posture."""
+    from graspopt.checks.posture import (
+        HAND_ENTRY_TOL_M,
+        TIP_ENTRY_TOL_M,
+        finger_distances,
+        hand_clearance,
+        touch_depths,
+    )
+    from graspopt.model.problem import Problem
+    from graspopt.results.grasp import GraspResult
+    from graspopt.results.posture import PostureResult
+    from graspopt.stage2.gripper import Gripper
+
+    problem = Problem.from_dict(
+        {"object": {"shape": "box", "size": [0.05, 0.05, 0.05], "weight": 3.0}, "gripper": {"preset": "panda_hand"}}
+    )
+    g = Gripper.from_spec(problem.gripper)
+    q = np.array([0.025 + 0.00002])  # the pads (0.02 mm inside the rubber boxes) 50 mm apart
+    pads = g.pin_tip_positions(np.eye(4), q)
+    R = np.diag([1.0, -1.0, -1.0])  # the hand above the cube, fingers down
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, -R @ pads.mean(axis=0)
+    np.testing.assert_allclose(np.abs(g.pin_tip_positions(T, q)[:, 1]), 0.025, atol=1e-9)
+    assert hand_clearance(g, problem.object, T, q) > -HAND_ENTRY_TOL_M
+    assert max(touch_depths(g, problem.object, T, q)) <= TIP_ENTRY_TOL_M
+    assert min(d for _, _, d in finger_distances(g, q)) > 0
+    post = PostureResult.from_transform(
+        T,
+        joint_names=tuple(g.joint_names),
+        q=q,
+        tau_Nm=np.zeros(1),
+        effort_Nm=g.effort,
+        assignment=[0, 1],
+        fingertip_error_m=0.0,
+        clearance_m=hand_clearance(g, problem.object, T, q),
+        manipulability=[1.0, 1.0],
+    )
+    return GraspResult("success", "", problem, postures=[post]), GraspResult("success", "", problem), g
+
+
+def _non_white(png) -> float:
+    import matplotlib.image
+
+    img = matplotlib.image.imread(png)[..., :3]
+    return float(np.mean(img.min(axis=2) < 0.9))
+
+
+@pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data is not installed")
+def test_a_preset_hand_is_drawn_with_its_meshes(tmp_path):
+    """The Panda hand's visual meshes (package://, the hand cut out of the arm) are in the page and on screen."""
+    with_hand, without, gripper = _panda_grasp()
+    cmds = _commands(viz.scene_html(with_hand, gripper))
+    meshes = [
+        c
+        for c in cmds
+        if c["type"] == "set_object" and c["path"].startswith("/meshcat/graspopt/postures/posture_0/visuals/")
+    ]
+    names = {m["path"].rsplit("/", 1)[-1] for m in meshes}
+    assert {"panda_hand_0", "panda_leftfinger_0", "panda_rightfinger_0"} <= names
+    # the meshes themselves travel in the page (Collada here), not a path to them
+    for m in meshes:
+        assert m["object"]["object"]["type"] == "_meshfile_object"
+        assert m["object"]["object"]["format"] == "dae" and len(m["object"]["object"]["data"]) > 10_000
+    if viz.find_chromium() is None:
+        pytest.skip("Chromium is not installed (Debian: apt-get install chromium); .ci/run installs it")
+    shots = {}
+    for label, res in (("hand", with_hand), ("cube", without)):
+        page = viz.write_html(res, tmp_path / f"{label}.html", gripper, title=label)
+        shots[label] = _non_white(viz.screenshot(page, tmp_path / f"{label}.png"))
+    # the same camera and cube; the hand covers a good share of the picture more
+    assert shots["hand"] > shots["cube"] + 0.03, shots

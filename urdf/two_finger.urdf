@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- two_finger: the paper's two-finger gripper, l1=0.03 m, l2=0.02 m, l3=0.015 m; made by graspopt.two_finger.two_finger_urdf -->
+<!-- two_finger: the paper's two-finger gripper, l1=0.03 m, l2=0.02 m, l3=0.015 m, round fingertips r=0.003 m; made by graspopt.two_finger.two_finger_urdf -->
 <robot name="two_finger">
   <material name="palm_grey"><color rgba="0.55 0.57 0.62 1"/></material>
   <material name="finger_blue"><color rgba="0.20 0.40 0.80 1"/></material>
@@ -37,15 +37,15 @@
   <link name="finger_1_distal">
     <inertial><origin xyz="0 0 0.0075" rpy="0 0 0"/><mass value="0.008"/><inertia ixx="1.68e-07" iyy="1.68e-07" izz="3.6e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.015"/></geometry><material name="finger_blue"/></visual>
+    <visual><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><sphere radius="0.003"/></geometry><material name="finger_blue"/></visual>
     <collision><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.015"/></geometry></collision>
+    <collision><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><sphere radius="0.003"/></geometry></collision>
   </link>
   <joint name="finger_1_tip_joint" type="fixed">
     <parent link="finger_1_distal"/><child link="finger_1_tip"/>
     <origin xyz="0 0 0.015" rpy="0 0 0"/>
   </joint>
-  <link name="finger_1_tip">
-    <visual><geometry><sphere radius="0.0024"/></geometry><material name="knuckle_dark"/></visual>
-  </link>
+  <link name="finger_1_tip"/>
   <joint name="finger_2_joint_1" type="revolute">
     <parent link="palm"/><child link="finger_2_base"/>
     <origin xyz="-0.03 0 0" rpy="0 0 3.1415926535897931"/><axis xyz="0 0 1"/>
@@ -74,13 +74,13 @@
   <link name="finger_2_distal">
     <inertial><origin xyz="0 0 0.0075" rpy="0 0 0"/><mass value="0.008"/><inertia ixx="1.68e-07" iyy="1.68e-07" izz="3.6e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.015"/></geometry><material name="finger_blue"/></visual>
+    <visual><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><sphere radius="0.003"/></geometry><material name="finger_blue"/></visual>
     <collision><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.015"/></geometry></collision>
+    <collision><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><sphere radius="0.003"/></geometry></collision>
   </link>
   <joint name="finger_2_tip_joint" type="fixed">
     <parent link="finger_2_distal"/><child link="finger_2_tip"/>
     <origin xyz="0 0 0.015" rpy="0 0 0"/>
   </joint>
-  <link name="finger_2_tip">
-    <visual><geometry><sphere radius="0.0024"/></geometry><material name="knuckle_dark"/></visual>
-  </link>
+  <link name="finger_2_tip"/>
 </robot>

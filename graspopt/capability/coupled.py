@@ -44,7 +44,7 @@ from ..stage1.nlp import contact_block
 from ..stage1.synthesizer import polish
 from ..stage2.gripper import Gripper
 from ..stage2.kinematics import zyx_pose
-from ..stage2.nlp import TRANSLATION_BOUND, reach_constraints
+from ..stage2.nlp import pad_offsets, pad_tips, posture_bounds, reach_constraints
 from ..stage2.posture import verify_posture
 from .fixed import CapabilitySolver, direction_wrench
 
@@ -62,24 +62,33 @@ _ZERO_N = 1e-6
 
 @dataclass(frozen=True)
 class _Layout:
-    """Where each part of the coupled problem's variables lies: ``[C, Z, Lam, xb, q, alpha]``."""
+    """Where each part of the coupled problem's variables lies: ``[C, Z, Lam, xb, q, pad, alpha]``."""
 
     n: int
     nz: int
     n_lam: int
     nq: int
+    n_pad: int = 0
 
     @property
     def contacts_end(self) -> int:
         return 3 * self.n + self.nz * self.n + self.n_lam
 
     def pack(
-        self, pts_hat: FloatArray, z: FloatArray, lam: FloatArray | None, xb: FloatArray, q: FloatArray, a: float
+        self,
+        pts_hat: FloatArray,
+        z: FloatArray,
+        lam: FloatArray | None,
+        xb: FloatArray,
+        q: FloatArray,
+        a: float,
+        pad: FloatArray | None = None,
     ) -> FloatArray:
         parts = [pts_hat.ravel(), z.ravel()]
         if self.n_lam:
             parts.append((lam if lam is not None else np.ones(self.n_lam)).ravel())
-        return np.concatenate([*parts, xb, q, [a]])
+        pad = np.zeros(self.n_pad) if pad is None else np.asarray(pad, float).ravel()
+        return np.concatenate([*parts, xb, q, pad, [a]])
 
     def base_and_q(self, x: FloatArray, G: float) -> tuple[FloatArray, FloatArray]:
         """``[x, y, z, yaw, pitch, roll]`` [m, rad] and the joint angles."""
@@ -96,10 +105,11 @@ class CoupledCapabilityProblem:
         n, nq = len(gripper.tip_ids), gripper.nq
         self.n, self.nq, self.model, self.gripper = n, nq, model, gripper
         b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian")
-        self.layout = _Layout(n, n_polar(model), b.Lam.numel(), nq)
+        n_pad = 2 * len(pad_tips(gripper))
+        self.layout = _Layout(n, n_polar(model), b.Lam.numel(), nq, n_pad)
         alpha = ca.SX.sym("alpha")
         w0, d = ca.SX.sym("w0", 6), ca.SX.sym("d", 6)  # both scaled as stage 1 scales its wrench
-        xb, q = ca.SX.sym("xb", 6), ca.SX.sym("q", nq)
+        xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", n_pad)
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
         tau_max = ca.SX.sym("tau_max", nq)
         G = gripper.size_m
@@ -107,17 +117,18 @@ class CoupledCapabilityProblem:
         base = ca.vertcat(G * xb[0:3], xb[3:6])
         contacts_m = L * ca.horzcat(*b.pts)  # where the forces act; a sphere tip's centre sits r out along n
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
-        tip_err, clear, manip = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance)
+        normals = ca.horzcat(*b.nrms)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad)
         W = ca.vertcat(
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
         )
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) / tau_max
-        g = ca.vertcat(g1, tip_err, clear, manip - floor, tau)
-        ns = clear.numel()
-        lbg = np.concatenate([b.lb, np.zeros(3 * n), np.zeros(ns), np.zeros(n), -np.ones(nq)])
-        ubg = np.concatenate([b.ub, np.zeros(3 * n), np.full(ns, np.inf), np.full(n, np.inf), np.ones(nq)])
-        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, alpha)
+        g_r, lb_r, ub_r = reach.constraints(floor)
+        g = ca.vertcat(g1, g_r, tau)
+        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq)])
+        ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad, alpha)
         p = ca.vertcat(
             w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc
         )
@@ -128,21 +139,16 @@ class CoupledCapabilityProblem:
         self._unpack = ca.Function(
             "capsyn_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)]
         )
+        Pc = ca.SX.sym("Pc", 3, n)
+        self._pad = ca.Function("capsyn_pad", [xb, q, Pc], [pad_offsets(gripper, base, q, Pc)])
         nc = self.layout.contacts_end
-        rot = [2 * math.pi, math.pi / 2, 2 * math.pi]
-        self.lbx = np.concatenate(
-            [
-                [-1.2] * (3 * n),
-                np.full(nc - 3 * n, -np.inf),
-                [-TRANSLATION_BOUND] * 3,
-                -np.array(rot),
-                gripper.lower,
-                [-ALPHA_BOUND],
-            ]
-        )
-        self.ubx = np.concatenate(
-            [[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), [TRANSLATION_BOUND] * 3, rot, gripper.upper, [ALPHA_BOUND]]
-        )
+        lo, hi = posture_bounds(gripper)
+        self.lbx = np.concatenate([[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), lo, [-ALPHA_BOUND]])
+        self.ubx = np.concatenate([[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), hi, [ALPHA_BOUND]])
+
+    def pad_start(self, xb: FloatArray, q: FloatArray, points_m: FloatArray) -> FloatArray:
+        """Where the contacts (N, 3) project on the pads at a posture (the pads' start)."""
+        return np.asarray(self._pad(xb, q, points_m.T)).ravel()
 
     def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Unit points (N, 3), unit forces (N, 3), unit torsions (N,)."""
@@ -286,7 +292,8 @@ class CapabilitySynthesizer:
         x_vars = model.to_contact_variables(cap.forces_N[order] / F_s, cap.torsions_Nm[order] / (F_s * L), cs.normals)
         z0 = to_polar(model, x_vars, cs.normals, model.mu_eff, model.torsion_eff_m / L)
         xb = np.concatenate([post.base_position_m / G, post.base_zyx_rad])
-        x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s)
+        pad0 = nlp.pad_start(xb, post.q, cs.points_m)
+        x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s, pad0)
         scale = np.array([F_s] * 3 + [F_s * L] * 3)
         mu_fc, gam_fc_m = closure_coefficients(model)
         s1 = problem.solve.stage1

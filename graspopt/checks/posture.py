@@ -2,21 +2,50 @@
 
 Nothing here uses the optimiser's CasADi functions or its collision spheres:
 the fingertips and torques come from Pinocchio's model of the URDF, the
-clearance from coal's exact distance between each of the URDF's collision
-geometries and the object (where coal has the object's shape: sphere,
-ellipsoid, box, cylinder), else from dense points on the geometry's surface.
-The links that carry a fingertip may touch the object within
-``tip_exclusion_m`` of it (the zone): what lies outside the zone counts. A
-geometry clear of the zone, and the slices of a cylinder through the tip that
-lie beyond it, get coal's exact distance; the rest is checked on points of its
-boundary, the zone's sphere included (the least distance of a link cut by the
-zone usually lies on that cut), 0.1 mm apart near a cylinder's zone.
+clearance from the URDF's own collision geometry as Pinocchio loaded it into
+coal (primitives, and meshes as coal BVH models, ``package://`` resolved and a
+hand cut at its root link included: the gripper's ``geometry``).
+
+**Rules.**
+
+* No part of the hand may enter the object by more than
+  :data:`HAND_ENTRY_TOL_M` (0.2 mm).
+* A grasping fingertip's own link (the body its frame is fixed to) may touch the
+  object near its contact and enter it by at most :data:`TIP_ENTRY_TOL_M`
+  (0.5 mm; coarse collision boxes around a round fingertip). "Near" is the
+  fingertip's **touch zone**: the ball about its reference point (a sphere tip's
+  centre, a pad's centre, the point) of radius its extent (the sphere's radius,
+  the pad's half diagonal, 0) plus :data:`TOUCH_ZONE_MARGIN_M` (5 mm). A
+  geometry of that link whose point nearest the object (deepest in it) lies in
+  the zone touches; the rest of it, outside the zone, answers to the first rule.
+* Fingers must not pass through each other: geometries of different fingers
+  (different branches below the hand's root) may overlap by at most
+  :data:`FINGER_ENTRY_TOL_M` (0.2 mm). Pairs that already overlap at the hand's
+  mid-range posture belong to its construction (the guides of a parallel jaw)
+  and are left out.
+
+**Distances.** Where coal has the object's shape (sphere, box, cylinder,
+ellipsoid): a primitive gets coal's signed distance (GJK, and EPA's penetration
+depth when they overlap: the least translation that separates them, never less
+than the depth of the part's deepest point), exact both ways (to
+:data:`COAL_TOL_M`), a link wholly inside the object or the object wholly inside
+a link included. A mesh gets coal's distance while it is
+apart from the object (exact); once coal finds them in contact its depth is the
+depth of one triangle, not of the link, so the depth is then the least signed
+distance of the object over the mesh's triangles (branch and bound on each
+triangle, to :data:`MESH_TOL_M`). A positive distance cannot tell whether the
+object lies wholly inside a mesh: the object's centre inside the mesh (its
+winding number) says so, and the depth is then the object's own depth at its
+centre. Where coal lacks the object's shape, points ``spacing_m`` apart on each
+primitive's surface, the mesh triangles as above, and the same inside tests.
 """
 
 from __future__ import annotations
 
 import functools
+import itertools
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -33,24 +62,49 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "COAL_TOL_M",
     "EFFORT_RTOL",
     "FINGERTIP_TOL_M",
+    "FINGER_ENTRY_TOL_M",
+    "HAND_ENTRY_TOL_M",
     "LIMIT_TOL",
+    "MESH_TOL_M",
+    "SPACING_M",
+    "TIP_ENTRY_TOL_M",
+    "TOUCH_ZONE_MARGIN_M",
+    "GeometryDistance",
     "PostureCheck",
     "check_posture",
+    "finger_distances",
     "geometry_clearances",
+    "geometry_distances",
     "hand_clearance",
     "object_geometry",
+    "touch_depths",
 ]
 
 #: verification tolerances: fingertip distance [m], joint limits [rad], torques relative to their limit
 FINGERTIP_TOL_M = 1e-6
 LIMIT_TOL = 1e-9
 EFFORT_RTOL = 1e-6
+#: how far any part of the hand may enter the object [m]
+HAND_ENTRY_TOL_M = 2e-4
+#: how far a grasping fingertip's own link may enter the object in its touch zone [m]
+TIP_ENTRY_TOL_M = 5e-4
+#: how far geometries of different fingers may overlap [m]
+FINGER_ENTRY_TOL_M = 2e-4
+#: the touch zone's radius beyond the fingertip's own extent [m]
+TOUCH_ZONE_MARGIN_M = 0.005
+#: coal's GJK and EPA tolerance [m]
+COAL_TOL_M = 1e-9
+#: accuracy of the least signed distance over a mesh's triangles [m]
+MESH_TOL_M = 1e-6
+#: spacing of the points on primitives where coal cannot answer (no coal object; outside a touch zone) [m]
+SPACING_M = 2e-4
+#: the branch and bound stops splitting once this many triangles remain
+_BB_LIVE_MAX = 5000
 #: largest gap between a sampled circle and its polygon of points [m]
 SAGITTA_M = 1e-5
-#: how much finer than ``spacing_m`` the points near a fingertip's zone are
-BAND_REFINE = 15
 
 
 def object_geometry(shape: Shape) -> Any | None:
@@ -66,6 +120,7 @@ def object_geometry(shape: Shape) -> Any | None:
     return None
 
 
+# -- points on primitives --------------------------------------------------------------------------------
 def _ring(r: float, spacing: float) -> FloatArray:
     """Angles of points on a circle of radius ``r``: ``spacing`` apart at most, sagitta below :data:`SAGITTA_M`."""
     by_sag = math.pi / math.acos(max(-1.0, 1.0 - SAGITTA_M / r)) if r > SAGITTA_M else 12
@@ -73,13 +128,16 @@ def _ring(r: float, spacing: float) -> FloatArray:
     return np.asarray(np.linspace(0, 2 * math.pi, n, endpoint=False))
 
 
+@functools.lru_cache(maxsize=64)
 def _sphere_points(r: float, spacing: float) -> FloatArray:
-    """Fibonacci points on a sphere of radius ``r`` about the origin, about ``spacing`` apart."""
+    """Fibonacci points on a sphere of radius ``r`` about the origin, about ``spacing`` apart (read-only)."""
     n = max(20, int(4 * math.pi * r * r / spacing**2))
     i = np.arange(n) + 0.5
     phi, z = math.pi * (1 + 5**0.5) * i, 1 - 2 * i / n
     s = np.sqrt(1 - z * z)
-    return np.asarray(r * np.stack([s * np.cos(phi), s * np.sin(phi), z], 1))
+    out = np.asarray(r * np.stack([s * np.cos(phi), s * np.sin(phi), z], 1))
+    out.setflags(write=False)
+    return out
 
 
 def _disc(r: float, z: float, spacing: float) -> FloatArray:
@@ -105,8 +163,8 @@ def _surface_points(g: Any, spacing: float) -> FloatArray:
         if isinstance(g, coal.Cylinder):
             return np.concatenate([side, _disc(r, -hl, spacing), _disc(r, hl, spacing)])
         ball = _sphere_points(r, spacing)
-        caps = [ball[ball[:, 2] >= 0] + [0.0, 0.0, hl], ball[ball[:, 2] <= 0] - [0.0, 0.0, hl]]
-        return np.concatenate([side, *caps])
+        up = np.array([0.0, 0.0, hl])
+        return np.concatenate([side, ball[ball[:, 2] >= 0] + up, ball[ball[:, 2] <= 0] - up])
     if isinstance(g, coal.Box):
         half = np.asarray(g.halfSide, float)
         pts = []
@@ -124,7 +182,7 @@ def _surface_points(g: Any, spacing: float) -> FloatArray:
 
 
 def _inside(g: Any, pts: FloatArray) -> NDArray[np.bool_]:
-    """Which points (in the primitive's frame) lie in a coal primitive; none for other shapes."""
+    """Which points (in the geometry's frame) lie in a coal primitive or a mesh (winding number)."""
     if isinstance(g, coal.Sphere):
         return np.asarray(np.linalg.norm(pts, axis=1) <= g.radius)
     if isinstance(g, coal.Box):
@@ -134,124 +192,348 @@ def _inside(g: Any, pts: FloatArray) -> NDArray[np.bool_]:
     if isinstance(g, coal.Capsule):
         axial = np.clip(pts[:, 2], -g.halfLength, g.halfLength)
         return np.asarray(np.linalg.norm(pts - np.outer(axial, [0.0, 0.0, 1.0]), axis=1) <= g.radius)
+    if _is_mesh(g):
+        return np.asarray(_winding_numbers(_triangles(g), pts) > 0.5)
     return np.zeros(len(pts), bool)
 
 
-@functools.lru_cache(maxsize=64)
-def _cylinder_outside_zone(
-    r: float, hl: float, zt: float, excl: float, fine: float
-) -> tuple[list[tuple[Any, float]], FloatArray]:
-    """A cylinder (radius ``r``, half length ``hl``) with the fingertip on its axis at ``z = zt``, less the zone.
+# -- meshes ----------------------------------------------------------------------------------------------
+def _is_mesh(g: Any) -> bool:
+    return hasattr(g, "tri_indices")
 
-    The slices of the cylinder farther than ``excl`` from the tip along its axis are
-    coal cylinders (``(geometry, z of its centre)``); of the slab in between, the
-    part outside the zone is given by points ``fine`` apart on its boundary: the
-    side, the end discs, and the zone's sphere inside the cylinder.
-    """
-    pieces = [
-        (coal.Cylinder(r, b - a), (a + b) / 2)
-        for a, b in ((-hl, min(hl, zt - excl)), (max(-hl, zt + excl), hl))
-        if b - a > 1e-12
-    ]
-    inner = math.sqrt(max(excl**2 - r**2, 0.0))  # axial offset from the tip where the side leaves the zone
-    rows = [
-        np.linspace(max(-hl, lo), min(hl, hi), max(2, math.ceil((hi - lo) / fine) + 1))
-        for lo, hi in ((zt - excl, zt - inner), (zt + inner, zt + excl))
-        if min(hl, hi) >= max(-hl, lo)
-    ]
-    phi_max = math.asin(min(1.0, r / excl))
-    phis = np.linspace(0.0, phi_max, max(2, math.ceil(excl * phi_max / fine) + 1))
-    cut = [
-        np.column_stack(
-            [
-                np.outer(excl * np.sin(phis), np.cos(_ring(r, fine))).ravel(),
-                np.outer(excl * np.sin(phis), np.sin(_ring(r, fine))).ravel(),
-                np.repeat(zt + sign * excl * np.cos(phis), len(_ring(r, fine))),
-            ]
+
+_TRIANGLES: dict[int, tuple[Any, FloatArray]] = {}
+
+
+def _triangles(g: Any) -> FloatArray:
+    """(T, 3, 3) the triangles of a coal mesh in its frame (cached per mesh object)."""
+    key = int(g.id())  # the C++ object's address: Python wrappers of one mesh differ
+    hit = _TRIANGLES.get(key)
+    if hit is not None and hit[0].num_tris == g.num_tris and hit[0].num_vertices == g.num_vertices:
+        return hit[1]
+    V = np.asarray(g.vertices(), float).reshape(-1, 3)
+    F = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))], dtype=np.int64)
+    tri = V[F.reshape(-1, 3)]
+    tri.setflags(write=False)
+    if len(_TRIANGLES) > 256:
+        _TRIANGLES.clear()
+    _TRIANGLES[key] = (g, tri)  # the wrapper keeps the mesh alive, so its address stays its own
+    return tri
+
+
+def _winding_numbers(tri: FloatArray, pts: FloatArray) -> FloatArray:
+    """Generalised winding numbers of points about a triangle soup (1 inside a closed mesh, 0 outside)."""
+    out = np.zeros(len(pts))
+    chunk = max(1, 2_000_000 // max(len(tri), 1))
+    for s in range(0, len(pts), chunk):
+        P = pts[s : s + chunk, None, :]
+        a, b, c = tri[None, :, 0] - P, tri[None, :, 1] - P, tri[None, :, 2] - P
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        det = np.einsum("ijk,ijk->ij", a, np.cross(b, c))
+        den = (
+            la * lb * lc
+            + np.einsum("ijk,ijk->ij", a, b) * lc
+            + np.einsum("ijk,ijk->ij", b, c) * la
+            + np.einsum("ijk,ijk->ij", c, a) * lb
         )
-        for sign in (-1.0, 1.0)
-    ]
-    pts = np.concatenate([*(_side(r, z, fine) for z in rows), _disc(r, -hl, fine), _disc(r, hl, fine), *cut])
-    pts = pts[(np.abs(pts[:, 2]) <= hl * (1 + 1e-12)) & (np.abs(pts[:, 2] - zt) < excl)]
-    pts = pts[np.linalg.norm(pts - [0.0, 0.0, zt], axis=1) >= excl * (1 - 1e-9)]
-    pts.setflags(write=False)  # cached
-    return pieces, pts
+        out[s : s + chunk] = 2.0 * np.arctan2(det, den).sum(axis=1) / (4 * math.pi)
+    return out
 
 
-def _coal_distance(a: Any, Ma: pin.SE3, b: Any, Mb: pin.SE3 | None = None) -> float:
-    req, res = coal.DistanceRequest(), coal.DistanceResult()
+def _split(tri: FloatArray) -> FloatArray:
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+    return np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+
+
+def _least_over_triangles(shape: Shape, tri: FloatArray, tol: float = MESH_TOL_M) -> tuple[float, FloatArray]:
+    """The least signed distance of the object over world triangles (T, 3, 3), and where: branch and bound.
+
+    The signed distance is 1-Lipschitz, so over a triangle it is at least its
+    value at the centroid less the centroid's largest distance to a vertex;
+    triangles that cannot beat the best value found are dropped, the others
+    split in four, until that bound is within ``tol`` of the best, or more than
+    ``_BB_LIVE_MAX`` triangles share a nearly equal least value (a face lying flat
+    on a face of a box: the value is then that shared one, within the survivors' size).
+    """
+    if not len(tri):
+        return math.inf, np.zeros(3)
+    vals = shape.signed_distance(tri.reshape(-1, 3))
+    k = int(np.argmin(vals))
+    best, where = float(vals[k]), tri.reshape(-1, 3)[k]
+    live = tri
+    for _ in range(60):
+        cen = live.mean(axis=1)
+        fc = shape.signed_distance(cen)
+        k = int(np.argmin(fc))
+        if fc[k] < best:
+            best, where = float(fc[k]), cen[k]
+        reach = np.linalg.norm(live - cen[:, None, :], axis=2).max(axis=1)
+        keep = fc - reach < best - tol
+        if not keep.any() or keep.sum() > _BB_LIVE_MAX:  # done; or a flat minimum shared by a wide area
+            break
+        live = _split(live[keep])
+    return best, np.asarray(where)
+
+
+# -- distances to the object -----------------------------------------------------------------------------
+def _request() -> Any:
+    """The coal distance request: signed, GJK and EPA to :data:`COAL_TOL_M` (their defaults stop at 1e-6)."""
+    req = coal.DistanceRequest()
     req.enable_signed_distance = True
+    req.gjk_tolerance, req.epa_tolerance = COAL_TOL_M, COAL_TOL_M
+    req.gjk_max_iterations, req.epa_max_iterations = 256, 256
+    return req
+
+
+def _coal_distance(a: Any, Ma: pin.SE3, b: Any, Mb: pin.SE3 | None = None) -> tuple[float, FloatArray]:
+    """The signed distance (coal) of two shapes and the point of ``a`` nearest ``b`` (deepest in it), world."""
+    req, res = _request(), coal.DistanceResult()
     Mb = pin.SE3.Identity() if Mb is None else Mb
     Ta, Tb = coal.Transform3s(Ma.rotation, Ma.translation), coal.Transform3s(Mb.rotation, Mb.translation)
-    return float(coal.distance(a, Ta, b, Tb, req, res))
+    d = float(coal.distance(a, Ta, b, Tb, req, res))
+    return d, np.asarray(res.getNearestPoint1(), float).copy()
 
 
-def _points_distance(shape: Shape, M: pin.SE3, local: FloatArray) -> float:
-    if not len(local):
-        return math.inf
-    return float(shape.signed_distance(local @ M.rotation.T + M.translation).min())
+@dataclass(frozen=True)
+class GeometryDistance:
+    """How far one collision geometry of the hand is from the object.
 
-
-def _tip_link_distance(g: Any, M: pin.SE3, tip: FloatArray, excl: float, shape: Shape, spacing: float) -> float:
-    """Distance from the object to the part of a fingertip link's geometry outside the zone about its tip.
-
-    ``M`` places the geometry in the world, ``tip`` is the fingertip in the geometry's frame.
-    Exact (coal) for a geometry clear of the zone and for the slices of a cylinder
-    through the tip beyond it; the rest by points on its boundary, the zone's
-    sphere included (``spacing / BAND_REFINE`` apart near a cylinder's zone, else
-    ``spacing`` apart).
+    Attributes:
+        name: the geometry's name in Pinocchio's model.
+        joint: the joint it moves with.
+        distance_m: signed distance (negative: it entered the object by that much) [m].
+        point_m: its point nearest the object, or deepest in it, in the world [m].
+        inside: the object lies wholly inside it.
     """
+
+    name: str
+    joint: int
+    distance_m: float
+    point_m: FloatArray
+    inside: bool = False
+
+
+def _object_inside(g: Any, M: pin.SE3) -> bool:
+    """Whether the object's centre (the world origin) lies inside a geometry placed at ``M``."""
+    return bool(_inside(g, np.asarray(M.actInv(np.zeros(3)), float)[None, :])[0])
+
+
+def _distance(g: Any, M: pin.SE3, shape: Shape, spacing: float) -> GeometryDistance:
     target = object_geometry(shape)
-    if target is not None and _coal_distance(g, pin.SE3.Identity(), coal.Sphere(excl), pin.SE3(np.eye(3), tip)) >= 0:
-        return _coal_distance(g, M, target)
-    if target is not None and isinstance(g, coal.Cylinder) and math.hypot(tip[0], tip[1]) < 1e-9:
-        pieces, pts = _cylinder_outside_zone(
-            float(g.radius), float(g.halfLength), float(tip[2]), excl, spacing / BAND_REFINE
-        )
-        d = [_coal_distance(p, M * pin.SE3(np.eye(3), np.array([0.0, 0.0, z])), target) for p, z in pieces]
-        return min([*d, _points_distance(shape, M, pts)])
-    surf = _surface_points(g, spacing)
-    cut = _sphere_points(excl, spacing) + tip
-    pts = np.concatenate([surf[np.linalg.norm(surf - tip, axis=1) >= excl], cut[_inside(g, cut)]])
-    return _points_distance(shape, M, pts)
+    if target is not None and not _is_mesh(g):
+        d, p = _coal_distance(g, M, target)
+        return GeometryDistance("", 0, d, p)
+    d, p = _coal_distance(g, M, target) if target is not None else (-math.inf, np.zeros(3))
+    if d <= 0.0:  # in contact (or no coal object): the least distance over the triangles or surface points
+        if _is_mesh(g):
+            d, p = _least_over_triangles(shape, _triangles(g) @ M.rotation.T + M.translation)
+        else:
+            pts = _surface_points(g, spacing) @ M.rotation.T + M.translation
+            sd = shape.signed_distance(pts)
+            d, p = float(sd.min()), pts[int(np.argmin(sd))]
+    if _object_inside(g, M):
+        centre = float(shape.signed_distance(np.zeros((1, 3)))[0])
+        return GeometryDistance("", 0, min(d, centre), M.translation.copy(), inside=True)
+    return GeometryDistance("", 0, d, p)
 
 
-def geometry_clearances(
-    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = 0.0015
-) -> dict[str, float]:
-    """Signed distance [m] from the object to each collision geometry of the hand, by name.
-
-    A geometry on a fingertip's link counts only outside ``gripper.tip_exclusion_m``
-    of that fingertip. Exact (coal) where coal has the object's shape, except near a
-    fingertip's zone (see :func:`_tip_link_distance`); elsewhere points ``spacing_m``
-    apart on the geometry's surface.
-    """
+def geometry_distances(
+    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
+) -> list[GeometryDistance]:
+    """The signed distance of every collision geometry of the hand from the object (see the module docstring)."""
     gripper.pin_forward(q)
     gdata = pin.GeometryData(gripper.geometry)
     pin.updateGeometryPlacements(gripper.model, gripper.data, gripper.geometry, gdata)
     world = pin.SE3(base_T[:3, :3], base_T[:3, 3])
-    tips = {gripper.model.frames[f].parentJoint: gripper.data.oMf[f].translation for f in gripper.tip_ids}
-    target = object_geometry(shape)
-    out: dict[str, float] = {}
+    out = []
     for k, obj in enumerate(gripper.geometry.geometryObjects):
-        M = world * gdata.oMg[k]
-        if obj.parentJoint in tips:
-            tip = gdata.oMg[k].actInv(tips[obj.parentJoint])
-            out[obj.name] = _tip_link_distance(obj.geometry, M, tip, gripper.tip_exclusion_m, shape, spacing_m)
-        elif target is not None:
-            out[obj.name] = _coal_distance(obj.geometry, M, target)
-        else:
-            out[obj.name] = _points_distance(shape, M, _surface_points(obj.geometry, spacing_m))
+        gd = _distance(obj.geometry, world * gdata.oMg[k], shape, spacing_m)
+        out.append(GeometryDistance(obj.name, int(obj.parentJoint), gd.distance_m, gd.point_m, gd.inside))
     return out
 
 
+def geometry_clearances(
+    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
+) -> dict[str, float]:
+    """Signed distance [m] from the object to each collision geometry of the hand, by name (no zone left out)."""
+    return {g.name: g.distance_m for g in geometry_distances(gripper, shape, base_T, q, spacing_m)}
+
+
+# -- touch zones -----------------------------------------------------------------------------------------
+def _zones(gripper: Gripper, base_T: FloatArray, q: FloatArray) -> list[tuple[int, FloatArray, float]]:
+    """Per fingertip: (its link's joint, its reference point in the world, the touch zone's radius)."""
+    centres = gripper.pin_tip_positions(base_T, q)
+    sizes = np.asarray(gripper.tip_sizes, float).reshape(-1, 2)
+    extents = np.maximum(np.asarray(gripper.tip_radii, float), 0.5 * np.hypot(sizes[:, 0], sizes[:, 1]))
+    return [
+        (int(gripper.model.frames[f].parentJoint), centres[i], float(extents[i]) + TOUCH_ZONE_MARGIN_M)
+        for i, f in enumerate(gripper.tip_ids)
+    ]
+
+
+def _outside_zone(g: Any, M: pin.SE3, centre: FloatArray, radius: float, shape: Shape, spacing: float) -> float:
+    """The least signed distance of the object over the part of a geometry outside a ball (world ``centre``).
+
+    On that part's boundary: the geometry's surface outside the ball and the
+    ball's sphere inside the geometry (points ``spacing`` apart; a mesh's
+    triangles not wholly inside the ball).
+    """
+    g.computeLocalAABB()
+    if np.linalg.norm(M.act(np.asarray(g.aabb_center)) - centre) + float(g.aabb_radius) <= radius:
+        return math.inf  # wholly inside the zone
+    if _is_mesh(g):
+        tri = _triangles(g) @ M.rotation.T + M.translation
+        far = np.linalg.norm(tri - centre, axis=2).max(axis=1) > radius
+        return _least_over_triangles(shape, tri[far])[0]
+    local = np.asarray(M.actInv(centre), float)
+    surf = _surface_points(g, spacing)
+    cut = _sphere_points(radius, spacing) + local
+    pts = np.concatenate([surf[np.linalg.norm(surf - local, axis=1) >= radius], cut[_inside(g, cut)]])
+    if not len(pts):
+        return math.inf
+    return float(shape.signed_distance(pts @ M.rotation.T + M.translation).min())
+
+
+@dataclass(frozen=True)
+class _Clearance:
+    hand_m: float
+    touch_m: list[float]
+    worst: str
+
+
+def _clearance(
+    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
+) -> _Clearance:
+    """The hand's clearance, each fingertip's touch depth and the geometry nearest the object."""
+    dists = geometry_distances(gripper, shape, base_T, q, spacing_m)
+    zones = _zones(gripper, base_T, q)
+    touch = [0.0] * len(zones)
+    hand, worst = math.inf, ""
+    gdata = None
+    for k, gd in enumerate(dists):
+        # the fingertip's own link, nearest the object in its touch zone: it touches there, the rest counts
+        zone = next(
+            (
+                (i, c, r)
+                for i, (j, c, r) in enumerate(zones)
+                if j == gd.joint and not gd.inside and np.linalg.norm(gd.point_m - c) <= r
+            ),
+            None,
+        )
+        d = gd.distance_m
+        if zone is not None:
+            i, c, r = zone
+            touch[i] = max(touch[i], -d)
+            if gdata is None:
+                gdata = _placements(gripper, q)
+            M = pin.SE3(base_T[:3, :3], base_T[:3, 3]) * gdata.oMg[k]
+            d = _outside_zone(gripper.geometry.geometryObjects[k].geometry, M, c, r, shape, spacing_m)
+        if d < hand:
+            hand, worst = d, gd.name
+    return _Clearance(hand, touch, worst)
+
+
 def hand_clearance(
-    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = 0.0015
+    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
 ) -> float:
-    """Smallest signed distance [m] from the object to the hand's parts that must not touch it."""
-    return min(geometry_clearances(gripper, shape, base_T, q, spacing_m).values(), default=math.inf)
+    """Smallest signed distance [m] from the object to the parts that must not touch it.
+
+    Every geometry counts, except that a grasping fingertip's own link, where
+    its deepest point lies in the fingertip's touch zone, counts only outside
+    the zone (module docstring).
+    """
+    return _clearance(gripper, shape, base_T, q, spacing_m).hand_m
 
 
+def touch_depths(
+    gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
+) -> list[float]:
+    """Per fingertip, how far its own link enters the object in its touch zone [m] (0: not at all)."""
+    return _clearance(gripper, shape, base_T, q, spacing_m).touch_m
+
+
+# -- fingers against each other -----------------------------------------------------------------------------
+def _branch(model: Any, joint: int) -> int:
+    support = list(model.supports[joint])
+    return int(support[1]) if len(support) > 1 else 0
+
+
+def _placements(gripper: Gripper, q: FloatArray) -> Any:
+    gripper.pin_forward(q)
+    gdata = pin.GeometryData(gripper.geometry)
+    pin.updateGeometryPlacements(gripper.model, gripper.data, gripper.geometry, gdata)
+    return gdata
+
+
+def _point_depth(p: FloatArray, h: Any, N: pin.SE3) -> float:
+    """How deep a world point lies inside a hand geometry placed at ``N`` (<= 0: outside)."""
+    req, res = _request(), coal.DistanceResult()
+    Th = coal.Transform3s(N.rotation, N.translation)
+    d = float(coal.distance(h, Th, _POINT, coal.Transform3s(np.eye(3), p), req, res))
+    if not _is_mesh(h):
+        return -d
+    tri = _triangles(h)[res.b1]  # the nearest triangle: its outward normal gives the side
+    n = N.rotation @ np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    return d if float(np.dot(p - np.asarray(res.getNearestPoint1()), n)) < 0.0 else -d
+
+
+def _pair_distance(a: Any, Ma: pin.SE3, b: Any, Mb: pin.SE3) -> float:
+    """Signed distance of two hand geometries (coal).
+
+    Two primitives: coal's signed distance. With a mesh, coal's distance while
+    apart; in contact, the depth of the surface points (a mesh's vertices) of
+    each inside the other, among the :data:`_OVERLAP_POINTS` nearest the contact.
+    """
+    d, where = _coal_distance(a, Ma, b, Mb)
+    if d > 0.0 or not (_is_mesh(a) or _is_mesh(b)):
+        return d
+    depth = -d
+    for g, M, h, N in ((a, Ma, b, Mb), (b, Mb, a, Ma)):
+        pts = _surface_points(g, 0.001) @ M.rotation.T + M.translation
+        near = np.argsort(np.linalg.norm(pts - where, axis=1))[:_OVERLAP_POINTS]
+        depth = max([depth, *(_point_depth(p, h, N) for p in pts[near])])
+    return -depth
+
+
+_POINT = coal.Sphere(1e-12)
+#: surface points of each geometry tested for the depth of an overlap involving a mesh
+_OVERLAP_POINTS = 300
+_PAIRS: weakref.WeakKeyDictionary[Any, list[tuple[int, int]]] = weakref.WeakKeyDictionary()
+
+
+def _finger_pairs(gripper: Gripper) -> list[tuple[int, int]]:
+    """Geometry index pairs of different fingers, less those that overlap at the mid-range posture (cached)."""
+    if gripper in _PAIRS:
+        return _PAIRS[gripper]
+    objs = gripper.geometry.geometryObjects
+    branch = [_branch(gripper.model, int(o.parentJoint)) for o in objs]
+    pairs = [(a, b) for a, b in itertools.combinations(range(len(objs)), 2) if 0 != branch[a] != branch[b] != 0]
+    gdata = _placements(gripper, (np.asarray(gripper.lower) + np.asarray(gripper.upper)) / 2)
+    keep = [
+        (a, b)
+        for a, b in pairs
+        if _pair_distance(objs[a].geometry, gdata.oMg[a], objs[b].geometry, gdata.oMg[b]) >= -FINGER_ENTRY_TOL_M
+    ]
+    _PAIRS[gripper] = keep
+    return keep
+
+
+def finger_distances(gripper: Gripper, q: FloatArray) -> list[tuple[str, str, float]]:
+    """``(geometry, geometry, signed distance [m])`` of every checked pair of geometries of different fingers.
+
+    Pairs already overlapping at the mid-range posture are left out (module docstring).
+    """
+    objs = gripper.geometry.geometryObjects
+    pairs = _finger_pairs(gripper)
+    gdata = _placements(gripper, q)
+    return [
+        (objs[a].name, objs[b].name, _pair_distance(objs[a].geometry, gdata.oMg[a], objs[b].geometry, gdata.oMg[b]))
+        for a, b in pairs
+    ]
+
+
+# -- the verdict -------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PostureCheck:
     """What :func:`check_posture` found.
@@ -261,9 +543,12 @@ class PostureCheck:
         tips_m: (N, 3) fingertip positions by Pinocchio.
         fingertip_error_m: largest fingertip-to-contact distance.
         tau_Nm: joint torques ``sum_i J_i^T w_i`` by Pinocchio.
-        clearance_m: smallest signed distance of the non-touching parts from the object.
+        clearance_m: smallest signed distance of the parts that must not touch the object
+            (:func:`hand_clearance`).
         manipulability: per finger.
         problems: what failed, in words.
+        touch_m: per fingertip, how far its own link enters the object in its touch zone.
+        finger_clearance_m: smallest signed distance between geometries of different fingers.
     """
 
     ok: bool
@@ -273,6 +558,23 @@ class PostureCheck:
     clearance_m: float
     manipulability: list[float]
     problems: list[str] = field(default_factory=list)
+    touch_m: list[float] = field(default_factory=list)
+    finger_clearance_m: float = math.inf
+
+
+def _geometry_problems(gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray) -> tuple[Any, ...]:
+    clr = _clearance(gripper, shape, base_T, q)
+    problems = []
+    if clr.hand_m < -HAND_ENTRY_TOL_M:
+        problems.append(f"gripper {-clr.hand_m:.3g} m inside the object ({clr.worst})")
+    for i, depth in enumerate(clr.touch_m):
+        if depth > TIP_ENTRY_TOL_M:
+            problems.append(f"fingertip {gripper.fingertip_names[i]}'s link {depth:.3g} m inside the object")
+    fingers = finger_distances(gripper, q)
+    worst = min(fingers, key=lambda f: f[2], default=("", "", math.inf))
+    if worst[2] < -FINGER_ENTRY_TOL_M:
+        problems.append(f"fingers pass through each other: {worst[0]} and {worst[1]} overlap by {-worst[2]:.3g} m")
+    return clr, worst[2], problems
 
 
 def check_posture(
@@ -294,7 +596,7 @@ def check_posture(
         shape: the object.
         base_T: 4x4 ``world_T_base``.
         q: joint angles.
-        targets_m: (N, 3) the contact of each fingertip, in fingertip order.
+        targets_m: (N, 3) where each fingertip's reference point must be, in fingertip order.
         wrenches: (N, 6) each fingertip's wrench on the object ``[f; m]``.
         manipulability_floor: the floor each finger must reach.
         effort_Nm: joint torque limits to respect, or None to report only.
@@ -303,18 +605,19 @@ def check_posture(
     tips = gripper.pin_tip_positions(base_T, q)
     err = float(np.linalg.norm(tips - targets_m, axis=1).max())
     tau = gripper.pin_torques(base_T, q, wrenches, points_m)
-    clearance = hand_clearance(gripper, shape, base_T, q)
+    clr, finger_clearance, geometry = _geometry_problems(gripper, shape, base_T, q)
     manip = gripper.pin_manipulability(base_T, q)
     problems = []
     if err > FINGERTIP_TOL_M:
         problems.append(f"fingertip {err:.3g} m from its contact")
     if np.any(q < gripper.lower - LIMIT_TOL) or np.any(q > gripper.upper + LIMIT_TOL):
         problems.append("joint limit exceeded")
-    if clearance < 0.0:
-        problems.append(f"gripper {-clearance:.3g} m inside the object")
+    problems += geometry
     if min(manip) < manipulability_floor - 1e-7:
         problems.append(f"manipulability {min(manip):.3g} below the floor")
     if effort_Nm is not None:
         over = np.flatnonzero(np.abs(tau) > effort_Nm * (1 + EFFORT_RTOL))
         problems += [f"joint {gripper.joint_names[j]} needs {abs(tau[j]):.4g} N m > {effort_Nm[j]:.4g}" for j in over]
-    return PostureCheck(not problems, tips, err, tau, clearance, manip, problems)
+    return PostureCheck(
+        not problems, tips, err, tau, clr.hand_m, manip, problems, list(clr.touch_m), float(finger_clearance)
+    )

@@ -50,6 +50,8 @@ FORCE_CLOSURE_SAFETY = 1.005
 #: tolerance of the numpy verification of the internal force, relative to its largest component: far
 #: below the margin (0.5 % of mu), so a verified force lies strictly inside the true cones
 _VERIFY_TOL = 1e-7
+#: the solver proposes its internal force inside cones this much (relative) smaller than the ones verified
+_PROPOSE_MARGIN = 1e-4
 
 
 def grasp_matrix(points_m: FloatArray, normals: FloatArray, model: ContactModel, length_m: float = 1.0) -> FloatArray:
@@ -191,7 +193,9 @@ def force_closure(
     # physical contact variables (torsions in [N m]) with the moment rows over L
     G = np.concatenate(list(model.wrench_basis(points_m, normals)), axis=1)
     G[3:] /= length_m
-    sol = solve_conic(_closure_program(G, normals, margin))
+    # proposed a little deeper inside than verified: round-off of the solver (~1e-7 where the
+    # cones are tight at its optimum) must not make a closed grasp read open
+    sol = solve_conic(_closure_program(G, normals, replace(model, safety=safety * (1.0 + _PROPOSE_MARGIN))))
     lam = _verified_internal(sol.x, G, normals, margin) if sol.status in ("Solved", "AlmostSolved") else None
     if lam is not None:
         return ForceClosure(True, rank, sigma_min, "", lam)

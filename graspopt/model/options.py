@@ -131,7 +131,7 @@ class PostureOptions:
     effort_fraction: float = 1.0
     seed: int = 0
     de: DESettings = field(default_factory=lambda: DESettings(popsize=6, maxiter=10))
-    agree: int = 1
+    agree: int = 2
 
     def __post_init__(self) -> None:
         choice("solve.posture_objective", self.objective, POSTURE_OBJECTIVES)

@@ -142,6 +142,10 @@ def _dex3(side: str) -> HandPreset:
 
 
 #: every preset, by name
+#: the paper's hand ends its distal links in spheres of the link radius (3 mm) centred on the tip frames
+#: (graspopt.stage2.two_finger.two_finger_urdf, tip="round")
+TWO_FINGER_TIPS = tuple(FingertipSpec(kind="sphere", frame=f, radius_m=0.003) for f in ("finger_1_tip", "finger_2_tip"))
+
 PRESETS: dict[str, HandPreset] = {
     p.name: p
     for p in (
@@ -171,10 +175,10 @@ PRESETS: dict[str, HandPreset] = {
         ),
         HandPreset(
             "two_finger",
-            "the paper's two-finger hand (bundled), 6 joints, fingertip frames on the distal links' ends",
+            "the paper's two-finger hand (bundled), 6 joints, 3 mm sphere tips on the distal links' ends",
             "two_finger",
             None,
-            (FingertipSpec(frame="finger_1_tip"), FingertipSpec(frame="finger_2_tip")),
+            TWO_FINGER_TIPS,
         ),
     )
 }

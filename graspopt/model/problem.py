@@ -21,7 +21,7 @@ from ..objects.shapes import SIZE_FIELDS, Shape, make_shape
 from .contact import ContactModel
 from .hand import FingertipSpec, as_fingertip
 from .options import SOLVE_KEYS, SolveOptions
-from .presets import preset
+from .presets import TWO_FINGER_TIPS, preset
 from .task import Task
 from .validate import check_keys, integer, number, positive
 
@@ -33,7 +33,7 @@ else:  # pragma: no cover
 __all__ = ["BUNDLED_GRIPPERS", "GripperSpec", "Problem", "load_problem"]
 
 #: grippers shipped with graspopt, by name, with their default fingertip frames
-BUNDLED_GRIPPERS: dict[str, tuple[str, ...]] = {"two_finger": ("finger_1_tip", "finger_2_tip")}
+BUNDLED_GRIPPERS: dict[str, tuple[FingertipSpec, ...]] = {"two_finger": TWO_FINGER_TIPS}
 
 _SECTIONS = ("object", "task", "contact", "gripper", "solve")
 _TASK_KEYS = ("force", "moment", "gravity", "maximize_force")
@@ -92,7 +92,7 @@ class GripperSpec:
     """
 
     urdf: str = "two_finger"
-    fingertips: tuple[FingertipSpec, ...] = tuple(FingertipSpec(frame=f) for f in BUNDLED_GRIPPERS["two_finger"])
+    fingertips: tuple[FingertipSpec, ...] = BUNDLED_GRIPPERS["two_finger"]
     package_dirs: tuple[str, ...] = ()
     root_link: str | None = None
     effort: JointValues = ()

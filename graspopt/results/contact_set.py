@@ -40,7 +40,16 @@ class ContactSet:
             wrench; for a capability-optimal grasp, the task plus the extra force).
         length_m: the object's characteristic length L (moments over L in quality figures).
         internal: (N, n_vars) an internal force of the force-closure condition (optimiser
-            units, normal parts >= 1), kept for warm starts; not part of the result file.
+            units, normal parts summing to N), kept for warm starts; not part of the result file.
+        force_status: what backs the forces: ``optimal`` (the conic solver certified them the
+            optimum of the fixed-contact problem at these contacts, stage 1's answers), ``""``
+            (not stated: forces computed otherwise, or read back from a file).
+        equilibrium_multiplier: with ``optimal`` forces, (6,) the multiplier ``y`` of the
+            fixed-contact problem's equilibrium rows (force rows [N], moment rows [N/m]): the
+            KKT certificate of the forces (``2 D x_i + B_i' y``, with ``x_i`` contact i's variables,
+            ``B_i`` their wrench basis and ``D = diag(1, 1, 1, 1/L^2)``, lies in the dual cone of
+            contact i and is orthogonal to ``x_i``; ``-y`` is the gradient of the optimal objective
+            with respect to the held wrench); not part of the result file.
     """
 
     points_m: FloatArray
@@ -52,6 +61,8 @@ class ContactSet:
     held_wrench: FloatArray
     length_m: float
     internal: FloatArray | None = field(default=None, repr=False)
+    force_status: str = ""
+    equilibrium_multiplier: FloatArray | None = field(default=None, repr=False)
 
     @property
     def n_contacts(self) -> int:

@@ -43,6 +43,10 @@ REASON_CODES: dict[str, str] = {
     "over_effort": "a posture reaches the contacts but needs more joint torque than the effort limits give",
     "no_posture": "no posture reaches the contacts within joint limits, clearance and manipulability floor",
     "no_capability": "no posture of the two-stage grasps holds any extra force along the direction",
+    "frictionless_axisymmetric": "frictionless forces on a surface of revolution all meet its axis, so they can "
+    "never resist a moment about it",
+    "no_placement": "a verified conic infeasibility certificate shows that no placement of the contacts satisfies "
+    "stage 1",
     "internal": "an internal failure",
 }
 
@@ -98,6 +102,9 @@ class GraspResult:
         postures: postures for the chosen contact set, best first.
         capability: the wrench-capability block, when asked for.
         stage2_note: why stage 2 did not run, when it did not.
+        proof: what backs an ``infeasible`` answer: ``analytic`` (mechanics), ``certificate`` (a verified
+            conic infeasibility certificate) or ``none`` (only the search failed; also for ``failed``);
+            ``""`` on success.
         timing: wall times.
     """
 
@@ -110,6 +117,7 @@ class GraspResult:
     postures: list[PostureResult] = field(default_factory=list)
     capability: Capability | None = None
     stage2_note: str = ""
+    proof: str = ""
     timing: Timing = field(default_factory=Timing)
 
     @property
@@ -159,6 +167,7 @@ class GraspResult:
             "stage1": stage1,
             "postures": [p.to_dict() for p in self.postures],
             "stage2_note": self.stage2_note,
+            "proof": self.proof,
             "timing": self.timing.to_dict(),
         }
         if self.capability is not None:
@@ -293,5 +302,6 @@ def _from_dict(d: dict[str, Any]) -> GraspResult:
         postures=[PostureResult.from_dict(p) for p in d["postures"]],
         capability=Capability.from_dict(d["capability"]) if d.get("capability") else None,
         stage2_note=d.get("stage2_note", ""),
+        proof=d.get("proof", ""),
         timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"]),
     )

@@ -6,8 +6,8 @@ The applied forces use the polar form ``f = f_n (-n + mu v)``, ``v . n = 0``,
 at its apex, where a least-force optimum often leaves a contact unloaded and the
 squared form loses its constraint qualification (IPOPT then stops with cone
 errors of ``sqrt(tol)`` ~ 1e-5 N). The internal forces of the force-closure
-test use the squared form ``mu^2 f_n^2 - ||f_t||^2 >= 0`` (their normal part is
-at least 1, far from the apex), with the coefficients of
+test use the squared form ``mu^2 f_n^2 - ||f_t||^2 >= 0`` (their normal parts
+are at least 5 % of their mean, away from the apex), with the coefficients of
 :func:`closure_coefficients`. See :mod:`graspopt.model.contact` for the
 models themselves.
 """

@@ -9,7 +9,21 @@ over the object's characteristic length ``L``, forces over a force scale ``F_s``
                 (f_i, t_i) in the shrunk cone of the contact model
                 ||p_i - p_j|| >= d_min
                 force closure:              sum lam_i = 0, sum p_i x lam_i + tau_i n_i = 0,
-                                            lam_n,i >= 1, (lam_i, tau_i) in the closure cone
+                                            (lam_i, tau_i) in the closure cone,
+                                            lam_n,i >= 0.05, sum_i lam_n,i = N
+
+The internal force is normalised (its normal parts sum to N): the condition is
+homogeneous, and without a scale the barrier of an interior-point method
+decreases without bound along a squeeze that grows (two contacts pushing
+against each other ever harder), which is where IPOPT's multi-contact starts
+stalled: internal forces of 1e4 to 1e5, primal infeasibility growing,
+``Maximum_Iterations_Exceeded``. The floor of 5 % of the mean is the margin of
+this condition, as the shrunk closure cone is of the friction: every contact
+takes part in the squeeze. (Without it the least-force optimum of 4 or 6 soft
+contacts on a sphere sits where one contact carries 5e-5 of the mean squeeze,
+on the boundary of force closure, and costs 0.2 % less.) Frictionless contacts
+also ask for a grasp matrix of rank 6 (:func:`closure_rows`), which their
+internal force alone does not give.
 
 The closure cone has the true coefficients over ``max(safety, 1.01)``
 (:func:`~graspopt.stage1.cones.closure_coefficients`): the shrunk cone, but
@@ -39,10 +53,28 @@ from .cones import casadi_cone, casadi_polar, casadi_wrench, closure_coefficient
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["ContactBlock", "Stage1Problem", "contact_block"]
+__all__ = ["CLOSURE_MIN_NORMAL", "ContactBlock", "Stage1Problem", "closure_rows", "contact_block"]
 
 #: weight of the regularisation of the polar cone variables in the NLP objective
 POLAR_REG = 1e-10
+
+#: floor of each normal part of the internal force, whose normal parts sum to N (their mean is 1)
+CLOSURE_MIN_NORMAL = 0.05
+#: weight of the least-norm term of the frictionless span coefficients (their rows solve G Y = I)
+SPAN_REG = 1e-8
+
+
+def closure_rows(model: ContactModel) -> int:
+    """Rows of the force-closure variables per contact (the internal force's n_vars, frictionless: and 6 more).
+
+    Frictionless contacts add the six coefficients ``y_i`` of the span
+    condition ``sum_i w_i y_i' = I`` (``w_i`` the unit wrench of contact i). A
+    strictly positive internal force proves force closure only with a grasp
+    matrix of rank 6, which friction cones give wherever the contacts are in
+    general position, but frictionless contacts often do not (opposite pairs
+    squeezing along one line): for them the NLP also asks for the rank.
+    """
+    return model.n_vars + (6 if model.effective_kind == "frictionless" else 0)
 
 
 @dataclass
@@ -50,8 +82,8 @@ class ContactBlock:
     """The stage-1 constraints in CasADi, shared by stage 1 and capability synthesis.
 
     Symbols (unit coordinates): ``C`` contact coordinates (c x N), ``Z`` polar
-    contact wrenches (n_polar x N), ``Lam`` internal forces (n_vars x N, empty
-    without force closure); parameters ``w`` (scaled external wrench), ``mu``,
+    contact wrenches (n_polar x N), ``Lam`` internal forces (:func:`closure_rows` x N,
+    empty without force closure); parameters ``w`` (scaled external wrench), ``mu``,
     ``gam`` (torsion over L), ``dmin`` (over L), ``sp`` (shape), ``pp`` (patches),
     ``mu_fc``, ``gam_fc`` (the closure cone's coefficients).
     ``g``, ``lb``, ``ub``: the constraints; ``pts``, ``nrms``, ``forces``,
@@ -102,9 +134,10 @@ def contact_block(
         raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}")
     nv, npp = model.n_vars, shape_cls.n_patch_params
     fc = stability == "force_closure"
+    frictionless = model.effective_kind == "frictionless"
     C = ca.SX.sym("c", 3 if chart == "cartesian" else 2, n)
     X = ca.SX.sym("z", n_polar(model), n)
-    Lam = ca.SX.sym("lam", nv, n) if fc else ca.SX(nv, 0)
+    Lam = ca.SX.sym("lam", closure_rows(model), n) if fc else ca.SX(nv, 0)
     w = ca.SX.sym("w", 6)
     mu, gam, dmin = ca.SX.sym("mu"), ca.SX.sym("gam"), ca.SX.sym("dmin")
     mu_fc, gam_fc = ca.SX.sym("mu_fc"), ca.SX.sym("gam_fc")
@@ -122,6 +155,8 @@ def contact_block(
     sym = symbolic(shape_cls)
     pts, nrms, forces, torsions = [], [], [], []
     fsum, msum, lfsum, lmsum = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)
+    lnsum = ca.SX(0)
+    spans = ca.SX.zeros(6, 6)  # frictionless force closure: sum_i w_i y_i' = I (the unit wrenches span R^6)
     obj = ca.SX(0)
     for i in range(n):
         if chart == "cartesian":
@@ -148,9 +183,15 @@ def contact_block(
         # term makes them unique there (bias on the forces: ~1e-10 relative)
         obj += POLAR_REG * ca.sumsqr(X[1:, i])
         if fc:
-            lf, lt = casadi_wrench(model, Lam[:, i], nrm)
-            for k, c in enumerate(casadi_cone(model, Lam[:, i], nrm, mu_fc, gam_fc)):
-                add(c, 1.0 if k == 0 else 0.0, ca.inf)
+            lf, lt = casadi_wrench(model, Lam[:nv, i], nrm)
+            cone = casadi_cone(model, Lam[:nv, i], nrm, mu_fc, gam_fc)
+            if frictionless:
+                spans += ca.vertcat(-nrm, ca.cross(p, -nrm)) @ Lam[nv:, i].T
+                obj += SPAN_REG * ca.sumsqr(Lam[nv:, i])
+            add(cone[0], CLOSURE_MIN_NORMAL, ca.inf)
+            for c in cone[1:]:
+                add(c, 0.0, ca.inf)
+            lnsum += cone[0]
             lfsum += lf
             lmsum += ca.cross(p, lf) + lt * nrm
     add(fsum + w[0:3], 0.0, 0.0)
@@ -161,6 +202,9 @@ def contact_block(
     if fc:
         add(lfsum, 0.0, 0.0)
         add(lmsum, 0.0, 0.0)
+        add(lnsum, float(n), float(n))
+        if frictionless:
+            add(ca.vec(spans - ca.SX.eye(6)), 0.0, 0.0)
     for i in range(n):
         for j in range(i + 1, n):
             add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
@@ -183,7 +227,7 @@ class Stage1Problem:
         self.shape_cls, self.n, self.model, self.stability, self.chart = shape_cls, n, model, stability, chart
         b = contact_block(shape_cls, n_shape_par, n, model, stability, chart)
         self.cdim = b.C.size1()
-        self.nv, self.nz = model.n_vars, n_polar(model)
+        self.nv, self.nz, self.nl = model.n_vars, n_polar(model), closure_rows(model)
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam))
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), b.mu_fc, b.gam_fc)
         self.n_params = p.numel()
@@ -227,10 +271,10 @@ class Stage1Problem:
         ).astype(float)
 
     def pack(self, coords: FloatArray, Z: FloatArray, Lam: FloatArray | None) -> FloatArray:
-        """Variables from per-contact rows: coords (N, c), polar Z (N, n_polar), Lam (N, n_vars)."""
+        """Variables from per-contact rows: coords (N, c), polar Z (N, n_polar), Lam (N, :func:`closure_rows`)."""
         parts = [coords.ravel(), Z.ravel()]
         if self.stability == "force_closure":
-            parts.append((Lam if Lam is not None else np.ones((self.n, self.nv))).ravel())
+            parts.append((Lam if Lam is not None else np.ones((self.n, self.nl))).ravel())
         return np.concatenate(parts)
 
     def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

@@ -73,10 +73,23 @@ def canonical(cs: ContactSet, sym: tuple[FloatArray, FloatArray] | None, up: Flo
         c, s = sgn * vec[:, 0]
         R = rotation_about(a, c, s)
         internal = cs.internal
-        if internal is not None and internal.shape[1] >= 3:
+        if internal is not None and cs.model.effective_kind != "frictionless":
             internal = np.concatenate([internal[:, :3] @ R.T, internal[:, 3:]], axis=1)
+        elif internal is not None and internal.shape[1] == 7:  # the span coefficients of the unit wrenches
+            internal = np.concatenate([internal[:, :1], internal[:, 1:4] @ R.T, internal[:, 4:] @ R.T], axis=1)
+        y = cs.equilibrium_multiplier
+        if y is not None:  # a wrench's multiplier: both its parts turn with the contacts
+            y = np.concatenate([R @ y[:3], R @ y[3:]])
         rot = ordered(
-            replace(cs, points_m=P @ R.T, normals=cs.normals @ R.T, forces_N=cs.forces_N @ R.T, internal=internal), up
+            replace(
+                cs,
+                points_m=P @ R.T,
+                normals=cs.normals @ R.T,
+                forces_N=cs.forces_N @ R.T,
+                internal=internal,
+                equilibrium_multiplier=y,
+            ),
+            up,
         )
         u = np.cross(m, a)
         comp = rot.points_m @ u

@@ -3,16 +3,23 @@
 The NLP is :mod:`graspopt.stage1.nlp`. Solve: scipy's differential evolution
 over the contact coordinates with a vectorised surrogate
 (:mod:`graspopt.stage1.surrogate`), then IPOPT from ``K`` distinct members of
-the final population. Every IPOPT answer is polished (points projected onto the
-surface, forces corrected to exact equilibrium by the least-norm correction)
-and re-verified by :mod:`graspopt.checks`; only verified answers are candidates.
+the final population. Every converged IPOPT answer has its points projected
+onto their patches and its forces solved again at those contacts as the
+convex fixed-contact problem, by Clarabel (:mod:`graspopt.stage1.forces`): the
+forces returned are that problem's certified optimum. Each answer is
+re-verified by :mod:`graspopt.checks`; only verified answers are candidates.
+
+A start IPOPT cannot finish (its iteration limit, a failed restoration) does
+not end the search: when the ``K`` starts gave no verified answer, IPOPT
+restarts from the best points the stalled starts reached, then from further
+members of DE's population, before the answer is ``failed``.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -24,20 +31,28 @@ from ..errors import ResultError
 from ..model.contact import ContactModel
 from ..model.options import DESettings, Stage1Options
 from ..model.task import Task
-from ..multistart import INFEASIBLE_STATUSES, de_population, select_distinct
-from ..objects.shapes import Shape, SmoothShape, Sphere
+from ..multistart import INFEASIBLE_STATUSES, IpoptOutcome, de_population, select_distinct
+from ..objects.shapes import Shape, SmoothShape
 from ..results.contact_set import ContactSet
+from .certificates import box_placements
 from .cones import to_polar
-from .nlp import Stage1Problem
-from .surrogate import surrogate
+from .forces import force_scale, least_forces
+from .infeasible import known_infeasible
+from .nlp import CLOSURE_MIN_NORMAL, Stage1Problem
+from .surrogate import internal_guess, surrogate
 from .symmetry import canonical, symmetry
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["ContactSynthesizer", "Stage1Result", "polish"]
+__all__ = ["ContactSynthesizer", "Stage1Result", "force_scale", "known_infeasible", "polish"]
 
 log = logging.getLogger(__name__)
+
+#: members of the random sample the rescue draws its fresh seeds from
+RESCUE_SAMPLES = 4000
+#: a fresh seed lies at least this far (unit coordinates, matched points) from every start tried
+RESCUE_DISTANCE = 0.25
 
 
 @dataclass
@@ -48,16 +63,22 @@ class Stage1Result:
         status: ``success``, ``infeasible`` or ``failed``.
         message: why, for any status but success; on success a note on
             symmetry where the optimum is a family.
-        candidates: distinct verified local optima, best first.
+        candidates: distinct verified local optima, best first; their forces
+            are the certified optimum at their contacts (``force_status``).
         external_wrench: ``[F + m g ; M]`` on the object at its COM.
         solve_time: wall time of DE + IPOPT + checks [s] (build excluded).
         build_time: time spent building CasADi problems in this call [s].
         reason_code: for any status but success, a key of :data:`graspopt.results.REASON_CODES`.
-        starts: IPOPT starts run.
-        converged: starts that IPOPT reported converged.
-        outcomes: IPOPT statuses of the starts.
+        proof: for ``infeasible``, what backs it (:data:`graspopt.stage1.infeasible.PROOFS`):
+            ``analytic`` (mechanics, stated in the message), ``certificate`` (a
+            conic infeasibility certificate) or ``none`` (only the search
+            failed); ``none`` for ``failed``, ``""`` for ``success``.
+        starts: IPOPT runs (seeded starts and restarts).
+        converged: runs that IPOPT reported converged.
+        outcomes: IPOPT statuses of the runs.
         timings: where the solve time went: ``de_s`` (DE on the surrogate),
-            ``ipopt_s`` (inside IPOPT calls), ``checks_s`` (polish and checks).
+            ``ipopt_s`` (inside IPOPT calls), ``checks_s`` (projection, the
+            fixed-contact SOCP and the checks).
     """
 
     status: str
@@ -71,6 +92,7 @@ class Stage1Result:
     converged: int = 0
     outcomes: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    proof: str = ""
 
     @property
     def found(self) -> bool:
@@ -86,11 +108,6 @@ class Stage1Result:
         if not self.candidates:
             raise ResultError(f"stage 1 found no contact set ({self.status}: {self.message})", field="candidates")
         return self.candidates[0]
-
-
-def force_scale(w: FloatArray, L: float) -> float:
-    """The force unit of the NLP: the external wrench's size (moments over L) [N]."""
-    return max(float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:])) / L, 1e-6)
 
 
 def pointset_distance(a: FloatArray, b: FloatArray) -> float:
@@ -112,7 +129,9 @@ def polish(
 ) -> ContactSet:
     """Project unit points onto their patches and restore exact equilibrium with ``w_ext``.
 
-    The forces get the least-norm correction, in physical units.
+    The forces get the least-norm correction, in physical units (capability
+    synthesis keeps its own forces this way; stage 1 solves them again,
+    :func:`graspopt.stage1.forces.least_forces`).
     """
     L = shape.characteristic_length
     pts = shape.project(P_hat * L, patches)
@@ -124,29 +143,15 @@ def polish(
     return ContactSet(pts, nrm, f, t, patches.copy(), model, np.asarray(w_ext, float), L)
 
 
-def known_infeasible(
-    shape: Shape, model: ContactModel, w_ext: FloatArray, options: Stage1Options
-) -> tuple[str, str] | None:
-    """``(reason_code, reason)`` where mechanics says up front that no contact set exists."""
-    n, kind = options.n_contacts, model.effective_kind
-    fc = options.stability == "force_closure"
-    if fc and kind == "frictionless" and n < 7:
-        return "too_few_contacts", f"frictionless contacts need at least 7 contacts for force closure in 3-D; got {n}"
-    if fc and kind == "hard" and n == 2:
-        return "two_hard_fingers", (
-            "two hard-finger contacts are never force closure: nothing resists a moment about the line through them"
-        )
-    if kind == "frictionless" and isinstance(shape, Sphere):
-        if fc:
-            return "frictionless_sphere", (
-                "frictionless forces on a sphere all pass through its centre, so they can never be force closure"
-            )
-        if np.linalg.norm(w_ext[3:]) > 0:
-            return "frictionless_sphere", (
-                "frictionless forces on a sphere all pass through its centre, so they cannot resist the moment "
-                f"{np.round(w_ext[3:], 6).tolist()} N m"
-            )
-    return None
+@dataclass
+class _Stall:
+    """Where a start IPOPT could not finish ended: a point to restart from."""
+
+    violation: float
+    objective: float
+    x: FloatArray
+    p: FloatArray
+    patches: IntArray
 
 
 @dataclass
@@ -163,6 +168,10 @@ class _Run:
     timings: dict[str, float]
     outcomes: list[str] = field(default_factory=list)
     candidates: list[ContactSet] = field(default_factory=list)
+    stalled: list[_Stall] = field(default_factory=list)
+    tried: list[FloatArray] = field(default_factory=list)  # the unit points IPOPT started from
+    certificate: tuple[str, str] | None = None  # (reason code, reason) certified for every placement
+    no_forces: int = 0  # converged starts at whose contacts Clarabel certified that no forces hold the load
 
     @property
     def F_s(self) -> float:
@@ -173,25 +182,97 @@ class _Run:
         L, F_s = self.shape.characteristic_length, self.F_s
         return np.concatenate([self.w_ext[:3] / F_s, self.w_ext[3:] / (F_s * L)])
 
+    def _internal_start(self, lam0: FloatArray | None, P0: FloatArray, nrm0: FloatArray) -> FloatArray:
+        """A force-closure start the NLP's rows accept (see :func:`~graspopt.stage1.nlp.closure_rows`).
+
+        An internal force whose normal parts sum to N, each above the floor
+        (``lam0``'s, else a guess), and for frictionless contacts the least-norm
+        span coefficients.
+        """
+        model, n, nv = self.model, self.options.n_contacts, self.model.n_vars
+        lam = np.ones((n, nv))
+        for cand in (None if lam0 is None else lam0[:, :nv], internal_guess(model, P0[None], nrm0[None])[0]):
+            if cand is None or not np.all(np.isfinite(cand)):
+                continue
+            fl, _ = model.split(cand, nrm0)
+            fn = -np.sum(fl * nrm0, axis=1)
+            if fn.min() > 0 and (fn * (n / fn.sum())).min() >= CLOSURE_MIN_NORMAL:
+                lam = cand * (n / fn.sum())
+                break
+        if self.nlp.nl == nv:
+            return np.asarray(lam)
+        G = np.concatenate(list(model.wrench_basis(P0, nrm0)), axis=1)  # unit wrenches, moments over L
+        return np.concatenate([lam, np.linalg.pinv(G, rcond=1e-9).reshape(n, 6)], axis=1)
+
     def start(self, P0: FloatArray, patches: IntArray, X0: FloatArray, lam0: FloatArray | None) -> None:
         """One IPOPT start from unit points ``P0`` and contact variables ``X0``; keeps a verified answer."""
         shape, model, options, nlp = self.shape, self.model, self.options, self.nlp
-        L, n = shape.characteristic_length, options.n_contacts
+        L = shape.characteristic_length
+        self.tried.append(np.asarray(P0))
         coords0 = P0 if options.chart == "cartesian" else SmoothShape.spherical_coords(P0)
-        if lam0 is None or not np.all(np.isfinite(lam0)) or np.abs(lam0).max() == 0:
-            lam0 = np.ones((n, model.n_vars))
-        z0 = to_polar(model, X0, shape.normals(P0 * L, patches), model.mu_eff, model.torsion_eff_m / L)
+        nrm0 = shape.normals(P0 * L, patches)
+        z0 = to_polar(model, X0, nrm0, model.mu_eff, model.torsion_eff_m / L)
+        lam = self._internal_start(lam0, P0, nrm0) if options.stability == "force_closure" else None
         p = nlp.parameters(shape, self.w_hat, model, options.min_contact_distance_m, patches)
-        out = nlp.solve_from(nlp.pack(coords0, z0, lam0), p)
+        out = nlp.solve_from(nlp.pack(coords0, z0, lam), p)
         self.timings["ipopt_s"] += out.solve_time
         self.outcomes.append(out.status)
-        if not out.converged:
-            return
+        if out.converged:
+            self._accept(out, p, patches)
+        elif out.status not in INFEASIBLE_STATUSES and np.all(np.isfinite(out.x)):
+            self.stalled.append(_Stall(nlp.solver.violation(out.x, p), out.objective, out.x, p, patches))
+
+    def restart(self) -> bool:
+        """IPOPT again from the best point a stalled start reached (least violation); False when none is left."""
+        if not self.stalled:
+            return False
+        stall = min(self.stalled, key=lambda s: (s.violation, s.objective))
+        self.stalled.remove(stall)
+        nlp, shape, L = self.nlp, self.shape, self.shape.characteristic_length
+        P_hat, _, F_hat, T_hat = nlp.unpack(stall.x, stall.p)
+        P = shape.project(P_hat * L, stall.patches) / L
+        X = self.model.to_contact_variables(F_hat, T_hat, shape.normals(P * L, stall.patches))
+        n = self.options.n_contacts
+        lam = (
+            stall.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
+        )
+        self.start(P, stall.patches, X, lam)
+        return True
+
+    def _accept(self, out: IpoptOutcome, p: FloatArray, patches: IntArray) -> None:
+        """A converged start: its contacts, the exact least forces there, the checks."""
+        shape, model, options, nlp = self.shape, self.model, self.options, self.nlp
+        L, n = shape.characteristic_length, options.n_contacts
         t0 = time.perf_counter()
-        P_hat, _, F_hat, T_hat = nlp.unpack(out.x, p)
-        cs = polish(shape, model, self.w_ext, P_hat, F_hat, T_hat, patches, self.F_s)
-        if options.stability == "force_closure":
-            cs = replace(cs, internal=out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nv).copy())
+        P_hat = nlp.unpack(out.x, p)[0]
+        pts = shape.project(P_hat * L, patches)
+        nrm = shape.normals(pts, patches)
+        opt = least_forces(model, pts, nrm, self.w_ext, L)
+        if not opt.optimal:
+            self.timings["checks_s"] += time.perf_counter() - t0
+            self.no_forces += opt.status == "infeasible"
+            log.info(
+                "stage 1 start rejected: the force problem at its contacts is %s (Clarabel: %s)",
+                opt.status,
+                opt.solver_status,
+            )
+            return
+        internal = (
+            out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl).copy() if nlp.stability == "force_closure" else None
+        )
+        cs = ContactSet(
+            pts,
+            nrm,
+            opt.forces_N,
+            opt.torsions_Nm,
+            patches.copy(),
+            model,
+            np.asarray(self.w_ext, float),
+            L,
+            internal=internal,
+            force_status="optimal",
+            equilibrium_multiplier=opt.multiplier,
+        )
         cs = canonical(cs, self.sym, self.up)
         chk = check_contact_set(
             shape,
@@ -225,6 +306,90 @@ class _Run:
             ):
                 out.append(c)
         return out[: self.options.max_candidates]
+
+
+def _seeded_starts(run: _Run) -> None:
+    """DE on the surrogate, then IPOPT from ``options.starts`` distinct members, then the rescue."""
+    shape, model, options = run.shape, run.model, run.options
+    t_de = time.perf_counter()
+    de = options.de or (
+        DESettings(popsize=8, maxiter=20) if shape.n_patch_params == 0 else DESettings(popsize=15, maxiter=40)
+    )
+    w_hat = run.w_hat
+    dim = options.n_contacts * shape.coord_dim
+    members, _ = de_population(lambda u: surrogate(shape, model, w_hat, options, u)[0], dim, options.seed, de)
+    _, seeds = surrogate(shape, model, w_hat, options, members)
+    pick: list[int] = []
+    for threshold in (0.25, 0.1, 0.02):  # relax until K seeds (a converged DE has one cluster)
+        pick = select_distinct(list(seeds["P"]), pointset_distance, threshold, options.starts)
+        if len(pick) == options.starts:
+            break
+    run.timings["de_s"] = time.perf_counter() - t_de
+    for k in pick:
+        if run.agreed():
+            break
+        run.start(seeds["P"][k], seeds["patches"][k], seeds["X"][k], seeds["Lam"][k])
+    if not run.candidates:
+        _rescue(run)
+
+
+def _rescue(run: _Run) -> None:
+    """No verified answer from the seeded starts: restart from where they stalled, then start afresh elsewhere.
+
+    Up to ``options.starts`` restarts from the best stalled points; then up to
+    ``options.starts`` new seeds, the best distinct members of a fresh random
+    sample of the surrogate away from every point tried (DE's population can
+    converge onto a region that holds no answer: patches that cannot carry the
+    load), each stall of theirs restarted in turn; only then ``failed``.
+    """
+    k_max = run.options.starts
+    for _ in range(k_max):
+        if run.candidates or not run.restart():
+            break
+    if run.candidates:
+        return
+    _box_placements(run)
+    if run.candidates or run.certificate is not None:
+        return
+    seeds, fresh = _fresh_seeds(run)
+    for k in fresh:
+        if run.agreed():
+            return
+        run.start(seeds["P"][k], seeds["patches"][k], seeds["X"][k], seeds["Lam"][k])
+        if not run.candidates:
+            run.restart()
+
+
+def _box_placements(run: _Run) -> None:
+    """Frictionless contacts on a box: start from the best face assignments, or keep their certificate."""
+    t0 = time.perf_counter()
+    found = box_placements(run.shape, run.model, run.w_ext, run.options, run.F_s)
+    run.timings["de_s"] += time.perf_counter() - t0
+    if found is None:
+        return
+    run.certificate = found.certificate
+    for _, P, patches, X in found.seeds[: run.options.starts]:
+        if run.agreed():
+            return
+        run.start(P, patches, X, None)
+
+
+def _fresh_seeds(run: _Run) -> tuple[dict[str, Any], list[int]]:
+    """The best ``options.starts`` members of a random sample, distinct and away from the points tried."""
+    shape, options = run.shape, run.options
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(options.seed + 1)
+    u = rng.random((RESCUE_SAMPLES, options.n_contacts * shape.coord_dim))
+    cost, seeds = surrogate(shape, run.model, run.w_hat, options, u)
+    picked: list[int] = []
+    for k in np.argsort(cost, kind="stable"):
+        P = seeds["P"][k]
+        if all(pointset_distance(P, q) >= RESCUE_DISTANCE for q in [*run.tried, *(seeds["P"][j] for j in picked)]):
+            picked.append(int(k))
+            if len(picked) == options.starts:
+                break
+    run.timings["de_s"] += time.perf_counter() - t0
+    return seeds, picked
 
 
 class ContactSynthesizer:
@@ -284,7 +449,8 @@ class ContactSynthesizer:
         w_ext = task.external_wrench(shape.mass_kg)
         known = known_infeasible(shape, model, w_ext, options)
         if known is not None:
-            return Stage1Result("infeasible", known[1], [], w_ext, time.perf_counter() - t0, reason_code=known[0])
+            elapsed = time.perf_counter() - t0
+            return Stage1Result("infeasible", known[1], [], w_ext, elapsed, reason_code=known[0], proof="analytic")
         nlp, build = self.problem(shape, model, options)
         t_solve = time.perf_counter()
         g = task.gravity_mps2
@@ -298,38 +464,15 @@ class ContactSynthesizer:
             )
             run.start(warm_start.points_m / L, warm_start.patches, x_warm, warm_start.internal)
         if not run.candidates:
-            self._seeded_starts(run)
+            _seeded_starts(run)
         return self._answer(run, time.perf_counter() - t_solve, build)
-
-    @staticmethod
-    def _seeded_starts(run: _Run) -> None:
-        """DE on the surrogate, then IPOPT from ``options.starts`` distinct members."""
-        shape, model, options = run.shape, run.model, run.options
-        t_de = time.perf_counter()
-        de = options.de or (
-            DESettings(popsize=8, maxiter=20) if shape.n_patch_params == 0 else DESettings(popsize=15, maxiter=40)
-        )
-        w_hat = run.w_hat
-        dim = options.n_contacts * shape.coord_dim
-        members, _ = de_population(lambda u: surrogate(shape, model, w_hat, options, u)[0], dim, options.seed, de)
-        _, seeds = surrogate(shape, model, w_hat, options, members)
-        pick: list[int] = []
-        for threshold in (0.25, 0.1, 0.02):  # relax until K seeds (a converged DE has one cluster)
-            pick = select_distinct(list(seeds["P"]), pointset_distance, threshold, options.starts)
-            if len(pick) == options.starts:
-                break
-        run.timings["de_s"] = time.perf_counter() - t_de
-        for k in pick:
-            if run.agreed():
-                break
-            run.start(seeds["P"][k], seeds["patches"][k], seeds["X"][k], seeds["Lam"][k])
 
     @staticmethod
     def _answer(run: _Run, elapsed: float, build: float) -> Stage1Result:
         distinct = run.distinct()
         converged = sum(1 for s in run.outcomes if s == "Solve_Succeeded")
 
-        def result(status: str, message: str, reason_code: str = "") -> Stage1Result:
+        def result(status: str, message: str, reason_code: str = "", proof: str = "none") -> Stage1Result:
             return Stage1Result(
                 status,
                 message,
@@ -342,6 +485,7 @@ class ContactSynthesizer:
                 converged=converged,
                 outcomes=run.outcomes,
                 timings=run.timings,
+                proof=proof,
             )
 
         if distinct:
@@ -352,18 +496,24 @@ class ContactSynthesizer:
                     f"the optimum is unique only up to a rotation about the load axis {axis}; "
                     f"reported is the member whose contacts lie in the plane with normal {plane}"
                 )
-            return result("success", msg)
+            return result("success", msg, proof="")
         what = "equilibrium and the friction cones" + (
             " with force closure" if run.options.stability == "force_closure" else ""
         )
+        n = len(run.outcomes)
+        if run.certificate is not None:
+            return result("infeasible", run.certificate[1], run.certificate[0], proof="certificate")
         if run.outcomes and all(s in INFEASIBLE_STATUSES for s in run.outcomes):
-            n = len(run.outcomes)
             return result(
                 "infeasible",
-                f"no contact set satisfies {what}: IPOPT proved every one of {n} starts locally infeasible",
+                f"no contact set found that satisfies {what}: IPOPT ended every one of its {n} starts locally "
+                "infeasible (what the search found, not a proof)",
                 "no_force_closure",
             )
         ipopt = ", ".join(sorted(set(run.outcomes)))
+        extra = f"; at {run.no_forces} converged contact sets no forces hold the load" if run.no_forces else ""
         return result(
-            "failed", f"no start gave a verified contact set satisfying {what} (IPOPT: {ipopt})", "stage1_failed"
+            "failed",
+            f"no start gave a verified contact set satisfying {what} (IPOPT from {n} starts: {ipopt}{extra})",
+            "stage1_failed",
         )

@@ -1,33 +1,94 @@
 """The hand's collision model for the optimiser: sphere covers of its URDF collision geometry.
 
-Every collision primitive is covered by spheres (centres fixed to a joint,
-with a radius) whose union contains it: a sphere is itself; a cylinder or
-capsule is spheres along its axis, spaced by about its radius ``r`` and of
-radius ``hypot(r, spacing / 2)``; a box is a grid of spheres over its mid-plane
-(spacing ``spacing_m``) of radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h`` its
-smallest half extent; a mesh is its bounding box (centred where the box is).
-The distal link of each finger may touch the object near its fingertip, so its
-spheres within ``tip_exclusion_m`` of the fingertip frame are left out. The
-re-check of every posture uses coal's exact distances instead
-(:mod:`graspopt.checks.posture`).
+Every collision geometry of the URDF is covered by spheres (centres fixed to a
+joint, each with its radius) whose union contains it, fitted to the geometry's
+own shape:
+
+* a sphere is itself;
+* a cylinder or capsule is spheres along its axis, spaced by about its radius
+  ``r`` and of radius ``hypot(r, spacing / 2)``;
+* a box is a grid of spheres over its mid-plane (spacing ``spacing_m``) of
+  radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h`` its smallest half extent;
+* a mesh (the triangles Pinocchio loaded into coal) is a **surface cover**
+  (:func:`mesh_cover`): its triangles are split until no edge is longer than
+  the target radius (``spacing_m``), grouped by a k-means (Lloyd) clustering of
+  their centroids seeded by farthest-point sampling, and each group gets a
+  sphere whose radius is the largest distance of the group's triangle vertices
+  from its centre. A ball holding a triangle's three vertices holds the
+  triangle, so the union of the spheres contains the whole mesh surface (not
+  only sampled points). The centre starts at the group's area-weighted centre
+  and is sunk into the body along the group's inward normal as far as that
+  lowers the bound ``r - delta`` on how far the sphere stands out of the body
+  (``delta``: the centre's distance to the surface, by coal). At most
+  ``max_mesh_spheres`` (48) spheres per mesh, computed once per mesh. For the
+  G1 Dex3 finger meshes (about 60 x 18 x 26 mm) the spheres stand out of the
+  surface by 3.5 mm on average and 6.5 mm at most (the former bounding-box
+  cover: 12 and 34 mm). The inside of a closed mesh is not covered: an object
+  cannot enter it without crossing the surface, except when wholly inside it,
+  which the re-check tests (:mod:`graspopt.checks.posture`).
+
+Each :class:`CollisionSample` says which finger moves it (``finger``: the
+grasping fingertip whose kinematic chain carries it, None for the palm and for
+fingers that do not grasp; ``branch``: the first joint below the hand's root on
+the way to it, 0 for the palm), so that finger-finger rows can pair samples of
+different branches.
+
+**Touch zones.** A grasping fingertip touches the object with its own link, so
+the spheres of that link that reach into the fingertip's own extent (the ball of
+radius :func:`touch_extents_m` about its reference point: the sphere of a
+sphere tip, the disc of a pad, the point of a point tip) are left out of the
+optimiser's model; the re-check of every posture allows that link to enter the
+object by at most 0.5 mm near its contact and uses coal's exact distances on
+the real geometry (:mod:`graspopt.checks.posture`). :func:`touch_cones` gives,
+per fingertip, the cone of contact directions in which the rest of its link
+stays within that allowance (a smooth row for the optimiser).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import coal
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ..errors import GripperError
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
-__all__ = ["CollisionSample", "collision_samples", "sphere_cover"]
+__all__ = [
+    "MAX_MESH_SPHERES",
+    "CollisionSample",
+    "TouchCone",
+    "collision_samples",
+    "hand_samples",
+    "mesh_cover",
+    "mesh_triangles",
+    "sphere_cover",
+    "touch_cones",
+    "touch_extents_m",
+]
 
 log = logging.getLogger(__name__)
+
+#: largest number of spheres covering one mesh
+MAX_MESH_SPHERES = 48
+#: Lloyd iterations of the mesh cover's clustering
+LLOYD_ITERATIONS = 8
+#: triangle centroids the clustering is fitted on (every triangle is assigned afterwards)
+_FIT_POINTS = 20000
+#: depths tried when sinking a mesh cover's sphere into the body
+SINK_DEPTHS = 12
+_POINT = coal.Sphere(1e-12)
+#: mesh covers by (mesh content, spacing, count): a hand's fingers often share one mesh
+_COVERS: dict[tuple[str, float, int], tuple[FloatArray, FloatArray]] = {}
 
 
 @dataclass(frozen=True)
@@ -39,61 +100,295 @@ class CollisionSample:
         point_m: centre in that joint's frame [m].
         radius_m: radius [m].
         geometry: name of the collision geometry it covers.
+        finger: index (into the gripper's fingertips) of the grasping fingertip
+            whose kinematic chain moves it (the first such one when fingertips
+            share links); None for the palm (joint 0) and for links of fingers
+            that do not grasp.
+        branch: the joint index of the first joint below the hand's root on the
+            way to ``joint`` (0 for the palm): samples of different non-zero
+            branches are on different fingers, grasping or not.
     """
 
     joint: int
     point_m: FloatArray
     radius_m: float
     geometry: str
+    finger: int | None = None
+    branch: int = 0
 
 
-def _box_cover(half: FloatArray, centre: FloatArray, spacing: float) -> tuple[list[FloatArray], float]:
+@dataclass(frozen=True)
+class TouchCone:
+    """The contact directions in which a fingertip's own link stays out of the object.
+
+    With ``u`` the unit direction from the fingertip's reference point to its
+    contact, in the fingertip frame (``u = -R_tip^T n`` for an outward object
+    normal ``n``), the rest of the link enters the tangent half-space of the
+    contact by at most ``allowance_m`` when ``u . axis >= cos_half_angle``.
+
+    Attributes:
+        axis: unit axis in the fingertip frame.
+        cos_half_angle: cosine of the cone's half angle (-1: any direction).
+        allowance_m: the allowed entry the cone was sized for [m].
+    """
+
+    axis: FloatArray
+    cos_half_angle: float
+    allowance_m: float
+
+
+# -- covers of the primitives -----------------------------------------------------------------------
+def _box_cover(half: FloatArray, centre: FloatArray, spacing: float) -> tuple[FloatArray, FloatArray]:
     k = int(np.argmin(half))
     axes = [i for i in range(3) if i != k]
     counts = [max(2, math.ceil(2 * half[i] / spacing) + 1) for i in axes]
     grids = [np.linspace(-half[i], half[i], c) for i, c in zip(axes, counts, strict=True)]
     # spheres this big contain the box between the grid points
     r = math.sqrt(half[k] ** 2 + sum((half[i] / (c - 1)) ** 2 for i, c in zip(axes, counts, strict=True)))
-    pts = []
-    for a in grids[0]:
-        for b in grids[1]:
-            p = centre.copy()
-            p[axes[0]], p[axes[1]] = a, b
-            pts.append(p)
-    return pts, r
+    A, B = np.meshgrid(grids[0], grids[1], indexing="ij")
+    pts = np.tile(np.asarray(centre, float), (A.size, 1))
+    pts[:, axes[0]], pts[:, axes[1]] = A.ravel(), B.ravel()
+    return pts, np.full(len(pts), r)
 
 
-def sphere_cover(geometry: Any, spacing_m: float) -> tuple[list[FloatArray], float]:
-    """Sphere centres (in the geometry's frame) and one radius whose union contains a coal shape."""
+def mesh_triangles(geometry: Any) -> tuple[FloatArray, IntArray]:
+    """``(vertices (V, 3), triangles (T, 3))`` of a coal BVH mesh (as Pinocchio loaded it), in its frame."""
+    V = np.asarray(geometry.vertices(), float).reshape(-1, 3)
+    F = np.array(
+        [[t[0], t[1], t[2]] for t in (geometry.tri_indices(i) for i in range(geometry.num_tris))], dtype=np.int64
+    ).reshape(-1, 3)
+    return V, F
+
+
+def _subdivide(V: FloatArray, F: IntArray, max_edge_m: float) -> tuple[FloatArray, IntArray]:
+    """The triangles split in four (at their edges' midpoints) until no edge exceeds ``max_edge_m``.
+
+    The pieces need not share vertices (a cover only needs their union).
+    """
+    tri = V[F]
+    for _ in range(12):
+        edges = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).max(axis=1)
+        big = edges > max_edge_m
+        if not big.any():
+            break
+        a, b, c = tri[big, 0], tri[big, 1], tri[big, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        pieces = np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+        tri = np.concatenate([tri[~big], pieces])
+    return tri.reshape(-1, 3), np.arange(3 * len(tri), dtype=np.int64).reshape(-1, 3)
+
+
+def _farthest_points(points: FloatArray, weights: FloatArray, k: int) -> FloatArray:
+    """``k`` seeds by farthest-point sampling, from the point farthest from the weighted mean."""
+    mean = weights @ points / weights.sum()
+    first = int(np.argmax(np.linalg.norm(points - mean, axis=1)))
+    seeds = [first]
+    d = np.linalg.norm(points - points[first], axis=1)
+    for _ in range(k - 1):
+        nxt = int(np.argmax(d))
+        if d[nxt] <= 0.0:
+            break
+        seeds.append(nxt)
+        d = np.minimum(d, np.linalg.norm(points - points[nxt], axis=1))
+    return np.asarray(points[seeds], float)
+
+
+def _nearest(points: FloatArray, centres: FloatArray) -> IntArray:
+    return np.asarray(cKDTree(centres).query(points)[1], dtype=np.int64)
+
+
+def mesh_cover(
+    vertices: FloatArray,
+    triangles: IntArray,
+    radius_m: float,
+    max_spheres: int = MAX_MESH_SPHERES,
+    mesh: Any | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Spheres whose union contains a triangle mesh's surface: ``(centres (K, 3), radii (K,))``.
+
+    See the module docstring. ``radius_m`` is the target radius (the longest edge
+    after splitting, and the patch size the sphere count is chosen for); the
+    count is ``ceil(area / (pi (0.8 radius_m)^2))`` within ``[1, max_spheres]``.
+    With ``mesh`` (the coal mesh of these triangles) each centre is sunk into
+    the body (:func:`_sink`), else it stays at its patch's centre.
+    """
+    if len(triangles) == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    V, F = _subdivide(np.asarray(vertices, float), np.asarray(triangles, np.int64), radius_m)
+    tri = V[F]
+    cen = tri.mean(axis=1)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    w = area + 1e-18
+    k = int(min(max_spheres, max(1, math.ceil(area.sum() / (math.pi * (0.8 * radius_m) ** 2)))))
+    step = max(1, len(cen) // _FIT_POINTS)
+    fit, fw = cen[::step], w[::step]
+    C = _farthest_points(fit, fw, k)
+    for _ in range(LLOYD_ITERATIONS):
+        lab = _nearest(fit, C)
+        tot = np.bincount(lab, fw, minlength=len(C))
+        for i in range(3):
+            s = np.bincount(lab, fw * fit[:, i], minlength=len(C))
+            C[:, i] = np.where(tot > 0, s / np.where(tot > 0, tot, 1.0), C[:, i])
+    lab = _nearest(cen, C)
+    used = np.flatnonzero(np.bincount(lab, minlength=len(C)) > 0)
+    centres, radii = [], []
+    whole = np.asarray(vertices, float)[np.asarray(triangles, np.int64)]
+    faces = (whole[:, 0], whole[:, 1] - whole[:, 0], whole[:, 2] - whole[:, 0])
+    for cluster in used.tolist():
+        patch = tri[lab == cluster]
+        if mesh is not None:
+            c, r = _sink(patch, C[cluster], mesh, faces)
+        else:
+            c, r = C[cluster], float(np.linalg.norm(patch.reshape(-1, 3) - C[cluster], axis=1).max())
+        centres.append(c)
+        radii.append(r)
+    return np.asarray(centres), np.asarray(radii)
+
+
+def _ray_hits(origin: FloatArray, direction: FloatArray, faces: tuple[FloatArray, ...]) -> FloatArray:
+    """Distances along a ray to the triangles ``(v0, e1, e2)`` it crosses (Moller-Trumbore), ascending."""
+    v0, e1, e2 = faces
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - v0
+    u = np.einsum("ij,ij->i", s, p) * inv
+    ok &= (u >= 0) & (u <= 1)  # the rest only for the triangles that pass the first test
+    s, e1, e2, inv = s[ok], e1[ok], e2[ok], inv[ok]
+    qv = np.cross(s, e1)
+    v = (qv @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = (v >= 0) & (u[ok] + v <= 1) & (t > 0)
+    return np.sort(t[hit])
+
+
+def _surface_distance(mesh: Any, point: FloatArray) -> float:
+    """Distance from a point to a coal mesh's triangles (unsigned) [m]."""
+    req, res = coal.DistanceRequest(), coal.DistanceResult()
+    return float(coal.distance(mesh, coal.Transform3s(), _POINT, coal.Transform3s(np.eye(3), point), req, res))
+
+
+def _sink(tri: FloatArray, centre: FloatArray, mesh: Any, faces: tuple[FloatArray, ...]) -> tuple[FloatArray, float]:
+    """The sphere holding a patch of triangles, its centre sunk into the body along the patch's inward normal.
+
+    A sphere ``(c, r)`` with ``c`` inside the body stands out of it by at most
+    ``r - delta(c)``, ``delta`` the distance from ``c`` to the surface (coal): a
+    point of the sphere outside the body is within ``r - delta`` of where the
+    segment from ``c`` leaves it. Centred on the patch it stands out by about
+    the patch's size; the depth along the patch's inward normal (up to the body's
+    thickness there, a ray through the mesh) with the least bound is chosen. The
+    radius is always the largest distance of the patch's vertices, so the patch
+    stays inside.
+    """
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).sum(axis=0)
+    pts = tri.reshape(-1, 3)
+    r0 = float(np.linalg.norm(pts - centre, axis=1).max())
+    size = float(np.linalg.norm(normal))
+    if size <= 0.0 or r0 <= 0.0:
+        return centre, r0
+    n = normal / size
+    hits = _ray_hits(centre, -n, faces)
+    if not len(hits):  # the centre is outside the body along -n: leave it
+        return centre, r0
+    best = (r0, centre, r0)
+    for d in np.linspace(0.0, min(3.0 * r0, float(hits[0])), SINK_DEPTHS + 1)[1:-1]:
+        c = centre - d * n
+        r = float(np.linalg.norm(pts - c, axis=1).max())
+        bound = r - _surface_distance(mesh, c)
+        if bound < best[0]:
+            best = (bound, c, r)
+    return best[1], best[2]
+
+
+def sphere_cover(geometry: Any, spacing_m: float, max_spheres: int = MAX_MESH_SPHERES) -> tuple[FloatArray, FloatArray]:
+    """Sphere centres (in the geometry's frame) and radii whose union contains a coal shape (module docstring).
+
+    Mesh covers are computed once per mesh content and reused.
+    """
     if isinstance(geometry, coal.Sphere):
-        return [np.zeros(3)], float(geometry.radius)
+        return np.zeros((1, 3)), np.array([float(geometry.radius)])
     if isinstance(geometry, (coal.Cylinder, coal.Capsule)):
         r, hl = float(geometry.radius), float(geometry.halfLength)
         n = max(2, math.ceil(2 * hl / max(r, 1e-6)) + 1)
-        pts = [np.array([0.0, 0.0, z]) for z in np.linspace(-hl, hl, n)]
-        return pts, math.hypot(r, hl / (n - 1))  # spheres this big contain the cylinder between them
+        pts = np.column_stack([np.zeros(n), np.zeros(n), np.linspace(-hl, hl, n)])
+        return pts, np.full(n, math.hypot(r, hl / (n - 1)))  # spheres this big contain the cylinder between them
     if isinstance(geometry, coal.Box):
         return _box_cover(np.asarray(geometry.halfSide, float), np.zeros(3), spacing_m)
-    geometry.computeLocalAABB()
-    lo, hi = np.asarray(geometry.aabb_local.min_), np.asarray(geometry.aabb_local.max_)
+    if hasattr(geometry, "tri_indices"):
+        V, F = mesh_triangles(geometry)
+        key = (hashlib.sha1(V.tobytes() + F.tobytes()).hexdigest(), float(spacing_m), int(max_spheres))
+        if key not in _COVERS:
+            if len(_COVERS) > 128:
+                _COVERS.clear()
+            _COVERS[key] = mesh_cover(V, F, spacing_m, max_spheres, mesh=geometry)
+        centres, radii = _COVERS[key]
+        return centres.copy(), radii.copy()
+    geometry.computeLocalAABB()  # another coal shape (a URDF does not make them): its bounding box
+    lo, hi = np.asarray(geometry.aabb_local.min_, float), np.asarray(geometry.aabb_local.max_, float)
     log.info("collision geometry %s: covered as its bounding box", type(geometry).__name__)
     return _box_cover((hi - lo) / 2, (hi + lo) / 2, spacing_m)
+
+
+# -- the hand's samples ------------------------------------------------------------------------------
+def touch_extents_m(tip_radii: FloatArray, tip_sizes: FloatArray) -> FloatArray:
+    """Each fingertip's extent about its reference point [m]: a sphere's radius, a pad's half diagonal, else 0."""
+    sizes = np.asarray(tip_sizes, float).reshape(-1, 2)
+    return np.maximum(np.asarray(tip_radii, float), 0.5 * np.hypot(sizes[:, 0], sizes[:, 1]))
+
+
+def _branch(model: Any, joint: int) -> int:
+    support = list(model.supports[joint])
+    return int(support[1]) if len(support) > 1 else 0
+
+
+def hand_samples(
+    model: Any,
+    geometry_model: Any,
+    tip_ids: Sequence[int],
+    tip_extents: Sequence[float],
+    spacing_m: float = 0.006,
+    max_mesh_spheres: int = MAX_MESH_SPHERES,
+) -> list[CollisionSample]:
+    """The sphere cover of every collision geometry, tagged with its finger, less the fingertips' touch zones.
+
+    Args:
+        model: the hand's Pinocchio model (the one the geometry was built for).
+        geometry_model: Pinocchio's collision ``GeometryModel``.
+        tip_ids: the grasping fingertips' frame ids.
+        tip_extents: each fingertip's extent about its frame [m] (:func:`touch_extents_m`).
+        spacing_m: largest spacing of the spheres on boxes, target radius on meshes [m].
+        max_mesh_spheres: largest number of spheres per mesh.
+
+    Returns:
+        The samples; a fingertip's own link (the body of its frame's joint) loses
+        the spheres that reach into the ball of radius ``tip_extents[i]`` about the tip.
+    """
+    tips = [(int(model.frames[f].parentJoint), np.asarray(model.frames[f].placement.translation)) for f in tip_ids]
+    chains = [set(int(j) for j in model.supports[j_tip]) for j_tip, _ in tips]
+    out: list[CollisionSample] = []
+    for obj in geometry_model.geometryObjects:
+        j = int(obj.parentJoint)
+        finger = next((i for i, chain in enumerate(chains) if j > 0 and j in chain), None)
+        centres, radii = sphere_cover(obj.geometry, spacing_m, max_mesh_spheres)
+        for c, r in zip(centres, radii, strict=True):
+            p = obj.placement.act(c)
+            if any(
+                jt == j and np.linalg.norm(p - ref) < ext + r for (jt, ref), ext in zip(tips, tip_extents, strict=True)
+            ):
+                continue
+            out.append(CollisionSample(j, p, float(r), obj.name, finger, _branch(model, j)))
+    return out
 
 
 def collision_samples(
     geometry_model: Any, tip_frames: list[tuple[int, FloatArray]], spacing_m: float, tip_exclusion_m: float | None
 ) -> tuple[list[CollisionSample], float]:
-    """The sphere cover of every collision geometry, less the fingertips' touching zones.
+    """The former interface: the cover less the spheres centred within ``tip_exclusion_m`` of a fingertip.
 
-    Args:
-        geometry_model: Pinocchio's collision ``GeometryModel``.
-        tip_frames: per fingertip, its parent joint and its placement in that joint's frame.
-        spacing_m: largest spacing of the spheres on boxes [m].
-        tip_exclusion_m: radius about a fingertip inside which its own link may
-            touch [m]; default twice the distal links' largest radius (at least 4 mm).
-
-    Returns:
-        ``(samples, tip_exclusion_m)``.
+    Kept for callers without a model (no ``finger``/``branch`` tags: None and 0);
+    :func:`hand_samples` is the model-aware one. Default zone: twice the distal
+    links' largest cylinder radius, at least 4 mm.
     """
     tip_joints = {j for j, _ in tip_frames}
     raw: list[CollisionSample] = []
@@ -102,8 +397,11 @@ def collision_samples(
         g = obj.geometry
         if obj.parentJoint in tip_joints and isinstance(g, (coal.Cylinder, coal.Capsule)):
             distal_radius = max(distal_radius, float(g.radius))
-        pts, r = sphere_cover(g, spacing_m)
-        raw += [CollisionSample(int(obj.parentJoint), obj.placement.act(p), r, obj.name) for p in pts]
+        centres, radii = sphere_cover(g, spacing_m)
+        raw += [
+            CollisionSample(int(obj.parentJoint), obj.placement.act(c), float(r), obj.name)
+            for c, r in zip(centres, radii, strict=True)
+        ]
     excl = tip_exclusion_m if tip_exclusion_m is not None else max(2.0 * distal_radius, 0.004)
     keep = [
         s
@@ -111,3 +409,79 @@ def collision_samples(
         if not any(j == s.joint and np.linalg.norm(s.point_m - p) < excl * (1 - 1e-6) for j, p in tip_frames)
     ]
     return keep, excl
+
+
+# -- touch cones -------------------------------------------------------------------------------------
+def _fibonacci(n: int) -> FloatArray:
+    i = np.arange(n) + 0.5
+    phi, z = math.pi * (1 + 5**0.5) * i, 1 - 2 * i / n
+    s = np.sqrt(1 - z * z)
+    return np.asarray(np.stack([s * np.cos(phi), s * np.sin(phi), z], 1))
+
+
+def _support_points(geometry: Any) -> FloatArray:
+    """Points whose convex hull is (or, for round shapes, closely approximates) a coal shape's, in its frame."""
+    if isinstance(geometry, coal.Box):
+        h = np.asarray(geometry.halfSide, float)
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    if hasattr(geometry, "tri_indices"):
+        return mesh_triangles(geometry)[0]
+    if isinstance(geometry, (coal.Sphere, coal.Cylinder, coal.Capsule)):
+        d = _fibonacci(2000) * float(geometry.radius)
+        r = float(geometry.radius)
+        if isinstance(geometry, coal.Sphere):
+            return d
+        hl = float(geometry.halfLength)
+        if isinstance(geometry, coal.Capsule):
+            up = np.array([0.0, 0.0, hl])
+            return np.concatenate([d + up, d - up])
+        a = np.linspace(0, 2 * math.pi, 720, endpoint=False)
+        ring = np.column_stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)])
+        up = np.array([0.0, 0.0, hl])
+        return np.concatenate([ring + up, ring - up])
+    raise GripperError(f"gripper: no support points for a coal {type(geometry).__name__} collision geometry")
+
+
+def touch_cones(
+    model: Any,
+    geometry_model: Any,
+    tip_ids: Sequence[int],
+    tip_radii: Sequence[float],
+    allowance_m: float = 4e-4,
+    directions: int = 1500,
+) -> list[TouchCone]:
+    """Per fingertip, the widest cone of contact directions in which its own link keeps out of the object.
+
+    The object is bounded by the tangent half-space at the contact (exact for a
+    flat face, conservative for a convex object): with the contact at
+    ``ref + radius u``, the link enters it by ``h(u) - radius``, ``h`` the
+    support function of the link's collision geometry about the tip's
+    reference point. Directions ``u`` (a Fibonacci set) with ``h(u) - radius <=
+    allowance_m`` are allowed; the cone is the widest one about an allowed
+    direction containing no disallowed one. Meaningful for sphere and point tips.
+    """
+    out = []
+    dirs = _fibonacci(directions)
+    for f, rho in zip(tip_ids, tip_radii, strict=True):
+        frame = model.frames[f]
+        j, M = frame.parentJoint, frame.placement
+        pts = []
+        for obj in geometry_model.geometryObjects:
+            if obj.parentJoint == j:
+                G = M.actInv(obj.placement)  # the geometry in the fingertip frame
+                pts.append(_support_points(obj.geometry) @ np.asarray(G.rotation).T + np.asarray(G.translation))
+        if not pts:
+            out.append(TouchCone(np.array([0.0, 0.0, 1.0]), -1.0, allowance_m))
+            continue
+        P = np.concatenate(pts)
+        entry = (dirs @ P.T).max(axis=1) - float(rho)
+        ok = entry <= allowance_m
+        if ok.all() or not ok.any():
+            axis = dirs[int(np.argmin(entry))]
+            out.append(TouchCone(axis, -1.0 if ok.all() else 1.0, allowance_m))
+            continue
+        # per allowed direction, the cosine to its nearest disallowed one; the widest cone wins
+        nearest_bad = (dirs[ok] @ dirs[~ok].T).max(axis=1)
+        best = int(np.argmin(nearest_bad))
+        out.append(TouchCone(dirs[ok][best], float(nearest_bad[best]), allowance_m))
+    return out

@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
 from ..model.hand import FingertipSpec, MimicJoint, PreparedURDF, as_fingertip, prepare_urdf
-from .collision import CollisionSample, collision_samples
+from .collision import CollisionSample, hand_samples, touch_extents_m
 from .kinematics import SUPPORTED_JOINTS, HandKinematics
 
 if TYPE_CHECKING:
@@ -159,10 +159,9 @@ class Gripper:
         urdf_path: the URDF file.
         fingertips: the grasping fingertips, one per contact: frame names or
             :class:`~graspopt.model.hand.FingertipSpec`.
-        sample_spacing_m: largest spacing of the collision spheres on boxes [m].
-        tip_exclusion_m: radius around each fingertip frame inside which the
-            distal link may touch the object [m]; default twice the distal
-            link's collision radius.
+        sample_spacing_m: largest spacing of the collision spheres on boxes [m]; a
+            fingertip's own spheres are left out only where they reach into its tip
+            sphere or pad (:func:`~graspopt.stage2.collision.hand_samples`).
         package_dirs: folders searched first for ``package://`` meshes.
         root_link: the link whose subtree is the hand (None: the URDF's root link).
         effort: effort limits by joint overriding the URDF's [N m] (actuated joints).
@@ -181,7 +180,6 @@ class Gripper:
         urdf_path: str | Path,
         fingertips: Sequence[str | FingertipSpec],
         sample_spacing_m: float = 0.006,
-        tip_exclusion_m: float | None = None,
         *,
         package_dirs: Sequence[str | Path] = (),
         root_link: str | None = None,
@@ -207,9 +205,10 @@ class Gripper:
         self.assignment = None if assignment is None else tuple(int(a) for a in assignment)
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
-        tips = [(self.model.frames[f].parentJoint, self.model.frames[f].placement.translation) for f in self.tip_ids]
-        self.samples: list[CollisionSample]
-        self.samples, self.tip_exclusion_m = collision_samples(self.geometry, tips, sample_spacing_m, tip_exclusion_m)
+        extents = touch_extents_m(self.tip_radii, self.tip_sizes)
+        self.samples: list[CollisionSample] = hand_samples(
+            self.model, self.geometry, self.tip_ids, extents.tolist(), sample_spacing_m
+        )
 
     @classmethod
     def from_spec(cls, spec: GripperSpec, **kwargs: Any) -> Gripper:

@@ -1,43 +1,72 @@
 """Stage 2's NLP in CasADi: reach the contacts with the least joint torque, within the effort limits.
 
-Variables: the base pose (translation over the hand size G + ZYX Euler angles)
-and the joint angles. For a fixed assignment of fingertips to contacts:
+Variables: the base pose (translation over the hand size G + ZYX Euler angles),
+the joint angles and, for each flat pad, where on the pad the contact lies (two
+in-plane coordinates over the pad's half sides, in [-1, 1]). For a fixed
+assignment of fingertips to contacts:
 
-    minimise    max_j |tau_j|          tau = sum_i J_i(q)^T [f_i; m_i]
-    subject to  fingertip i at its contact             (3 equations each)
+    minimise    max_j |tau_j|          tau = sum_i J_i(q, p_i)^T [f_i; m_i]  (J at the contact p_i)
+    subject to  fingertip i on its contact             (3 equations each, see below)
+                a point's or pad's normal opposite the contact normal
                 URDF joint limits
                 |tau_j| <= effort_fraction * effort_j  (when torque limits are on)
                 every swept sphere of the collision model outside the object
-                by the clearance (the distal links' near-tip spheres excepted)
+                by the clearance (a fingertip's own spheres in its touch zone excepted)
+                a sphere or point tip's contact within its touch cone, fingers apart
+                (:mod:`graspopt.stage2.hand_rows`)
                 each finger's normalised manipulability >= a floor
+
+"On its contact", by fingertip kind (:mod:`graspopt.model.hand`): a frame or a
+declared point at the contact; a sphere tip's centre at ``p + r n``; a pad's
+point ``c + a u + b v`` at the contact, with ``|a| <= w / 2``, ``|b| <= h / 2``.
+A point's or pad's normal ``n_t`` opposes the contact's outward normal ``n``
+through ``u . n = v . n = 0`` (its in-plane axes) and ``n_t . n <= 0``: two
+equations, not three, so that the constraint Jacobian keeps full rank.
+
+A hand with more than :data:`PER_LINK_ABOVE` collision spheres gets one
+clearance row per link, the soft minimum of its spheres' margins (never above
+the least one): IPOPT's iterations cost what its rows do.
 
 ``objective = "sum_squares"`` minimises ``sum_j tau_j^2`` instead; the default
 breaks ties between postures of equal largest torque by a 1e-3-weighted sum of
 squares. Torques are divided by ``F * G`` (largest contact force times the hand
 size) and lengths by ``G``. Built once per (gripper, object kind, objective),
-parametric in the contacts, their wrenches, the object size, the clearance, the
-manipulability floor and the torque limits (a joint without a limit, or with
-limits off, gets ``1 / limit = 0``: its row is always satisfied).
+parametric in the contacts, their normals and wrenches, the object size, the
+clearance, the manipulability floor and the torque limits (a joint without a
+limit, or with limits off, gets ``1 / limit = 0``: its row is always satisfied).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import GripperError
 from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..objects.symbolic import symbolic
 from .gripper import Gripper
+from .hand_rows import finger_rows, touch_rows
 from .kinematics import zyx_pose
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["TRANSLATION_BOUND", "PostureProblem", "inverse_limits", "reach_constraints"]
+__all__ = [
+    "TRANSLATION_BOUND",
+    "PostureProblem",
+    "Reach",
+    "inverse_limits",
+    "oriented_tips",
+    "pad_offsets",
+    "pad_tips",
+    "posture_bounds",
+    "reach_constraints",
+]
 
 #: weight of the sum of squares that breaks ties in the max-torque objective
 TIE_BREAK = 1e-3
@@ -45,6 +74,64 @@ TIE_BREAK = 1e-3
 MAX_ITER = 60
 #: bound of the base translation in gripper sizes (the object is at the origin)
 TRANSLATION_BOUND = 20.0
+#: hands with more collision spheres than this get one (soft-min) clearance row per link
+PER_LINK_ABOVE = 150
+#: the soft minimum's length scale 1 / beta [m]
+SOFTMIN_M = 2e-4
+
+
+def pad_tips(gripper: Gripper) -> list[int]:
+    """The fingertips that are flat pads (each has two in-plane variables)."""
+    return [i for i, t in enumerate(gripper.fingertips) if t.kind == "pad"]
+
+
+def oriented_tips(gripper: Gripper) -> list[int]:
+    """The fingertips with a surface normal (declared points and pads)."""
+    return [i for i, t in enumerate(gripper.fingertips) if t.kind in ("point", "pad")]
+
+
+@dataclass
+class Reach:
+    """Stage 2's constraint expressions (see the module docstring), shared with the coupled problems.
+
+    Attributes:
+        tip_err: (3N) fingertip minus target over the gripper size (= 0).
+        align: (2 per point or pad) the tip's in-plane axes along the contact normal (= 0).
+        facing: (1 per point or pad) the tip's normal along the contact normal (<= 0).
+        clear: swept-sphere clearance margins over the gripper size (>= 0).
+        touch: per touch cone, how far the contact's direction lies inside it (>= 0,
+            :func:`~graspopt.stage2.hand_rows.touch_rows`).
+        fingers: per pair of enclosing spheres on different fingers, their gap (>= 0,
+            :func:`~graspopt.stage2.hand_rows.finger_rows`).
+        manip: each finger's normalised manipulability (>= the floor).
+    """
+
+    tip_err: ca.SX
+    align: ca.SX
+    facing: ca.SX
+    clear: ca.SX
+    touch: ca.SX
+    fingers: ca.SX
+    manip: ca.SX
+
+    def constraints(self, floor: ca.SX) -> tuple[ca.SX, FloatArray, FloatArray]:
+        """``(g, lbg, ubg)`` of every reach row."""
+        eq = self.tip_err.numel() + self.align.numel()
+        n_f = self.facing.numel()
+        ineq = sum(e.numel() for e in (self.clear, self.touch, self.fingers, self.manip))
+        g = ca.vertcat(self.tip_err, self.align, self.facing, self.clear, self.touch, self.fingers, self.manip - floor)
+        lb = np.concatenate([np.zeros(eq), np.full(n_f, -np.inf), np.zeros(ineq)])
+        ub = np.concatenate([np.zeros(eq + n_f), np.full(ineq, np.inf)])
+        return g, lb, ub
+
+    def penalty(self, floor: ca.SX) -> ca.SX:
+        """The violation of every row, squared and weighted (the DE surrogate's part)."""
+        return (
+            100.0 * (ca.sumsqr(self.tip_err) + ca.sumsqr(self.align) + ca.sumsqr(ca.fmax(self.facing, 0.0)))
+            + 100.0 * ca.sumsqr(ca.fmin(ca.vertcat(self.clear, self.fingers), 0.0))
+            + 10.0 * ca.sumsqr(ca.fmin(self.touch, 0.0))
+            + 10.0 * ca.sumsqr(ca.fmin(self.manip - floor, 0.0))
+        )
 
 
 def reach_constraints(
@@ -56,35 +143,98 @@ def reach_constraints(
     sp: ca.SX,
     L: ca.SX,
     clearance: ca.SX,
-) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """Stage 2's constraint expressions, shared with capability synthesis.
+    normals: ca.SX | None = None,
+    pad: ca.SX | None = None,
+) -> Reach:
+    """Stage 2's constraint expressions, shared with the coupled problems.
 
     Args:
         gripper: the hand.
         shape_cls: the object's kind.
         base: ``[x, y, z, yaw, pitch, roll]`` in [m] and [rad].
         q: joint angles.
-        targets: (3, N) the contact of each fingertip [m].
+        targets: (3, N) where each fingertip's reference point goes [m]
+            (:meth:`~graspopt.stage2.gripper.Gripper.tip_targets`: the contact, a
+            sphere tip's centre ``p + r n``).
         sp: the object's shape parameters over its characteristic length.
         L: the object's characteristic length [m].
         clearance: the collision spheres' least distance from the object [m].
+        normals: (3, N) the contacts' outward normals (needed with points and pads).
+        pad: (2 per pad) where on each pad the contact lies, over its half sides.
 
     Returns:
-        ``(tip_err, clear, manip)``: fingertip-minus-target over the gripper size
-        (= 0), swept-sphere clearance margins over the gripper size (>= 0), and
-        each finger's normalised manipulability (>= the floor).
+        The :class:`Reach` rows.
     """
     G, kin, T = gripper.size_m, gripper.kinematics, zyx_pose(base)
-    tip_err = ca.vec(kin.fk_tips(T, q) - targets) / G
+    tips = kin.fk_tips(T, q)
+    oriented, pads = oriented_tips(gripper), pad_tips(gripper)
+    align, facing = [], []
+    if oriented:
+        if normals is None:
+            raise GripperError("stage 2: fingertips with a normal (points, pads) need the contact normals")
+        nt, uv = kin.tip_normals(T, q), kin.tip_axes(T, q)
+        for i in oriented:
+            align += [ca.dot(uv[:, 2 * i], normals[:, i]), ca.dot(uv[:, 2 * i + 1], normals[:, i])]
+            facing.append(ca.dot(nt[:, i], normals[:, i]))
+        cols = [tips[:, i] for i in range(tips.size2())]
+        for k, i in enumerate(pads):
+            half = 0.5 * gripper.tip_sizes[i]
+            a = pad[2 * k] if pad is not None else 0.0
+            b = pad[2 * k + 1] if pad is not None else 0.0
+            cols[i] = cols[i] + float(half[0]) * a * uv[:, 2 * i] + float(half[1]) * b * uv[:, 2 * i + 1]
+        tips = ca.horzcat(*cols)
+    tip_err = ca.vec(tips - targets) / G
     S = kin.sample_points(T, q)
+    return Reach(
+        tip_err,
+        ca.vertcat(*align),
+        ca.vertcat(*facing),
+        _clearance_rows(gripper, shape_cls, S, sp, L, clearance),
+        touch_rows(gripper, S, normals) if normals is not None else ca.SX(0, 1),
+        finger_rows(gripper, S),
+        kin.manipulability(T, q),
+    )
+
+
+def _clearance_rows(gripper: Gripper, shape_cls: type[Shape], S: ca.SX, sp: ca.SX, L: ca.SX, clearance: ca.SX) -> ca.SX:
+    """The collision spheres' margins ``(sd - r - clearance) / G``: one row per sphere, or per link (soft-min).
+
+    A hand with more than :data:`PER_LINK_ABOVE` spheres gets one row per link:
+    the soft minimum ``m - log(sum_k exp(-beta (d_k - m))) / beta`` of its
+    spheres' margins ``d_k`` (``m`` their minimum, ``1 / beta`` =
+    :data:`SOFTMIN_M`), never above the least margin, so that the rows are
+    conservative; they are far fewer, which is what IPOPT's iterations cost.
+    """
+    kin, G = gripper.kinematics, gripper.size_m
     ns = S.size2()
-    if ns:
-        sdf = symbolic(shape_cls).signed_distance
-        sd = ca.vertcat(*[L * sdf(S[:, k] / L, sp) for k in range(ns)])
-        clear = (sd - ca.DM(kin.sample_radii) - clearance) / G
-    else:
-        clear = ca.SX(0, 1)
-    return tip_err, clear, kin.manipulability(T, q)
+    if not ns:
+        return ca.SX(0, 1)
+    sdf = symbolic(shape_cls).signed_distance
+    d = ca.vertcat(*[L * sdf(S[:, k] / L, sp) for k in range(ns)]) - ca.DM(kin.sample_radii) - clearance
+    if ns <= PER_LINK_ABOVE:
+        return d / G
+    rows = []
+    joints = np.array([s.joint for s in gripper.samples])
+    for j in np.unique(joints):
+        dj = d[[int(k) for k in np.flatnonzero(joints == j)]]
+        m = ca.mmin(dj)
+        rows.append(m - SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(dj - m) / SOFTMIN_M))))
+    return ca.vertcat(*rows) / G
+
+
+def pad_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX:
+    """(2 per pad) where the contacts ``points`` (3, N) project on the pads, over the half sides, clipped to [-1, 1]."""
+    pads = pad_tips(gripper)
+    if not pads:
+        return ca.SX(0, 1)
+    kin, T = gripper.kinematics, zyx_pose(base)
+    tips, uv = kin.fk_tips(T, q), kin.tip_axes(T, q)
+    out = []
+    for i in pads:
+        half = 0.5 * gripper.tip_sizes[i]
+        d = points[:, i] - tips[:, i]
+        out += [ca.dot(d, uv[:, 2 * i + k]) / float(half[k]) for k in range(2)]
+    return ca.fmin(ca.fmax(ca.vertcat(*out), -1.0), 1.0)
 
 
 def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
@@ -94,27 +244,39 @@ def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
     return np.where(usable, 1.0 / np.where(usable, effort, 1.0), 0.0)
 
 
+def posture_bounds(gripper: Gripper) -> tuple[FloatArray, FloatArray]:
+    """Bounds of ``[t / G, yaw, pitch, roll, q, pad]``."""
+    m = 2 * len(pad_tips(gripper))
+    lo = np.concatenate([[-TRANSLATION_BOUND] * 3, [-2 * math.pi, -math.pi / 2, -2 * math.pi], gripper.lower])
+    hi = np.concatenate([[TRANSLATION_BOUND] * 3, [2 * math.pi, math.pi / 2, 2 * math.pi], gripper.upper])
+    return np.concatenate([lo, -np.ones(m)]), np.concatenate([hi, np.ones(m)])
+
+
 class PostureProblem:
-    """The stage-2 NLP of one (gripper, object kind, objective), built once."""
+    """The stage-2 NLP of one (gripper, object kind, objective), built once.
+
+    Variables ``x = [t / G, yaw, pitch, roll, q, pad, s]`` (``pad``: two per flat
+    pad, ``s``: the epigraph variable of ``max_torque``); parameters from
+    :meth:`parameters`.
+    """
 
     def __init__(self, gripper: Gripper, shape_cls: type[Shape], n_shape_par: int, objective: str) -> None:
         self.gripper, self.objective = gripper, objective
         n, nq = len(gripper.tip_ids), gripper.nq
         self.n, self.nq, self.G = n, nq, gripper.size_m
-        xb, q = ca.SX.sym("xb", 6), ca.SX.sym("q", nq)  # xb = [t / G, yaw, pitch, roll]
+        self.n_pad = 2 * len(pad_tips(gripper))
+        xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", self.n_pad)
         s = ca.SX.sym("s", 1 if objective == "max_torque" else 0)
         targets, W, sp = ca.SX.sym("targets", 3, n), ca.SX.sym("W", 6, n), ca.SX.sym("sp", n_shape_par)
-        P = ca.SX.sym("P", 3, n)  # the contact points, where the forces act
+        P, nrm = ca.SX.sym("P", 3, n), ca.SX.sym("nrm", 3, n)  # the contact points (where the forces act), normals
         L, clearance, floor, tau_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("tau_s")
         inv_lim = ca.SX.sym("inv_lim", nq)
         base = ca.vertcat(self.G * xb[0:3], xb[3:6])
-        tip_err, clear_g, manip = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, pad)
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, P) / tau_s
         use = tau * tau_s * inv_lim  # |tau_j| / limit_j
-        ns = clear_g.numel()
-        g = [tip_err, clear_g, manip - floor, use]
-        lb = [np.zeros(3 * n), np.zeros(ns), np.zeros(n), -np.ones(nq)]
-        ub = [np.zeros(3 * n), np.full(ns, np.inf), np.full(n, np.inf), np.ones(nq)]
+        g_r, lb_r, ub_r = reach.constraints(floor)
+        g, lb, ub = [g_r, use], [lb_r, -np.ones(nq)], [ub_r, np.ones(nq)]
         if objective == "max_torque":
             f = s[0] + TIE_BREAK * ca.sumsqr(tau)
             g += [s - tau, s + tau]
@@ -122,8 +284,8 @@ class PostureProblem:
             ub += [np.full(nq, np.inf), np.full(nq, np.inf)]
         else:
             f = ca.sumsqr(tau)
-        x = ca.vertcat(xb, q, s)
-        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P))
+        x = ca.vertcat(xb, q, pad, s)
+        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P), ca.vec(nrm))
         self.nx = x.numel()
         self.solver = IpoptSolver(
             f"stage2_{gripper.name}_{shape_cls.kind}",
@@ -135,29 +297,41 @@ class PostureProblem:
             np.concatenate(ub),
             {"ipopt.max_iter": MAX_ITER, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-10},
         )
-        # the penalty surrogate for DE, on the same functions
-        pen = (
-            100.0 * ca.sumsqr(tip_err)
-            + 100.0 * ca.sumsqr(ca.fmin(clear_g, 0.0))
-            + 10.0 * ca.sumsqr(ca.fmin(manip - floor, 0.0))
-            + 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0))
-            + ca.mmax(ca.fabs(tau))
-        )
+        # the penalty surrogate for DE, on the same functions (the contact at the pad's centre)
+        pen = reach.penalty(floor)
+        if self.n_pad:
+            pen = ca.substitute(pen, pad, ca.DM.zeros(self.n_pad))
+        pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
         self._surrogate = ca.Function("stage2_surrogate", [xb, q, p], [pen], {"cse": True})
         self._surrogate_maps: dict[int, ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
-        self.lbx = np.concatenate(
-            [[-TRANSLATION_BOUND] * 3, [-2 * math.pi, -math.pi / 2, -2 * math.pi], gripper.lower, [0.0] * s.numel()]
-        )
-        self.ubx = np.concatenate(
-            [[TRANSLATION_BOUND] * 3, [2 * math.pi, math.pi / 2, 2 * math.pi], gripper.upper, [np.inf] * s.numel()]
-        )
+        self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])
+        lo, hi = posture_bounds(gripper)
+        self.lbx = np.concatenate([lo, [0.0] * s.numel()])
+        self.ubx = np.concatenate([hi, [np.inf] * s.numel()])
         self.build_time = self.solver.build_time
 
     def parameters(
-        self, shape: Shape, targets_m: FloatArray, wrenches: FloatArray, options: PostureOptions, points_m: FloatArray
+        self,
+        shape: Shape,
+        targets_m: FloatArray,
+        wrenches: FloatArray,
+        options: PostureOptions,
+        points_m: FloatArray,
+        normals: FloatArray | None = None,
     ) -> FloatArray:
-        """Parameters: targets (N, 3) [m], wrenches (N, 6) [N, N m] in fingertip order."""
+        """Parameters, in fingertip order.
+
+        Args:
+            shape: the object.
+            targets_m: (N, 3) where each fingertip's reference point goes [m].
+            wrenches: (N, 6) the contact wrenches [N, N m].
+            options: stage 2's options.
+            points_m: (N, 3) the contacts, where the forces act [m].
+            normals: (N, 3) the contacts' outward normals (default: the object's at ``points_m``).
+        """
+        if normals is None:  # the contacts lie on the object: its normals there
+            normals = shape.normals(points_m, shape.patch_of(points_m))
         F = max(float(np.abs(wrenches[:, :3]).max()), float(np.abs(wrenches[:, 3:]).max()) / self.G, 1e-9)
         return np.concatenate(
             [
@@ -167,14 +341,22 @@ class PostureProblem:
                 [shape.characteristic_length, options.clearance_m, options.manipulability_floor, F * self.G],
                 inverse_limits(self.gripper, options),
                 points_m.ravel(),
+                np.asarray(normals, float).ravel(),
             ]
         )
 
     def start_vector(self, x0: FloatArray, p: FloatArray) -> FloatArray:
-        """A start ``[t/G, yaw, pitch, roll, q]`` completed with the epigraph variable."""
+        """A start ``[t/G, yaw, pitch, roll, q]`` completed with the pads' variables and the epigraph variable.
+
+        A pad's start is where the contact projects on it at ``x0`` (within the pad).
+        """
+        x0 = np.asarray(x0, float)
+        k = 6 + self.nq
+        if len(x0) == k and self.n_pad:
+            x0 = np.concatenate([x0, np.asarray(self._pad(x0[:6], x0[6:k], p)).ravel()])
         if self.objective != "max_torque":
             return x0
-        tau0 = np.asarray(self._tau(x0[:6], x0[6:], p)).ravel()
+        tau0 = np.asarray(self._tau(x0[:6], x0[6:k], p)).ravel()
         return np.concatenate([x0, [np.abs(tau0).max()]])
 
     def surrogate(self, members: FloatArray, p: FloatArray) -> FloatArray:

@@ -7,9 +7,23 @@ base pose and joints on the NLP's own functions as a penalty surrogate
 every fingertip-to-contact assignment. Every posture IPOPT returns is
 re-verified by :mod:`graspopt.checks.posture` (Pinocchio and coal alone).
 
+Before solving, the contacts are compared with the hand's span between each
+pair of fingertips (:mod:`graspopt.stage2.span`): assignments that would need
+two fingertips farther apart than they open are skipped, and when none is left
+the answer is ``too_far_apart``. With three fingertips or more, the others are
+ranked by the stage-2 penalty of their best fitted seed (the hand placed rigidly
+on the contacts, :func:`~graspopt.stage2.seeding.aligned_seeds`): those far
+worse than the best (a fingertip order the hand could only take mirrored) are
+skipped, and a hand with more than :data:`ALL_ASSIGNMENTS_UP_TO` fingertips
+tries only the :data:`KEPT_ASSIGNMENTS` best, from :data:`MANY_FINGER_STARTS`
+IPOPT start each.
+
 When no posture holds the contacts within the effort limits, stage 2 solves
 again with the limits as a report only: if that finds a posture, the answer
-says which joints would need how much torque (``over_effort``).
+says which joints would need how much torque (``over_effort``). When none
+verifies, the result carries the postures that came closest
+(:class:`PostureSeed`): the coupled fallback (:mod:`graspopt.stage2.reach`)
+starts from them.
 """
 
 from __future__ import annotations
@@ -31,17 +45,53 @@ from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
 from .gripper import Gripper
-from .nlp import PostureProblem, inverse_limits
-from .seeding import aligned_seeds, base_frame_tips
+from .nlp import PostureProblem, inverse_limits, oriented_tips
+from .seeding import aligned_seeds, rigid_fit_cost
+from .span import assignment_fits, fingertip_spans
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["PostureSolver", "Stage2Result", "verify_posture"]
+__all__ = [
+    "ALL_ASSIGNMENTS_UP_TO",
+    "KEPT_ASSIGNMENTS",
+    "MANY_FINGER_STARTS",
+    "PostureSeed",
+    "PostureSolver",
+    "Stage2Result",
+    "verify_posture",
+]
 
 log = logging.getLogger(__name__)
 
 #: Pinocchio's prismatic joint models (the others stage 2 supports are revolute)
 PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
+#: hands with up to this many fingertips try every assignment; larger ones the best few by rigid fit
+ALL_ASSIGNMENTS_UP_TO = 3
+KEPT_ASSIGNMENTS = 3
+#: IPOPT starts per assignment of a hand with more fingertips than that (its time goes to the coupled fallback)
+MANY_FINGER_STARTS = 1
+#: assignments whose best fitted seed's penalty exceeds this times the best one's are not tried
+ASSIGNMENT_COST_RATIO = 3.0
+#: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
+NORMAL_TOL_RAD = 1e-6
+#: postures that came closest kept per assignment, and in all, for the coupled fallback
+SEEDS_PER_ASSIGNMENT = 2
+SEEDS_KEPT = 4
+
+
+@dataclass(frozen=True)
+class PostureSeed:
+    """A posture stage 2 came close with (not verified): a start of the coupled fallback.
+
+    Attributes:
+        order: fingertip ``i`` takes contact ``order[i]``.
+        x: ``[t / G, yaw, pitch, roll, q]``.
+        cost: the stage-2 penalty surrogate there (the torque term and the constraint violations).
+    """
+
+    order: tuple[int, ...]
+    x: FloatArray
+    cost: float
 
 
 @dataclass
@@ -55,6 +105,7 @@ class Stage2Result:
         solve_time: wall time [s].
         build_time: time spent building CasADi problems in this call [s].
         outcomes: IPOPT statuses.
+        seeds: when there are no postures, those that came closest, best first.
     """
 
     postures: list[PostureResult]
@@ -63,6 +114,41 @@ class Stage2Result:
     build_time: float = 0.0
     reason_code: str = ""
     outcomes: list[str] = field(default_factory=list)
+    seeds: list[PostureSeed] = field(default_factory=list)
+
+
+def contact_targets(
+    gripper: Gripper, base_T: FloatArray, q: FloatArray, points_m: FloatArray, normals: FloatArray
+) -> tuple[FloatArray, list[str]]:
+    """Where each fingertip's reference point must be for its contact, by Pinocchio; and what is wrong.
+
+    A sphere tip's centre at ``p + r n``, a frame or point at ``p``, and a pad's
+    centre where the contact's projection on its plane, clipped to the pad's
+    rectangle, puts it: the distance from the pad's centre to that target is the
+    contact's distance from the pad. A point's or pad's normal must oppose the
+    contact's within :data:`NORMAL_TOL_RAD` (the problems otherwise).
+    """
+    targets = gripper.tip_targets(points_m, normals)
+    oriented = oriented_tips(gripper)
+    if not oriented:
+        return targets, []
+    gripper.pin_forward(q)
+    R, t = base_T[:3, :3], base_T[:3, 3]
+    problems = []
+    for i in oriented:
+        M = gripper.data.oMf[gripper.tip_ids[i]]
+        Rt = R @ M.rotation
+        n_t = Rt @ gripper.tip_normals_local[i]
+        angle = math.atan2(float(np.linalg.norm(np.cross(n_t, -normals[i]))), float(n_t @ -normals[i]))
+        if angle > NORMAL_TOL_RAD:
+            problems.append(f"fingertip {gripper.fingertip_names[i]}'s normal {angle:.3g} rad off the contact's")
+        if gripper.fingertips[i].kind == "pad":
+            d = points_m[i] - (R @ M.translation + t)
+            half = 0.5 * gripper.tip_sizes[i]
+            for k in range(2):
+                axis = Rt @ gripper.tip_axes_local[i, k]
+                targets[i] = targets[i] - float(np.clip(d @ axis, -half[k], half[k])) * axis
+    return targets, problems
 
 
 def verify_posture(
@@ -82,21 +168,24 @@ def verify_posture(
     T = pose_from_zyx(base[:3], base[3:6])
     limits = inverse_limits(gripper, options)
     effort = np.where(limits > 0, 1.0 / np.where(limits > 0, limits, 1.0), np.inf)
+    points = contacts.points_m[order]
+    targets, problems = contact_targets(gripper, T, q, points, contacts.normals[order])
     chk = check_posture(
         gripper,
         shape,
         T,
         q,
-        gripper.tip_targets(contacts.points_m[order], contacts.normals[order]),
+        targets,
         contacts.wrenches[order],
-        points_m=contacts.points_m[order],
+        points_m=points,
         manipulability_floor=options.manipulability_floor,
         effort_Nm=effort if options.torque_limits else None,
     )
+    problems += chk.problems
     if np.any(np.abs(q_raw - q) > 1e-9):
-        chk.problems.append("joint limit exceeded")
-    if chk.problems:
-        log.info("stage 2 posture rejected: %s", "; ".join(chk.problems))
+        problems.append("joint limit exceeded")
+    if problems:
+        log.info("stage 2 posture rejected: %s", "; ".join(problems))
         return None
     tau = chk.tau_Nm
     obj = float(np.abs(tau).max()) if options.objective == "max_torque" else float(np.sum(tau**2))
@@ -112,7 +201,7 @@ def verify_posture(
         clearance_m=chk.clearance_m,
         manipulability=chk.manipulability,
         objective=obj,
-        **gripper.posture_details(T, q, contacts.wrenches[order], contacts.points_m[order]),
+        **gripper.posture_details(T, q, contacts.wrenches[order], points),
     )
 
 
@@ -127,27 +216,34 @@ class _Attempt:
     nlp: PostureProblem
     found: list[PostureResult] = field(default_factory=list)
     outcomes: list[str] = field(default_factory=list)
+    seeds: list[PostureSeed] = field(default_factory=list)
+    _fitted: dict[tuple[int, ...], tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+
+    def targets(self, order: list[int]) -> FloatArray:
+        c = self.contacts
+        return self.gripper.tip_targets(c.points_m[order], c.normals[order])
 
     def parameters(self, order: list[int]) -> FloatArray:
         c = self.contacts
-        pts = c.points_m[order]
-        targets = self.gripper.tip_targets(pts, c.normals[order])
-        return self.nlp.parameters(self.shape, targets, c.wrenches[order], self.options, pts)
+        return self.nlp.parameters(
+            self.shape, self.targets(order), c.wrenches[order], self.options, c.points_m[order], c.normals[order]
+        )
 
     def start(self, x0: FloatArray, p: FloatArray, order: list[int]) -> PostureResult | None:
         """One IPOPT start from ``x0 = [t/G, yaw, pitch, roll, q]``; the verified posture or None."""
-        nlp = self.nlp
+        nlp, k = self.nlp, 6 + self.gripper.nq
         out = nlp.solver.solve(nlp.start_vector(x0, p), p, nlp.lbx, nlp.ubx)
         self.outcomes.append(out.status)
-        if not out.converged:
-            return None
-        base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
-        post = verify_posture(
-            self.gripper, self.shape, base, out.x[6 : 6 + self.gripper.nq], order, self.contacts, self.options
-        )
+        post = None
+        if out.converged:
+            base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
+            post = verify_posture(self.gripper, self.shape, base, out.x[6:k], order, self.contacts, self.options)
         if post is not None:
             post.time_s = out.solve_time
             self.found.append(post)
+        elif np.all(np.isfinite(out.x)):
+            x = np.clip(out.x[:k], nlp.lbx[:k], nlp.ubx[:k])
+            self.seeds.append(PostureSeed(tuple(order), x, float(nlp.surrogate(x[None, :], p)[0])))
         return post
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
@@ -158,24 +254,24 @@ class _Attempt:
         hi = np.concatenate([[reach] * 3, [math.pi, math.pi / 2, math.pi], g.upper])
         return lo, hi
 
+    def fitted(self, a: int, order: list[int], p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Stage 2's fitted seeds for an assignment (clipped to DE's box) and their penalties (cached)."""
+        key = tuple(order)
+        if key not in self._fitted:
+            lo, hi = self.bounds()
+            seeds = np.clip(aligned_seeds(self.gripper, self.targets(order), self.nlp.G, self.options.seed + a), lo, hi)
+            self._fitted[key] = (seeds, self.nlp.surrogate(seeds, p))
+        return self._fitted[key]
+
     def assignment(self, a: int, order: list[int]) -> None:
         """DE, then IPOPT multistart, for fingertip ``i`` on contact ``order[i]``."""
         options, nlp = self.options, self.nlp
         p = self.parameters(order)
         lo, hi = self.bounds()
-        fitted = np.clip(
-            aligned_seeds(
-                self.gripper,
-                self.gripper.tip_targets(self.contacts.points_m[order], self.contacts.normals[order]),
-                nlp.G,
-                options.seed + a,
-            ),
-            lo,
-            hi,
-        )
+        fitted, cost = self.fitted(a, order, p)
         size = options.de.popsize * len(lo)
-        init = fitted[np.argsort(nlp.surrogate(fitted, p), kind="stable")[:size]]
-        members, _ = de_population(
+        init = fitted[np.argsort(cost, kind="stable")[:size]]
+        members, energies = de_population(
             lambda u: nlp.surrogate(lo + u * (hi - lo), p),
             len(lo),
             options.seed + a,
@@ -183,13 +279,18 @@ class _Attempt:
             init=(init - lo) / (hi - lo),
         )
         cand = list(lo + members * (hi - lo))
+        n_seeds = len(self.seeds)
+        self.seeds.append(PostureSeed(tuple(order), cand[0], float(energies[0])))
         best_here: list[float] = []
-        for k in select_distinct(cand, lambda x, y: float(np.abs(x - y).max()), 0.3, options.starts):
+        starts = options.starts if len(order) <= ALL_ASSIGNMENTS_UP_TO else min(options.starts, MANY_FINGER_STARTS)
+        for k in select_distinct(cand, lambda x, y: float(np.abs(x - y).max()), 0.3, starts):
             if options.agree and sum(1 for v in best_here if v <= min(best_here) * (1 + 1e-6)) >= options.agree:
                 break
             post = self.start(cand[k], p, order)
             if post is not None:
                 best_here.append(post.objective)
+        mine = sorted(self.seeds[n_seeds:], key=lambda s: s.cost)[:SEEDS_PER_ASSIGNMENT]
+        self.seeds[n_seeds:] = mine
 
     def distinct(self) -> list[PostureResult]:
         out: list[PostureResult] = []
@@ -198,13 +299,15 @@ class _Attempt:
                 out.append(r)
         return out[: self.options.max_postures]
 
+    def best_seeds(self) -> list[PostureSeed]:
+        return sorted(self.seeds, key=lambda s: s.cost)[:SEEDS_KEPT]
+
 
 class PostureSolver:
     """Stage 2 with its CasADi problems cached per (gripper, object kind, objective)."""
 
     def __init__(self) -> None:
         self._problems: dict[tuple[Any, ...], PostureProblem] = {}
-        self._span: dict[int, float] = {}
 
     def problem(self, gripper: Gripper, shape: Shape, objective: str) -> tuple[PostureProblem, float]:
         """The (cached) NLP and the time spent building it now."""
@@ -215,14 +318,28 @@ class PostureSolver:
         return self._problems[key], 0.0
 
     def max_span_m(self, gripper: Gripper) -> float:
-        """Largest fingertip-to-fingertip distance of the hand, by sampling its joint space."""
-        if id(gripper) not in self._span:
-            qs = np.random.default_rng(0).uniform(gripper.lower, gripper.upper, (4000, gripper.nq))
-            B = base_frame_tips(gripper, qs)
-            n = B.shape[1]
-            pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-            self._span[id(gripper)] = max(float(np.linalg.norm(B[:, i] - B[:, j], axis=1).max()) for i, j in pairs)
-        return self._span[id(gripper)]
+        """Largest distance between the contacts of two fingertips of the hand (:func:`fingertip_spans`) [m]."""
+        return float(fingertip_spans(gripper).max())
+
+    @staticmethod
+    def assignments(attempt: _Attempt) -> list[tuple[int, tuple[int, ...]]]:
+        """The assignments worth trying, ``(index among gripper.assignments(), assignment)``, best first.
+
+        Those that need two fingertips farther apart than they span are left
+        out. With three fingertips or more, the rest are ranked by the stage-2
+        penalty of their best fitted seed; those above :data:`ASSIGNMENT_COST_RATIO` times the best are left
+        out (a fingertip order the hand can only take mirrored), and a hand with
+        more than :data:`ALL_ASSIGNMENTS_UP_TO` fingertips keeps the
+        :data:`KEPT_ASSIGNMENTS` best.
+        """
+        gripper, contacts = attempt.gripper, attempt.contacts
+        spans = fingertip_spans(gripper)
+        fits = [(a, o) for a, o in enumerate(gripper.assignments()) if assignment_fits(spans, contacts.points_m, o)]
+        if len(gripper.tip_ids) <= 2 or len(fits) <= 1:
+            return fits
+        cost = [float(attempt.fitted(a, list(o), attempt.parameters(list(o)))[1].min()) for a, o in fits]
+        ranked = [fits[k] for k in np.argsort(cost, kind="stable") if cost[k] <= ASSIGNMENT_COST_RATIO * min(cost)]
+        return ranked if len(gripper.tip_ids) <= ALL_ASSIGNMENTS_UP_TO else ranked[:KEPT_ASSIGNMENTS]
 
     def solve(
         self,
@@ -231,6 +348,7 @@ class PostureSolver:
         contacts: ContactSet,
         options: PostureOptions,
         warm_start: PostureResult | None = None,
+        warm_only: bool = False,
     ) -> Stage2Result:
         """Postures that put the fingertips on ``contacts`` with the least torque.
 
@@ -242,39 +360,75 @@ class PostureSolver:
             warm_start: a previous posture (same gripper) to start IPOPT from;
                 when that start gives a verified posture, DE and the other starts
                 are skipped (planning loops).
+            warm_only: with a warm start, stop there (no postures when it does not verify).
         """
         t0 = time.perf_counter()
         n = len(gripper.tip_ids)
         if contacts.n_contacts != n:
             msg = f"{contacts.n_contacts} contacts but the gripper has {n} fingertips"
             return Stage2Result([], msg, 0.0, reason_code="no_posture")
-        too_far = self._too_far_apart(gripper, contacts)
-        if too_far:
-            return Stage2Result([], too_far, time.perf_counter() - t0, reason_code="too_far_apart")
         nlp, build = self.problem(gripper, shape, options.objective)
         attempt = _Attempt(gripper, shape, contacts, options, nlp)
         if warm_start is not None and len(warm_start.assignment) == n:
             order = list(warm_start.assignment)
             x0 = np.concatenate([warm_start.base_position_m / nlp.G, warm_start.base_zyx_rad, warm_start.q])
-            if attempt.start(x0, attempt.parameters(order), order) is not None:
+            if attempt.start(x0, attempt.parameters(order), order) is not None or warm_only:
                 return Stage2Result(attempt.found, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)
-        for a, perm in enumerate(gripper.assignments()):
+        orders = self.assignments(attempt)
+        if not orders:
+            return Stage2Result(
+                [],
+                self._too_far_apart(gripper, contacts),
+                time.perf_counter() - t0,
+                build,
+                reason_code="too_far_apart",
+                seeds=self._fitted_seeds(attempt),
+            )
+        for a, perm in orders:
             attempt.assignment(a, list(perm))
         postures = attempt.distinct()
         if postures:
             return Stage2Result(postures, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)
         code, msg, postures = self._why_none(attempt)
-        return Stage2Result(postures, msg, time.perf_counter() - t0, build, code, attempt.outcomes)
+        seeds = attempt.best_seeds() if not postures else []
+        return Stage2Result(postures, msg, time.perf_counter() - t0, build, code, attempt.outcomes, seeds)
+
+    @staticmethod
+    def _fitted_seeds(attempt: _Attempt) -> list[PostureSeed]:
+        """The best fitted seed of each of the assignments that fit best rigidly (contacts beyond the span)."""
+        g, c, options = attempt.gripper, attempt.contacts, attempt.options
+        cost = [
+            rigid_fit_cost(g, g.tip_targets(c.points_m[list(o)], c.normals[list(o)]), options.seed)
+            for o in g.assignments()
+        ]
+        out = []
+        for k in np.argsort(cost, kind="stable")[:SEEDS_PER_ASSIGNMENT]:
+            order = list(g.assignments()[k])
+            seeds, pen = attempt.fitted(int(k), order, attempt.parameters(order))
+            out.append(PostureSeed(tuple(order), seeds[int(np.argmin(pen))], float(pen.min())))
+        return sorted(out, key=lambda s: s.cost)
 
     def _too_far_apart(self, gripper: Gripper, contacts: ContactSet) -> str:
-        pts, n = contacts.points_m, contacts.n_contacts
-        sep = max(float(np.linalg.norm(pts[i] - pts[j])) for i in range(n) for j in range(i + 1, n))
-        span = self.max_span_m(gripper)
-        if sep <= span * (1 + 1e-6):
-            return ""
+        """Why no assignment fits: the pair of contacts farthest beyond its fingertips' span (best assignment)."""
+        spans, pts = fingertip_spans(gripper), contacts.points_m
+        n = len(gripper.tip_ids)
+        worst: tuple[float, int, int, int, int] | None = None  # (excess, i, j, contact a, contact b)
+        for order in gripper.assignments():
+            excess = [
+                (float(np.linalg.norm(pts[order[i]] - pts[order[j]])) - spans[i, j], i, j, order[i], order[j])
+                for i in range(n)
+                for j in range(i + 1, n)
+            ]
+            most = max(excess)
+            if worst is None or most[0] < worst[0]:
+                worst = most
+        assert worst is not None
+        _, i, j, ca_, cb = worst
+        names = gripper.fingertip_names
         return (
-            f"the contacts are {sep:.3f} m apart but the fingertips of {gripper.name} span at most {span:.3f} m: "
-            "the object is too large for the hand"
+            f"the contacts are {float(np.linalg.norm(pts[ca_] - pts[cb])):.3f} m apart but fingertips {names[i]} and "
+            f"{names[j]} of {gripper.name} span at most {spans[i, j]:.3f} m (in the assignment of fingertips to "
+            "contacts that comes closest): the object is too large for the hand"
         )
 
     def _why_none(self, attempt: _Attempt) -> tuple[str, str, list[PostureResult]]:
@@ -321,7 +475,9 @@ def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
     # a coupled actuator carries each coupled joint's torque times its multiplier; a sphere tip's
     # contact lies its radius beyond the tip frame
     gain = max([1.0, *(abs(mj.multiplier) for mj in gripper.mimic)])
-    for fid, joints, radius in zip(gripper.tip_ids, gripper.finger_joints, gripper.tip_radii, strict=True):
+    # a pad's contact lies within its half diagonal of the pad's centre
+    beyond = gripper.tip_radii + 0.5 * np.linalg.norm(gripper.tip_sizes, axis=1)
+    for fid, joints, radius in zip(gripper.tip_ids, gripper.finger_joints, beyond, strict=True):
         frame = model.frames[fid]
         chain = (
             float(radius)

@@ -13,7 +13,7 @@ from .gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["aligned_seeds", "base_frame_tips", "random_postures"]
+__all__ = ["aligned_seeds", "base_frame_tips", "random_postures", "rigid_fit_cost"]
 
 
 def base_frame_tips(gripper: Gripper, qs: FloatArray) -> FloatArray:
@@ -102,3 +102,22 @@ def aligned_seeds(
     Rs, qs, bc = _fit_rotations(B[keep], targets, qs[keep], n_turns)
     t = targets.mean(axis=0) - np.einsum("mij,mj->mi", Rs, bc)
     return np.column_stack([t / G, zyx_from_matrix(Rs), qs])
+
+
+def rigid_fit_cost(gripper: Gripper, targets: FloatArray, seed: int, n_q: int = 2000, n_keep: int = 40) -> float:
+    """How well the hand fits the contacts rigidly: the least RMS distance of its fingertips from ``targets`` [m].
+
+    Over the ``n_keep`` random postures (:func:`random_postures`) whose fingertip
+    distances best match the targets', each with its base fitted as in
+    :func:`aligned_seeds` (one turn about a two-fingertip segment). It ranks the
+    fingertip-to-contact assignments of a hand with many fingers: the fingertip
+    order is ``targets``' row order.
+    """
+    qs, B, dist_b = random_postures(gripper, seed, n_q)
+    iu = np.triu_indices(len(targets), 1)
+    dist_p = np.linalg.norm(targets[:, None, :] - targets[None, :, :], axis=2)[iu]
+    keep = np.argsort(np.abs(dist_b - dist_p).max(axis=1), kind="stable")[:n_keep]
+    Rs, _, bc = _fit_rotations(B[keep], targets, qs[keep], 1)
+    t = targets.mean(axis=0) - np.einsum("mij,mj->mi", Rs, bc)
+    fitted = np.einsum("mij,mnj->mni", Rs, B[keep]) + t[:, None, :]
+    return float(np.sqrt(((fitted - targets) ** 2).sum(axis=2).mean(axis=1)).min())

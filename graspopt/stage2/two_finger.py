@@ -22,7 +22,19 @@ Limits (rad, N m) and why:
 
 Geometry: the palm is a box ``(2 l1 + 4 r) x 6 r x 2 r`` below the base frame's
 xy plane; links are cylinders of radius ``r`` (3 mm by default); knuckles are
-spheres of radius ``1.3 r``; the fingertip frame carries no collision geometry.
+spheres of radius ``1.3 r``.
+
+**Fingertips.** By default (``tip="round"``) each distal link ends in a sphere of
+the link radius ``r`` centred on the end of its cylinder, in both the collision
+and the visual geometry (the link is a cylinder with a hemispherical end), and
+the fingertip frame ``finger_k_tip`` sits at that sphere's centre, ``l3`` from
+joint 3 as in the paper. The hand's fingertips are therefore sphere tips of
+radius ``r`` (``{ frame = "finger_k_tip", radius = r }``, the ``two_finger``
+preset): the sphere touches the contact with its surface, its centre at
+``contact + r n``, and the force acts at the contact. ``tip="flat"`` gives the
+paper's literal hand: the cylinder ends in a flat disc centred on the tip frame
+(a plain point fingertip), whose rim enters a curved object whenever the link is
+not along the contact normal.
 """
 
 from __future__ import annotations
@@ -31,10 +43,14 @@ import math
 
 from ..errors import ProblemError
 
-__all__ = ["PAPER_DIMENSIONS_M", "two_finger_urdf"]
+__all__ = ["LINK_RADIUS_M", "PAPER_DIMENSIONS_M", "TIP_KINDS", "two_finger_urdf"]
 
 #: the paper's link lengths l1, l2, l3 in [m]
 PAPER_DIMENSIONS_M = (0.030, 0.020, 0.015)
+#: the default link radius, also the radius of the round fingertips [m]
+LINK_RADIUS_M = 0.003
+#: the fingertip shapes :func:`two_finger_urdf` makes
+TIP_KINDS = ("round", "flat")
 
 
 def _material(name: str, rgba: str) -> str:
@@ -45,15 +61,21 @@ def _inertia(ixx: float, iyy: float, izz: float) -> str:
     return f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>'
 
 
-def _cylinder_link(name: str, length: float, radius: float, mass: float, color: str) -> str:
+def _cylinder_link(name: str, length: float, radius: float, mass: float, color: str, round_end: bool = False) -> str:
+    """A cylinder link along +z from its joint; ``round_end`` adds a sphere of its radius on its far end."""
     izz = 0.5 * mass * radius**2
     ixx = mass * (3 * radius**2 + length**2) / 12
     geom = f'<geometry><cylinder radius="{radius:.6g}" length="{length:.6g}"/></geometry>'
     org = f'<origin xyz="0 0 {length / 2:.6g}" rpy="0 0 0"/>'
+    parts = [(org, geom)]
+    if round_end:
+        parts.append(
+            (f'<origin xyz="0 0 {length:.6g}" rpy="0 0 0"/>', f'<geometry><sphere radius="{radius:.6g}"/></geometry>')
+        )
+    visual = "".join(f'\n    <visual>{o}{g}<material name="{color}"/></visual>' for o, g in parts)
+    collision = "".join(f"\n    <collision>{o}{g}</collision>" for o, g in parts)
     return f"""  <link name="{name}">
-    <inertial>{org}<mass value="{mass:.6g}"/>{_inertia(ixx, ixx, izz)}</inertial>
-    <visual>{org}{geom}<material name="{color}"/></visual>
-    <collision>{org}{geom}</collision>
+    <inertial>{org}<mass value="{mass:.6g}"/>{_inertia(ixx, ixx, izz)}</inertial>{visual}{collision}
   </link>
 """
 
@@ -62,9 +84,10 @@ def two_finger_urdf(
     l1: float = PAPER_DIMENSIONS_M[0],
     l2: float = PAPER_DIMENSIONS_M[1],
     l3: float = PAPER_DIMENSIONS_M[2],
-    link_radius: float = 0.003,
+    link_radius: float = LINK_RADIUS_M,
     effort_Nm: tuple[float, float, float] = (0.5, 0.5, 0.3),
     name: str = "two_finger",
+    tip: str = "round",
 ) -> str:
     """The URDF text of the paper's two-finger gripper.
 
@@ -75,10 +98,16 @@ def two_finger_urdf(
         link_radius: radius of the link cylinders [m].
         effort_Nm: effort limits of joints 1, 2, 3 [N m].
         name: the robot name.
+        tip: ``round`` (default): the distal links end in a sphere of radius
+            ``link_radius`` centred on the fingertip frame (a sphere-tip
+            fingertip); ``flat``: in a flat disc centred on it (the paper's
+            literal hand, a point fingertip).
 
     Raises:
-        ProblemError: a non-positive or non-finite dimension.
+        ProblemError: a non-positive or non-finite dimension, an unknown ``tip``.
     """
+    if tip not in TIP_KINDS:
+        raise ProblemError("gripper.tip", f"expected one of {', '.join(TIP_KINDS)}, got {tip!r}", allowed=TIP_KINDS)
     for field, v in (
         ("l1", l1),
         ("l2", l2),
@@ -99,9 +128,10 @@ def two_finger_urdf(
         pm * (palm[0] ** 2 + palm[1] ** 2) / 12,
     )
     limits = [(-math.pi / 2, math.pi / 2), (-math.pi / 2, math.pi / 2), (-2.0, 2.0)]
+    tip_note = f", round fingertips r={r:g} m" if tip == "round" else ", flat fingertips"
     out = [
-        f'<?xml version="1.0"?>\n<!-- {name}: the paper\'s two-finger gripper, l1={l1:g} m, l2={l2:g} m, l3={l3:g} m;'
-        " made by graspopt.two_finger.two_finger_urdf -->\n",
+        f'<?xml version="1.0"?>\n<!-- {name}: the paper\'s two-finger gripper, l1={l1:g} m, l2={l2:g} m, l3={l3:g} m'
+        f"{tip_note}; made by graspopt.two_finger.two_finger_urdf -->\n",
         f'<robot name="{name}">\n',
         "  " + _material("palm_grey", "0.55 0.57 0.62 1") + "\n",
         "  " + _material("finger_blue", "0.20 0.40 0.80 1") + "\n",
@@ -139,16 +169,22 @@ def two_finger_urdf(
         out.append(joint(2, f"{f}_base", f"{f}_proximal", "0 0 0", "0 0 0", "0 -1 0"))
         out.append(_cylinder_link(f"{f}_proximal", l2, r, 0.01, "finger_blue"))
         out.append(joint(3, f"{f}_proximal", f"{f}_distal", f"0 0 {l2:.6g}", "0 0 0", "0 -1 0"))
-        out.append(_cylinder_link(f"{f}_distal", l3, r, 0.008, "finger_blue"))
+        out.append(_cylinder_link(f"{f}_distal", l3, r, 0.008, "finger_blue", round_end=tip == "round"))
+        # the flat hand marks its tip frame with a small dark sphere; the round one's tip is the sphere itself
+        tip_link = (
+            f'  <link name="{f}_tip"/>\n'
+            if tip == "round"
+            else f"""  <link name="{f}_tip">
+    <visual><geometry><sphere radius="{0.8 * r:.6g}"/></geometry><material name="knuckle_dark"/></visual>
+  </link>
+"""
+        )
         out.append(
             f"""  <joint name="{f}_tip_joint" type="fixed">
     <parent link="{f}_distal"/><child link="{f}_tip"/>
     <origin xyz="0 0 {l3:.6g}" rpy="0 0 0"/>
   </joint>
-  <link name="{f}_tip">
-    <visual><geometry><sphere radius="{0.8 * r:.6g}"/></geometry><material name="knuckle_dark"/></visual>
-  </link>
-"""
+{tip_link}"""
         )
     out.append("</robot>\n")
     return "".join(out)

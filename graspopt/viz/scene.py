@@ -4,8 +4,9 @@ The scene holds the object (translucent), the contact points, the contact
 forces as arrows scaled to newtons (a scale arrow and the legend give the
 scale), each friction cone as a translucent cone opening outwards along the
 normal (a force arrow drawn from outside lies inside it), the torsional moment
-as a ring where it is non-zero, and the gripper at each posture from its URDF
-(Pinocchio's ``MeshcatVisualizer``), on a white background. Postures are nodes
+as a ring where it is non-zero, and the gripper at each posture drawn with its
+URDF's visual geometry, meshes included (Pinocchio's ``MeshcatVisualizer``), on
+a white background. Postures are nodes
 ``/graspopt/postures/posture_k``; only the best is visible at first, and the
 viewer's scene tree (or the buttons of a standalone page) switches them.
 
@@ -159,7 +160,7 @@ def build_scene(
         _draw_contacts(root, result, scale)
     profile_scale = _draw_profile(root, profile, shape.characteristic_length) if profile is not None else 0.0
     if result.postures and gripper is None:
-        gripper = Gripper(result.problem.gripper.urdf_path, result.problem.gripper.fingertips)
+        gripper = Gripper.from_spec(result.problem.gripper)
     names = _draw_postures(vis, result, gripper) if result.postures and gripper is not None else []
     _set_camera(vis, result, gripper)
     return {"scale_m_per_N": scale, "postures": names, "profile_m_per_N": profile_scale}
@@ -225,11 +226,15 @@ def _draw_profile(root: Any, profile: tuple[Any, ...], L: float) -> float:
 
 
 def _draw_postures(vis: Any, result: GraspResult, gripper: Gripper) -> list[str]:
-    """The gripper at each posture (Pinocchio's MeshcatVisualizer), the best one visible."""
-    import pinocchio as pin
+    """The gripper at each posture (Pinocchio's MeshcatVisualizer), the best one visible.
+
+    The hand is drawn from its URDF's visual geometry as the gripper loaded it
+    (:meth:`~graspopt.stage2.gripper.Gripper.visual_geometry`: ``package://``
+    meshes resolved, a hand cut out of a robot at its root link).
+    """
     from pinocchio.visualize import MeshcatVisualizer
 
-    visual = pin.buildGeomFromUrdf(gripper.model, str(gripper.urdf_path), pin.GeometryType.VISUAL)
+    visual = gripper.visual_geometry()
     names = []
     for k, post in enumerate(result.postures):
         name = f"{ROOT}/postures/posture_{k}"
