@@ -1,7 +1,7 @@
 """Independent checks of answers, in plain numpy, scipy, Pinocchio and coal (no CasADi, no solver values).
 
 :mod:`~graspopt.checks.contacts` checks a stage-1 answer, :mod:`~graspopt.checks.quality`
-rates it (force closure by linear programming, Ferrari-Canny epsilon). Every
+rates it (force closure: rank 6 and an internal force inside every cone; Ferrari-Canny epsilon). Every
 ``success`` graspopt reports has passed these checks.
 """
 
