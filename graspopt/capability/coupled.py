@@ -29,7 +29,6 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..checks.contacts import check_contact_set
 from ..errors import SolverError
 from ..model.contact import ContactModel
 from ..model.problem import Problem
@@ -41,11 +40,11 @@ from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block
-from ..stage1.synthesizer import polish
 from ..stage2.gripper import Gripper
 from ..stage2.kinematics import zyx_pose
 from ..stage2.nlp import pad_offsets, pad_tips, posture_bounds, reach_constraints
 from ..stage2.posture import verify_posture
+from ..stage2.reach import verified_coupled_answer
 from .fixed import CapabilitySolver, direction_wrench
 
 FloatArray = NDArray[np.float64]
@@ -313,23 +312,13 @@ class CapabilitySynthesizer:
         alpha = float(out.x[-1]) * F_s
         if not out.converged or not math.isfinite(alpha):
             return None
-        P_hat, F_hat, T_hat = nlp.unpack(out.x, p)
-        found = polish(shape, model, w0 + alpha * d, P_hat, F_hat, T_hat, cs.patches, F_s)
-        chk = check_contact_set(
-            shape,
-            model,
-            found.held_wrench,
-            found,
-            min_distance_m=s1.min_contact_distance_m,
-            require_force_closure=s1.stability == "force_closure",
-        )
-        if not chk.ok:
-            log.info("coupled capability answer rejected: %s", "; ".join(chk.problems))
-            return None
         base, q = nlp.layout.base_and_q(out.x, G)
-        verified = verify_posture(gripper, shape, base, q, list(range(nlp.n)), found, problem.solve.stage2)
-        if verified is None:
+        answer = verified_coupled_answer(
+            problem, gripper, nlp.unpack(out.x, p), cs.patches, F_s, w0 + alpha * d, base, q
+        )
+        if answer is None:
             return None
+        found, verified = answer
         return _Seed(found, verified, self.fixed.at_posture(gripper, found, verified, w0, d))
 
     def _at_limit(self, problem: Problem, gripper: Gripper, best: _Seed, two_stage_alpha: float) -> GraspResult:

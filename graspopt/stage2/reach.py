@@ -50,7 +50,7 @@ from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block
-from ..stage1.synthesizer import polish
+from ..stage1.synthesizer import force_scale, polish
 from .gripper import Gripper
 from .kinematics import zyx_pose
 from .nlp import PostureProblem, inverse_limits, pad_offsets, pad_tips, posture_bounds, reach_constraints
@@ -60,7 +60,14 @@ from .seeding import aligned_seeds, random_postures
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["BUDGET_S", "MAX_STARTS", "CoupledReach", "CoupledReachProblem", "CoupledReachResult"]
+__all__ = [
+    "BUDGET_S",
+    "MAX_STARTS",
+    "CoupledReach",
+    "CoupledReachProblem",
+    "CoupledReachResult",
+    "verified_coupled_answer",
+]
 
 log = logging.getLogger(__name__)
 
@@ -343,10 +350,10 @@ class CoupledReach:
         self, nlp: CoupledReachProblem, problem: Problem, gripper: Gripper, st: _Start, res: CoupledReachResult
     ) -> tuple[ContactSet, PostureResult] | None:
         """One coupled IPOPT start, polished and verified; None when it fails a check."""
-        shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
+        shape = problem.object
         L = shape.characteristic_length
         w_ext = problem.task.external_wrench(shape.mass_kg)
-        F_s = max(float(np.linalg.norm(w_ext[:3])), float(np.linalg.norm(w_ext[3:])) / L, 1e-6)
+        F_s = force_scale(w_ext, L)
         w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
         cs = st.contacts
         p = nlp.parameters(problem, cs.patches, w_hat, F_s)
@@ -355,25 +362,55 @@ class CoupledReach:
         res.outcomes.append(out.status)
         if not out.converged:
             return None
-        P_hat, F_hat, T_hat = nlp.unpack(out.x, p)
-        found = polish(shape, model, w_ext, P_hat, F_hat, T_hat, cs.patches, F_s)
-        chk = check_contact_set(
-            shape,
-            model,
-            w_ext,
-            found,
-            min_distance_m=s1.min_contact_distance_m,
-            require_force_closure=s1.stability == "force_closure",
-        )
-        if not chk.ok:
-            log.info("coupled reach answer rejected: %s", "; ".join(chk.problems))
-            return None
         base, q = nlp.base_and_q(out.x)
-        post = verify_posture(gripper, shape, base, q, list(range(nlp.n)), found, problem.solve.stage2)
-        if post is None:
-            return None
-        post.time_s = out.solve_time
-        return found, post
+        found = verified_coupled_answer(problem, gripper, nlp.unpack(out.x, p), cs.patches, F_s, w_ext, base, q)
+        if found is not None:
+            found[1].time_s = out.solve_time
+        return found
+
+
+def verified_coupled_answer(
+    problem: Problem,
+    gripper: Gripper,
+    unit_contacts: tuple[FloatArray, FloatArray, FloatArray],
+    patches: IntArray,
+    F_s: float,
+    held_wrench: FloatArray,
+    base: FloatArray,
+    q: FloatArray,
+) -> tuple[ContactSet, PostureResult] | None:
+    """A coupled solve's contacts and posture, polished and verified; None when a check fails.
+
+    Shared by every problem that chooses contacts, forces and posture together (this
+    fallback and capability synthesis): the contacts polished (:func:`~graspopt.stage1.polish`)
+    to hold ``held_wrench`` and checked by :func:`~graspopt.checks.contacts.check_contact_set`,
+    the posture (fingertip ``i`` on contact ``i``) by :func:`~graspopt.stage2.posture.verify_posture`.
+
+    Args:
+        problem: the problem.
+        gripper: its hand.
+        unit_contacts: the NLP's unit points (N, 3), unit forces (N, 3) and unit torsions (N,).
+        patches: (N,) the contacts' patches.
+        F_s: the NLP's force unit [N].
+        held_wrench: the wrench the forces must hold.
+        base: ``[x, y, z, yaw, pitch, roll]``.
+        q: the joint values.
+    """
+    shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
+    found = polish(shape, model, held_wrench, *unit_contacts, patches, F_s)
+    chk = check_contact_set(
+        shape,
+        model,
+        held_wrench,
+        found,
+        min_distance_m=s1.min_contact_distance_m,
+        require_force_closure=s1.stability == "force_closure",
+    )
+    if not chk.ok:
+        log.info("coupled answer rejected: %s", "; ".join(chk.problems))
+        return None
+    post = verify_posture(gripper, shape, base, q, list(range(len(patches))), found, problem.solve.stage2)
+    return None if post is None else (found, post)
 
 
 def _crowded(points_m: FloatArray, d_min_m: float) -> bool:
