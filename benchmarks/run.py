@@ -272,8 +272,8 @@ def table_resolve(n_tasks: int) -> None:
 
 def table_scaling(repeat: int) -> None:
     print("## 4. stage 1 against the number of contacts (sphere, weight alone, soft)\n")
-    print("| contacts | build [s] | warm median [ms] | objective [N^2] |")
-    print("|---|---|---|---|")
+    print("| contacts | build [s] | warm median [ms] | ms per contact | objective [N^2] |")
+    print("|---|---|---|---|---|")
     p = case_study("case2_weight_only")
     sphere = Sphere(0.05, p.object.mass_kg)
     syn = ContactSynthesizer()
@@ -287,7 +287,8 @@ def table_scaling(repeat: int) -> None:
             times.append(time.perf_counter() - t0)
         obj = f"{r.best.objective:.4f}" if r.found else r.status
         build = syn.problem(sphere, p.contact, opts)[0].build_time
-        print(f"| {n} | {build:.2f} | {statistics.median(times) * 1e3:.1f} | {obj} |")
+        med = statistics.median(times) * 1e3
+        print(f"| {n} | {build:.2f} | {med:.1f} | {med / n:.1f} | {obj} |")
     print()
 
 

@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from collections import Counter, defaultdict
 from typing import Any
 
 import numpy as np
+from run import table_scaling  # the same scaling table as benchmarks/run.py (this folder is on sys.path)
 
 from graspopt import ContactModel, ContactSynthesizer, Ellipsoid, Sphere, Stage1Options, Task
-from graspopt.model.cases import case_study
 
 KINDS = ("soft", "hard", "frictionless")
 
@@ -94,26 +93,6 @@ def table_random(count: int, seed: int) -> None:
     print("|---|---|---|---|")
     for (kind, n), v in sorted(by_model.items()):
         print(f"| {kind} | {n} | {len(v)} | {ms(v)} |")
-    print()
-
-
-def table_scaling(repeat: int) -> None:
-    print("## stage 1 against the number of contacts (sphere, weight alone, soft; warm)\n")
-    print("| contacts | warm median [ms] | ms per contact | objective [N^2] |")
-    print("|---|---|---|---|")
-    p = case_study("case2_weight_only")
-    sphere = Sphere(0.05, p.object.mass_kg)
-    syn = ContactSynthesizer()
-    for n in (2, 3, 4, 6):
-        r = syn.synthesize(sphere, p.task, p.contact, Stage1Options(n_contacts=n))  # build
-        times = []
-        for seed in range(repeat):
-            t0 = time.perf_counter()
-            r = syn.synthesize(sphere, p.task, p.contact, Stage1Options(n_contacts=n, seed=seed))
-            times.append(time.perf_counter() - t0)
-        med = statistics.median(times) * 1e3
-        obj = f"{r.best.objective:.4f}" if r.found else r.status
-        print(f"| {n} | {med:.1f} | {med / n:.1f} | {obj} |")
     print()
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -28,6 +30,19 @@ def soft() -> ContactModel:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+#: the bundled paper hand's URDF and its fingertip frames
+PAPER_URDF = Path(__file__).resolve().parents[1] / "urdf" / "two_finger.urdf"
+PAPER_TIPS = ("finger_1_tip", "finger_2_tip")
+
+
+@pytest.fixture(scope="session")
+def gripper():
+    """The paper's hand loaded once for the session (fingertips at the tip frames)."""
+    from graspopt.stage2.gripper import Gripper
+
+    return Gripper(PAPER_URDF, PAPER_TIPS)
 
 
 #: one model of each kind (and both soft limit surfaces), for the contact-model tests

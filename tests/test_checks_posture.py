@@ -10,7 +10,6 @@ sphere tips of the link radius at the tip frames).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -20,7 +19,7 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspopt import Box, GraspSolver, Sphere
+from graspopt import Box, Sphere
 from graspopt.checks.posture import (
     FINGER_ENTRY_TOL_M,
     HAND_ENTRY_TOL_M,
@@ -31,9 +30,8 @@ from graspopt.checks.posture import (
     hand_clearance,
     touch_depths,
 )
-from graspopt.model.cases import CASE_STUDIES, case_study
 from graspopt.model.hand import FingertipSpec, example_robot_data_dir
-from graspopt.model.problem import GripperSpec, Problem
+from graspopt.model.problem import Problem
 from graspopt.stage2.gripper import Gripper
 from graspopt.stage2.two_finger import two_finger_urdf
 
@@ -48,15 +46,13 @@ needs_hands = pytest.mark.skipif(example_robot_data_dir() is None, reason="examp
 
 
 @pytest.fixture(scope="module")
-def cases():
-    """Both case studies with the round-tipped paper hand: name -> (GraspResult, Gripper)."""
-    solver = GraspSolver()
+def cases(case_results):
+    """Both case studies with the bundled, round-tipped paper hand (the session's): name -> (GraspResult, Gripper)."""
     out = {}
-    for name in CASE_STUDIES:
-        problem = dataclasses.replace(case_study(name), gripper=GripperSpec("two_finger", ROUND_TIPS))
-        res = solver.solve(problem)
+    for name, (res, gripper, _) in case_results.items():
         assert res.status == "success", res.message
-        out[name] = (res, solver.gripper(problem.gripper))
+        assert [t.to_value() for t in res.problem.gripper.fingertips] == list(ROUND_TIPS)  # the premise
+        out[name] = (res, gripper)
     return out
 
 
@@ -109,14 +105,20 @@ def _mesh_dense_min(shape, tri, n=24):
     return min(float(v.min()), float(_sdf(shape, pts.reshape(-1, 3)).min()))
 
 
-def _dense_clearances(urdf, shape, T, q, step=1e-4):
-    """Per collision geometry: the least object distance over the grid points filling it."""
+def _placed_geometry(urdf, q):
+    """The URDF's collision geometry placed at ``q`` by Pinocchio alone (base frame)."""
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
     gdata = pin.GeometryData(geom)
     pin.framesForwardKinematics(model, data, q)
     pin.updateGeometryPlacements(model, data, geom, gdata)
+    return geom, gdata
+
+
+def _dense_clearances(urdf, shape, T, q, step=1e-4):
+    """Per collision geometry: the least object distance over the grid points filling it."""
+    geom, gdata = _placed_geometry(urdf, q)
     out = {}
     for k, go in enumerate(geom.geometryObjects):
         pts = _filled(go.geometry, step) @ np.array(gdata.oMg[k].rotation).T + gdata.oMg[k].translation
@@ -126,12 +128,7 @@ def _dense_clearances(urdf, shape, T, q, step=1e-4):
 
 def _coal_clearances(urdf, shape, T, q):
     """coal's signed distance of every collision geometry of the URDF to a sphere or box object, written out here."""
-    model = pin.buildModelFromUrdf(str(urdf))
-    data = model.createData()
-    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
-    gdata = pin.GeometryData(geom)
-    pin.framesForwardKinematics(model, data, q)
-    pin.updateGeometryPlacements(model, data, geom, gdata)
+    geom, gdata = _placed_geometry(urdf, q)
     target = coal.Sphere(shape.radius_m) if isinstance(shape, Sphere) else coal.Box(*shape.size_m)
     world = pin.SE3(T[:3, :3], T[:3, 3])
     out = {}

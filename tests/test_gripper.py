@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import PAPER_TIPS, PAPER_URDF
 
 from graspopt import FrameNotFound, GripperError, ProblemError, UnsupportedJoint, URDFError
 from graspopt.model import GripperSpec
@@ -14,14 +13,7 @@ from graspopt.model.hand import FingertipSpec
 from graspopt.stage2.gripper import Gripper
 from graspopt.stage2.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 
-ROOT = Path(__file__).resolve().parents[1]
-URDF = ROOT / "urdf" / "two_finger.urdf"
-TIPS = ("finger_1_tip", "finger_2_tip")
-
-
-@pytest.fixture(scope="module")
-def gripper() -> Gripper:
-    return Gripper(URDF, TIPS)
+URDF, TIPS = PAPER_URDF, PAPER_TIPS
 
 
 def test_shipped_urdf_is_the_generator_output():

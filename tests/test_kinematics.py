@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
-import pytest
+from conftest import PAPER_TIPS, PAPER_URDF
 
 from graspopt.rotations import pose_from_zyx
-from graspopt.stage2.gripper import Gripper
 from graspopt.stage2.kinematics import zyx_pose
 
-ROOT = Path(__file__).resolve().parents[1]
-URDF = ROOT / "urdf" / "two_finger.urdf"
-TIPS = ("finger_1_tip", "finger_2_tip")
-
-
-@pytest.fixture(scope="module")
-def gripper() -> Gripper:
-    return Gripper(URDF, TIPS)
+URDF, TIPS = PAPER_URDF, PAPER_TIPS
 
 
 def test_symbolic_kinematics_match_pinocchio_at_random_configurations(gripper, rng):

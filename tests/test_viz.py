@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import dataclasses
 import json
 import re
 
@@ -19,18 +18,12 @@ ROUND_TIPS = tuple({"frame": f"finger_{k}_tip", "radius": 0.003} for k in (1, 2)
 
 
 @pytest.fixture(scope="module")
-def solved():
-    """Both case studies with the bundled (round-tipped) hand: name -> (GraspResult, Gripper)."""
-    from graspopt import GraspSolver
-    from graspopt.model.cases import CASE_STUDIES, case_study
-    from graspopt.model.problem import GripperSpec
-
-    solver = GraspSolver()
+def solved(case_results):
+    """Both case studies with the bundled, round-tipped paper hand (the session's): name -> (GraspResult, Gripper)."""
     out = {}
-    for name in CASE_STUDIES:
-        problem = dataclasses.replace(case_study(name), gripper=GripperSpec("two_finger", ROUND_TIPS))
-        res = solver.solve(problem)
-        out[name] = (res, solver.gripper(problem.gripper))
+    for name, (res, gripper, _) in case_results.items():
+        assert [t.to_value() for t in res.problem.gripper.fingertips] == list(ROUND_TIPS)  # the premise
+        out[name] = (res, gripper)
     return out
 
 

@@ -66,6 +66,7 @@ __all__ = [
     "pad_tips",
     "posture_bounds",
     "reach_constraints",
+    "torque_limits_Nm",
 ]
 
 #: weight of the sum of squares that breaks ties in the max-torque objective
@@ -237,11 +238,20 @@ def pad_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX
     return ca.fmin(ca.fmax(ca.vertcat(*out), -1.0), 1.0)
 
 
-def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
-    """``1 / (effort_fraction * effort_j)`` per joint [1/(N m)]; 0 where there is no limit to enforce."""
+def torque_limits_Nm(gripper: Gripper, options: PostureOptions) -> FloatArray:
+    """``effort_fraction * effort_j`` per joint [N m]; inf where there is no limit to enforce.
+
+    A joint without a usable effort (0 or inf in the URDF), or every joint with
+    ``torque_limits = false``, is unlimited.
+    """
     effort = np.asarray(gripper.effort, float) * options.effort_fraction
     usable = np.isfinite(effort) & (effort > 0) & options.torque_limits
-    return np.where(usable, 1.0 / np.where(usable, effort, 1.0), 0.0)
+    return np.where(usable, effort, np.inf)
+
+
+def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
+    """``1 / torque_limits_Nm`` per joint [1/(N m)], the NLP's parameter: 0 where there is no limit to enforce."""
+    return 1.0 / torque_limits_Nm(gripper, options)
 
 
 def posture_bounds(gripper: Gripper) -> tuple[FloatArray, FloatArray]:

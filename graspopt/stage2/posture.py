@@ -45,7 +45,7 @@ from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
 from .gripper import Gripper
-from .nlp import PostureProblem, inverse_limits, oriented_tips
+from .nlp import PostureProblem, oriented_tips, torque_limits_Nm
 from .seeding import aligned_seeds, rigid_fit_cost
 from .span import assignment_fits, fingertip_spans
 
@@ -166,8 +166,7 @@ def verify_posture(
     """
     q = np.clip(q_raw, gripper.lower, gripper.upper)
     T = pose_from_zyx(base[:3], base[3:6])
-    limits = inverse_limits(gripper, options)
-    effort = np.where(limits > 0, 1.0 / np.where(limits > 0, limits, 1.0), np.inf)
+    effort = torque_limits_Nm(gripper, options)
     points = contacts.points_m[order]
     targets, problems = contact_targets(gripper, T, q, points, contacts.normals[order])
     chk = check_posture(
@@ -440,8 +439,7 @@ class PostureSolver:
         on) are the answer: ``("", "", postures)``.
         """
         options, gripper = attempt.options, attempt.gripper
-        limited = inverse_limits(gripper, options) > 0
-        limit = np.where(limited, np.asarray(gripper.effort, float) * options.effort_fraction, np.inf)
+        limit = torque_limits_Nm(gripper, options)
         if options.torque_limits and np.any(_torque_bound_Nm(gripper, attempt.contacts) > limit):
             free = self.solve(gripper, attempt.shape, attempt.contacts, replace(options, torque_limits=False))
             within = [r for r in free.postures if np.all(np.abs(r.tau_Nm) <= limit * (1 + EFFORT_RTOL))]
