@@ -38,7 +38,21 @@ CASES = {
         {"preset": "baxter_gripper"},
         2,
     ),
-    "dex3 3, sphere 30 mm": ({"shape": "sphere", "radius": 0.03, "weight": 3.0}, {"preset": "dex3_right"}, 3),
+    "dex3 2 (thumb-index), sphere 30 mm": (
+        {"shape": "sphere", "radius": 0.03, "weight": 3.0},
+        {"preset": "dex3_right", "fingers": ["thumb", "index"]},
+        2,
+    ),
+    "dex3 3, bar r25 h100": (
+        {"shape": "cylinder", "radius": 0.025, "height": 0.1, "weight": 3.0},
+        {"preset": "dex3_right"},
+        3,
+    ),
+    "unreachable: dex3 3, sphere 30 mm": (
+        {"shape": "sphere", "radius": 0.03, "weight": 3.0},
+        {"preset": "dex3_right"},
+        3,
+    ),
     "unreachable: panda, box 90x100x110": (
         {"shape": "box", "size": [0.09, 0.1, 0.11], "weight": 3.0},
         {"preset": "panda_hand"},

@@ -1,7 +1,9 @@
 """Regenerate the README's figures.
 
 The case-study screenshots (standalone pages rendered by headless Chromium, the
-browser test's code) and the capability profile of the case-1 grasps.
+browser test's code), the capability profile of the case-1 grasps and one
+picture per preset hand holding an object (``docs/hands/``, needs the hands
+extra).
 Run: ``python docs/make_figures.py`` (needs the viz extra and Chromium).
 """
 
@@ -12,16 +14,66 @@ from pathlib import Path
 
 import numpy as np
 
-from graspopt import GraspSolver, Task
+from graspopt import GraspSolver, Problem, Task
 from graspopt.capability.profile import plot_profile
 from graspopt.model.cases import CASE_STUDIES, case_study
 from graspopt.viz import screenshot, write_html
 
 HERE = Path(__file__).parent
+CONTACT = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
+SPHERE = {"shape": "sphere", "weight": 3.0}
+#: preset -> (title, object, gripper table, contacts): each preset hand holding an object
+HANDS = {
+    "allegro_right": ("Allegro right, 4 tips, sphere r 45 mm", {**SPHERE, "radius": 0.045}, {}, 4),
+    "allegro_left": (
+        "Allegro left, thumb-index, box 40x50x60 mm",
+        {"shape": "box", "size": [0.04, 0.05, 0.06], "weight": 3.0},
+        {"fingers": ["thumb", "index"]},
+        2,
+    ),
+    "panda_hand": ("Panda hand, box 50x60x70 mm", {"shape": "box", "size": [0.05, 0.06, 0.07], "weight": 3.0}, {}, 2),
+    "dex3_left": (
+        "Dex3 left, thumb-index, sphere r 30 mm",
+        {**SPHERE, "radius": 0.03},
+        {"fingers": ["thumb", "index"]},
+        2,
+    ),
+    "dex3_right": (
+        "Dex3 right, 3 tips, bar r 25 mm",
+        {"shape": "cylinder", "radius": 0.025, "height": 0.1, "weight": 3.0},
+        {},
+        3,
+    ),
+    "baxter_gripper": (
+        "Baxter gripper, box 40x30x50 mm",
+        {"shape": "box", "size": [0.04, 0.03, 0.05], "weight": 3.0},
+        {},
+        2,
+    ),
+    "two_finger": ("the paper's hand, round tips, sphere r 50 mm", {**SPHERE, "radius": 0.05}, {}, 2),
+}
+
+
+def hand_figures(solver: GraspSolver, tmp: Path) -> None:
+    """``docs/hands/<preset>.png``: each preset hand's first posture, or a line saying why there is none."""
+    out = HERE / "hands"
+    out.mkdir(exist_ok=True)
+    for name, (title, obj, gripper, n) in HANDS.items():
+        p = Problem.from_dict(
+            {"object": obj, "contact": CONTACT, "gripper": {"preset": name, **gripper}, "solve": {"contacts": n}}
+        )
+        res = solver.solve(p)
+        if res.status != "success":
+            print(f"{name}: {res.status} ({res.message})")
+            continue
+        page = write_html(res, tmp / f"{name}.html", solver.gripper(res.problem.gripper), title=title)
+        print(screenshot(page, out / f"{name}.png", size=(640, 520)))
+
 
 if __name__ == "__main__":
     solver = GraspSolver()
     with tempfile.TemporaryDirectory() as tmp:
+        hand_figures(solver, Path(tmp))
         for name, (title, _) in CASE_STUDIES.items():
             res = solver.solve(case_study(name))
             page = write_html(res, Path(tmp) / f"{name}.html", solver.gripper(res.problem.gripper), title=title)

@@ -49,18 +49,13 @@ CASES = {
     # stage 1 puts the contacts on the 50 x 60 faces, 100 mm apart: farther than the jaw opens
     "panda_tall_box": ({"shape": "box", "size": [0.05, 0.06, 0.1], "weight": 3.0}, {"preset": "panda_hand"}, 2),
     "dex3_2": (SPHERE30, {"preset": "dex3_right", "fingers": ["thumb", "index"]}, 2),
-    "dex3_3": (SPHERE30, {"preset": "dex3_right"}, 3),
+    # index and middle sit 57 mm apart: three palmar tips hold a bar lying across them
+    "dex3_3": ({"shape": "cylinder", "radius": 0.025, "height": 0.1, "weight": 3.0}, {"preset": "dex3_right"}, 3),
     "baxter_box": ({"shape": "box", "size": [0.04, 0.03, 0.05], "weight": 3.0}, {"preset": "baxter_gripper"}, 2),
     # every face pair at least 90 mm apart: beyond the Panda's pads
     "panda_too_big": ({"shape": "box", "size": [0.09, 0.1, 0.11], "weight": 3.0}, {"preset": "panda_hand"}, 2),
 }
 SUCCESSES = [n for n in CASES if n != "panda_too_big"]
-#: the Dex3 preset's tip spheres touch with the fingertip's end: their touch cones (where the link stays within
-#: 0.5 mm of the sphere) exclude the flat palmar side, which a pinch of a 30 mm sphere needs (presets.py)
-DEX3_XFAIL = (
-    "Dex3's preset tip spheres cannot touch with the palmar side (0.5 mm rule); needs palmar pads in presets.py"
-)
-
 FINGERTIP_TOL_M, NORMAL_TOL_RAD = 1e-6, 1e-6
 
 
@@ -178,7 +173,7 @@ def _depth(go, M: pin.SE3, obj: dict, obj_M: pin.SE3) -> float:
     if d > 0 or not hasattr(go.geometry, "tri_indices"):
         return d
     V = np.asarray(go.geometry.vertices(), float)
-    F = np.array([list(go.geometry.tri_indices(i)) for i in range(go.geometry.num_tris)], dtype=int)
+    F = np.array([[t[0], t[1], t[2]] for t in map(go.geometry.tri_indices, range(go.geometry.num_tris))], dtype=int)
     w = np.array([(a, b, 8 - a - b) for a in range(9) for b in range(9 - a)], float) / 8
     P = np.einsum("kt,ntd->nkd", w, V[F]).reshape(-1, 3)  # barycentric points on every triangle
     local = obj_M.actInv(M)
@@ -301,8 +296,6 @@ def _verify_posture(js: dict, post: dict) -> np.ndarray:
 @pytest.mark.parametrize("name", SUCCESSES)
 def test_the_hand_holds_the_object_and_every_posture_verifies(solved, name):
     js = solved[name]
-    if name.startswith("dex3") and js["status"] != "success":
-        pytest.xfail(DEX3_XFAIL)
     if js["status"] != "success" and not solved.touch_zones(name):
         pytest.xfail("the gripper's collision model has no fingertip touch zones yet (stage2/collision, gripper.py)")
     assert verify(js)

@@ -22,7 +22,8 @@ from graspopt.model.hand import FingertipSpec, example_robot_data_dir
 from graspopt.model.presets import PRESETS, hands_table
 from graspopt.results.posture import PostureResult
 from graspopt.rotations import pose_from_zyx
-from graspopt.stage2.gripper import Gripper, mesh_vertices
+from graspopt.stage2.collision import touch_cones
+from graspopt.stage2.gripper import Gripper
 
 ROBOTS = example_robot_data_dir()
 pytestmark = pytest.mark.skipif(ROBOTS is None, reason="example-robot-data (graspopt[hands]) is not installed")
@@ -198,17 +199,31 @@ def test_sphere_tips_are_the_urdf_collision_spheres_and_touch_with_their_surface
     np.testing.assert_allclose(g.tip_targets(contacts, normals), centres, atol=1e-15)
 
 
-def test_dex3_tip_spheres_fit_their_meshes():
-    """The preset's sphere is the least-squares sphere of the mesh's last 8 mm, refitted here (to 0.1 mm)."""
-    g = hand("dex3_left")
-    for tip, axis in zip(g.fingertips, ([0, -1, 0], [1, 0, 0], [1, 0, 0]), strict=True):
-        V = mesh_vertices(g, tip.link)
-        s = V @ np.array(axis, float)
-        cap = V[s > s.max() - 0.008]
-        A = np.column_stack([2 * cap, np.ones(len(cap))])
-        sol = np.linalg.lstsq(A, (cap**2).sum(1), rcond=None)[0]
-        np.testing.assert_allclose(tip.point_m, sol[:3], atol=1e-4)  # on the mid-plane, to 0.01 mm
-        assert tip.radius_m == pytest.approx(np.sqrt(sol[3] + sol[:3] @ sol[:3]), abs=5e-5)
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_dex3_tip_spheres_match_their_palmar_sides(side):
+    """The preset's sphere is the distal mesh's palmar side: within 10 degrees of the palmar normal (tilted 10
+    degrees to the end) the mesh's support function, from trimesh's hull of the STL, stays within 0.45 mm of
+    the sphere's; graspopt's touch cone lies about there (its axis within 15 degrees) and spans at least 10 degrees."""
+    trimesh = pytest.importorskip("trimesh")
+    g = hand(f"dex3_{side}")
+    s = 1.0 if side == "left" else -1.0
+    cones = touch_cones(g.model, g.geometry, g.tip_ids, [float(r) for r in g.tip_radii])
+    for tip, fid, cone in zip(g.fingertips, g.tip_ids, cones, strict=True):
+        axis, palm = (
+            (np.array([0.0, -s, 0.0]), np.array([1.0, 0, 0]))
+            if tip.name == "thumb"
+            else (np.array([1.0, 0, 0]), np.array([0.0, -s, 0.0]))
+        )
+        u0 = np.cos(np.radians(80)) * axis + np.sin(np.radians(80)) * palm
+        hull = trimesh.load(ROBOTS / "g1_description" / "meshes" / f"{tip.link}.STL").convex_hull.vertices
+        U = np.random.default_rng(0).normal(size=(20000, 3))
+        U /= np.linalg.norm(U, axis=1, keepdims=True)
+        U = U[U @ u0 >= np.cos(np.radians(10))]
+        gap = (U @ hull.T).max(axis=1) - U @ np.asarray(tip.point_m) - tip.radius_m
+        assert np.abs(gap).max() <= 4.5e-4, tip.name
+        cone_axis = np.asarray(g.model.frames[fid].placement.rotation) @ cone.axis
+        assert np.degrees(np.arccos(cone.cos_half_angle)) >= 10.0
+        assert np.degrees(np.arccos(np.clip(cone_axis @ u0, -1, 1))) <= 15.0, tip.name
 
 
 @pytest.mark.parametrize(("name", "gap_m"), [("panda_hand", (0.0, 0.08)), ("baxter_gripper", (0.016, 0.057666))])

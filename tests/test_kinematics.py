@@ -1,4 +1,4 @@
-"""The CasADi kinematics against Pinocchio at random configurations (positions, Jacobians, torques)."""
+"""The CasADi kinematics against Pinocchio at random configurations (positions, rotations, Jacobians, torques)."""
 
 from __future__ import annotations
 
@@ -24,12 +24,14 @@ def test_symbolic_kinematics_match_pinocchio_at_random_configurations(gripper, r
         pin.framesForwardKinematics(ff, fd, qff)
         P = np.asarray(gripper.kinematics.fk_tips(T, q))
         J = np.asarray(gripper.kinematics.jacobians(T, q))
+        R = np.asarray(gripper.kinematics.tip_rotations(T, q))
         W = rng.standard_normal((6, 2))
         tau = np.asarray(gripper.kinematics.torques(T, q, W)).ravel()
         tau_ref = np.zeros(6)
         for i, name in enumerate(TIPS):
             fid = ff.getFrameId(name)
             np.testing.assert_allclose(P[:, i], fd.oMf[fid].translation, atol=1e-12)
+            np.testing.assert_allclose(R[:, 3 * i : 3 * i + 3], fd.oMf[fid].rotation, atol=1e-12)
             Jref = pin.getFrameJacobian(ff, fd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, 6:]
             np.testing.assert_allclose(J[:, 6 * i : 6 * i + 6], Jref, atol=1e-12)
             tau_ref += Jref.T @ W[:, i]

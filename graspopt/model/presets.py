@@ -14,15 +14,17 @@ How each fingertip was measured, from the URDF's own collision geometry:
   mesh spans the same +-12 mm), so the tip is the sphere ``{frame, radius =
   0.012}``.
 * **G1 Dex3** (cut out of ``g1_29dof_with_hand_rev_1_0.urdf`` at
-  ``*_hand_palm_link``): the distal links are meshes without a tip frame. The
-  tip is the least-squares sphere (algebraic fit, :func:`fit_sphere`) through
-  the collision mesh's vertices within 8 mm of its far end along the finger
-  (``+x`` for index and middle, ``-y``/``+y`` for the left/right thumb): radius
-  9.42 mm, centred 8.8 mm behind the end and 4.3 mm off the axis towards the
-  back of the finger. Against a plane whose normal is within 60 degrees of the
-  finger's axis (towards the palm) the mesh stays 0.3-0.65 mm inside the sphere;
-  at 75 degrees it reaches 0.15 mm beyond it and at 90 degrees (the flat palmar
-  side) 3.6 mm: that side is a pad, not a sphere (give a ``size``d pad instead).
+  ``*_hand_palm_link``): the distal links are meshes without a tip frame, and a
+  pinch uses their palmar side, which is curved (about 50 mm along the finger,
+  less across it), not their ends. The tip is the sphere whose support function
+  best matches the collision mesh's (least squares over the directions within
+  15 degrees of the palmar normal tilted 10 degrees towards the end): radius
+  49.9 mm, centred 25.3 mm along the finger from the joint and 41.4 mm behind
+  its palmar side (``+x`` is along index and middle, ``-y``/``+y`` along the
+  left/right thumb). Within the touch cone that gives (the contact directions
+  where the mesh stays within 0.4 mm of the sphere either way, about 12 degrees
+  about the palmar normal) the contact lies on the palmar patch 10-45 mm from
+  the joint; the end of the finger is not a tip in this preset.
 * **Panda hand** (cut out of ``panda.urdf`` at ``panda_hand``; the second finger
   is the first's mimic): each finger's "rubber tip" collision box (17.5 x 15.2 x
   18.5 mm at ``(0, +-7.58, 45.25) mm``) gives a flat pad: its inner face, 17.5 mm
@@ -120,21 +122,23 @@ def _allegro(side: str) -> HandPreset:
     )
 
 
-#: Dex3's tip sphere (see the module docstring): radius, distance behind the end, offset towards the back [m]
-DEX3_TIP_RADIUS_M = 0.00942
-_DEX3_END_M, _DEX3_BACK_M = 0.04319, 0.00429
+#: Dex3's palmar tip sphere (see the module docstring): radius, centre along the finger, centre behind the palm side [m]
+DEX3_TIP_RADIUS_M = 0.0499
+_DEX3_ALONG_M, _DEX3_BEHIND_M = 0.0253, 0.0414
 
 
 def _dex3(side: str) -> HandPreset:
     s = 1.0 if side == "left" else -1.0  # the right hand is the left one mirrored in y
+    thumb = (-_DEX3_BEHIND_M, -s * _DEX3_ALONG_M, 0.0)  # along -s y, palm side +x
+    finger = (_DEX3_ALONG_M, s * _DEX3_BEHIND_M, 0.0)  # along +x, palm side -s y
     tips = (
-        _link_sphere("thumb", f"{side}_hand_thumb_2_link", (-_DEX3_BACK_M, -s * _DEX3_END_M, 0.0), DEX3_TIP_RADIUS_M),
-        _link_sphere("index", f"{side}_hand_index_1_link", (_DEX3_END_M, s * _DEX3_BACK_M, 0.0), DEX3_TIP_RADIUS_M),
-        _link_sphere("middle", f"{side}_hand_middle_1_link", (_DEX3_END_M, s * _DEX3_BACK_M, 0.0), DEX3_TIP_RADIUS_M),
+        _link_sphere("thumb", f"{side}_hand_thumb_2_link", thumb, DEX3_TIP_RADIUS_M),
+        _link_sphere("index", f"{side}_hand_index_1_link", finger, DEX3_TIP_RADIUS_M),
+        _link_sphere("middle", f"{side}_hand_middle_1_link", finger, DEX3_TIP_RADIUS_M),
     )
     return HandPreset(
         f"dex3_{side}",
-        f"Unitree Dex3-1 hand ({side}) of the G1 humanoid, 7 joints, three fingers",
+        f"Unitree Dex3-1 hand ({side}) of the G1 humanoid, 7 joints, three fingers (palmar tips)",
         "g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf",
         f"{side}_hand_palm_link",
         tips,

@@ -449,6 +449,7 @@ def touch_cones(
     tip_radii: Sequence[float],
     allowance_m: float = 4e-4,
     directions: int = 1500,
+    standoff_m: float = 4e-4,
 ) -> list[TouchCone]:
     """Per fingertip, the widest cone of contact directions in which its own link keeps out of the object.
 
@@ -457,8 +458,12 @@ def touch_cones(
     ``ref + radius u``, the link enters it by ``h(u) - radius``, ``h`` the
     support function of the link's collision geometry about the tip's
     reference point. Directions ``u`` (a Fibonacci set) with ``h(u) - radius <=
-    allowance_m`` are allowed; the cone is the widest one about an allowed
-    direction containing no disallowed one. Meaningful for sphere and point tips.
+    allowance_m`` are allowed, as long as the link also reaches the tangent
+    plane to within ``standoff_m`` (``h(u) - radius >= -standoff_m``: a tip
+    sphere fitted to a curved mesh stands proud of it away from the fit, and a
+    contact there would touch the model, not the hand); the cone is the widest
+    one about an allowed direction containing no disallowed one. Meaningful for
+    sphere and point tips.
     """
     out = []
     dirs = _fibonacci(directions)
@@ -475,7 +480,7 @@ def touch_cones(
             continue
         P = np.concatenate(pts)
         entry = (dirs @ P.T).max(axis=1) - float(rho)
-        ok = entry <= allowance_m
+        ok = (entry <= allowance_m) & (entry >= -standoff_m)
         if ok.all() or not ok.any():
             axis = dirs[int(np.argmin(entry))]
             out.append(TouchCone(axis, -1.0 if ok.all() else 1.0, allowance_m))

@@ -1,17 +1,14 @@
 """Stage 2's rows about the hand itself: where a fingertip's own link may touch, and fingers apart.
 
-Both are built from the collision spheres' centres (``kinematics.sample_points``),
-which are rigidly attached to their links, so no other kinematics is needed:
-
 * **Touch cones.** A sphere or point fingertip's own link enters the object near
-  the contact unless the contact's direction from the tip, in the tip's frame,
-  lies in its cone (:func:`graspopt.stage2.collision.touch_cones`: axis ``a``,
-  half angle ``theta``). The row is ``(R_tip a) . (-n) >= cos theta``. ``R_tip a``
-  is a fixed combination of the differences of three collision spheres on the
-  tip's link and of their cross product (a rotation keeps cross products), so it
-  is exact. Cones narrower than :data:`MIN_CONE_DEG` (a flat tip: one allowed
-  direction) or spanning every direction give no row; nor do pads, whose normal
-  rows already hold them flat on the object.
+  the contact (or stands off it: a tip sphere fitted to a curved mesh) unless the
+  contact's direction from the tip, in the tip's frame, lies in its cone
+  (:func:`graspopt.stage2.collision.touch_cones`: axis ``a``, half angle
+  ``theta``). The row is ``(R_tip a) . (-n) >= cos theta``, ``R_tip`` the tip
+  frame's rotation (``kinematics.tip_rotations``), exact. Cones narrower than
+  :data:`MIN_CONE_DEG` (a flat tip: one allowed direction) or spanning every
+  direction give no row; nor do pads, whose normal rows already hold them flat
+  on the object.
 * **Fingers apart.** Each link of a finger (a branch below the hand's root) is
   enclosed in at most :data:`COARSE_PER_LINK` spheres, each holding a slice
   (about 1.5 collision radii long) of its collision spheres and centred on the
@@ -58,11 +55,10 @@ SCREEN_POSTURES = 600
 
 @dataclass(frozen=True)
 class _Cone:
-    """A touch cone's row: tip ``i``, three sample indices on its link, the combination, ``cos theta``."""
+    """A touch cone's row: tip ``i``, its axis in the tip frame, ``cos theta``."""
 
     tip: int
-    samples: tuple[int, int, int]
-    weights: FloatArray  # the cone axis = w0 e1 + w1 e2 + w2 (e1 x e2), e_k the samples' differences
+    axis: FloatArray
     cos_half_angle: float
 
 
@@ -70,45 +66,20 @@ class _Cone:
 def _cones(gripper: Gripper) -> tuple[_Cone, ...]:
     """The touch-cone rows of a hand (see the module docstring)."""
     cones = touch_cones(gripper.model, gripper.geometry, gripper.tip_ids, [float(r) for r in gripper.tip_radii])
-    joints = np.array([s.joint for s in gripper.samples])
-    local = np.array([s.point_m for s in gripper.samples]).reshape(-1, 3)
     out = []
-    for i, (cone, fid) in enumerate(zip(cones, gripper.tip_ids, strict=True)):
+    for i, cone in enumerate(cones):
         wide = -1.0 < cone.cos_half_angle <= math.cos(math.radians(MIN_CONE_DEG))
         if gripper.fingertips[i].kind == "pad" or not wide:
             continue
-        frame = gripper.model.frames[fid]
-        basis = _basis(local, np.flatnonzero(joints == frame.parentJoint))
-        if basis is None:
-            log.info("fingertip %s: no three spheres span its link; no touch-cone row", gripper.fingertip_names[i])
-            continue
-        ks, B = basis
-        axis_joint = np.asarray(frame.placement.rotation) @ np.asarray(cone.axis, float)
-        out.append(_Cone(i, ks, np.linalg.solve(B, axis_joint), float(cone.cos_half_angle)))
+        out.append(_Cone(i, np.asarray(cone.axis, float), float(cone.cos_half_angle)))
     return tuple(out)
 
 
-def _basis(local: FloatArray, idx: NDArray[np.int64]) -> tuple[tuple[int, int, int], FloatArray] | None:
-    """Three samples of a link whose differences span a plane, and ``[e1, e2, e1 x e2]`` in the link's frame."""
-    if len(idx) < 3:
-        return None
-    P = local[idx]
-    k0 = 0
-    k1 = int(np.argmax(np.linalg.norm(P - P[k0], axis=1)))
-    area = np.linalg.norm(np.cross(P[k1] - P[k0], P - P[k0]), axis=1)
-    k2 = int(np.argmax(area))
-    if area[k2] < 1e-8:  # collinear (a cylinder's spheres)
-        return None
-    e1, e2 = P[k1] - P[k0], P[k2] - P[k0]
-    return (int(idx[k0]), int(idx[k1]), int(idx[k2])), np.column_stack([e1, e2, np.cross(e1, e2)])
-
-
-def touch_rows(gripper: Gripper, S: ca.SX, normals: ca.SX) -> ca.SX:
-    """``(R_tip a) . (-n) - cos theta`` per touch cone (>= 0); ``S`` (3, samples) the spheres' centres."""
+def touch_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
+    """``(R_tip a) . (-n) - cos theta`` per touch cone (>= 0); ``R_tips`` (3, 3 N) the tips' ``world_R_tip``."""
     rows = []
     for c in _cones(gripper):
-        e1, e2 = S[:, c.samples[1]] - S[:, c.samples[0]], S[:, c.samples[2]] - S[:, c.samples[0]]
-        a = float(c.weights[0]) * e1 + float(c.weights[1]) * e2 + float(c.weights[2]) * ca.cross(e1, e2)
+        a = R_tips[:, 3 * c.tip : 3 * c.tip + 3] @ ca.DM(c.axis)
         rows.append(-ca.dot(a, normals[:, c.tip]) - c.cos_half_angle)
     return ca.vertcat(*rows)
 

@@ -22,6 +22,9 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
 * ``tip_normals(world_T_base, q) -> (3, N)`` the outward normals of point and
   pad tips in the world (zero columns for the other kinds), and
   ``tip_axes(world_T_base, q) -> (3, 2 N)`` the pads' in-plane axes ``u_i, v_i``;
+* ``tip_rotations(world_T_base, q) -> (3, 3 N)`` each fingertip frame's
+  rotation ``world_R_tip``, side by side (a direction ``d`` fixed in tip ``i``'s
+  frame is ``R[:, 3i:3i+3] @ d`` in the world);
 * ``sample_points(world_T_base, q) -> (3, S)`` the centres of the collision
   spheres (:mod:`graspopt.stage2.collision`);
 * ``manipulability(world_T_base, q) -> (N,)`` each finger's normalised
@@ -168,6 +171,10 @@ class HandKinematics:
             "tip_normals", [T, q], [ca.horzcat(*normals)], ["world_T_base", "q"], ["n"], opts
         )
         self.tip_axes = ca.Function("tip_axes", [T, q], [ca.horzcat(*axes)], ["world_T_base", "q"], ["uv"], opts)
+        rots = [self._frames.rotation(i) for i in range(n)]
+        self.tip_rotations = ca.Function(
+            "tip_rotations", [T, q], [ca.horzcat(*rots) if rots else ca.SX(3, 0)], ["world_T_base", "q"], ["R"], opts
+        )
 
 
 class _Frames:
@@ -186,6 +193,11 @@ class _Frames:
         """Fingertip ``i``'s reference point in the world."""
         j, M = self._frame(i)
         return self.ps[j] + self.Rs[j] @ ca.DM(M.translation)  # type: ignore[attr-defined]
+
+    def rotation(self, i: int) -> ca.SX:
+        """Fingertip ``i``'s frame rotation ``world_R_tip``."""
+        j, M = self._frame(i)
+        return self.Rs[j] @ ca.DM(M.rotation)  # type: ignore[attr-defined]
 
     def direction(self, i: int, local: FloatArray) -> ca.SX:
         """A direction fixed in fingertip ``i``'s frame, in the world."""

@@ -191,7 +191,7 @@ def reach_constraints(
         ca.vertcat(*align),
         ca.vertcat(*facing),
         _clearance_rows(gripper, shape_cls, S, sp, L, clearance),
-        touch_rows(gripper, S, normals) if normals is not None else ca.SX(0, 1),
+        touch_rows(gripper, kin.tip_rotations(T, q), normals) if normals is not None else ca.SX(0, 1),
         finger_rows(gripper, S),
         kin.manipulability(T, q),
     )

@@ -248,13 +248,26 @@ def _draw_postures(vis: Any, result: GraspResult, gripper: Gripper) -> list[str]
     return names
 
 
-def _set_camera(vis: Any, result: GraspResult, gripper: Gripper | None) -> None:
-    """A camera across the fingers' plane (the palm's y axis), turned a little and raised."""
-    tf = meshcat_module().transformations
+def _view_direction(result: GraspResult) -> FloatArray:
+    """Across the grasp: normal to the approach (base to object) and to the contacts' widest spread."""
     look = np.array([1.0, -0.8, 0.0])
-    if result.postures:
-        y_palm = result.postures[0].base_transform[:3, 1]
-        look = y_palm if y_palm[0] + y_palm[1] >= 0 else -y_palm
+    if not result.postures:
+        return look
+    base_T = result.postures[0].base_transform
+    approach = -base_T[:3, 3]
+    c = result.contacts
+    if c is not None and c.n_contacts >= 2 and np.linalg.norm(approach) > 1e-9:
+        P = c.points_m - c.points_m.mean(axis=0)
+        look = np.cross(approach, np.linalg.svd(P)[2][0])
+    if np.linalg.norm(look) < 1e-9 * max(1.0, float(np.linalg.norm(approach))):
+        look = base_T[:3, 1]
+    return look if look[0] + look[1] >= 0 else -look
+
+
+def _set_camera(vis: Any, result: GraspResult, gripper: Gripper | None) -> None:
+    """A camera across the grasp (:func:`_view_direction`), turned a little and raised."""
+    tf = meshcat_module().transformations
+    look = _view_direction(result)
     look = look / np.linalg.norm(look)
     cos30, sin30 = math.cos(math.radians(30)), math.sin(math.radians(30))
     look = np.array([cos30 * look[0] - sin30 * look[1], sin30 * look[0] + cos30 * look[1], look[2] + 0.35])
