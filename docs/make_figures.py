@@ -10,6 +10,7 @@ Run: ``python docs/make_figures.py`` (needs the viz extra and Chromium).
 from __future__ import annotations
 
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from graspopt import GraspSolver, Problem, Task
 from graspopt.capability.profile import plot_profile
 from graspopt.model.cases import CASE_STUDIES, case_study
+from graspopt.model.problem import load_problem
 from graspopt.viz import screenshot, write_html
 
 HERE = Path(__file__).parent
@@ -54,6 +56,18 @@ HANDS = {
 }
 
 
+def mesh_figure(solver: GraspSolver, tmp: Path) -> None:
+    """``docs/mug.png``: the paper's hand holding the example mug (a mesh), from examples/mug.toml."""
+    problem = load_problem(HERE.parent / "examples" / "mug.toml")
+    problem = replace(problem, solve=replace(problem.solve, posture=True))
+    res = solver.solve(problem)
+    if res.status != "success":
+        print(f"mug: {res.status} ({res.message})")
+        return
+    page = write_html(res, tmp / "mug.html", solver.gripper(res.problem.gripper), title="the mug (a mesh)")
+    print(screenshot(page, HERE / "mug.png", size=(640, 520)))
+
+
 def hand_figures(solver: GraspSolver, tmp: Path) -> None:
     """``docs/hands/<preset>.png``: each preset hand's first posture, or a line saying why there is none."""
     out = HERE / "hands"
@@ -74,6 +88,7 @@ if __name__ == "__main__":
     solver = GraspSolver()
     with tempfile.TemporaryDirectory() as tmp:
         hand_figures(solver, Path(tmp))
+        mesh_figure(solver, Path(tmp))
         for name, (title, _) in CASE_STUDIES.items():
             res = solver.solve(case_study(name))
             page = write_html(res, Path(tmp) / f"{name}.html", solver.gripper(res.problem.gripper), title=title)

@@ -75,7 +75,7 @@ class GraspSolver:
         gripper = self.gripper(problem.gripper) if problem.solve.posture else None
         warm_c = warm_start.contacts if warm_start is not None else None
         s1 = self.contacts.synthesize(
-            problem.object, problem.task, problem.contact, problem.solve.stage1, warm_start=warm_c
+            problem.object, problem.object_task(), problem.contact, problem.solve.stage1, warm_start=warm_c
         )
         result = GraspResult(
             status=s1.status,
@@ -111,7 +111,12 @@ class GraspSolver:
         many = len(gripper.tip_ids) > ALL_ASSIGNMENTS_UP_TO
         for k, cand in enumerate(s1.candidates[:MANY_FINGER_CANDIDATES] if many else s1.candidates):
             s2 = self.postures.solve(
-                gripper, problem.object, cand, problem.solve.stage2, warm_start=warm_p if k == 0 else None
+                gripper,
+                problem.object,
+                cand,
+                problem.solve.stage2,
+                warm_start=warm_p if k == 0 else None,
+                environment=problem.environment,
             )
             timing.stage2_s += s2.solve_time - s2.build_time
             timing.build_s += s2.build_time
@@ -147,7 +152,13 @@ class GraspSolver:
             return False
         # the least-torque posture at the new contacts, started from the coupled one
         s2 = self.postures.solve(
-            gripper, problem.object, fb.contacts, problem.solve.stage2, warm_start=fb.posture, warm_only=True
+            gripper,
+            problem.object,
+            fb.contacts,
+            problem.solve.stage2,
+            warm_start=fb.posture,
+            warm_only=True,
+            environment=problem.environment,
         )
         timing.stage2_s += s2.solve_time - s2.build_time
         result.status, result.reason_code = "success", ""

@@ -14,7 +14,15 @@ from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["pose_from_zyx", "rotation_about", "rotation_between", "skew", "zyx_from_matrix"]
+__all__ = [
+    "pose_from_zyx",
+    "rotation_about",
+    "rotation_between",
+    "rotation_rpy",
+    "rpy_from_rotation",
+    "skew",
+    "zyx_from_matrix",
+]
 
 
 def skew(v: FloatArray) -> FloatArray:
@@ -65,3 +73,15 @@ def pose_from_zyx(position_m: FloatArray, zyx_rad: FloatArray) -> FloatArray:
     T[:3, :3] = Rotation.from_euler("ZYX", np.asarray(zyx_rad, float)).as_matrix()
     T[:3, 3] = np.asarray(position_m, float)
     return T
+
+
+def rotation_rpy(rpy_rad: FloatArray) -> FloatArray:
+    """The rotation of URDF roll-pitch-yaw angles [rad]: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    roll, pitch, yaw = np.asarray(rpy_rad, float).reshape(3)
+    return np.asarray(Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix())
+
+
+def rpy_from_rotation(R: FloatArray) -> FloatArray:
+    """URDF (roll, pitch, yaw) [rad] of a rotation matrix (the inverse of :func:`rotation_rpy`)."""
+    yaw, pitch, roll = zyx_from_matrix(R)
+    return np.array([roll, pitch, yaw])

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from ..errors import SolverError
 from ..model.contact import ContactModel
+from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
@@ -110,14 +111,14 @@ class CoupledCapabilityProblem:
         w0, d = ca.SX.sym("w0", 6), ca.SX.sym("d", 6)  # both scaled as stage 1 scales its wrench
         xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", n_pad)
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
-        tau_max = ca.SX.sym("tau_max", nq)
+        tau_max, env = ca.SX.sym("tau_max", nq), ca.SX.sym("env", ENV_PARAMS)
         G = gripper.size_m
         g1 = ca.substitute(ca.vertcat(*b.g), b.w, w0 + alpha * d)
         base = ca.vertcat(G * xb[0:3], xb[3:6])
         contacts_m = L * ca.horzcat(*b.pts)  # where the forces act; a sphere tip's centre sits r out along n
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
         normals = ca.horzcat(*b.nrms)
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad, env)
         W = ca.vertcat(
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
@@ -129,7 +130,7 @@ class CoupledCapabilityProblem:
         ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad, alpha)
         p = ca.vertcat(
-            w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc
+            w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc, env
         )
         reg = 1e-10 * ca.sumsqr(b.Z[1:, :]) if self.layout.nz > 1 else 0
         self.solver = IpoptSolver(
@@ -223,9 +224,10 @@ class CapabilitySynthesizer:
             two_stage: solves a problem in two stages (the seeds).
         """
         t0 = time.perf_counter()
-        d3 = problem.task.maximize_force
-        assert d3 is not None
-        d = direction_wrench(d3)
+        d3 = problem.object_task().maximize_force  # the object frame's
+        world_d3 = problem.task.maximize_force
+        assert d3 is not None and world_d3 is not None
+        d = problem.object.wrench_about_origin(direction_wrench(d3))  # a force at the centre of mass
         base = replace(problem, task=replace(problem.task, maximize_force=None))
         first = two_stage(base)
         if not first.found:
@@ -239,7 +241,7 @@ class CapabilitySynthesizer:
         # holds and from the task's own load (a grasp made for more force usually holds more)
         load = float(np.linalg.norm(w0[:3]))
         for extra in sorted({e for e in (0.5 * first_alpha, first_alpha, load, 2 * load) if e > 0}):
-            task = replace(base.task, force_N=base.task.force_N + extra * d[:3])
+            task = replace(base.task, force_N=base.task.force_N + extra * world_d3)
             r = two_stage(replace(base, task=task))
             timing.stage1_s, timing.stage2_s = (
                 timing.stage1_s + r.timing.stage1_s,
@@ -262,7 +264,7 @@ class CapabilitySynthesizer:
         answer = self._at_limit(problem, gripper, best, two_stage_alpha)
         timing.total_s = time.perf_counter() - t0
         answer.timing = timing
-        return _summarised(answer, d3)
+        return _summarised(answer, world_d3)
 
     def _seeds(self, gripper: Gripper, res: GraspResult, w0: FloatArray, d: FloatArray) -> list[_Seed]:
         out = []
@@ -306,6 +308,7 @@ class CapabilitySynthesizer:
                 [L, problem.solve.stage2.clearance_m, problem.solve.stage2.manipulability_floor, F_s],
                 gripper.effort,
                 [mu_fc, gam_fc_m / L],
+                problem.environment.parameters(L),
             ]
         )
         out = nlp.solver.solve(x0, p, nlp.lbx, nlp.ubx)
@@ -333,6 +336,7 @@ class CapabilitySynthesizer:
             best.posture.assignment,
             limit,
             replace(problem.solve.stage2, effort_fraction=1.0),
+            problem.environment,
         )
         if post is None:
             raise SolverError("the capability program's forces do not verify at their posture", solver="clarabel")

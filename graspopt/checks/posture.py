@@ -54,6 +54,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..model.environment import Environment
+from ..objects.mesh import MeshShape
+from ..objects.placed import PlacedShape
 from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
 
 if TYPE_CHECKING:
@@ -107,8 +110,22 @@ _BB_LIVE_MAX = 5000
 SAGITTA_M = 1e-5
 
 
-def object_geometry(shape: Shape) -> Any | None:
-    """The object as a coal shape at the origin, or None where coal has no such shape."""
+#: against a mesh object (whose distances are queries, not formulas), points on primitives at least this far apart [m]
+MESH_OBJECT_SPACING_M = 5e-4
+
+
+def object_geometry(shape: Shape) -> tuple[Any, pin.SE3] | None:
+    """The object as a coal shape and its placement in the object frame, or None where coal has no such shape."""
+    if isinstance(shape, PlacedShape):
+        inner = object_geometry(shape.base)
+        return None if inner is None else (inner[0], pin.SE3(shape.rotation, shape.translation_m) * inner[1])
+    if isinstance(shape, MeshShape):
+        return shape.coal_geometry(), pin.SE3.Identity()
+    g = _primitive_geometry(shape)
+    return None if g is None else (g, pin.SE3.Identity())
+
+
+def _primitive_geometry(shape: Shape) -> Any | None:
     if isinstance(shape, Sphere):
         return coal.Sphere(shape.radius_m)
     if isinstance(shape, Box):
@@ -314,26 +331,45 @@ class GeometryDistance:
     inside: bool = False
 
 
-def _object_inside(g: Any, M: pin.SE3) -> bool:
-    """Whether the object's centre (the world origin) lies inside a geometry placed at ``M``."""
-    return bool(_inside(g, np.asarray(M.actInv(np.zeros(3)), float)[None, :])[0])
+def _object_point(shape: Shape) -> FloatArray:
+    """A point inside the object: a primitive's centre, a mesh's deepest inscribed sphere's."""
+    if isinstance(shape, MeshShape):
+        return shape.deepest_point_m()
+    return shape.translation_m if isinstance(shape, PlacedShape) else np.zeros(3)
+
+
+def _object_inside(g: Any, M: pin.SE3, shape: Shape) -> bool:
+    """Whether the object's inner point (:func:`_object_point`) lies inside a geometry placed at ``M``."""
+    return bool(_inside(g, np.asarray(M.actInv(_object_point(shape)), float)[None, :])[0])
+
+
+def _geometry_points(g: Any, M: pin.SE3, spacing: float) -> FloatArray:
+    """Points on a hand geometry's surface in the world (a mesh's vertices)."""
+    return np.asarray(_surface_points(g, spacing) @ M.rotation.T + M.translation)
 
 
 def _distance(g: Any, M: pin.SE3, shape: Shape, spacing: float) -> GeometryDistance:
     target = object_geometry(shape)
-    if target is not None and not _is_mesh(g):
-        d, p = _coal_distance(g, M, target)
+    mesh_object = isinstance(shape, MeshShape)
+    if target is not None and not _is_mesh(g) and not mesh_object:
+        d, p = _coal_distance(g, M, *target)
         return GeometryDistance("", 0, d, p)
-    d, p = _coal_distance(g, M, target) if target is not None else (-math.inf, np.zeros(3))
+    d, p = _coal_distance(g, M, *target) if target is not None else (-math.inf, np.zeros(3))
     if d <= 0.0:  # in contact (or no coal object): the least distance over the triangles or surface points
         if _is_mesh(g):
             d, p = _least_over_triangles(shape, _triangles(g) @ M.rotation.T + M.translation)
         else:
-            pts = _surface_points(g, spacing) @ M.rotation.T + M.translation
+            pts = _geometry_points(g, M, spacing)
             sd = shape.signed_distance(pts)
             d, p = float(sd.min()), pts[int(np.argmin(sd))]
-    if _object_inside(g, M):
-        centre = float(shape.signed_distance(np.zeros((1, 3)))[0])
+    elif mesh_object:  # apart from the mesh's surface: wholly outside it, or wholly inside (coal cannot tell)
+        probe = _geometry_points(g, M, spacing)[:1]
+        if len(probe) and float(shape.signed_distance(probe)[0]) < 0.0:
+            pts = _geometry_points(g, M, spacing)
+            sd = shape.signed_distance(pts)
+            d, p = float(sd.min()), pts[int(np.argmin(sd))]
+    if _object_inside(g, M, shape):
+        centre = float(shape.signed_distance(_object_point(shape)[None, :])[0])
         return GeometryDistance("", 0, min(d, centre), M.translation.copy(), inside=True)
     return GeometryDistance("", 0, d, p)
 
@@ -406,6 +442,8 @@ def _clearance(
     gripper: Gripper, shape: Shape, base_T: FloatArray, q: FloatArray, spacing_m: float = SPACING_M
 ) -> _Clearance:
     """The hand's clearance, each fingertip's touch depth and the geometry nearest the object."""
+    if isinstance(shape, MeshShape):
+        spacing_m = max(spacing_m, MESH_OBJECT_SPACING_M)
     dists = geometry_distances(gripper, shape, base_T, q, spacing_m)
     zones = _zones(gripper, base_T, q)
     touch = [0.0] * len(zones)
@@ -588,6 +626,7 @@ def check_posture(
     manipulability_floor: float,
     effort_Nm: FloatArray | None,
     points_m: FloatArray | None = None,
+    environment: Environment | None = None,
 ) -> PostureCheck:
     """Check a posture from its numbers alone.
 
@@ -601,6 +640,8 @@ def check_posture(
         manipulability_floor: the floor each finger must reach.
         effort_Nm: joint torque limits to respect, or None to report only.
         points_m: (N, 3) where each fingertip's force acts (the contacts); default its tip frame.
+        environment: its table (no geometry below it by more than :data:`HAND_ENTRY_TOL_M`, by coal) and its
+            approach cone, when given.
     """
     tips = gripper.pin_tip_positions(base_T, q)
     err = float(np.linalg.norm(tips - targets_m, axis=1).max())
@@ -618,6 +659,40 @@ def check_posture(
     if effort_Nm is not None:
         over = np.flatnonzero(np.abs(tau) > effort_Nm * (1 + EFFORT_RTOL))
         problems += [f"joint {gripper.joint_names[j]} needs {abs(tau[j]):.4g} N m > {effort_Nm[j]:.4g}" for j in over]
+    if environment is not None:
+        problems += environment_problems(gripper, base_T, q, environment)
     return PostureCheck(
         not problems, tips, err, tau, clr.hand_m, manip, problems, list(clr.touch_m), float(finger_clearance)
     )
+
+
+# -- the environment -------------------------------------------------------------------------------------------
+def table_clearance(gripper: Gripper, base_T: FloatArray, q: FloatArray, environment: Environment) -> float:
+    """The least signed distance [m] of the hand's collision geometry above the table (coal; inf without one)."""
+    if environment.table is None:
+        return math.inf
+    n, d = np.split(environment.parameters(1.0)[:4], [3])
+    plane = coal.Halfspace(n, float(d[0]))
+    world = pin.SE3(base_T[:3, :3], base_T[:3, 3])
+    gdata = _placements(gripper, q)
+    return min(
+        _coal_distance(obj.geometry, world * gdata.oMg[k], plane)[0]
+        for k, obj in enumerate(gripper.geometry.geometryObjects)
+    )
+
+
+def environment_problems(gripper: Gripper, base_T: FloatArray, q: FloatArray, environment: Environment) -> list[str]:
+    """What a posture breaks of its environment: the table (coal) and the approach cone."""
+    problems = []
+    below = table_clearance(gripper, base_T, q, environment)
+    if below < -HAND_ENTRY_TOL_M:
+        problems.append(f"the hand is {-below * 1e3:.3g} mm below the table")
+    if environment.approach is not None:
+        par = environment.parameters(1.0)
+        cos = float((base_T[:3, :3] @ par[7:10]) @ par[4:7])
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+        if angle > environment.approach.max_angle_deg + 1e-6:
+            problems.append(
+                f"the approach is {angle:.3g} deg from its axis (at most {environment.approach.max_angle_deg:g})"
+            )
+    return problems

@@ -15,27 +15,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import ProblemError
+from ..objects.placed import place
 from ..objects.shapes import SIZE_FIELDS, Shape, make_shape
 from .contact import ContactModel
+from .environment import Environment, environment_from_dict
 from .hand import FingertipSpec, as_fingertip
 from .options import SOLVE_KEYS, SolveOptions
 from .presets import TWO_FINGER_TIPS, preset
 from .task import Task
-from .validate import check_keys, integer, number, positive
+from .validate import check_keys, choice, integer, number, positive, vector
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
+FloatArray = NDArray[np.float64]
+
 __all__ = ["BUNDLED_GRIPPERS", "GripperSpec", "Problem", "load_problem"]
 
 #: grippers shipped with graspopt, by name, with their default fingertip frames
 BUNDLED_GRIPPERS: dict[str, tuple[FingertipSpec, ...]] = {"two_finger": TWO_FINGER_TIPS}
 
-_SECTIONS = ("object", "task", "contact", "gripper", "solve")
+_SECTIONS = ("object", "task", "contact", "gripper", "solve", "environment")
 _TASK_KEYS = ("force", "moment", "gravity", "maximize_force")
 _CONTACT_KEYS = ("model", "mu", "torsion", "safety", "limit_surface")
 _GRIPPER_KEYS = (
@@ -187,11 +192,12 @@ class Problem:
     """A complete grasp problem.
 
     Attributes:
-        object: the object (its frame is the world frame, COM at the origin).
+        object: the object (its frame is the world frame; its centre of mass ``object.com_m``).
         task: the external load.
         contact: the contact model.
         gripper: the gripper and its fingertips.
         solve: solve options.
+        environment: the object's pose in the world, a table, the approach (:mod:`graspopt.model.environment`).
     """
 
     object: Shape
@@ -199,6 +205,15 @@ class Problem:
     contact: ContactModel = field(default_factory=ContactModel)
     gripper: GripperSpec = field(default_factory=GripperSpec)
     solve: SolveOptions = field(default_factory=SolveOptions)
+    environment: Environment = field(default_factory=Environment)
+
+    def object_task(self) -> Task:
+        """The task in the object frame (the ``[task]`` vectors are the world's: :mod:`~graspopt.model.environment`)."""
+        return self.environment.task_in_object(self.task)
+
+    def external_wrench(self) -> FloatArray:
+        """``[F + m g ; M]``: the task's total external wrench, acting at the COM, about the object frame's origin."""
+        return self.object.wrench_about_origin(self.object_task().external_wrench(self.object.mass_kg))
 
     def with_seed(self, seed: int) -> Problem:
         """The same problem with another random seed."""
@@ -216,6 +231,7 @@ class Problem:
             "contact": self.contact.to_dict(),
             "gripper": self.gripper.to_dict(),
             "solve": self.solve.to_dict(),
+            **({"environment": env} if (env := self.environment.to_dict()) else {}),
         }
 
     @classmethod
@@ -237,7 +253,7 @@ class Problem:
         if "object" not in data:
             raise ProblemError("object", "missing; every problem needs an [object] table")
         task = _task(check_keys("task", data.get("task", {}), _TASK_KEYS))
-        shape = _object(data["object"], task)
+        shape = _object(data["object"], task, base_dir)
         c = check_keys("contact", data.get("contact", {}), _CONTACT_KEYS)
         contact = ContactModel(
             kind=c.get("model", "soft"),
@@ -247,12 +263,13 @@ class Problem:
             limit_surface=c.get("limit_surface", "decoupled"),
         )
         gripper = _gripper(check_keys("gripper", data.get("gripper", {}), _GRIPPER_KEYS), base_dir)
+        environment = environment_from_dict(data.get("environment", {}))
         solve = _solve(check_keys("solve", data.get("solve", {}), tuple(SOLVE_KEYS)), len(gripper.fingertips))
         if solve.stage1.chart == "spherical" and "spherical" not in type(shape).charts:
             raise ProblemError(
                 "solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape.kind}", value="spherical"
             )
-        return cls(shape, task, contact, gripper, solve)
+        return cls(shape, task, contact, gripper, solve, environment)
 
 
 def _task(t: Any) -> Task:
@@ -264,30 +281,77 @@ def _task(t: Any) -> Task:
     )
 
 
-def _object(obj: Any, task: Task) -> Shape:
-    """The ``[object]`` table: shape, size and mass (or weight under the task's gravity)."""
+#: keys every object takes besides its size: where it sits in the object frame and its centre of mass
+_PLACEMENT_KEYS = ("position", "rpy", "com")
+_MESH_KEYS = ("file", "scale", "units", "density")
+
+
+def _object(obj: Any, task: Task, base_dir: Path | None = None) -> Shape:
+    """The ``[object]`` table: shape, size (or mesh file), mass (or weight, or density), placement."""
     if not isinstance(obj, dict):
         raise ProblemError("object", f"expected a table of keys, got {obj!r}", value=obj)
     kind = obj.get("shape")
-    if not isinstance(kind, str) or kind not in SIZE_FIELDS:
+    kinds = (*SIZE_FIELDS, "mesh")
+    if not isinstance(kind, str) or kind not in kinds:
         what = "missing" if kind is None else f"unknown shape {kind!r}"
-        raise ProblemError(
-            "object.shape", f"{what}; allowed: {', '.join(SIZE_FIELDS)}", value=kind, allowed=SIZE_FIELDS
-        )
-    check_keys("object", obj, ("shape", "mass", "weight", *SIZE_FIELDS[kind]))
-    if "mass" in obj and "weight" in obj:
-        raise ProblemError("object", "give mass (kg) or weight (N), not both")
+        raise ProblemError("object.shape", f"{what}; allowed: {', '.join(kinds)}", value=kind, allowed=kinds)
+    own = _MESH_KEYS if kind == "mesh" else SIZE_FIELDS[kind]
+    check_keys("object", obj, ("shape", "mass", "weight", *own, *_PLACEMENT_KEYS))
+    position = vector("object.position", obj["position"]) if "position" in obj else None
+    rpy = vector("object.rpy", obj["rpy"]) if "rpy" in obj else None
+    com = vector("object.com", obj["com"]) if "com" in obj else None
+    if kind == "mesh":
+        return _mesh_object(obj, task, base_dir, position, rpy, com)
+    shape = make_shape(kind, _mass(obj, task), **{k: v for k, v in obj.items() if k in SIZE_FIELDS[kind]})
+    if com is not None:
+        shape.com_m = com
+    return place(shape, position, rpy)
+
+
+def _mass(obj: Mapping[str, Any], task: Task, density_ok: bool = False) -> float:
+    """The mass [kg] from exactly one of ``mass``, ``weight`` (under the task's gravity) or ``density`` (meshes)."""
+    given = [k for k in ("mass", "weight", "density") if k in obj]
+    if len(given) > 1:
+        what = " and ".join(given)
+        raise ProblemError("object", f"give one of mass (kg), weight (N) or density (kg/m^3), not {what}")
     if "mass" in obj:
-        mass = number("object.mass", obj["mass"], 0.0, "> 0 in [kg]", strict=True)
-    elif "weight" in obj:
+        return number("object.mass", obj["mass"], 0.0, "> 0 in [kg]", strict=True)
+    if "weight" in obj:
         weight = number("object.weight", obj["weight"], 0.0, "> 0 in [N]", strict=True)
         g = float(np.linalg.norm(task.gravity_mps2))
         if g == 0.0:
             raise ProblemError("object.weight", "a weight needs non-zero gravity; give mass (kg) instead")
-        mass = weight / g
-    else:
-        raise ProblemError("object", "missing mass (kg) or weight (N); give exactly one")
-    return make_shape(kind, mass, **{k: v for k, v in obj.items() if k not in ("shape", "mass", "weight")})
+        return weight / g
+    what = "mass (kg), weight (N) or density (kg/m^3)" if density_ok else "mass (kg) or weight (N)"
+    raise ProblemError("object", f"missing {what}; give exactly one")
+
+
+def _mesh_object(
+    obj: Mapping[str, Any],
+    task: Task,
+    base_dir: Path | None,
+    position: FloatArray | None,
+    rpy: FloatArray | None,
+    com: FloatArray | None,
+) -> Shape:
+    """``shape = "mesh"``: the file (relative to the problem file), its units or scale, mass or density."""
+    from ..objects.mesh import UNITS, load_mesh  # trimesh is loaded only for mesh objects
+
+    if "file" not in obj or not isinstance(obj["file"], str):
+        raise ProblemError("object.file", 'a mesh needs file = "path/to/mesh.stl" (relative to the problem file)')
+    if "scale" in obj and "units" in obj:
+        raise ProblemError("object", "give scale or units, not both")
+    scale = 1.0
+    if "units" in obj:
+        scale = UNITS[choice("object.units", obj["units"], tuple(UNITS))]
+    elif "scale" in obj:
+        scale = number("object.scale", obj["scale"], 0.0, "> 0 (file units to metres)", strict=True)
+    density = None
+    if "density" in obj:
+        density = number("object.density", obj["density"], 0.0, "> 0 in [kg/m^3]", strict=True)
+    mass = _mass(obj, task, density_ok=True) if density is None or "mass" in obj or "weight" in obj else None
+    path = _resolve(Path(obj["file"]), base_dir)
+    return load_mesh(path, scale, mass_kg=mass, density_kg_m3=density, com_m=com, position_m=position, rpy_rad=rpy)
 
 
 def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:

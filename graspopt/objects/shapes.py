@@ -1,6 +1,8 @@
 """Objects to grasp: primitive shapes with surface maps, normals and distances.
 
-The object's frame is the world frame and its centre of mass is the origin.
+Each primitive is centred on its frame's origin, its axes those of the frame;
+:mod:`graspopt.objects.placed` places one elsewhere in the object frame and
+``com_m`` moves its centre of mass (where gravity and the task act).
 Every shape offers
 
 * its surface maps numerically (plain numpy, vectorised over points), used to
@@ -73,6 +75,13 @@ class Shape(ABC):
 
     def __init__(self, mass_kg: float) -> None:
         self.mass_kg = positive("object.mass", mass_kg, "[kg]")
+        #: the centre of mass in the object frame [m] (where gravity and the task wrench act)
+        self.com_m = np.zeros(3)
+
+    def wrench_about_origin(self, wrench_at_com: FloatArray) -> FloatArray:
+        """A wrench ``[F; M]`` acting at the centre of mass, as the same wrench about the object frame's origin."""
+        w = np.asarray(wrench_at_com, float)
+        return np.concatenate([w[:3], w[3:] + np.cross(self.com_m, w[:3])])
 
     # -- description ---------------------------------------------------------
     @property
@@ -86,7 +95,8 @@ class Shape(ABC):
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[object]`` table as understood, sizes in [m], mass in [kg]."""
-        return {"shape": self.kind, **self.size_dict(), "mass": self.mass_kg}
+        d = {"shape": self.kind, **self.size_dict(), "mass": self.mass_kg}
+        return {**d, "com": self.com_m.tolist()} if np.any(self.com_m) else d
 
     @abstractmethod
     def unit_params(self) -> FloatArray:
@@ -149,6 +159,14 @@ class Shape(ABC):
     def patch_name(self, patch: int) -> str:
         """A human name of a patch (``"surface"``, ``"+x"``, ``"side"``...)."""
         return "surface"
+
+    def adjacent_patch(self, patch: int, point: FloatArray) -> int | None:
+        """The patch a contact at ``point``, stopped on the border of ``patch``, moves on to (None: it stays).
+
+        Only meshes, whose faces are small, hop (:meth:`graspopt.objects.mesh.MeshShape.adjacent_patch`);
+        a box's or cylinder's patches meet at real edges.
+        """
+        return None
 
 
 class SmoothShape(Shape):

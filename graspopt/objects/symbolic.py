@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..errors import ProblemError
+from .placed import PlacedShape
 from .shapes import Shape
 
 __all__ = ["SymbolicShape", "symbolic"]
@@ -113,21 +114,68 @@ def _cylinder_sdf(p_hat: SX, sp: SX) -> SX:
     return outside + ca.fmin(ca.fmax(d0, d1), 0.0)
 
 
+# -- meshes: triangles as patches; stage 2's smooth model a soft minimum over spheres ------------------------
+
+#: the smooth model's soft-minimum sharpness, in unit lengths (1 / 400 of L: 0.125 mm for L = 50 mm)
+MESH_SOFTMIN_BETA = 400.0
+
+
+def _triangle_surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
+    """On the face's plane, inside its edges, the corner normals blended (:meth:`MeshShape.patch_params`)."""
+    n, d = pp[0:3], pp[3]
+    rows = [ca.dot(pp[4 + 4 * e : 7 + 4 * e], p_hat) - pp[7 + 4 * e] for e in range(3)]  # -b_(e+2)
+    b = [-rows[1], -rows[2], -rows[0]]  # b_0 is opposite edge 1, b_1 opposite edge 2, b_2 opposite edge 0
+    blend = sum((b[k] * pp[16 + 3 * k : 19 + 3 * k] for k in range(3)), SX.zeros(3))
+    return ca.dot(n, p_hat) - d, ca.vertcat(*rows), blend / ca.norm_2(blend)
+
+
+def _mesh_sdf(p_hat: SX, sp: SX) -> SX:
+    k = sp.numel() // 4
+    C, R = ca.reshape(sp[0 : 3 * k], 3, k), sp[3 * k : 4 * k]
+    diff = C - ca.repmat(p_hat, 1, k)
+    d = ca.sqrt(ca.sum1(diff * diff) + _EPS * _EPS).T - R  # (k, 1) distances to the spheres
+    m = ca.mmin(d)
+    return m - ca.log(ca.sum1(ca.exp(-MESH_SOFTMIN_BETA * (d - m)))) / MESH_SOFTMIN_BETA
+
+
 _SYMBOLIC: dict[str, SymbolicShape] = {
     "sphere": _smooth(lambda p, sp: ca.norm_2(p), lambda p, sp: ca.norm_2(p) - 1.0),
     "ellipsoid": _smooth(lambda p, sp: ca.norm_2(p / sp[0:3])),
     "superquadric": _smooth(_h_superquadric),
     "box": SymbolicShape(_box_surface, _box_sdf),
     "cylinder": SymbolicShape(_cylinder_surface, _cylinder_sdf),
+    "mesh": SymbolicShape(_triangle_surface, _mesh_sdf),
 }
 
 
+def _placed(base: SymbolicShape) -> SymbolicShape:
+    """The maps of a placed primitive: ``sp = [R row by row, t / L, the primitive's own]``."""
+
+    def frame(p_hat: SX, sp: SX) -> tuple[SX, SX, SX]:
+        R = ca.reshape(sp[0:9], 3, 3).T  # row by row
+        return R, R.T @ (p_hat - sp[9:12]), sp[12:]
+
+    def surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
+        R, local, own = frame(p_hat, sp)
+        eq, ineq, normal = base.surface(local, own, pp)
+        return eq, ineq, R @ normal
+
+    def signed_distance(p_hat: SX, sp: SX) -> SX:
+        _, local, own = frame(p_hat, sp)
+        return base.signed_distance(local, own)
+
+    return SymbolicShape(surface, signed_distance)
+
+
 def symbolic(shape: type[Shape] | Shape) -> SymbolicShape:
-    """The CasADi maps of a shape (class or instance).
+    """The CasADi maps of a shape (class or instance); a placed primitive's move points into its frame.
 
     Raises:
         ProblemError: the shape kind has no symbolic form.
     """
+    cls = shape if isinstance(shape, type) else type(shape)
+    if issubclass(cls, PlacedShape):
+        return _placed(symbolic(cls.base_class))
     kind = shape.kind
     if kind not in _SYMBOLIC:
         raise ProblemError("object.shape", f"no CasADi surface map for shape {kind!r}", value=kind)

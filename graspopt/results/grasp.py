@@ -127,8 +127,8 @@ class GraspResult:
 
     @property
     def external_wrench(self) -> FloatArray:
-        """``[F + m g ; M]``: the task's total external wrench on the object at its COM."""
-        return self.problem.task.external_wrench(self.problem.object.mass_kg)
+        """``[F + m g ; M]``: the task's total external wrench (at the COM) about the object frame's origin."""
+        return self.problem.external_wrench()
 
     # -- the result file -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -172,7 +172,21 @@ class GraspResult:
         }
         if self.capability is not None:
             out["capability"] = self.capability.to_dict()
+        if self.problem.environment.placed:
+            out["world"] = self._world()
         return to_jsonable(out)
+
+    def _world(self) -> dict[str, Any]:
+        """The contacts and the hand's base poses in the world (``[environment] world_T_object``)."""
+        T = self.problem.environment.world_T_object
+        R, t = T[:3, :3], T[:3, 3]
+        c = self.contacts
+        contacts = [
+            {"point": (R @ p + t).tolist(), "normal": (R @ n).tolist(), "force": (R @ f).tolist()}
+            for p, n, f in (zip(c.points_m, c.normals, c.forces_N, strict=True) if c else ())
+        ]
+        bases = [(T @ post.base_transform).tolist() for post in self.postures]
+        return {"world_T_object": T.tolist(), "contacts": contacts, "world_T_base": bases}
 
     def to_json(self, indent: int | None = 2) -> str:
         """The result file's text."""

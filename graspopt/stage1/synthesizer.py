@@ -53,6 +53,8 @@ log = logging.getLogger(__name__)
 RESCUE_SAMPLES = 4000
 #: a fresh seed lies at least this far (unit coordinates, matched points) from every start tried
 RESCUE_DISTANCE = 0.25
+#: IPOPT runs after contacts hop to neighbouring mesh faces, per solve
+MAX_HOPS = 200
 
 
 @dataclass
@@ -172,6 +174,8 @@ class _Run:
     tried: list[FloatArray] = field(default_factory=list)  # the unit points IPOPT started from
     certificate: tuple[str, str] | None = None  # (reason code, reason) certified for every placement
     no_forces: int = 0  # converged starts at whose contacts Clarabel certified that no forces hold the load
+    hops: int = 0  # IPOPT runs again after a contact stopped on a mesh face's edge (:meth:`hop`)
+    hopped: list[IntArray] = field(default_factory=list)  # the sets of faces hopped to
 
     @property
     def F_s(self) -> float:
@@ -219,6 +223,7 @@ class _Run:
         self.outcomes.append(out.status)
         if out.converged:
             self._accept(out, p, patches)
+            self.hop(out.x, p, patches)
         elif out.status not in INFEASIBLE_STATUSES and np.all(np.isfinite(out.x)):
             self.stalled.append(_Stall(nlp.solver.violation(out.x, p), out.objective, out.x, p, patches))
 
@@ -238,6 +243,27 @@ class _Run:
         )
         self.start(P, stall.patches, X, lam)
         return True
+
+    def hop(self, x: FloatArray, p: FloatArray, patches: IntArray) -> None:
+        """Contacts that stopped on a face's edge move to the face across it, and IPOPT runs again from there.
+
+        A mesh's faces are patches (:mod:`graspopt.objects.mesh`): the optimum may lie faces away from where
+        the sampler put a contact. At most :data:`MAX_HOPS` runs per solve; a set of faces is tried once.
+        """
+        shape, nlp, n = self.shape, self.nlp, self.options.n_contacts
+        L = shape.characteristic_length
+        P_hat, _, F_hat, T_hat = nlp.unpack(x, p)
+        moved = [shape.adjacent_patch(int(k), P_hat[i] * L) for i, k in enumerate(patches)]
+        if self.hops >= MAX_HOPS or all(m is None for m in moved):
+            return
+        new = np.array([k if m is None else m for k, m in zip(patches.tolist(), moved, strict=True)], np.int64)
+        if any(np.array_equal(new, seen) for seen in self.hopped):
+            return
+        self.hops += 1
+        self.hopped.append(new)
+        X = self.model.to_contact_variables(F_hat, T_hat, shape.normals(P_hat * L, new))
+        lam = x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
+        self.start(P_hat, new, X, lam)
 
     def _accept(self, out: IpoptOutcome, p: FloatArray, patches: IntArray) -> None:
         """A converged start: its contacts, the exact least forces there, the checks."""
@@ -446,7 +472,7 @@ class ContactSynthesizer:
         """
         options = options or Stage1Options()
         t0 = time.perf_counter()
-        w_ext = task.external_wrench(shape.mass_kg)
+        w_ext = shape.wrench_about_origin(task.external_wrench(shape.mass_kg))
         known = known_infeasible(shape, model, w_ext, options)
         if known is not None:
             elapsed = time.perf_counter() - t0

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
+from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
@@ -105,6 +106,7 @@ class Reach:
         fingers: per pair of enclosing spheres on different fingers, their gap (>= 0,
             :func:`~graspopt.stage2.hand_rows.finger_rows`).
         manip: each finger's normalised manipulability (>= the floor).
+        env: the table's margins and the approach cone's (>= 0, :func:`environment_rows`).
     """
 
     tip_err: ca.SX
@@ -114,13 +116,16 @@ class Reach:
     touch: ca.SX
     fingers: ca.SX
     manip: ca.SX
+    env: ca.SX
 
     def constraints(self, floor: ca.SX) -> tuple[ca.SX, FloatArray, FloatArray]:
         """``(g, lbg, ubg)`` of every reach row."""
         eq = self.tip_err.numel() + self.align.numel()
         n_f = self.facing.numel()
-        ineq = sum(e.numel() for e in (self.clear, self.touch, self.fingers, self.manip))
-        g = ca.vertcat(self.tip_err, self.align, self.facing, self.clear, self.touch, self.fingers, self.manip - floor)
+        ineq = sum(e.numel() for e in (self.clear, self.touch, self.fingers, self.manip, self.env))
+        g = ca.vertcat(
+            self.tip_err, self.align, self.facing, self.clear, self.touch, self.fingers, self.manip - floor, self.env
+        )
         lb = np.concatenate([np.zeros(eq), np.full(n_f, -np.inf), np.zeros(ineq)])
         ub = np.concatenate([np.zeros(eq + n_f), np.full(ineq, np.inf)])
         return g, lb, ub
@@ -129,7 +134,7 @@ class Reach:
         """The violation of every row, squared and weighted (the DE surrogate's part)."""
         return (
             100.0 * (ca.sumsqr(self.tip_err) + ca.sumsqr(self.align) + ca.sumsqr(ca.fmax(self.facing, 0.0)))
-            + 100.0 * ca.sumsqr(ca.fmin(ca.vertcat(self.clear, self.fingers), 0.0))
+            + 100.0 * ca.sumsqr(ca.fmin(ca.vertcat(self.clear, self.fingers, self.env), 0.0))
             + 10.0 * ca.sumsqr(ca.fmin(self.touch, 0.0))
             + 10.0 * ca.sumsqr(ca.fmin(self.manip - floor, 0.0))
         )
@@ -146,6 +151,7 @@ def reach_constraints(
     clearance: ca.SX,
     normals: ca.SX | None = None,
     pad: ca.SX | None = None,
+    env: ca.SX | None = None,
 ) -> Reach:
     """Stage 2's constraint expressions, shared with the coupled problems.
 
@@ -162,6 +168,8 @@ def reach_constraints(
         clearance: the collision spheres' least distance from the object [m].
         normals: (3, N) the contacts' outward normals (needed with points and pads).
         pad: (2 per pad) where on each pad the contact lies, over its half sides.
+        env: the environment's parameters (:meth:`~graspopt.model.environment.Environment.parameters`);
+            None: no table, any approach.
 
     Returns:
         The :class:`Reach` rows.
@@ -194,7 +202,40 @@ def reach_constraints(
         touch_rows(gripper, kin.tip_rotations(T, q), normals) if normals is not None else ca.SX(0, 1),
         finger_rows(gripper, S),
         kin.manipulability(T, q),
+        environment_rows(gripper, T, S, L, env) if env is not None else ca.SX(0, 1),
     )
+
+
+def environment_rows(gripper: Gripper, T: ca.SX, S: ca.SX, L: ca.SX, env: ca.SX) -> ca.SX:
+    """The table's and the approach's rows (>= 0), over the hand size.
+
+    ``env = [n, d / L, a, h, cos, table_on, approach_on]``
+    (:meth:`~graspopt.model.environment.Environment.parameters`): every collision sphere above the table
+    ``n . s - d - r >= 0`` (a soft minimum per link, as the clearance rows), and the hand's approach axis
+    ``(R_base h) . a >= cos``. A row whose flag is 0 is the constant 1.
+    """
+    G = gripper.size_m
+    rows = []
+    if S.size2():
+        n, d = env[0:3], L * env[3]
+        heights = ca.vertcat(*[ca.dot(n, S[:, k]) - d for k in range(S.size2())])
+        margins = heights - ca.DM(gripper.kinematics.sample_radii)
+        rows.append(env[11] * _per_link(gripper, margins) / G + (1 - env[11]))
+    rows.append(env[12] * (ca.dot(T[0:3, 0:3] @ env[7:10], env[4:7]) - env[10]) + (1 - env[12]))
+    return ca.vertcat(*rows)
+
+
+def _per_link(gripper: Gripper, d: ca.SX) -> ca.SX:
+    """Per-sphere margins, or their soft minimum per link when the hand has more than :data:`PER_LINK_ABOVE`."""
+    if d.numel() <= PER_LINK_ABOVE:
+        return d
+    rows = []
+    joints = np.array([s.joint for s in gripper.samples])
+    for j in np.unique(joints):
+        dj = d[[int(k) for k in np.flatnonzero(joints == j)]]
+        m = ca.mmin(dj)
+        rows.append(m - SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(dj - m) / SOFTMIN_M))))
+    return ca.vertcat(*rows)
 
 
 def _clearance_rows(gripper: Gripper, shape_cls: type[Shape], S: ca.SX, sp: ca.SX, L: ca.SX, clearance: ca.SX) -> ca.SX:
@@ -212,15 +253,7 @@ def _clearance_rows(gripper: Gripper, shape_cls: type[Shape], S: ca.SX, sp: ca.S
         return ca.SX(0, 1)
     sdf = symbolic(shape_cls).signed_distance
     d = ca.vertcat(*[L * sdf(S[:, k] / L, sp) for k in range(ns)]) - ca.DM(kin.sample_radii) - clearance
-    if ns <= PER_LINK_ABOVE:
-        return d / G
-    rows = []
-    joints = np.array([s.joint for s in gripper.samples])
-    for j in np.unique(joints):
-        dj = d[[int(k) for k in np.flatnonzero(joints == j)]]
-        m = ca.mmin(dj)
-        rows.append(m - SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(dj - m) / SOFTMIN_M))))
-    return ca.vertcat(*rows) / G
+    return _per_link(gripper, d) / G
 
 
 def pad_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX:
@@ -280,9 +313,9 @@ class PostureProblem:
         targets, W, sp = ca.SX.sym("targets", 3, n), ca.SX.sym("W", 6, n), ca.SX.sym("sp", n_shape_par)
         P, nrm = ca.SX.sym("P", 3, n), ca.SX.sym("nrm", 3, n)  # the contact points (where the forces act), normals
         L, clearance, floor, tau_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("tau_s")
-        inv_lim = ca.SX.sym("inv_lim", nq)
+        inv_lim, env = ca.SX.sym("inv_lim", nq), ca.SX.sym("env", ENV_PARAMS)
         base = ca.vertcat(self.G * xb[0:3], xb[3:6])
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, pad)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, pad, env)
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, P) / tau_s
         use = tau * tau_s * inv_lim  # |tau_j| / limit_j
         g_r, lb_r, ub_r = reach.constraints(floor)
@@ -295,7 +328,7 @@ class PostureProblem:
         else:
             f = ca.sumsqr(tau)
         x = ca.vertcat(xb, q, pad, s)
-        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P), ca.vec(nrm))
+        p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P), ca.vec(nrm), env)
         self.nx = x.numel()
         self.solver = IpoptSolver(
             f"stage2_{gripper.name}_{shape_cls.kind}",
@@ -329,6 +362,7 @@ class PostureProblem:
         options: PostureOptions,
         points_m: FloatArray,
         normals: FloatArray | None = None,
+        environment: Environment | None = None,
     ) -> FloatArray:
         """Parameters, in fingertip order.
 
@@ -339,6 +373,7 @@ class PostureProblem:
             options: stage 2's options.
             points_m: (N, 3) the contacts, where the forces act [m].
             normals: (N, 3) the contacts' outward normals (default: the object's at ``points_m``).
+            environment: a table and an approach cone (default: none).
         """
         if normals is None:  # the contacts lie on the object: its normals there
             normals = shape.normals(points_m, shape.patch_of(points_m))
@@ -352,6 +387,7 @@ class PostureProblem:
                 inverse_limits(self.gripper, options),
                 points_m.ravel(),
                 np.asarray(normals, float).ravel(),
+                (environment or Environment()).parameters(shape.characteristic_length),
             ]
         )
 

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..checks.posture import EFFORT_RTOL, check_posture
+from ..model.environment import Environment
 from ..model.options import PostureOptions
 from ..multistart import de_population, select_distinct
 from ..objects.shapes import Shape
@@ -159,10 +160,12 @@ def verify_posture(
     order: list[int],
     contacts: ContactSet,
     options: PostureOptions,
+    environment: Environment | None = None,
 ) -> PostureResult | None:
     """Re-check a posture with Pinocchio and coal only; the posture, or None if it fails.
 
-    ``base`` is ``[x, y, z, yaw, pitch, roll]``; fingertip ``i`` touches contact ``order[i]``.
+    ``base`` is ``[x, y, z, yaw, pitch, roll]``; fingertip ``i`` touches contact ``order[i]``;
+    ``environment`` adds its table and approach cone to the checks.
     """
     q = np.clip(q_raw, gripper.lower, gripper.upper)
     T = pose_from_zyx(base[:3], base[3:6])
@@ -179,6 +182,7 @@ def verify_posture(
         points_m=points,
         manipulability_floor=options.manipulability_floor,
         effort_Nm=effort if options.torque_limits else None,
+        environment=environment,
     )
     problems += chk.problems
     if np.any(np.abs(q_raw - q) > 1e-9):
@@ -213,6 +217,7 @@ class _Attempt:
     contacts: ContactSet
     options: PostureOptions
     nlp: PostureProblem
+    environment: Environment | None = None
     found: list[PostureResult] = field(default_factory=list)
     outcomes: list[str] = field(default_factory=list)
     seeds: list[PostureSeed] = field(default_factory=list)
@@ -225,7 +230,13 @@ class _Attempt:
     def parameters(self, order: list[int]) -> FloatArray:
         c = self.contacts
         return self.nlp.parameters(
-            self.shape, self.targets(order), c.wrenches[order], self.options, c.points_m[order], c.normals[order]
+            self.shape,
+            self.targets(order),
+            c.wrenches[order],
+            self.options,
+            c.points_m[order],
+            c.normals[order],
+            self.environment,
         )
 
     def start(self, x0: FloatArray, p: FloatArray, order: list[int]) -> PostureResult | None:
@@ -236,7 +247,9 @@ class _Attempt:
         post = None
         if out.converged:
             base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
-            post = verify_posture(self.gripper, self.shape, base, out.x[6:k], order, self.contacts, self.options)
+            post = verify_posture(
+                self.gripper, self.shape, base, out.x[6:k], order, self.contacts, self.options, self.environment
+            )
         if post is not None:
             post.time_s = out.solve_time
             self.found.append(post)
@@ -348,6 +361,7 @@ class PostureSolver:
         options: PostureOptions,
         warm_start: PostureResult | None = None,
         warm_only: bool = False,
+        environment: Environment | None = None,
     ) -> Stage2Result:
         """Postures that put the fingertips on ``contacts`` with the least torque.
 
@@ -360,6 +374,7 @@ class PostureSolver:
                 when that start gives a verified posture, DE and the other starts
                 are skipped (planning loops).
             warm_only: with a warm start, stop there (no postures when it does not verify).
+            environment: a table and an approach cone the postures respect.
         """
         t0 = time.perf_counter()
         n = len(gripper.tip_ids)
@@ -367,7 +382,7 @@ class PostureSolver:
             msg = f"{contacts.n_contacts} contacts but the gripper has {n} fingertips"
             return Stage2Result([], msg, 0.0, reason_code="no_posture")
         nlp, build = self.problem(gripper, shape, options.objective)
-        attempt = _Attempt(gripper, shape, contacts, options, nlp)
+        attempt = _Attempt(gripper, shape, contacts, options, nlp, environment)
         if warm_start is not None and len(warm_start.assignment) == n:
             order = list(warm_start.assignment)
             x0 = np.concatenate([warm_start.base_position_m / nlp.G, warm_start.base_zyx_rad, warm_start.q])

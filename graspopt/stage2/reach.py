@@ -43,6 +43,7 @@ from scipy.spatial.transform import Rotation
 
 from ..checks.contacts import check_contact_set
 from ..model.contact import ContactModel
+from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
@@ -122,12 +123,12 @@ class CoupledReachProblem:
         self.nz, self.n_lam = n_polar(model), b.Lam.numel()
         xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", 2 * len(pad_tips(gripper)))
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
-        inv_lim = ca.SX.sym("inv_lim", nq)
+        inv_lim, env = ca.SX.sym("inv_lim", nq), ca.SX.sym("env", ENV_PARAMS)
         base = ca.vertcat(G * xb[0:3], xb[3:6])
         contacts_m = L * ca.horzcat(*b.pts)
         normals = ca.horzcat(*b.nrms)
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad, env)
         W = ca.vertcat(
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
@@ -139,7 +140,7 @@ class CoupledReachProblem:
         ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad)
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, inv_lim)
-        p = ca.vertcat(p, b.mu_fc, b.gam_fc)
+        p = ca.vertcat(p, b.mu_fc, b.gam_fc, env)
         self.solver = IpoptSolver(
             f"coupled_reach_{gripper.name}_{shape_cls.kind}",
             x,
@@ -202,6 +203,7 @@ class CoupledReachProblem:
                 [L, s2.clearance_m, s2.manipulability_floor, F_s],
                 inverse_limits(self.gripper, s2),
                 [mu_fc, gam_fc_m / L],
+                problem.environment.parameters(L),
             ]
         ).astype(float)
 
@@ -327,7 +329,7 @@ class CoupledReach:
                 kept += 1
             if kept >= 4 * HAND_FIRST_KEPT:
                 break
-        w_ext = problem.task.external_wrench(shape.mass_kg)
+        w_ext = problem.external_wrench()
         out = []
         for key, k in ((key, k) for key, ks in best.items() for k in ks):
             sl = slice(k * n, (k + 1) * n)
@@ -342,7 +344,7 @@ class CoupledReach:
                 w_ext,
                 shape.characteristic_length,
             )
-            x, cost = _fitted_posture(gripper, shape, stage2, cs, s2)
+            x, cost = _fitted_posture(gripper, problem, stage2, cs)
             out.append(_Start(cs, x, cost, "hand-first"))
         return sorted(out, key=lambda s: s.cost)[:HAND_FIRST_KEPT]
 
@@ -352,7 +354,7 @@ class CoupledReach:
         """One coupled IPOPT start, polished and verified; None when it fails a check."""
         shape = problem.object
         L = shape.characteristic_length
-        w_ext = problem.task.external_wrench(shape.mass_kg)
+        w_ext = problem.external_wrench()
         F_s = force_scale(w_ext, L)
         w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
         cs = st.contacts
@@ -409,7 +411,8 @@ def verified_coupled_answer(
     if not chk.ok:
         log.info("coupled answer rejected: %s", "; ".join(chk.problems))
         return None
-    post = verify_posture(gripper, shape, base, q, list(range(len(patches))), found, problem.solve.stage2)
+    order = list(range(len(patches)))
+    post = verify_posture(gripper, shape, base, q, order, found, problem.solve.stage2, problem.environment)
     return None if post is None else (found, post)
 
 
@@ -420,12 +423,13 @@ def _crowded(points_m: FloatArray, d_min_m: float) -> bool:
 
 
 def _fitted_posture(
-    gripper: Gripper, shape: Shape, stage2: PostureProblem, cs: ContactSet, options: Any
+    gripper: Gripper, problem: Problem, stage2: PostureProblem, cs: ContactSet
 ) -> tuple[FloatArray, float]:
     """Stage 2's best seed for contacts ``cs`` (fingertip ``i`` on contact ``i``) and its penalty."""
+    shape, options = problem.object, problem.solve.stage2
     targets = gripper.tip_targets(cs.points_m, cs.normals)
     fitted = aligned_seeds(gripper, targets, stage2.G, options.seed)
-    p = stage2.parameters(shape, targets, cs.wrenches, options, cs.points_m, cs.normals)
+    p = stage2.parameters(shape, targets, cs.wrenches, options, cs.points_m, cs.normals, problem.environment)
     cost = stage2.surrogate(fitted, p)
     k = int(np.argmin(cost))
     return fitted[k], float(cost[k])

@@ -26,6 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GraspoptError
+from ..objects.mesh import MeshShape
+from ..objects.placed import PlacedShape
 from ..objects.shapes import Box, Cylinder, Ellipsoid, Shape, SmoothShape, Sphere
 from ..results.grasp import GraspResult
 from ..rotations import rotation_between
@@ -105,7 +107,13 @@ def _arrow(vis: Any, tail: FloatArray, head: FloatArray, radius: float, color: i
 
 
 def _object_geometry(shape: Shape) -> tuple[Any, FloatArray]:
+    """The object as a Meshcat geometry and its pose in the object frame."""
     g = meshcat_module().geometry
+    if isinstance(shape, PlacedShape):
+        inner, T = _object_geometry(shape.base)
+        return inner, _pose(shape.rotation, shape.translation_m) @ T
+    if isinstance(shape, MeshShape):
+        return g.TriangularMeshGeometry(shape.vertices_m, shape.faces), np.eye(4)
     if isinstance(shape, Sphere):
         return g.Sphere(shape.radius_m), np.eye(4)
     if isinstance(shape, Box):

@@ -1,0 +1,494 @@
+"""Objects as triangle meshes: every face a patch, contacts exactly on the mesh.
+
+**Representation for the optimisers.** Each triangle is a patch, as a box's
+faces are: the CasADi surface map (:mod:`graspopt.objects.symbolic`) holds a
+contact on its triangle's plane (``n . p = d``) and inside its three edges (three
+half-planes in the plane), with the face's normal, from 16 numbers per patch
+passed as parameters, so one built problem serves every mesh and every choice of
+faces. The global sampler picks faces (by area) and barycentric coordinates;
+after IPOPT, a contact that ends on an edge **hops** to the face across it and
+IPOPT runs again from there (:meth:`MeshShape.adjacent_patch`), until no contact
+stops on an edge or a set of faces repeats. Every returned point lies on its face
+(projected, to rounding) and its normal is the face's normal: no smoothing, so
+the error is the mesh's own (an icosphere of 2562 vertices is 0.16 mm inside
+the sphere it approximates at its faces' centres and its face normals are within
+2 degrees of the sphere's).
+
+**Distances.** The signed distance is exact: the nearest point on the mesh by
+coal's BVH, and the sign by the angle-weighted pseudo-normal of the nearest
+feature (face, edge or vertex; Baerentzen and Aanaes), which is exact for a
+closed, consistently oriented mesh, so points wholly inside read negative.
+Stage 2's optimiser sees the mesh through a smooth conservative model: the soft
+minimum of the distances to :data:`COVER_SPHERES` spheres whose union contains
+the mesh's surface (:func:`graspopt.objects.cover.mesh_cover`, sunk into the
+body) and spheres inscribed in its inside (so a link cannot sit wholly inside
+the object unseen); the re-check uses coal on the mesh itself.
+
+**Frames.** The object frame is the mesh file's frame (scaled to metres);
+gravity and the task wrench act at the centre of mass ``com_m``, which need not
+be the origin.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import coal
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ProblemError
+from ..rotations import rotation_rpy
+from .cover import mesh_cover
+from .shapes import Shape
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = ["COVER_SPHERES", "INNER_SPHERES", "MeshShape", "load_mesh", "mesh_from_trimesh"]
+
+#: spheres of the smooth model stage 2 uses (surface cover + inscribed), a fixed number so one NLP serves all meshes
+COVER_SPHERES = 32
+#: of those, spheres inscribed in the inside
+INNER_SPHERES = 8
+#: faces whose normals differ by more than this meet at a sharp edge: their normals are not blended [deg]
+CREASE_DEG = 30.0
+#: barycentric coordinate below which a point lies on an edge (hops to the face across it)
+EDGE_TOL = 1e-7
+#: the units a mesh file may be in
+UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
+_FAR = 1e3  # padding spheres of the smooth model sit this far away (unit lengths), radius 0
+
+
+class MeshShape(Shape):
+    """A closed triangle mesh (the object frame is the mesh's frame), its faces as patches.
+
+    Args:
+        vertices_m: (V, 3) vertices in [m].
+        faces: (F, 3) vertex indices, counter-clockwise seen from outside.
+        mass_kg: mass [kg].
+        com_m: centre of mass in the object frame [m].
+        source: where the mesh came from (a file), for messages.
+        crease_deg: faces meeting at a larger angle keep their own normals (a sharp edge).
+    """
+
+    kind = "mesh"
+    n_patch_params = 25
+    coord_dim = 3
+
+    def __init__(
+        self,
+        vertices_m: Any,
+        faces: Any,
+        mass_kg: float,
+        com_m: Any = (0.0, 0.0, 0.0),
+        source: str = "",
+        crease_deg: float = CREASE_DEG,
+    ) -> None:
+        super().__init__(mass_kg)
+        V = np.asarray(vertices_m, float).reshape(-1, 3)
+        F = np.asarray(faces, np.int64).reshape(-1, 3)
+        if not np.all(np.isfinite(V)):
+            raise ProblemError("object.file", f"{source or 'the mesh'} has NaN or infinite vertices", value=source)
+        if len(F) < 4 or F.min() < 0 or F.max() >= len(V):
+            raise ProblemError("object.file", f"{source or 'the mesh'} has no closed surface of triangles")
+        tri = V[F]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area2 = np.linalg.norm(cross, axis=1)
+        keep = area2 > 1e-12 * max(float(np.ptp(V, axis=0).max()) ** 2, 1e-300)
+        F, tri, cross, area2 = F[keep], tri[keep], cross[keep], area2[keep]
+        self.source = source
+        self.vertices_m, self.faces = V, F
+        self.face_normals = cross / area2[:, None]
+        self.areas_m2 = 0.5 * area2
+        self.com_m = np.asarray(com_m, float).reshape(3)
+        self._cdf = np.cumsum(self.areas_m2) / self.areas_m2.sum()
+        self._edges(tri)
+        self._bvh = _bvh(V, F)
+        self._vertex_normals, self._edge_normals = _pseudo_normals(V, F, self.face_normals, self._neighbours)
+        self.corner_normals = corner_normals(V, F, self.face_normals, crease_deg)
+        self._cover: FloatArray | None = None
+        self._deepest: FloatArray | None = None
+        #: how the shape was loaded, for the problem file it writes (:meth:`to_dict`)
+        self.file_args: dict[str, Any] = {}
+        self.placement: dict[str, list[float]] = {}
+
+    # -- description ---------------------------------------------------------
+    @property
+    def characteristic_length(self) -> float:
+        return float(0.5 * np.ptp(self.vertices_m, axis=0).max())
+
+    @property
+    def n_faces(self) -> int:
+        """Number of triangles (patches)."""
+        return len(self.faces)
+
+    def size_dict(self) -> dict[str, Any]:
+        return {**self.file_args, **self.placement}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[object]`` table that loads this mesh again (``file``, ``scale``, placement, mass, ``com``)."""
+        return {**super().to_dict(), "com": self.com_m.tolist()}
+
+    def symmetry_axes(self) -> list[FloatArray] | None:
+        return []
+
+    def coal_geometry(self) -> Any:
+        """The mesh as a coal BVH model (object frame)."""
+        return self._bvh
+
+    # -- optimiser maps ------------------------------------------------------------
+    @classmethod
+    def n_ineq(cls) -> int:
+        return 3
+
+    def patch_params(self, patch: int) -> FloatArray:
+        """The face's 25 numbers: ``[n, d / L, (g_e, c_e) for e = 0, 1, 2, corner normals (9)]``.
+
+        The face's plane is ``n . p_hat = d / L``; ``g_e . p_hat - c_e = -b_(e+2)``, minus the
+        barycentric coordinate of the vertex opposite edge ``e`` (so ``<= 0`` keeps the contact on the
+        face); then the smoothed normals at its corners.
+        """
+        L, k = self.characteristic_length, int(patch)
+        parts = [self.face_normals[k], [self._plane_d[k] / L]]
+        for e in range(3):
+            h = self._edge_h[k, e] / L  # the opposite vertex's height over the edge, unit lengths
+            parts += [self._edge_out[k, e] / h, [self._edge_d[k, e] / L / h]]
+        return np.concatenate([*parts, self.corner_normals[k].ravel()])
+
+    def unit_params(self) -> FloatArray:
+        """The smooth model's spheres, ``[centres / L (3K), radii / L (K)]`` (module docstring)."""
+        if self._cover is None:
+            self._cover = self._smooth_model()
+        return self._cover
+
+    def _smooth_model(self) -> FloatArray:
+        L = self.characteristic_length
+        surf = COVER_SPHERES - INNER_SPHERES
+        radius = math.sqrt(self.areas_m2.sum() / (math.pi * surf)) / 0.8
+        C, R = mesh_cover(self.vertices_m, self.faces, radius, surf, mesh=self._bvh)
+        Ci, Ri = self._inscribed(INNER_SPHERES)
+        C, R = np.concatenate([C, Ci]), np.concatenate([R, Ri])
+        pad = COVER_SPHERES - len(R)
+        C = np.concatenate([C / L, np.full((pad, 3), _FAR)])
+        R = np.concatenate([R / L, np.zeros(pad)])
+        return np.concatenate([C.ravel(), R])
+
+    def deepest_point_m(self) -> FloatArray:
+        """A point deep inside the mesh (the centre of its largest inscribed sphere on a grid) [m]."""
+        if self._deepest is None:
+            C, _ = self._inscribed(1)
+            self._deepest = C[0] if len(C) else self.vertices_m.mean(axis=0)
+        return self._deepest
+
+    def _inscribed(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """Up to ``k`` spheres inside the mesh, greedily the deepest points of a grid not yet covered."""
+        lo, hi = self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)
+        axes = [np.linspace(a, b, 14)[1:-1] for a, b in zip(lo, hi, strict=True)]
+        G = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        depth = -self.signed_distance(G)
+        G, depth = G[depth > 0], depth[depth > 0]
+        C: list[FloatArray] = []
+        R: list[float] = []
+        for _ in range(k):
+            if not len(G):
+                break
+            i = int(np.argmax(depth))
+            C.append(G[i])
+            R.append(float(depth[i]))
+            far = np.linalg.norm(G - G[i], axis=1) > depth[i]
+            G, depth = G[far], depth[far]
+        return np.asarray(C).reshape(-1, 3), np.asarray(R)
+
+    # -- numeric maps ---------------------------------------------------------------
+    def sample(self, u: FloatArray) -> tuple[FloatArray, IntArray]:
+        u = np.atleast_2d(u)
+        patches = np.minimum(np.searchsorted(self._cdf, u[:, 0], side="right"), self.n_faces - 1).astype(np.int64)
+        s = np.sqrt(np.clip(u[:, 1], 0.0, 1.0))
+        b = np.stack([1.0 - s, s * (1.0 - u[:, 2]), s * u[:, 2]], axis=1)
+        return np.einsum("mk,mkd->md", b, self.vertices_m[self.faces[patches]]), patches
+
+    def normals(self, points: FloatArray, patches: IntArray) -> FloatArray:
+        """The smoothed normal: the corner normals blended by the point's barycentric coordinates, normalised."""
+        k = np.asarray(patches, np.int64)
+        b = np.clip(barycentric(np.atleast_2d(np.asarray(points, float)), self.vertices_m[self.faces[k]]), 0.0, 1.0)
+        n = np.einsum("mk,mkd->md", b, self.corner_normals[k])
+        return np.asarray(n / np.linalg.norm(n, axis=1, keepdims=True))
+
+    def project(self, points: FloatArray, patches: IntArray) -> FloatArray:
+        tri = self.vertices_m[self.faces[np.asarray(patches, np.int64)]]
+        return closest_on_triangles(np.atleast_2d(np.asarray(points, float)), tri)
+
+    def patch_of(self, points: FloatArray) -> IntArray:
+        return self._nearest(np.atleast_2d(np.asarray(points, float)))[1]
+
+    def signed_distance(self, points: FloatArray) -> FloatArray:
+        P = np.atleast_2d(np.asarray(points, float))
+        d, faces, near = self._nearest(P)
+        n = self._feature_normals(near, faces)
+        sign = np.where(np.einsum("ij,ij->i", P - near, n) < 0.0, -1.0, 1.0)
+        return np.asarray(sign * d)
+
+    def adjacent_patch(self, patch: int, point: FloatArray) -> int | None:
+        """The face across the edge that ``point`` (on face ``patch``) lies on; None when it is inside the face."""
+        b = barycentric(np.asarray(point, float)[None], self.vertices_m[self.faces[int(patch)]][None])[0]
+        e = int(np.argmin(b))  # the edge opposite vertex e is edge (e+1, e+2)
+        if b[e] > EDGE_TOL:
+            return None
+        nb = int(self._neighbours[int(patch), (e + 1) % 3])
+        return None if nb < 0 else nb
+
+    def patch_name(self, patch: int) -> str:
+        return f"face {int(patch)}"
+
+    # -- internals ---------------------------------------------------------------
+    def _edges(self, tri: FloatArray) -> None:
+        """Each face's plane offset, its edges' in-plane outward normals and offsets, and its neighbours."""
+        n = self.face_normals
+        self._plane_d = np.einsum("ij,ij->i", n, tri[:, 0])
+        out = np.empty((len(tri), 3, 3))
+        for e in range(3):  # edge e runs from vertex e to vertex e+1
+            d = tri[:, (e + 1) % 3] - tri[:, e]
+            o = np.cross(d, n)
+            out[:, e] = o / np.linalg.norm(o, axis=1, keepdims=True)
+        self._edge_out = out
+        self._edge_d = np.einsum("fej,fej->fe", out, tri)
+        opposite = tri[:, [2, 0, 1]]  # edge e's opposite vertex is e + 2
+        self._edge_h = self._edge_d - np.einsum("fej,fej->fe", out, opposite)
+        F = self.faces
+        a, b = F, np.roll(F, -1, axis=1)  # edge e runs from vertex e to vertex e + 1
+        key = np.minimum(a, b).ravel() * (int(F.max()) + 1) + np.maximum(a, b).ravel()
+        order = np.argsort(key, kind="stable")
+        sk = key[order]
+        first = np.flatnonzero(np.r_[True, sk[1:] != sk[:-1]])
+        count = np.diff(np.r_[first, len(sk)])
+        flat = np.full(3 * len(F), -1, np.int64)
+        pairs = first[count == 2]
+        e1, e2 = order[pairs], order[pairs + 1]
+        flat[e1], flat[e2] = e2 // 3, e1 // 3
+        nb = flat.reshape(len(F), 3)
+        self.open_edges = int(np.sum(count != 2))
+        self._neighbours = nb  # neighbour across edge e (vertex e to e+1)
+
+    def _nearest(self, P: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
+        """Per point: unsigned distance, nearest face and nearest point (exact), by coal's BVH."""
+        req, res = coal.DistanceRequest(), coal.DistanceResult()
+        probe, origin, at = coal.Sphere(0.0), coal.Transform3s(), coal.Transform3s()
+        faces = np.empty(len(P), np.int64)
+        for i, p in enumerate(P):
+            at.setTranslation(p)
+            res.clear()
+            coal.distance(self._bvh, origin, probe, at, req, res)
+            faces[i] = res.b1
+        near = closest_on_triangles(P, self.vertices_m[self.faces[faces]])
+        return np.linalg.norm(P - near, axis=1), faces, near
+
+    def _feature_normals(self, near: FloatArray, faces: IntArray) -> FloatArray:
+        """The pseudo-normal of the feature (face, edge or vertex) each nearest point lies on."""
+        tri = self.vertices_m[self.faces[faces]]
+        b = barycentric(near, tri)
+        small = b <= 1e-9
+        out = self.face_normals[faces].copy()
+        on_edge = small.sum(axis=1) == 1
+        for i in np.flatnonzero(on_edge):
+            e = int(np.argmax(small[i]))  # opposite vertex e: edge (e+1, e+2)
+            out[i] = self._edge_normals[faces[i], (e + 1) % 3]
+        on_vertex = small.sum(axis=1) >= 2
+        for i in np.flatnonzero(on_vertex):
+            v = int(np.argmax(b[i]))
+            out[i] = self._vertex_normals[self.faces[faces[i], v]]
+        return out
+
+
+def _bvh(V: FloatArray, F: IntArray) -> Any:
+    m = coal.BVHModelOBBRSS()
+    m.beginModel(len(F), len(V))
+    m.addVertices(np.ascontiguousarray(V, float))
+    m.addTriangles(np.ascontiguousarray(F, np.int32))
+    m.endModel()
+    return m
+
+
+def _pseudo_normals(
+    V: FloatArray, F: IntArray, face_normals: FloatArray, neighbours: IntArray
+) -> tuple[FloatArray, FloatArray]:
+    """Angle-weighted vertex normals and per-face-edge normals (sum of the two faces' normals)."""
+    tri = V[F]
+    vn = np.zeros_like(V)
+    for k in range(3):
+        a = tri[:, (k + 1) % 3] - tri[:, k]
+        b = tri[:, (k + 2) % 3] - tri[:, k]
+        cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        np.add.at(vn, F[:, k], np.arccos(np.clip(cos, -1.0, 1.0))[:, None] * face_normals)
+    vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
+    other = np.where(neighbours >= 0, neighbours, np.arange(len(F))[:, None])
+    en = face_normals[:, None, :] + face_normals[other]
+    en /= np.maximum(np.linalg.norm(en, axis=2, keepdims=True), 1e-300)
+    return vn, en
+
+
+def corner_normals(V: FloatArray, F: IntArray, face_normals: FloatArray, crease_deg: float) -> FloatArray:
+    """(F, 3, 3) each face corner's smoothed normal.
+
+    The angle-weighted mean of the normals of the faces about that vertex within ``crease_deg`` of this
+    face's own (its own always included). Vectorised over the (face, corner, face about the vertex) triples.
+    """
+    tri = V[F]
+    angles = np.empty((len(F), 3))
+    for k in range(3):
+        a, b = tri[:, (k + 1) % 3] - tri[:, k], tri[:, (k + 2) % 3] - tri[:, k]
+        cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        angles[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
+    corner_vertex = F.ravel()  # corner c = 3 f + k
+    order = np.argsort(corner_vertex, kind="stable")
+    starts = np.searchsorted(corner_vertex[order], np.arange(len(V) + 1))
+    counts = np.diff(starts)[corner_vertex]  # corners sharing each corner's vertex
+    owner = np.repeat(np.arange(3 * len(F)), counts)  # the corner each pair is for
+    offsets = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    other = order[starts[corner_vertex[owner]] + offsets]  # a corner at the same vertex
+    fo, ff = owner // 3, other // 3
+    ok = np.einsum("ij,ij->i", face_normals[ff], face_normals[fo]) >= math.cos(math.radians(crease_deg))
+    w = np.where(ok, angles.ravel()[other], 0.0)
+    n = np.zeros((3 * len(F), 3))
+    np.add.at(n, owner, w[:, None] * face_normals[ff])
+    return np.asarray((n / np.linalg.norm(n, axis=1, keepdims=True)).reshape(len(F), 3, 3))
+
+
+def barycentric(P: FloatArray, tri: FloatArray) -> FloatArray:
+    """Barycentric coordinates (M, 3) of points (M, 3) in triangles (M, 3, 3) (of their projections)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    v0, v1, v2 = b - a, c - a, P - a
+    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((v0, v0), (v0, v1), (v1, v1)))
+    d20, d21 = np.einsum("ij,ij->i", v2, v0), np.einsum("ij,ij->i", v2, v1)
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
+
+def closest_on_triangles(P: FloatArray, tri: FloatArray) -> FloatArray:
+    """The point of each triangle (M, 3, 3) nearest each point (M, 3) (Ericson's regions, vectorised)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac, ap = b - a, c - a, P - a
+    dot = lambda x, y: np.einsum("ij,ij->i", x, y)  # noqa: E731
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    bp, cp = P - b, P - c
+    d3, d4, d5, d6 = dot(ab, bp), dot(ac, bp), dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = 1.0 / (va + vb + vc)
+        out = a + ab * (vb * den)[:, None] + ac * (vc * den)[:, None]  # inside the face
+        t_ab = d1 / (d1 - d3)
+        t_ac = d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    rules = [
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
+        ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[:, None]),
+        ((d6 >= 0) & (d5 <= d6), c),
+        ((d3 >= 0) & (d4 <= d3), b),
+        ((d1 <= 0) & (d2 <= 0), a),
+    ]
+    for mask, value in rules:  # the vertex regions last: they take precedence
+        out = np.where(mask[:, None], value, out)
+    return np.asarray(out)
+
+
+# -- loading -------------------------------------------------------------------------------------------------
+def _trimesh() -> Any:
+    try:
+        import trimesh
+    except ImportError as exc:  # pragma: no cover - trimesh is a dependency
+        raise ProblemError("object.file", "mesh objects need trimesh: pip install trimesh") from exc
+    return trimesh
+
+
+def load_mesh(
+    path: str | Path,
+    scale: float = 1.0,
+    mass_kg: float | None = None,
+    density_kg_m3: float | None = None,
+    com_m: Any | None = None,
+    position_m: Any | None = None,
+    rpy_rad: Any | None = None,
+) -> MeshShape:
+    """A mesh object from a file (OBJ, STL, PLY, GLB, ... through trimesh).
+
+    Args:
+        path: the mesh file.
+        scale: file units to metres (``units = "mm"`` is 0.001).
+        mass_kg: the mass [kg]; or
+        density_kg_m3: a density [kg/m^3] (the mass is ``density * volume``; needs a closed mesh).
+        com_m: the centre of mass in the object frame [m] (default: the solid's, by trimesh).
+        position_m: where the mesh's frame sits in the object frame [m] (default: they coincide).
+        rpy_rad: the mesh frame's roll-pitch-yaw in the object frame [rad].
+
+    Raises:
+        ProblemError: missing or unreadable file, NaN vertices, a non-positive
+            scale, zero volume, a mesh that is not closed where the mass or the
+            centre of mass needs its volume.
+    """
+    p = Path(path)
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        raise ProblemError("object.scale", f"must be a positive number, got {scale!r}", value=scale)
+    if not p.is_file():
+        raise ProblemError("object.file", f"mesh file not found: {p}", value=str(p))
+    tm = _trimesh()
+    try:
+        mesh = tm.load(str(p), force="mesh", process=True)
+    except Exception as exc:  # any parser failure is a bad file
+        raise ProblemError("object.file", f"cannot read mesh {p.name}: {exc}", value=str(p)) from exc
+    if not isinstance(mesh, tm.Trimesh) or len(mesh.faces) == 0:
+        raise ProblemError("object.file", f"{p.name} holds no triangles", value=str(p))
+    shape = mesh_from_trimesh(mesh, scale, mass_kg, density_kg_m3, com_m, str(p), position_m, rpy_rad)
+    shape.file_args = {"file": str(p.resolve()), "scale": float(scale)}
+    return shape
+
+
+def mesh_from_trimesh(
+    mesh: Any,
+    scale: float = 1.0,
+    mass_kg: float | None = None,
+    density_kg_m3: float | None = None,
+    com_m: Any | None = None,
+    source: str = "mesh",
+    position_m: Any | None = None,
+    rpy_rad: Any | None = None,
+) -> MeshShape:
+    """A :class:`MeshShape` from a ``trimesh.Trimesh`` (see :func:`load_mesh`); repairs what trimesh can."""
+    name = Path(source).name
+    V = np.asarray(mesh.vertices, float)
+    if not np.all(np.isfinite(V)):
+        raise ProblemError("object.file", f"{name} has NaN or infinite vertices", value=source)
+    mesh = mesh.copy()
+    mesh.apply_scale(float(scale))
+    T = np.eye(4)
+    T[:3, :3] = rotation_rpy(np.zeros(3) if rpy_rad is None else rpy_rad)
+    T[:3, 3] = np.zeros(3) if position_m is None else np.asarray(position_m, float)
+    mesh.apply_transform(T)
+    mesh.merge_vertices()
+    if not mesh.is_watertight:
+        mesh.fill_holes()
+    watertight = bool(mesh.is_watertight)
+    if watertight:
+        mesh.fix_normals()
+    volume = float(mesh.volume) if watertight else 0.0
+    if watertight and volume <= 1e-15:
+        raise ProblemError("object.file", f"{name} encloses zero volume", value=source)
+    if not watertight and (density_kg_m3 is not None or com_m is None):
+        need = "a mass from density" if density_kg_m3 is not None else "its centre of mass (give com)"
+        raise ProblemError(
+            "object.file", f"{name} is not a closed surface (trimesh could not repair it); {need} needs one"
+        )
+    if density_kg_m3 is not None:
+        mass_kg = density_kg_m3 * volume
+    if mass_kg is None:
+        raise ProblemError("object", "a mesh needs mass (kg), weight (N) or density (kg/m^3)")
+    com = np.asarray(mesh.center_mass, float) if com_m is None else np.asarray(com_m, float)
+    shape = MeshShape(mesh.vertices, mesh.faces, mass_kg, com, source=source)
+    shape.placement = {
+        k: [float(x) for x in v] for k, v in (("position", position_m), ("rpy", rpy_rad)) if v is not None
+    }
+    return shape

@@ -1,0 +1,130 @@
+"""A primitive placed in the object frame: ``[object] position`` and ``rpy``.
+
+A box on its edge or a lying cylinder is the primitive in its own frame
+(centred, axes as in :mod:`graspopt.objects.shapes`) at the pose
+``object_T_shape = (R, t)`` in the object frame, which stays the frame of the
+results and of the task; gravity is not turned. The numeric maps move points
+into the primitive's frame and its answers back; the CasADi maps
+(:func:`graspopt.objects.symbolic.symbolic`) do the same with ``R`` and ``t``
+among the shape's parameters, so one built problem serves every pose.
+
+Each primitive kind has its own placed class (:func:`placed_class`), so the
+optimisers' caches, which are keyed by the shape's class, keep a placed box's
+problem apart from a centred box's.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..rotations import rotation_rpy, rpy_from_rotation
+from .shapes import Shape
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = ["PlacedShape", "place", "placed_class"]
+
+
+class PlacedShape(Shape):
+    """A primitive ``base`` at ``object_T_shape = (rotation, translation_m)`` (see the module docstring)."""
+
+    base_class: ClassVar[type[Shape]]
+
+    def __init__(self, base: Shape, rotation: Any, translation_m: Any) -> None:
+        super().__init__(base.mass_kg)
+        self.base = base
+        self.rotation = np.asarray(rotation, float).reshape(3, 3)
+        self.translation_m = np.asarray(translation_m, float).reshape(3)
+        self.com_m = base.com_m.copy()
+
+    # -- the frame change ------------------------------------------------------
+    def _local(self, points: FloatArray) -> FloatArray:
+        return np.asarray((np.atleast_2d(np.asarray(points, float)) - self.translation_m) @ self.rotation)
+
+    def _world(self, points: FloatArray) -> FloatArray:
+        return np.asarray(np.atleast_2d(points) @ self.rotation.T + self.translation_m)
+
+    # -- description ---------------------------------------------------------
+    @property
+    def characteristic_length(self) -> float:
+        return self.base.characteristic_length
+
+    def size_dict(self) -> dict[str, Any]:
+        return self.base.size_dict()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **super().to_dict(),
+            "position": self.translation_m.tolist(),
+            "rpy": [float(a) for a in rpy_from_rotation(self.rotation)],
+        }
+
+    def unit_params(self) -> FloatArray:
+        """``[R row by row (9), t / L (3), the primitive's own parameters]``."""
+        L = self.characteristic_length
+        return np.concatenate([self.rotation.ravel(), self.translation_m / L, self.base.unit_params()])
+
+    def symmetry_axes(self) -> list[FloatArray] | None:
+        """The primitive's axes of symmetry that pass through the object frame's origin."""
+        t = self.translation_m
+        axes = self.base.symmetry_axes()
+        if np.linalg.norm(t) < 1e-12:
+            return None if axes is None else [self.rotation @ a for a in axes]
+        along = t / np.linalg.norm(t)
+        if axes is None:
+            return [along]
+        return [self.rotation @ a for a in axes if abs(abs(float((self.rotation @ a) @ along)) - 1.0) < 1e-12]
+
+    @classmethod
+    def n_ineq(cls) -> int:
+        return cls.base_class.n_ineq()
+
+    def patch_params(self, patch: int) -> FloatArray:
+        return self.base.patch_params(patch)
+
+    # -- numeric maps ------------------------------------------------------------
+    def sample(self, u: FloatArray) -> tuple[FloatArray, IntArray]:
+        pts, patches = self.base.sample(u)
+        return self._world(pts), patches
+
+    def normals(self, points: FloatArray, patches: IntArray) -> FloatArray:
+        return np.asarray(self.base.normals(self._local(points), patches) @ self.rotation.T)
+
+    def project(self, points: FloatArray, patches: IntArray) -> FloatArray:
+        return self._world(self.base.project(self._local(points), patches))
+
+    def patch_of(self, points: FloatArray) -> IntArray:
+        return self.base.patch_of(self._local(points))
+
+    def signed_distance(self, points: FloatArray) -> FloatArray:
+        return self.base.signed_distance(self._local(points))
+
+    def patch_name(self, patch: int) -> str:
+        return self.base.patch_name(patch)
+
+
+@functools.cache
+def placed_class(base_class: type[Shape]) -> type[PlacedShape]:
+    """The placed class of a primitive class (one per kind; see the module docstring)."""
+    attrs = {
+        "base_class": base_class,
+        "kind": base_class.kind,
+        "n_patch_params": base_class.n_patch_params,
+        "coord_dim": base_class.coord_dim,
+        "__doc__": f"A {base_class.kind} placed in the object frame.",
+    }
+    return type(f"Placed{base_class.__name__}", (PlacedShape,), attrs)
+
+
+def place(shape: Shape, position_m: Any = None, rpy_rad: Any = None) -> Shape:
+    """``shape`` at ``position_m`` with roll-pitch-yaw ``rpy_rad`` in the object frame (itself when neither is set)."""
+    if position_m is None and rpy_rad is None:
+        return shape
+    R = rotation_rpy(np.zeros(3) if rpy_rad is None else np.asarray(rpy_rad, float))
+    t = np.zeros(3) if position_m is None else np.asarray(position_m, float)
+    return placed_class(type(shape))(shape, R, t)
