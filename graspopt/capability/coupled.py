@@ -311,7 +311,11 @@ class CapabilitySynthesizer:
                 problem.environment.parameters(L),
             ]
         )
-        out = nlp.solver.solve(x0, p, nlp.lbx, nlp.ubx)
+        lo, hi = shape.unit_box()
+        k = 3 * nlp.n
+        lbx = np.concatenate([np.tile(lo, nlp.n), nlp.lbx[k:]])
+        ubx = np.concatenate([np.tile(hi, nlp.n), nlp.ubx[k:]])
+        out = nlp.solver.solve(x0, p, lbx, ubx)
         alpha = float(out.x[-1]) * F_s
         if not out.converged or not math.isfinite(alpha):
             return None

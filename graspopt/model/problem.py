@@ -283,7 +283,7 @@ def _task(t: Any) -> Task:
 
 #: keys every object takes besides its size: where it sits in the object frame and its centre of mass
 _PLACEMENT_KEYS = ("position", "rpy", "com")
-_MESH_KEYS = ("file", "scale", "units", "density")
+_MESH_KEYS = ("file", "vertices", "faces", "scale", "units", "density")
 
 
 def _object(obj: Any, task: Task, base_dir: Path | None = None) -> Shape:
@@ -335,10 +335,14 @@ def _mesh_object(
     com: FloatArray | None,
 ) -> Shape:
     """``shape = "mesh"``: the file (relative to the problem file), its units or scale, mass or density."""
-    from ..objects.mesh import UNITS, load_mesh  # trimesh is loaded only for mesh objects
+    from ..objects.mesh import UNITS, inline_mesh, load_mesh  # trimesh is loaded only for mesh objects
 
-    if "file" not in obj or not isinstance(obj["file"], str):
-        raise ProblemError("object.file", 'a mesh needs file = "path/to/mesh.stl" (relative to the problem file)')
+    inline = "vertices" in obj or "faces" in obj
+    if inline == ("file" in obj) or not (inline or isinstance(obj["file"], str)):
+        raise ProblemError(
+            "object.file",
+            'a mesh needs file = "path/to/mesh.stl" (relative to the problem file), or vertices and faces inline',
+        )
     if "scale" in obj and "units" in obj:
         raise ProblemError("object", "give scale or units, not both")
     scale = 1.0
@@ -350,6 +354,8 @@ def _mesh_object(
     if "density" in obj:
         density = number("object.density", obj["density"], 0.0, "> 0 in [kg/m^3]", strict=True)
     mass = _mass(obj, task, density_ok=True) if density is None or "mass" in obj or "weight" in obj else None
+    if inline:
+        return inline_mesh(obj.get("vertices"), obj.get("faces"), scale, mass, density, com, position, rpy)
     path = _resolve(Path(obj["file"]), base_dir)
     return load_mesh(path, scale, mass_kg=mass, density_kg_m3=density, com_m=com, position_m=position, rpy_rad=rpy)
 

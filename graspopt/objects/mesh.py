@@ -47,7 +47,7 @@ from .shapes import Shape
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["COVER_SPHERES", "INNER_SPHERES", "MeshShape", "load_mesh", "mesh_from_trimesh"]
+__all__ = ["COVER_SPHERES", "INNER_SPHERES", "MeshShape", "inline_mesh", "load_mesh", "mesh_from_trimesh"]
 
 #: spheres of the smooth model stage 2 uses (surface cover + inscribed), a fixed number so one NLP serves all meshes
 COVER_SPHERES = 32
@@ -126,7 +126,10 @@ class MeshShape(Shape):
         return len(self.faces)
 
     def size_dict(self) -> dict[str, Any]:
-        return {**self.file_args, **self.placement}
+        """The file, its scale and placement; a mesh not loaded from a file: its vertices and faces inline."""
+        if self.file_args:
+            return {**self.file_args, **self.placement}
+        return {"vertices": self.vertices_m.tolist(), "faces": self.faces.tolist()}
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[object]`` table that loads this mesh again (``file``, ``scale``, placement, mass, ``com``)."""
@@ -134,6 +137,9 @@ class MeshShape(Shape):
 
     def symmetry_axes(self) -> list[FloatArray] | None:
         return []
+
+    def bounds_m(self) -> tuple[FloatArray, FloatArray]:
+        return self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)
 
     def coal_geometry(self) -> Any:
         """The mesh as a coal BVH model (object frame)."""
@@ -437,7 +443,7 @@ def load_mesh(
         raise ProblemError("object.file", f"mesh file not found: {p}", value=str(p))
     tm = _trimesh()
     try:
-        mesh = tm.load(str(p), force="mesh", process=True)
+        mesh = tm.load(str(p), force="mesh", process=False)  # processing would drop NaN vertices unseen
     except Exception as exc:  # any parser failure is a bad file
         raise ProblemError("object.file", f"cannot read mesh {p.name}: {exc}", value=str(p)) from exc
     if not isinstance(mesh, tm.Trimesh) or len(mesh.faces) == 0:
@@ -445,6 +451,30 @@ def load_mesh(
     shape = mesh_from_trimesh(mesh, scale, mass_kg, density_kg_m3, com_m, str(p), position_m, rpy_rad)
     shape.file_args = {"file": str(p.resolve()), "scale": float(scale)}
     return shape
+
+
+def inline_mesh(
+    vertices: Any,
+    faces: Any,
+    scale: float = 1.0,
+    mass_kg: float | None = None,
+    density_kg_m3: float | None = None,
+    com_m: Any | None = None,
+    position_m: Any | None = None,
+    rpy_rad: Any | None = None,
+) -> MeshShape:
+    """A mesh given in the problem itself (``[object] vertices``, ``faces``); see :func:`load_mesh`."""
+    try:
+        V = np.asarray(vertices, float).reshape(-1, 3)
+        F = np.asarray(faces, np.int64).reshape(-1, 3)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError("object.vertices", "vertices are [x, y, z] rows and faces [i, j, k] rows") from exc
+    if len(F) and (F.min() < 0 or F.max() >= len(V)):
+        raise ProblemError("object.faces", f"face indices must lie in [0, {len(V) - 1}]")
+    if not np.all(np.isfinite(V)):
+        raise ProblemError("object.vertices", "the mesh has NaN or infinite vertices")
+    mesh = _trimesh().Trimesh(V, F, process=False)
+    return mesh_from_trimesh(mesh, scale, mass_kg, density_kg_m3, com_m, "inline mesh", position_m, rpy_rad)
 
 
 def mesh_from_trimesh(

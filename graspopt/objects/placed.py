@@ -80,6 +80,12 @@ class PlacedShape(Shape):
             return [along]
         return [self.rotation @ a for a in axes if abs(abs(float((self.rotation @ a) @ along)) - 1.0) < 1e-12]
 
+    def bounds_m(self) -> tuple[FloatArray, FloatArray]:
+        lo, hi = self.base.bounds_m()
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
+        moved = self._world(corners)
+        return moved.min(axis=0), moved.max(axis=0)
+
     @classmethod
     def n_ineq(cls) -> int:
         return cls.base_class.n_ineq()

@@ -78,6 +78,17 @@ class Shape(ABC):
         #: the centre of mass in the object frame [m] (where gravity and the task wrench act)
         self.com_m = np.zeros(3)
 
+    def bounds_m(self) -> tuple[FloatArray, FloatArray]:
+        """An axis-aligned box ``(lo, hi)`` holding the object, object frame [m] (a primitive: its ``L`` cube)."""
+        L = self.characteristic_length
+        return np.full(3, -L), np.full(3, L)
+
+    def unit_box(self, margin: float = 0.2) -> tuple[FloatArray, FloatArray]:
+        """The optimisers' bounds on a contact's unit coordinates ``p / L``: :meth:`bounds_m` and a margin."""
+        lo, hi = self.bounds_m()
+        L = self.characteristic_length
+        return lo / L - margin, hi / L + margin
+
     def wrench_about_origin(self, wrench_at_com: FloatArray) -> FloatArray:
         """A wrench ``[F; M]`` acting at the centre of mass, as the same wrench about the object frame's origin."""
         w = np.asarray(wrench_at_com, float)

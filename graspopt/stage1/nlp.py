@@ -282,6 +282,15 @@ class Stage1Problem:
         P, Nr, F, T = self._unpack(x, p)
         return np.asarray(P).T, np.asarray(Nr).T, np.asarray(F).T, np.asarray(T).ravel()
 
-    def solve_from(self, x0: FloatArray, p: FloatArray) -> IpoptOutcome:
+    def bounds(self, shape: Shape) -> tuple[FloatArray, FloatArray]:
+        """``(lbx, ubx)`` with the contacts' Cartesian coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
+        if self.chart != "cartesian":
+            return self.lbx, self.ubx
+        lo, hi = shape.unit_box()
+        k = self.cdim * self.n
+        return np.concatenate([np.tile(lo, self.n), self.lbx[k:]]), np.concatenate([np.tile(hi, self.n), self.ubx[k:]])
+
+    def solve_from(self, x0: FloatArray, p: FloatArray, shape: Shape | None = None) -> IpoptOutcome:
         """Run IPOPT from ``x0`` with parameters ``p``."""
-        return self.solver.solve(x0, p, self.lbx, self.ubx)
+        lbx, ubx = (self.lbx, self.ubx) if shape is None else self.bounds(shape)
+        return self.solver.solve(x0, p, lbx, ubx)

@@ -218,7 +218,7 @@ class _Run:
         z0 = to_polar(model, X0, nrm0, model.mu_eff, model.torsion_eff_m / L)
         lam = self._internal_start(lam0, P0, nrm0) if options.stability == "force_closure" else None
         p = nlp.parameters(shape, self.w_hat, model, options.min_contact_distance_m, patches)
-        out = nlp.solve_from(nlp.pack(coords0, z0, lam), p)
+        out = nlp.solve_from(nlp.pack(coords0, z0, lam), p, shape)
         self.timings["ipopt_s"] += out.solve_time
         self.outcomes.append(out.status)
         if out.converged:

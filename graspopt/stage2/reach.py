@@ -189,6 +189,12 @@ class CoupledReachProblem:
         pad = np.asarray(self._pad(xb, q, contacts.points_m.T)).ravel()
         return np.concatenate([*parts, xb, q, pad])
 
+    def bounds(self, shape: Shape) -> tuple[FloatArray, FloatArray]:
+        """``(lbx, ubx)`` with the contacts' unit coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
+        lo, hi = shape.unit_box()
+        k = 3 * self.n
+        return np.concatenate([np.tile(lo, self.n), self.lbx[k:]]), np.concatenate([np.tile(hi, self.n), self.ubx[k:]])
+
     def parameters(self, problem: Problem, patches: IntArray, w_hat: FloatArray, F_s: float) -> FloatArray:
         """The parameter vector (``w_hat``: the task wrench over ``F_s`` and ``F_s L``)."""
         shape, model, s1, s2 = problem.object, problem.contact, problem.solve.stage1, problem.solve.stage2
@@ -359,7 +365,7 @@ class CoupledReach:
         w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
         cs = st.contacts
         p = nlp.parameters(problem, cs.patches, w_hat, F_s)
-        out = nlp.solver.solve(nlp.start(cs, cs.internal, st.x, F_s), p, nlp.lbx, nlp.ubx)
+        out = nlp.solver.solve(nlp.start(cs, cs.internal, st.x, F_s), p, *nlp.bounds(shape))
         res.starts += 1
         res.outcomes.append(out.status)
         if not out.converged:
