@@ -7,25 +7,26 @@ input (one line on stderr, nothing written), 1 an internal failure.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
 from . import __version__
 from .batch.cli import add_batch_parser, batch_main
-from .errors import GraspoptError, GripperError, ProblemError, ResultError
+from .errors import GraspoptError, GripperError, ProblemError, ResultError, SimulationError
 from .model.cases import CASE_STUDIES, case_study
 from .model.presets import hands_table
 from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
 from .results.capability import Capability
-from .results.grasp import GraspResult
+from .results.grasp import GraspResult, to_jsonable
 
 if TYPE_CHECKING:
     from .pipeline import GraspSolver
@@ -68,6 +69,15 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page of the grasp")
     v.add_argument("--live", dest="view", action="store_true", help="open a live Meshcat viewer")
     v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
+    m = sub.add_parser("simulate", help="does a saved grasp hold in MuJoCo? (graspopt[sim])", parents=[common])
+    m.add_argument("result", help="result file written by graspopt solve --json")
+    m.add_argument("--posture", type=int, default=0, metavar="K", help="which posture (default 0, the best)")
+    m.add_argument("--protocol", choices=("task", "shake"), default="task", help="the task's load, or shaken")
+    m.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the simulation report ('-': stdout)")
+    m.add_argument("--plot", metavar="OUT.png", help="plot the object's displacement over time (graspopt[viz])")
+    m.add_argument("--html", metavar="OUT.html", help="a standalone Meshcat page of the object moving (first trial)")
+    m.add_argument("--view", action="store_true", help="the same animation in a live Meshcat viewer")
+    m.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
     d = sub.add_parser("demo", help="the paper's two case studies, a table on stdout", parents=[common])
     d.add_argument("--html-dir", metavar="DIR", help="write one standalone page per case study")
     add_batch_parser(sub, common)
@@ -221,6 +231,66 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def simulation_table(report: dict[str, Any]) -> str:
+    """A simulation report (:meth:`graspopt.sim.SimReport.to_dict`) as a few lines."""
+    lines = [f"simulation of posture {report['posture']} ({report['protocol']}): held {report['held']}"]
+    planned = np.asarray(report["planned_forces"], float)
+    for t in report["trials"]:
+        verdict = "holds" if t["held"] else "falls"
+        lines.append(
+            f"  {t['name']:<9} {verdict}: moved {1e3 * t['max_displacement']:.3f} mm, "
+            f"turned {t['max_rotation_deg']:.3f} deg"
+        )
+        for i, (f_sim, off) in enumerate(zip(t["sim_forces"], t["contact_offsets"], strict=True)):
+            where = "no contact" if off is None else f"contact {1e3 * off:.2f} mm from the plan"
+            lines.append(f"    fingertip {i}: force {_fmt(f_sim, 3)} N (planned {_fmt(planned[i], 3)}), {where}")
+    lines += [f"  note: {n}" for n in report["notes"]]
+    return "\n".join(lines)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .sim import simulate
+
+    res = GraspResult.from_json(args.result)
+    for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):
+        if given:
+            _check_viz(flag)
+    report = simulate(res, posture=args.posture, protocol=args.protocol)
+    d = report.to_dict()
+    if not args.quiet:
+        print(simulation_table(d))
+    if args.json_out:
+        text = json.dumps(to_jsonable(d), indent=2)
+        if args.json_out == "-":
+            print(text)
+        else:
+            Path(args.json_out).write_text(text + "\n", encoding="utf-8")
+    if args.plot:
+        from .sim.plot import plot_displacement
+
+        plot_displacement(report, args.plot)
+    if args.html or args.view:
+        _show_simulation(res, report, args)
+    return 0  # a grasp that falls is an answer, as an unreachable one is
+
+
+def _show_simulation(res: GraspResult, report: Any, args: argparse.Namespace) -> None:
+    """The page and the live viewer of the first trial's motion."""
+    from .stage2.gripper import Gripper
+    from .viz import animate_trial, build_scene, simulation_html
+    from .viz.scene import meshcat_module
+
+    gripper = Gripper.from_spec(res.problem.gripper)
+    title = Path(args.result).name
+    if args.html:
+        Path(args.html).write_text(simulation_html(res, report, gripper, title=title), encoding="utf-8")
+    if args.view:
+        vis = meshcat_module().Visualizer()
+        build_scene(vis, res, gripper)
+        animate_trial(vis, res, report.trials[0])
+        print(f"live viewer: {vis.url()}")
+
+
 def _check_outputs(args: argparse.Namespace) -> None:
     """Fail early, as bad input, on a page or viewer that cannot be made."""
     if args.html or args.view:
@@ -304,6 +374,8 @@ def _run(argv: Sequence[str] | None) -> int:
     if args.command == "hands":
         sys.stdout.write(hands_table() + "\n")
         return 0
+    if args.command == "simulate":
+        return _simulate(args)
     from .pipeline import GraspSolver
 
     solver = GraspSolver()
@@ -320,7 +392,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _UsageError as exc:
         print(f"graspopt: error: {exc}", file=sys.stderr)
         return 2
-    except (ProblemError, GripperError, ResultError) as exc:
+    except (ProblemError, GripperError, ResultError, SimulationError) as exc:
         print(f"graspopt: error: {exc}", file=sys.stderr)
         return 2
     except GraspoptError as exc:

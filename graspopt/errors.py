@@ -26,6 +26,7 @@ __all__ = [
     "GripperError",
     "ProblemError",
     "ResultError",
+    "SimulationError",
     "SolverError",
     "URDFError",
     "UnsupportedJoint",
@@ -133,4 +134,16 @@ class SolverError(GraspoptError, RuntimeError):
     def __init__(self, message: str, *, solver: str = "", status: str = "") -> None:
         self.solver = solver
         self.status = status
+        super().__init__(message)
+
+
+class SimulationError(GraspoptError):
+    """A grasp cannot be simulated: MuJoCo is missing, the result has no posture, a bad protocol.
+
+    Attributes:
+        what: the input at fault (``"mujoco"``, ``"posture"``, ``"protocol"``, ``"scene"``).
+    """
+
+    def __init__(self, message: str, *, what: str = "") -> None:
+        self.what = what
         super().__init__(message)

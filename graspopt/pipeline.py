@@ -94,6 +94,10 @@ class GraspSolver:
         elif s1.found:
             warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
             self._postures(result, gripper, s1, warm_p)
+        if problem.solve.simulate and gripper is not None and result.found and result.postures:
+            from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
+
+            result.simulation = simulate(result, gripper=gripper).to_dict()
         result.timing.total_s = time.perf_counter() - t0
         return result
 

@@ -21,10 +21,10 @@ LAYERS = [
     {"multistart"},
     {"stage1"},
     {"stage2"},
-    {"capability"},
+    {"capability", "sim"},  # sim: MuJoCo scenes of returned grasps (results, the gripper)
     {"pipeline"},
     {"viz", "batch"},
-    {"cli"},
+    {"cli", "__main__"},  # __main__: python -m graspopt
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}
 

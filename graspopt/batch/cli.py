@@ -9,6 +9,7 @@ rerun resumes).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 from ..errors import ProblemError
 from .api import ENGINES, solve_many
 from .records import read_records, write_parquet
-from .spec import load_spec
+from .spec import BatchItem, BatchSpec, load_spec
 
 __all__ = ["add_batch_parser", "batch_main"]
 
@@ -38,6 +39,9 @@ def add_batch_parser(subparsers: Any, common: argparse.ArgumentParser) -> argpar
     b.add_argument("--seed", type=int, help="batch seed: each problem's seed derives from it and its id (default 0)")
     b.add_argument("--retry-failed", action="store_true", help="solve the failed records of --out again")
     b.add_argument("--parquet", metavar="OUT.parquet", help="also write the records' flat fields (needs pyarrow)")
+    b.add_argument(
+        "--simulate", action="store_true", help="simulate each grasp in MuJoCo under its task (graspopt[sim])"
+    )
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no table")
     return b
 
@@ -53,6 +57,8 @@ def batch_main(args: argparse.Namespace) -> int:
         ProblemError: a spec or option that cannot be used (the command line exits 2).
     """
     spec = load_spec(args.spec)
+    if args.simulate:
+        spec = with_simulation(spec)
     seed = spec.seed if args.seed is None else args.seed
     if seed < 0:
         raise ProblemError("--seed", f"expected an integer >= 0, got {seed}", value=seed)
@@ -88,3 +94,22 @@ def batch_main(args: argparse.Namespace) -> int:
         if not args.quiet:
             sys.stdout.write(f"parquet: {n} row(s) in {parquet}\n")
     return 130 if interrupted else 0
+
+
+def with_simulation(spec: BatchSpec) -> BatchSpec:
+    """The spec with ``[solve] simulate = true`` for every problem that could be read.
+
+    Raises:
+        ProblemError: MuJoCo is not installed.
+    """
+    if importlib.util.find_spec("mujoco") is None:
+        raise ProblemError("--simulate", "simulation needs MuJoCo: pip install 'graspopt[sim]'")
+
+    def simulated(item: BatchItem) -> BatchItem:
+        if item.problem is None:
+            return item
+        solve = dataclasses.replace(item.problem.solve, simulate=True)
+        return dataclasses.replace(item, problem=dataclasses.replace(item.problem, solve=solve))
+
+    items = tuple(simulated(item) for item in spec.items)
+    return dataclasses.replace(spec, items=items)

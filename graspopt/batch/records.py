@@ -252,6 +252,8 @@ FLAT_FIELDS: dict[str, str] = {
     "n_postures": "int64",
     "max_abs_torque_Nm": "float64",
     "max_effort_use": "float64",
+    "sim_held": "bool",
+    "sim_max_displacement_m": "float64",
     "total_s": "float64",
     "stage1_s": "float64",
     "stage2_s": "float64",
@@ -280,6 +282,8 @@ def flat_fields(record: Record) -> dict[str, Any]:
     out.update(n_candidates=len(s1["candidates"]), n_postures=len(postures))
     if postures:
         out.update(max_abs_torque_Nm=postures[0]["max_abs_torque"], max_effort_use=postures[0]["max_effort_use"])
+    if sim := r.get("simulation"):
+        out.update(sim_held=sim["held"], sim_max_displacement_m=max(t["max_displacement"] for t in sim["trials"]))
     return out
 
 

@@ -27,6 +27,8 @@ class BatchSummary:
         stage_s: summed wall times per stage key (``stage1_s``, ...) in [s].
         wall_s: wall time of the run in [s].
         interrupted: the run was stopped before the end.
+        simulated: records with a simulation (``[solve] simulate``, ``graspopt batch --simulate``).
+        held: of those, the grasps that held.
     """
 
     engine: str = ""
@@ -37,6 +39,8 @@ class BatchSummary:
     stage_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_KEYS, 0.0))
     wall_s: float = 0.0
     interrupted: bool = False
+    simulated: int = 0
+    held: int = 0
 
     def add(self, record: Record) -> None:
         """Count one new record."""
@@ -45,6 +49,10 @@ class BatchSummary:
             self.reasons[record.reason_code or "?"] += 1
         for _, key in _STAGES:
             self.stage_s[key] += float(record.timing.get(key, 0.0))
+        sim = (record.result or {}).get("simulation")
+        if sim is not None:
+            self.simulated += 1
+            self.held += bool(sim["held"])
 
     @property
     def solved(self) -> int:
@@ -68,6 +76,9 @@ class BatchSummary:
                 line += "  (" + ", ".join(f"{code} {n}" for code, n in sorted(self.reasons.items())) + ")"
             lines.append(line)
         lines.append(f"verified grasps per second: {self.grasps_per_s:.2f}")
+        if self.simulated:
+            rate = 100.0 * self.held / self.simulated
+            lines.append(f"held in simulation (task): {self.held} of {self.simulated} ({rate:.0f} %)")
         if self.solved:
             per = ", ".join(f"{name} {1e3 * self.stage_s[key] / self.solved:.1f}" for name, key in _STAGES)
             lines.append(f"mean time per problem [ms]: {per}")

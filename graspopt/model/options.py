@@ -163,6 +163,7 @@ SOLVE_KEYS: dict[str, tuple[str, str]] = {
     "candidates": ("stage1", "max_candidates"),
     "epsilon_linf": ("stage1", "epsilon_linf"),
     "posture": ("solve", "posture"),
+    "simulate": ("solve", "simulate"),
     "posture_objective": ("stage2", "objective"),
     "posture_starts": ("stage2", "starts"),
     "postures": ("stage2", "max_postures"),
@@ -181,14 +182,18 @@ class SolveOptions:
         stage1: stage-1 options.
         stage2: stage-2 options.
         posture: run stage 2 (needs N equal to the number of fingertips).
+        simulate: simulate the best posture in MuJoCo under the task (``graspopt[sim]``;
+            the result's ``simulation``).
     """
 
     stage1: Stage1Options = field(default_factory=Stage1Options)
     stage2: PostureOptions = field(default_factory=PostureOptions)
     posture: bool = True
+    simulate: bool = False
 
     def __post_init__(self) -> None:
         boolean("solve.posture", self.posture)
+        boolean("solve.simulate", self.simulate)
 
     @property
     def seed(self) -> int:

@@ -3,16 +3,22 @@
 **Representation for the optimisers.** Each triangle is a patch, as a box's
 faces are: the CasADi surface map (:mod:`graspopt.objects.symbolic`) holds a
 contact on its triangle's plane (``n . p = d``) and inside its three edges (three
-half-planes in the plane), with the face's normal, from 16 numbers per patch
-passed as parameters, so one built problem serves every mesh and every choice of
-faces. The global sampler picks faces (by area) and barycentric coordinates;
-after IPOPT, a contact that ends on an edge **hops** to the face across it and
-IPOPT runs again from there (:meth:`MeshShape.adjacent_patch`), until no contact
-stops on an edge or a set of faces repeats. Every returned point lies on its face
-(projected, to rounding) and its normal is the face's normal: no smoothing, so
-the error is the mesh's own (an icosphere of 2562 vertices is 0.16 mm inside
-the sphere it approximates at its faces' centres and its face normals are within
-2 degrees of the sphere's).
+half-planes in the plane, scaled so that they read the barycentric
+coordinates), from 25 numbers per patch passed as parameters, so one built
+problem serves every mesh and every choice of faces. The contact's normal is
+the mesh's **smoothed normal**: the face's corner normals (the angle-weighted
+mean of the normals of the faces about each vertex that lie within
+:data:`CREASE_DEG` of the face's own) blended by the point's barycentric
+coordinates and normalised; faces meeting at a sharper edge keep their own
+normals (a box mesh has flat faces), so the normal is continuous across smooth
+edges and the optimiser sees how it turns. The global sampler picks faces (by
+area) and barycentric coordinates; after IPOPT, a contact that ends on an edge
+**hops** to the face across it and IPOPT runs again from there
+(:meth:`MeshShape.adjacent_patch`), until no contact stops on an edge or a set
+of faces repeats. Every returned point lies on its face (to rounding). Measured:
+an icosphere of 2562 vertices gives the sphere's case-2 objective 13.8982 N^2
+(0.00 %) and case-1 69.5020 N^2 (+0.016 %); with face normals instead of
+smoothed ones, IPOPT stays on the sampled faces and ends 3-4 % higher.
 
 **Distances.** The signed distance is exact: the nearest point on the mesh by
 coal's BVH, and the sign by the angle-weighted pseudo-normal of the nearest

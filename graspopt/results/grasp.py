@@ -106,6 +106,8 @@ class GraspResult:
             conic infeasibility certificate) or ``none`` (only the search failed; also for ``failed``);
             ``""`` on success.
         timing: wall times.
+        simulation: the MuJoCo check of the best posture (``[solve] simulate``; the report's mapping,
+            :meth:`graspopt.sim.SimReport.to_dict`), None when not asked for.
     """
 
     status: str
@@ -119,6 +121,7 @@ class GraspResult:
     stage2_note: str = ""
     proof: str = ""
     timing: Timing = field(default_factory=Timing)
+    simulation: dict[str, Any] | None = None
 
     @property
     def found(self) -> bool:
@@ -174,6 +177,8 @@ class GraspResult:
             out["capability"] = self.capability.to_dict()
         if self.problem.environment.placed:
             out["world"] = self._world()
+        if self.simulation is not None:
+            out["simulation"] = self.simulation
         return to_jsonable(out)
 
     def _world(self) -> dict[str, Any]:
@@ -318,4 +323,5 @@ def _from_dict(d: dict[str, Any]) -> GraspResult:
         stage2_note=d.get("stage2_note", ""),
         proof=d.get("proof", ""),
         timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"]),
+        simulation=d.get("simulation"),
     )

@@ -53,8 +53,10 @@ log = logging.getLogger(__name__)
 RESCUE_SAMPLES = 4000
 #: a fresh seed lies at least this far (unit coordinates, matched points) from every start tried
 RESCUE_DISTANCE = 0.25
-#: IPOPT runs after contacts hop to neighbouring mesh faces, per solve
+#: IPOPT runs after contacts hop to neighbouring mesh faces, per solve ...
 MAX_HOPS = 200
+#: ... and in a row from one start
+MAX_CHAIN = 12
 
 
 @dataclass
@@ -208,8 +210,11 @@ class _Run:
         G = np.concatenate(list(model.wrench_basis(P0, nrm0)), axis=1)  # unit wrenches, moments over L
         return np.concatenate([lam, np.linalg.pinv(G, rcond=1e-9).reshape(n, 6)], axis=1)
 
-    def start(self, P0: FloatArray, patches: IntArray, X0: FloatArray, lam0: FloatArray | None) -> None:
-        """One IPOPT start from unit points ``P0`` and contact variables ``X0``; keeps a verified answer."""
+    def start(self, P0: FloatArray, patches: IntArray, X0: FloatArray, lam0: FloatArray | None, chain: int = 0) -> None:
+        """One IPOPT start from unit points ``P0`` and contact variables ``X0``; keeps a verified answer.
+
+        ``chain``: how many hops across mesh faces led here (:meth:`hop`).
+        """
         shape, model, options, nlp = self.shape, self.model, self.options, self.nlp
         L = shape.characteristic_length
         self.tried.append(np.asarray(P0))
@@ -222,8 +227,8 @@ class _Run:
         self.timings["ipopt_s"] += out.solve_time
         self.outcomes.append(out.status)
         if out.converged:
-            self._accept(out, p, patches)
-            self.hop(out.x, p, patches)
+            if not self.hop(out.x, p, patches, chain):  # a contact on an edge goes on; the last set is checked
+                self._accept(out, p, patches)
         elif out.status not in INFEASIBLE_STATUSES and np.all(np.isfinite(out.x)):
             self.stalled.append(_Stall(nlp.solver.violation(out.x, p), out.objective, out.x, p, patches))
 
@@ -244,26 +249,29 @@ class _Run:
         self.start(P, stall.patches, X, lam)
         return True
 
-    def hop(self, x: FloatArray, p: FloatArray, patches: IntArray) -> None:
+    def hop(self, x: FloatArray, p: FloatArray, patches: IntArray, chain: int = 0) -> bool:
         """Contacts that stopped on a face's edge move to the face across it, and IPOPT runs again from there.
 
         A mesh's faces are patches (:mod:`graspopt.objects.mesh`): the optimum may lie faces away from where
-        the sampler put a contact. At most :data:`MAX_HOPS` runs per solve; a set of faces is tried once.
+        the sampler put a contact. At most :data:`MAX_CHAIN` hops from one start and :data:`MAX_HOPS` per
+        solve; a set of faces is tried once.
+        Returns whether it hopped (then the start's answer is the hop's, and this one is not checked).
         """
         shape, nlp, n = self.shape, self.nlp, self.options.n_contacts
         L = shape.characteristic_length
         P_hat, _, F_hat, T_hat = nlp.unpack(x, p)
         moved = [shape.adjacent_patch(int(k), P_hat[i] * L) for i, k in enumerate(patches)]
-        if self.hops >= MAX_HOPS or all(m is None for m in moved):
-            return
+        if self.hops >= MAX_HOPS or chain >= MAX_CHAIN or all(m is None for m in moved):
+            return False
         new = np.array([k if m is None else m for k, m in zip(patches.tolist(), moved, strict=True)], np.int64)
         if any(np.array_equal(new, seen) for seen in self.hopped):
-            return
+            return False
         self.hops += 1
         self.hopped.append(new)
         X = self.model.to_contact_variables(F_hat, T_hat, shape.normals(P_hat * L, new))
         lam = x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
-        self.start(P_hat, new, X, lam)
+        self.start(P_hat, new, X, lam, chain + 1)
+        return True
 
     def _accept(self, out: IpoptOutcome, p: FloatArray, patches: IntArray) -> None:
         """A converged start: its contacts, the exact least forces there, the checks."""

@@ -6,18 +6,20 @@
 """
 
 from .browser import CHROMIUM_FLAGS, find_chromium, screenshot
-from .page import empty_scene_html, scene_html, write_html
-from .scene import ROOT, build_scene, force_scale_m_per_N, view
+from .page import empty_scene_html, scene_html, simulation_html, write_html
+from .scene import ROOT, animate_trial, build_scene, force_scale_m_per_N, view
 
 __all__ = [
     "CHROMIUM_FLAGS",
     "ROOT",
+    "animate_trial",
     "build_scene",
     "empty_scene_html",
     "find_chromium",
     "force_scale_m_per_N",
     "scene_html",
     "screenshot",
+    "simulation_html",
     "view",
     "write_html",
 ]

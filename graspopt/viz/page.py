@@ -18,9 +18,9 @@ import numpy as np
 
 from ..results.grasp import GraspResult
 from ..stage2.gripper import Gripper
-from .scene import ROOT, build_scene, meshcat_module, round_down, white_background
+from .scene import ROOT, animate_trial, build_scene, meshcat_module, round_down, white_background
 
-__all__ = ["empty_scene_html", "scene_html", "write_html"]
+__all__ = ["empty_scene_html", "scene_html", "simulation_html", "write_html"]
 
 
 class _Node:
@@ -49,11 +49,15 @@ class _RecordingWindow:
 
     def __init__(self) -> None:
         self.tree = _Node()
+        self.animations: list[bytes] = []
 
     def send(self, command: Any) -> None:
         import umsgpack
 
         data = command.lower()
+        if data["type"] == "set_animation":  # replayed after the scene tree
+            self.animations.append(umsgpack.packb(data))
+            return
         path = [p for p in data["path"].split("/") if p]
         packed = umsgpack.packb(data)
         kind = data["type"]
@@ -78,7 +82,7 @@ class _RecordingWindow:
             out.extend(node.properties)
             if node.transform is not None:
                 out.append(node.transform)
-        return out
+        return out + self.animations
 
 
 _PAGE = """<!DOCTYPE html>
@@ -181,3 +185,21 @@ def empty_scene_html() -> str:
 
 
 #: the headless Chromium flags that render Meshcat's WebGL in software
+
+
+def simulation_html(
+    result: GraspResult, report: Any, gripper: Gripper | None = None, trial: int = 0, title: str = "graspopt"
+) -> str:
+    """A standalone page of ``result`` with the object moving as one trial of ``report`` (a ``SimReport``) did."""
+    window = _RecordingWindow()
+    vis = meshcat_module().Visualizer(window=window)
+    build_scene(vis, result, gripper)
+    tr = report.trials[trial]
+    animate_trial(vis, result, tr)
+    verdict = "holds" if tr.held else "falls"
+    legend = (
+        f"<b>{html.escape(title)}</b> &mdash; simulation ({html.escape(report.protocol)}): "
+        f"{html.escape(tr.name)} <b>{verdict}</b>: moved {1e3 * tr.max_displacement_m:.3g} mm, "
+        f"turned {tr.max_rotation_deg:.3g} deg (play it with the animation controls)"
+    )
+    return _page(window, title, legend)

@@ -37,6 +37,7 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "ROOT",
+    "animate_trial",
     "build_scene",
     "force_scale_m_per_N",
     "meshcat_module",
@@ -313,3 +314,22 @@ def view(result: GraspResult, gripper: Gripper | None = None) -> Any:
     build_scene(vis, result, gripper)
     log.info("Meshcat viewer at %s", vis.url())
     return vis
+
+
+def animate_trial(vis: Any, result: GraspResult, trial: Any, fps: int = 30) -> None:
+    """Meshcat animation of the object as a simulated ``trial`` (a :class:`graspopt.sim.Trial`) moved it."""
+    mc = meshcat_module()
+    from meshcat.animation import Animation
+
+    _, T_geom = _object_geometry(result.problem.object)
+    anim = Animation(default_framerate=fps)
+    times = np.asarray(trial.times_s, float)
+    n = max(2, math.ceil(float(times[-1]) * fps) + 1) if len(times) else 0
+    for frame in range(n):
+        k = int(np.argmin(np.abs(times - frame / fps)))
+        pose = np.asarray(trial.poses[k], float)
+        T = mc.transformations.quaternion_matrix(pose[3:7])
+        T[:3, 3] = pose[:3]
+        with anim.at_frame(vis, frame) as f:
+            f[f"{ROOT}/object"].set_transform(T @ T_geom)
+    vis.set_animation(anim, play=True, repetitions=1)

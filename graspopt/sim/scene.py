@@ -1,0 +1,347 @@
+"""A MuJoCo scene of a returned grasp, built with ``MjSpec`` from the geometry graspopt resolved.
+
+MuJoCo's own URDF import does not fit these hands (it fuses the fixed tip
+frames away, does not resolve ``package://``, reads no DAE, rejects some
+inertias and ignores ``<mimic>``), so the scene is built from what graspopt
+already loaded:
+
+* **The hand**: one body per joint of Pinocchio's uncoupled model (its
+  placement, inertia and 1-DOF hinge or slide with the URDF's range), its
+  collision geometry as MuJoCo geoms (spheres, boxes, cylinders, capsules;
+  meshes as MuJoCo meshes, which MuJoCo collides as their convex hulls). The
+  hand's root body is fixed to the world at the returned base pose (the base
+  held). A mimic joint is an equality constraint ``q_j = multiplier q_m +
+  offset``. Each actuated joint has a torque motor limited to its effort.
+  The hand's parts do not collide with each other (the plan already keeps
+  fingers apart), only with the object.
+* **The object**: a free body with the problem's mass, centre of mass and
+  inertia (of the solid, uniform density). Primitives are MuJoCo primitives
+  (a placed one at its pose); a mesh is its convex pieces (CoACD, when
+  installed and the mesh is not convex; else its hull, and the scene says so).
+* **Contacts**: the problem's true friction (not divided by the safety
+  factor): frictionless ``condim = 1``, hard fingers ``condim = 3``, soft
+  fingers ``condim = 4`` with the torsion length as MuJoCo's torsional
+  friction, elliptic friction cones, the object's geoms setting the pair's
+  parameters (priority).
+
+The scene works in the object frame (the returned base pose is in it); the
+loads are applied by the protocols (:mod:`graspopt.sim.protocols`), so the
+model's own gravity is off.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..errors import SimulationError
+from ..model.contact import ContactModel
+from ..objects.mesh import MeshShape
+from ..objects.placed import PlacedShape
+from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
+from ..stage2.gripper import Gripper
+from ..stage2.kinematics import joint_axis
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["SimOptions", "SimScene", "build_scene", "mujoco_module"]
+
+log = logging.getLogger(__name__)
+
+_HAND_BITS, _OBJECT_BITS = 1, 2
+
+
+def mujoco_module() -> Any:
+    """MuJoCo, or a clear error naming the extra that installs it."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise SimulationError("simulation needs MuJoCo: pip install 'graspopt[sim]'", what="mujoco") from exc
+    return mujoco
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """How the scene is simulated (defaults justified in docs/SIMULATION.md).
+
+    Attributes:
+        timestep_s: MuJoCo's step [s].
+        solref_s: contact stiffness time constant [s] (MuJoCo's ``solref[0]``; >= 2 timesteps).
+        iterations: constraint solver iterations per step (Newton).
+        friction_scale: multiplies the problem's friction coefficient (1: the true one).
+        impratio: MuJoCo's ratio of frictional to normal constraint impedance (higher: less creep).
+        noslip_iterations: MuJoCo's no-slip solver iterations (static friction without the soft model's creep).
+        convex_pieces: at most this many convex pieces of a non-convex mesh (CoACD).
+    """
+
+    timestep_s: float = 5e-4
+    solref_s: float = 4e-3
+    iterations: int = 100
+    friction_scale: float = 1.0
+    convex_pieces: int = 16
+    impratio: float = 10.0
+    noslip_iterations: int = 20
+
+
+@dataclass
+class SimScene:
+    """A compiled scene: MuJoCo's model and data, and where the hand and the object sit in them.
+
+    Attributes:
+        model: ``mujoco.MjModel``.
+        data: ``mujoco.MjData`` at the returned posture, the object at rest.
+        joint_qpos: per actuated coordinate (``gripper.joint_names`` order), the qpos address of its joint.
+        joint_dof: the same, dof addresses.
+        actuators: per actuated coordinate, its motor's index.
+        object_body: the object's body id.
+        object_qpos: the address of the object's free joint in qpos (position then quaternion).
+        hand_bodies: body ids of the hand (the root first).
+        tip_bodies: per fingertip, the body id of its link.
+        initial_qpos: the state every trial starts from.
+        notes: what the scene had to approximate (e.g. a non-convex mesh as its hull).
+    """
+
+    model: Any
+    data: Any
+    joint_qpos: NDArray[np.int64]
+    joint_dof: NDArray[np.int64]
+    actuators: NDArray[np.int64]
+    object_body: int
+    object_qpos: int
+    hand_bodies: list[int]
+    tip_bodies: list[int]
+    initial_qpos: FloatArray
+    notes: list[str] = field(default_factory=list)
+
+
+def _quat(R: FloatArray) -> list[float]:
+    """MuJoCo's (w, x, y, z) quaternion of a rotation matrix."""
+    q = pin.Quaternion(np.asarray(R, float))
+    return [float(q.w), float(q.x), float(q.y), float(q.z)]
+
+
+def _add_geom(mj: Any, spec: Any, body: Any, g: Any, M: pin.SE3, name: str) -> None:
+    """A hand collision geometry (coal) as a MuJoCo geom at ``M`` in its body."""
+    kw: dict[str, Any] = {"name": name, "pos": M.translation.tolist(), "quat": _quat(M.rotation)}
+    kw.update(contype=_HAND_BITS, conaffinity=0, density=0.0)
+    G = mj.mjtGeom
+    if isinstance(g, coal.Sphere):
+        body.add_geom(type=G.mjGEOM_SPHERE, size=[float(g.radius), 0, 0], **kw)
+    elif isinstance(g, coal.Box):
+        body.add_geom(type=G.mjGEOM_BOX, size=np.asarray(g.halfSide, float).tolist(), **kw)
+    elif isinstance(g, coal.Cylinder):
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[float(g.radius), float(g.halfLength), 0], **kw)
+    elif isinstance(g, coal.Capsule):
+        body.add_geom(type=G.mjGEOM_CAPSULE, size=[float(g.radius), float(g.halfLength), 0], **kw)
+    elif hasattr(g, "tri_indices"):
+        V = np.asarray(g.vertices(), float).reshape(-1, 3)
+        F = np.array([[t[0], t[1], t[2]] for t in map(g.tri_indices, range(g.num_tris))], dtype=np.int32)
+        spec.add_mesh(name=f"{name}_mesh", uservert=V.ravel().tolist(), userface=F.ravel().tolist())
+        body.add_geom(type=G.mjGEOM_MESH, meshname=f"{name}_mesh", **kw)
+    else:
+        raise SimulationError(f"simulation: no MuJoCo geom for a coal {type(g).__name__} ({name})")
+
+
+def _hand(mj: Any, spec: Any, gripper: Gripper, base_T: FloatArray) -> None:
+    """The hand's bodies (one per Pinocchio joint), joints and geoms, its root fixed at ``base_T``."""
+    full = gripper.full_model
+    root = spec.worldbody.add_body(name="hand_root", pos=base_T[:3, 3].tolist(), quat=_quat(base_T[:3, :3]))
+    root.mass, root.inertia = 1.0, [1e-3, 1e-3, 1e-3]
+    bodies = [root]
+    for j in range(1, full.njoints):
+        M = full.jointPlacements[j]
+        body = bodies[full.parents[j]].add_body(
+            name=f"hand_{full.names[j]}", pos=M.translation.tolist(), quat=_quat(M.rotation)
+        )
+        link = full.inertias[j]
+        body.mass = max(float(link.mass), 1e-4)
+        body.ipos = np.asarray(link.lever, float).tolist()
+        inertia = np.asarray(link.inertia, float)
+        body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+        kind, axis = joint_axis(full.joints[j])
+        k = full.joints[j].idx_q
+        lo, hi = float(full.lowerPositionLimit[k]), float(full.upperPositionLimit[k])
+        jtype = mj.mjtJoint.mjJNT_HINGE if kind == "revolute" else mj.mjtJoint.mjJNT_SLIDE
+        limited = np.isfinite(lo) and np.isfinite(hi) and lo < hi
+        body.add_joint(
+            name=full.names[j],
+            type=jtype,
+            axis=axis.tolist(),
+            range=[lo, hi] if limited else [0.0, 0.0],
+            limited=mj.mjtLimited.mjLIMITED_TRUE if limited else mj.mjtLimited.mjLIMITED_FALSE,
+            damping=1e-3,
+            armature=1e-5,
+        )
+        bodies.append(body)
+    for k, obj in enumerate(gripper.geometry.geometryObjects):
+        _add_geom(mj, spec, bodies[int(obj.parentJoint)], obj.geometry, obj.placement, f"hand_geom_{k}")
+
+
+# -- the object ------------------------------------------------------------------------------------------------
+def _solid_inertia(shape: Shape) -> tuple[FloatArray, FloatArray]:
+    """The uniform solid's centroid and inertia about it (3x3, object frame) [m, kg m^2]."""
+    m = shape.mass_kg
+    if isinstance(shape, PlacedShape):
+        c, inertia = _solid_inertia(shape.base)
+        R = shape.rotation
+        return R @ c + shape.translation_m, R @ inertia @ R.T
+    if isinstance(shape, Sphere):
+        return np.zeros(3), np.eye(3) * 0.4 * m * shape.radius_m**2
+    if isinstance(shape, Box):
+        a, b, c = shape.size_m
+        return np.zeros(3), np.diag([b * b + c * c, a * a + c * c, a * a + b * b]) * m / 12.0
+    if isinstance(shape, Cylinder):
+        r, h = shape.radius_m, shape.height_m
+        side = m * (3 * r * r + h * h) / 12.0
+        return np.zeros(3), np.diag([side, side, 0.5 * m * r * r])
+    tm = _surface_mesh(shape)
+    return np.asarray(tm.center_mass, float), np.asarray(tm.moment_inertia, float) * m / float(tm.volume)
+
+
+def _surface_mesh(shape: Shape) -> Any:
+    """A closed triangle mesh of the object's surface (trimesh): the mesh itself, or a smooth shape's hull."""
+    import trimesh
+
+    if isinstance(shape, MeshShape):
+        return trimesh.Trimesh(shape.vertices_m, shape.faces, process=False)
+    u = np.random.default_rng(0).random((4000, shape.coord_dim))
+    pts, _ = shape.sample(u)
+    return trimesh.convex.convex_hull(pts)
+
+
+def _object_geoms(mj: Any, spec: Any, body: Any, shape: Shape, options: SimOptions) -> list[str]:
+    """The object's collision geoms; returns notes on what was approximated."""
+    G = mj.mjtGeom
+    kw: dict[str, Any] = {"contype": _OBJECT_BITS, "conaffinity": _HAND_BITS, "density": 0.0, "priority": 1}
+    base: Shape = shape.base if isinstance(shape, PlacedShape) else shape
+    pose = (shape.rotation, shape.translation_m) if isinstance(shape, PlacedShape) else None
+    if pose is not None:
+        kw.update(pos=pose[1].tolist(), quat=_quat(pose[0]))
+    if isinstance(base, Sphere):
+        body.add_geom(name="object", type=G.mjGEOM_SPHERE, size=[base.radius_m, 0, 0], **kw)
+    elif isinstance(base, Box):
+        body.add_geom(name="object", type=G.mjGEOM_BOX, size=(base.size_m / 2).tolist(), **kw)
+    elif isinstance(base, Cylinder):
+        body.add_geom(name="object", type=G.mjGEOM_CYLINDER, size=[base.radius_m, base.height_m / 2, 0], **kw)
+    elif isinstance(base, Superquadric) and np.all(base.exponents == 1.0):
+        body.add_geom(name="object", type=G.mjGEOM_ELLIPSOID, size=base.radii_m.tolist(), **kw)
+    else:
+        return _mesh_pieces(mj, spec, body, base, options, kw)
+    return []
+
+
+def _mesh_pieces(mj: Any, spec: Any, body: Any, shape: Shape, options: SimOptions, kw: dict[str, Any]) -> list[str]:
+    """A mesh (or a superquadric's surface) as convex pieces: CoACD for a non-convex mesh, else its hull."""
+    tm = _surface_mesh(shape)
+    pieces = [(np.asarray(tm.vertices), np.asarray(tm.faces))]
+    notes = []
+    if isinstance(shape, MeshShape) and not tm.is_convex:
+        try:
+            import coacd
+
+            parts = coacd.run_coacd(coacd.Mesh(tm.vertices, tm.faces), max_convex_hull=options.convex_pieces, seed=0)
+            pieces = [(np.asarray(v), np.asarray(f)) for v, f in parts]
+        except ImportError:
+            notes.append("the mesh is not convex and CoACD is not installed: MuJoCo collides its convex hull")
+    for k, (V, F) in enumerate(pieces):
+        name = f"object_piece_{k}"
+        spec.add_mesh(name=name, uservert=V.ravel().tolist(), userface=F.astype(np.int32).ravel().tolist())
+        body.add_geom(name=f"object_{k}", type=mj.mjtGeom.mjGEOM_MESH, meshname=name, **kw)
+    return notes
+
+
+def _contact_parameters(model: Any, contact: ContactModel, options: SimOptions, object_geoms: list[int]) -> None:
+    """The problem's true friction on the object's geoms (they set each contact's parameters by priority)."""
+    condim = {"frictionless": 1, "hard": 3, "soft": 4}[contact.effective_kind]
+    mu = contact.mu * options.friction_scale
+    for g in object_geoms:
+        model.geom_condim[g] = condim
+        model.geom_friction[g] = [mu, contact.torsion_m * options.friction_scale, 1e-4]
+        model.geom_solref[g] = [options.solref_s, 1.0]
+        model.geom_solimp[g] = [0.95, 0.99, 1e-4, 0.5, 2.0]
+
+
+def build_scene(
+    gripper: Gripper,
+    shape: Shape,
+    contact: ContactModel,
+    base_T: FloatArray,
+    q: FloatArray,
+    options: SimOptions | None = None,
+) -> SimScene:
+    """The scene of one posture (see the module docstring); ``base_T`` is ``object_T_base``.
+
+    Raises:
+        SimulationError: MuJoCo is missing or cannot compile the scene (the message names why).
+    """
+    mj, options = mujoco_module(), options or SimOptions()
+    spec = mj.MjSpec()
+    spec.option.timestep, spec.option.iterations = options.timestep_s, options.iterations
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.cone = mj.mjtCone.mjCONE_ELLIPTIC
+    spec.option.solver = mj.mjtSolver.mjSOL_NEWTON
+    spec.option.tolerance = 1e-10
+    spec.option.impratio = options.impratio
+    spec.option.noslip_iterations = options.noslip_iterations
+    spec.compiler.degree = False  # ranges in radians
+    spec.compiler.balanceinertia = True
+    spec.compiler.boundmass, spec.compiler.boundinertia = 1e-4, 1e-9
+    _hand(mj, spec, gripper, np.asarray(base_T, float))
+    for mm in gripper.mimic:  # q_mimic = offset + multiplier q_master (MuJoCo's joint polynomial)
+        eq = spec.add_equality(type=mj.mjtEq.mjEQ_JOINT, name1=mm.name, name2=mm.master)
+        coef = np.zeros(len(eq.data))
+        coef[0], coef[1] = mm.offset, mm.multiplier
+        eq.data = coef.tolist()
+        eq.solref = [options.solref_s, 1.0]  # as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open)
+    for c, name in enumerate(gripper.joint_names):
+        act = spec.add_actuator(name=f"motor_{name}", target=name, trntype=mj.mjtTrn.mjTRN_JOINT)
+        act.set_to_motor()
+        effort = float(gripper.effort[c])
+        act.ctrllimited = mj.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-effort, effort]
+    obj = spec.worldbody.add_body(name="object")
+    obj.add_freejoint(name="object_free")
+    centroid, I_c = _solid_inertia(shape)
+    d = shape.com_m - centroid
+    J = I_c + shape.mass_kg * (float(d @ d) * np.eye(3) - np.outer(d, d))  # about the centre of mass
+    obj.explicitinertial = True
+    obj.mass, obj.ipos = shape.mass_kg, shape.com_m.tolist()
+    obj.fullinertia = [J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]]
+    notes = _object_geoms(mj, spec, obj, shape, options)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise SimulationError(f"simulation: MuJoCo cannot compile the scene ({exc})", what="scene") from None
+    object_body = model.body("object").id
+    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
+    _contact_parameters(model, contact, options, object_geoms)
+    return _scene(mj, model, gripper, q, object_body, notes)
+
+
+def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: int, notes: list[str]) -> SimScene:
+    """The compiled scene set at the posture, with its addresses."""
+    data = mj.MjData(model)
+    full = gripper.full_model
+    q_full = gripper.model_q(np.asarray(q, float))
+    for j in range(1, full.njoints):
+        data.qpos[model.joint(full.names[j]).qposadr[0]] = q_full[full.joints[j].idx_q]
+    obj_adr = int(model.joint("object_free").qposadr[0])
+    data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    mj.mj_forward(model, data)
+    joint_qpos = np.array([model.joint(n).qposadr[0] for n in gripper.joint_names], np.int64)
+    joint_dof = np.array([model.joint(n).dofadr[0] for n in gripper.joint_names], np.int64)
+    actuators = np.array([model.actuator(f"motor_{n}").id for n in gripper.joint_names], np.int64)
+    hand = [b for b in range(model.nbody) if model.body(b).name.startswith("hand_")]
+    tips = []
+    for fid in gripper.tip_ids:
+        j = int(gripper.model.frames[fid].parentJoint)
+        tips.append(model.body("hand_root").id if j == 0 else model.body(f"hand_{full.names[j]}").id)
+    return SimScene(
+        model, data, joint_qpos, joint_dof, actuators, object_body, obj_adr, hand, tips, data.qpos.copy(), notes
+    )

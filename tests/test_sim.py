@@ -1,0 +1,162 @@
+"""Returned grasps in MuJoCo: they hold under their task, and the checks can fail.
+
+The scene is built by graspopt (:mod:`graspopt.sim.scene`); the verdicts are
+checked against the physics the plan does not contain: halved torques, a
+posture moved 10 mm, friction below what the plan needs, no friction at all,
+and a halved time step (no verdict may change). The case studies come from
+the session's fixture; the preset hands are solved once here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from graspopt import GraspSolver, Problem
+from graspopt.model.hand import example_robot_data_dir
+from graspopt.results.grasp import GraspResult
+from graspopt.sim import ServoOptions, SimOptions, simulate
+
+CASES = ("case1_force_and_weight", "case2_weight_only")
+
+
+def _needed_friction(res: GraspResult) -> float:
+    """The least friction coefficient at which every planned force lies in its (elliptic, soft) cone."""
+    c, model = res.contacts, res.problem.contact
+    need = 0.0
+    for f, n, t in zip(c.forces_N, c.normals, c.torsions_Nm, strict=True):
+        fn = -float(f @ n)
+        ft = float(np.linalg.norm(f + fn * n))
+        # MuJoCo's soft contact: (ft / mu)^2 + (t / (mu_t))^2 <= fn^2, its torsional coefficient scaled alike
+        gam = model.torsion_m / model.mu
+        need = max(need, float(np.hypot(ft, abs(t) / gam)) / fn)
+    return need
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_case_study_grasps_hold_under_their_task(case_results, name):
+    res, gripper, _ = case_results[name]
+    report = simulate(res, gripper=gripper)
+    trial = report.trials[0]
+    assert report.held and trial.max_displacement_m < 1e-3 and trial.max_rotation_deg < 1.0
+    # the simulation settles on the planned contacts and forces
+    assert np.all(trial.contact_offsets_m < 2e-3)
+    np.testing.assert_allclose(
+        trial.sim_forces_N, report.planned_forces_N, atol=0.05 * np.abs(report.planned_forces_N).max()
+    )
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_halved_torques_drop_the_object(case_results, name):
+    """The posture servo is capped at a quarter of the torques: it cannot carry the load by itself."""
+    res, gripper, _ = case_results[name]
+    assert not simulate(res, gripper=gripper, servo=ServoOptions(torque_scale=0.5)).held
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_posture_moved_10_mm_drops_the_object(case_results, name):
+    """The base moved 10 mm along the grasp's plane normal: the fingertips slide off their contacts."""
+    res, gripper, _ = case_results[name]
+    post = res.postures[0]
+    n = np.cross(*(res.contacts.points_m - res.contacts.points_m.mean(axis=0))[:2])
+    shift = 0.01 * (n / np.linalg.norm(n) if np.linalg.norm(n) > 1e-9 else np.array([0.0, 1.0, 0.0]))
+    moved = dataclasses.replace(post, base_position_m=post.base_position_m + shift)
+    assert not simulate(dataclasses.replace(res, postures=[moved]), gripper=gripper).held
+
+
+def test_friction_above_the_need_holds_and_below_it_slips(case_results):
+    """Case 2 with 1.2 times the friction its forces need holds, with 0.8 times it slips."""
+    res, gripper, _ = case_results["case2_weight_only"]
+    need = _needed_friction(res)
+    mu = res.problem.contact.mu
+    assert need < mu  # the plan keeps its safety factor
+    holds = simulate(res, gripper=gripper, options=SimOptions(friction_scale=1.2 * need / mu))
+    slips = simulate(res, gripper=gripper, options=SimOptions(friction_scale=0.8 * need / mu))
+    assert holds.held and not slips.held
+
+
+def test_a_frictionless_pair_drops_the_weight(case_results):
+    res, gripper, _ = case_results["case2_weight_only"]
+    assert not simulate(res, gripper=gripper, options=SimOptions(friction_scale=0.0)).held
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_halving_the_time_step_changes_no_verdict(case_results, name):
+    res, gripper, _ = case_results[name]
+    fine = SimOptions(timestep_s=SimOptions().timestep_s / 2)
+    for servo in (ServoOptions(), ServoOptions(torque_scale=0.5)):
+        a = simulate(res, gripper=gripper, servo=servo)
+        b = simulate(res, gripper=gripper, servo=servo, options=fine)
+        assert a.held == b.held
+
+
+HANDS = {
+    "allegro": (
+        {"shape": "sphere", "radius": 0.045, "weight": 3.0},
+        {"preset": "allegro_right", "fingers": ["thumb", "index", "middle"]},
+        3,
+    ),
+    "panda": ({"shape": "box", "size": [0.05, 0.06, 0.07], "weight": 3.0}, {"preset": "panda_hand"}, 2),
+}
+
+
+@pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data (graspopt[hands]) is not installed")
+@pytest.mark.parametrize("name", list(HANDS))
+def test_preset_hands_hold_under_their_task(name):
+    obj, gripper, n = HANDS[name]
+    contact = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
+    problem = Problem.from_dict({"object": obj, "contact": contact, "gripper": gripper, "solve": {"contacts": n}})
+    res = GraspSolver().solve(problem)
+    assert res.status == "success", res.message
+    report = simulate(res)
+    assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]
+
+
+def test_simulate_is_in_the_result_and_on_the_command_line(tmp_path):
+    """``[solve] simulate = true`` adds the report to the result JSON; ``graspopt simulate`` reads it back."""
+    problem = Problem.from_dict(
+        {
+            "object": {"shape": "sphere", "radius": 0.05, "weight": 5.0},
+            "contact": {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25},
+            "solve": {"simulate": True},
+        }
+    )
+    res = GraspSolver().solve(problem)
+    js = json.loads(res.to_json())
+    assert js["simulation"]["held"] is True and js["simulation"]["protocol"] == "task"
+    assert GraspResult.from_json(js).simulation == js["simulation"]
+    path = tmp_path / "r.json"
+    path.write_text(res.to_json())
+    out = subprocess.run(
+        [sys.executable, "-m", "graspopt", "simulate", str(path), "--json", "-", "-q"], capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["held"] is True
+    bad = subprocess.run(
+        [sys.executable, "-m", "graspopt", "simulate", str(path), "--posture", "7"], capture_output=True, text=True
+    )
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "posture 7" in bad.stderr
+
+
+def test_the_motion_is_drawn_as_a_page_and_a_plot(case_results, tmp_path):
+    """A falling grasp (0.6 of its torques): the page carries a Meshcat animation, the plot is written."""
+    pytest.importorskip("meshcat")
+    pytest.importorskip("matplotlib")
+    from graspopt.sim.plot import plot_displacement
+    from graspopt.viz import scene_html, simulation_html
+
+    res, gripper, _ = case_results["case2_weight_only"]
+    report = simulate(res, gripper=gripper, servo=ServoOptions(torque_scale=0.6))
+    assert not report.held
+    page = simulation_html(res, report, gripper, title="falls")
+    assert "falls" in page and "<script" in page
+    assert len(page) > len(scene_html(res, gripper)) + 2_000  # the still scene and the animation's 31 frames
+    png = plot_displacement(report, tmp_path / "d.png")
+    assert png.stat().st_size > 10_000
