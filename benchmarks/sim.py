@@ -1,8 +1,9 @@
 """Do the returned grasps hold in MuJoCo? Held rates under the task and under BODex's shake, per hand. Not a test.
 
 Run: ``python benchmarks/sim.py`` (``--quick`` for a smoke run of about 20
-problems, ``--seeds N`` for the seeds of each primitive and preset-hand case;
-the full run takes several minutes). One :class:`GraspSolver` solves a mixed set
+problems, ``--seeds N`` for the seeds of each primitive and preset-hand case,
+``--paper`` for the paper's formulation: decoupled soft-finger limits and no
+squeeze margin; the full run takes several minutes). One :class:`GraspSolver` solves a mixed set
 through the whole pipeline (stage 1, stage 2, the independent checks):
 
 * two-finger primitives: the five shapes x four tasks of ``benchmarks/batch.py``
@@ -29,6 +30,7 @@ comparison.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
@@ -160,6 +162,13 @@ def hand_cases(seeds: int) -> list[Case]:
     return out
 
 
+def paper(problem: Problem) -> Problem:
+    """The problem in the paper's formulation: decoupled limits, min_normal_force = 0 (no squeeze)."""
+    contact = dataclasses.replace(problem.contact, limit_surface="decoupled")
+    stage1 = dataclasses.replace(problem.solve.stage1, min_normal_force=0.0)
+    return dataclasses.replace(problem, contact=contact, solve=dataclasses.replace(problem.solve, stage1=stage1))
+
+
 def run_case(solver: GraspSolver, case: Case) -> None:
     """Solve, then simulate a success under both protocols (errors are kept, not raised)."""
     from graspopt.sim import simulate
@@ -207,6 +216,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="about 20 problems: 3 tasks, 1 seed, no meshes")
     ap.add_argument("--seeds", type=int, default=None, help="seeds per primitive and preset-hand case (3; quick: 1)")
+    ap.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's formulation: decoupled soft-finger limits, no squeeze margin (default: graspopt's)",
+    )
     args = ap.parse_args()
     seeds = args.seeds if args.seeds is not None else (1 if args.quick else 3)
 
@@ -214,6 +228,8 @@ def main() -> None:
     if not args.quick:
         cases += mesh_cases()
     cases += hand_cases(seeds)
+    if args.paper:
+        cases = [dataclasses.replace(c, problem=paper(c.problem)) for c in cases]
 
     try:  # CoACD (the meshes' convex pieces) logs to stdout
         import coacd

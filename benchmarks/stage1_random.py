@@ -47,7 +47,8 @@ def random_problem(rng: np.random.Generator) -> tuple[Any, Task, ContactModel, S
         limit_surface=str(rng.choice(["decoupled", "elliptic"])),
     )
     n = 7 if kind == "frictionless" else int(rng.integers(2, 5))
-    options = Stage1Options(n_contacts=n, seed=int(rng.integers(1000)))
+    # the least forces (no squeeze margin): what the tests' references (KKT, cvxpy) compute
+    options = Stage1Options(n_contacts=n, seed=int(rng.integers(1000)), min_normal_force=0.0)
     return shape, Task(force_N=force, moment_Nm=moment), model, options
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspopt import ContactModel, ContactSynthesizer, Sphere, Task
+from graspopt import ContactModel, ContactSynthesizer, Sphere, Stage1Options, Task
 
 PAPER_MASS_KG = 5.0 / 9.81
 
@@ -24,7 +24,7 @@ def paper_sphere() -> Sphere:
 
 @pytest.fixture(scope="session")
 def soft() -> ContactModel:
-    return ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.25)
+    return ContactModel("soft", mu=0.9, torsion_m=0.005, safety=1.25, limit_surface="decoupled")
 
 
 @pytest.fixture
@@ -49,7 +49,7 @@ def gripper():
 CONTACT_MODELS = [
     ContactModel("frictionless"),
     ContactModel("hard", mu=0.6),
-    ContactModel("soft", mu=0.9, torsion_m=0.005),
+    ContactModel("soft", mu=0.9, torsion_m=0.005, limit_surface="decoupled"),
     ContactModel("soft", mu=0.5, torsion_m=0.01, limit_surface="elliptic"),
 ]
 
@@ -87,3 +87,8 @@ def case_results():
         res = solver.solve(case_study(name))
         out[name] = (res, solver.gripper(res.problem.gripper), json.loads(res.to_json()))
     return out
+
+
+def least_force_options(*args, **kwargs) -> Stage1Options:
+    """Stage-1 options without the squeeze margin: the least forces, which the references here compute."""
+    return Stage1Options(*args, min_normal_force=0.0, **kwargs)

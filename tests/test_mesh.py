@@ -350,7 +350,9 @@ def box_results(solver):
                 "object": {"shape": "box", "size": BOX_SIZE, "mass": BOX_MASS},
                 "task": BOX_TASK,
                 "contact": contact,
-                "solve": {"contacts": n, "posture": False},
+                # the least forces: with a squeeze margin the forces depend on where in a face's set of
+                # equally good points stage 1 stops, so the two would not be comparable
+                "solve": {"contacts": n, "posture": False, "min_normal_force": 0.0},
             }
         )
         shape = mesh_from_trimesh(mesh, mass_kg=BOX_MASS, source="box")
@@ -379,7 +381,10 @@ BOX_NEAR, BOX_FAR = [0.008, -0.006, 0.005], [0.02, -0.01, 0.03]
 
 
 def _stage1(obj: dict, task: dict) -> Problem:
-    return Problem.from_dict({"object": obj, "task": task, "contact": SOFT, "solve": {"posture": False}})
+    """Stage 1 alone, least forces (with a squeeze margin the forces depend on where among equally good
+    points stage 1 stops, so placed and centred objects would not compare)."""
+    solve = {"posture": False, "min_normal_force": 0.0}
+    return Problem.from_dict({"object": obj, "task": task, "contact": SOFT, "solve": solve})
 
 
 def test_lying_cylinder_is_the_upright_one_under_turned_gravity(solver):

@@ -106,8 +106,9 @@ def test_defaults_are_filled_in(tmp_path):
     d = load_problem(f).to_dict()
     assert d["object"]["mass"] == pytest.approx(5.0 / 9.81)
     assert d["task"]["gravity"] == [0.0, 0.0, -9.81]
-    assert d["contact"] == {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25, "limit_surface": "decoupled"}
+    assert d["contact"] == {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25, "limit_surface": "elliptic"}
     assert d["solve"]["stability"] == "force_closure"
+    assert d["solve"]["min_normal_force"] == "auto" and d["solve"]["wrench_margin"] == 0.0
     assert d["solve"]["min_contact_distance"] == 0.01
     assert d["gripper"]["fingertips"] == [
         {"frame": "finger_1_tip", "radius": 0.003},

@@ -16,7 +16,7 @@ from collections import Counter
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import strip_times
+from conftest import least_force_options, strip_times
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_quality import independent_force_closure, shrunk
@@ -28,7 +28,6 @@ from graspopt import (
     GraspSolver,
     Problem,
     Sphere,
-    Stage1Options,
     Task,
     make_shape,
 )
@@ -98,7 +97,9 @@ def setups(draw, safety=SAFETY):
     vec = st.lists(st.floats(-5.0, 5.0), min_size=3, max_size=3)
     mom = st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3)
     task = Task(force_N=draw(vec), moment_Nm=draw(mom))
-    opts = Stage1Options(n_contacts=n, stability=stability, seed=draw(st.integers(0, 5)), min_contact_distance_m=0.005)
+    opts = least_force_options(
+        n_contacts=n, stability=stability, seed=draw(st.integers(0, 5)), min_contact_distance_m=0.005
+    )
     return shape, task, model, opts
 
 

@@ -18,7 +18,7 @@ from graspopt.checks.quality import (
     primitive_wrenches,
 )
 
-SOFT = ContactModel("soft", mu=0.5, torsion_m=0.005)
+SOFT = ContactModel("soft", mu=0.5, torsion_m=0.005, limit_surface="decoupled")
 HARD = ContactModel("hard", mu=0.5)
 FRICTIONLESS = ContactModel("frictionless")
 R = 0.05
@@ -164,7 +164,7 @@ MODELS = [
     HARD,
     FRICTIONLESS,
     ContactModel("soft", mu=0.8, torsion_m=0.004, limit_surface="elliptic"),
-    ContactModel("soft", mu=0.3, torsion_m=0.01),
+    ContactModel("soft", mu=0.3, torsion_m=0.01, limit_surface="decoupled"),
 ]
 
 
@@ -180,7 +180,8 @@ def test_force_closure_is_sandwiched_between_two_independent_linear_programs(mod
     assert FORCE_CLOSURE_SAFETY == pytest.approx(1.005)
     n = {"frictionless": 9, "hard": 4, "soft": 3}[model.effective_kind]
     decided = {True: 0, False: 0}
-    for _ in range(16 if model.limit_surface == "elliptic" else 40):
+    elliptic = model.effective_kind == "soft" and model.limit_surface == "elliptic"
+    for _ in range(16 if elliptic else 40):
         p = rng.standard_normal((n, 3))
         p = R * p / np.linalg.norm(p, axis=1, keepdims=True)
         nrm = p / R + 0.3 * rng.standard_normal((n, 3))  # not through the centre: generic grasps

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import CASE1, CASE2, PAPER_MASS_KG
+from conftest import CASE1, CASE2, PAPER_MASS_KG, least_force_options
 from reference import convex_forces, kkt_residuals
 from test_quality import independent_force_closure, shrunk
 
@@ -26,7 +26,7 @@ N_CONTACTS = {"box": 3}
 
 
 def _options(name: str) -> Stage1Options:
-    return Stage1Options(n_contacts=N_CONTACTS.get(name, 2))
+    return least_force_options(n_contacts=N_CONTACTS.get(name, 2))
 
 
 @pytest.fixture(scope="module")
@@ -151,15 +151,15 @@ def test_new_task_reuses_the_built_problem(synthesizer, paper_sphere, soft):
 
 
 def test_same_seed_gives_the_same_answer(paper_sphere, soft):
-    a = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, Stage1Options(seed=7))
-    b = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, Stage1Options(seed=7))
+    a = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, least_force_options(seed=7))
+    b = ContactSynthesizer().synthesize(paper_sphere, CASE1, soft, least_force_options(seed=7))
     np.testing.assert_array_equal(a.best.points_m, b.best.points_m)
     np.testing.assert_array_equal(a.best.forces_N, b.best.forces_N)
 
 
 def test_equilibrium_variant_is_cheaper_or_equal(synthesizer, paper_sphere, soft):
     fc = synthesizer.synthesize(paper_sphere, CASE2, soft)
-    eq = synthesizer.synthesize(paper_sphere, CASE2, soft, Stage1Options(stability="equilibrium"))
+    eq = synthesizer.synthesize(paper_sphere, CASE2, soft, least_force_options(stability="equilibrium"))
     assert eq.status == "success"
     assert eq.best.objective <= fc.best.objective * (1 + 1e-9)
     # without stability each contact just carries half the weight straight up, anywhere the
@@ -172,7 +172,7 @@ def test_equilibrium_variant_is_cheaper_or_equal(synthesizer, paper_sphere, soft
 
 def test_spherical_chart_agrees_with_cartesian(synthesizer, paper_sphere, soft):
     cart = synthesizer.synthesize(paper_sphere, CASE1, soft)
-    sph = synthesizer.synthesize(paper_sphere, CASE1, soft, Stage1Options(chart="spherical"))
+    sph = synthesizer.synthesize(paper_sphere, CASE1, soft, least_force_options(chart="spherical"))
     assert sph.status == "success"
     assert sph.best.objective == pytest.approx(cart.best.objective, rel=1e-6)
 
@@ -180,7 +180,7 @@ def test_spherical_chart_agrees_with_cartesian(synthesizer, paper_sphere, soft):
 @pytest.mark.parametrize("n", [3, 4])
 def test_more_contacts_never_need_more_force(synthesizer, paper_sphere, soft, n):
     two = synthesizer.synthesize(paper_sphere, CASE2, soft)
-    more = synthesizer.synthesize(paper_sphere, CASE2, soft, Stage1Options(n_contacts=n))
+    more = synthesizer.synthesize(paper_sphere, CASE2, soft, least_force_options(n_contacts=n))
     assert more.status == "success", more.message
     assert more.best.objective <= two.best.objective * (1 + 1e-6)
 
@@ -188,7 +188,7 @@ def test_more_contacts_never_need_more_force(synthesizer, paper_sphere, soft, n)
 def test_cylinder_and_elliptic_limit_surface(synthesizer):
     cyl = Cylinder(0.03, 0.1, 0.3)
     model = ContactModel("soft", mu=0.8, torsion_m=0.004, limit_surface="elliptic")
-    res = synthesizer.synthesize(cyl, Task(force_N=[1.0, 0.0, 0.0]), model)
+    res = synthesizer.synthesize(cyl, Task(force_N=[1.0, 0.0, 0.0]), model, least_force_options())
     assert res.status == "success", res.message
     c = res.best
     _, _, obj = convex_forces(c.points_m, c.normals, model, Task(force_N=[1.0, 0, 0]).external_wrench(0.3), 0.05)
@@ -204,7 +204,7 @@ def test_cylinder_and_elliptic_limit_surface(synthesizer):
     ],
 )
 def test_impossible_force_closure_is_an_answer(synthesizer, paper_sphere, model, n, task, words):
-    res = synthesizer.synthesize(paper_sphere, task, model, Stage1Options(n_contacts=n))
+    res = synthesizer.synthesize(paper_sphere, task, model, least_force_options(n_contacts=n))
     assert res.status == "infeasible"
     assert words in res.message
     assert res.candidates == []
@@ -227,7 +227,7 @@ def test_frictionless_surfaces_of_revolution_resist_no_moment_about_their_axis(s
     arms = np.abs(np.cross(pts, shape.normals(pts, patches))).max(axis=0)
     assert arms.min() < 1e-15  # one coordinate axis gets no moment from any contact
     task = Task(moment_Nm=moment)
-    res = synthesizer.synthesize(shape, task, ContactModel("frictionless"), Stage1Options(7, stability))
+    res = synthesizer.synthesize(shape, task, ContactModel("frictionless"), least_force_options(7, stability))
     assert (res.status, res.reason_code, res.proof) == ("infeasible", "frictionless_axisymmetric", "analytic")
     assert "axis" in res.message
 
@@ -244,7 +244,7 @@ def test_frictionless_box_placements_are_certified_infeasible(synthesizer):
 
     box = Box([0.0727, 0.0503, 0.1325], 0.516)
     task = Task(force_N=[2.6, 0.8, -0.3], moment_Nm=[-0.01, 0.05, -0.11])
-    res = synthesizer.synthesize(box, task, ContactModel("frictionless"), Stage1Options(3, "equilibrium"))
+    res = synthesizer.synthesize(box, task, ContactModel("frictionless"), least_force_options(3, "equilibrium"))
     assert (res.status, res.reason_code, res.proof) == ("infeasible", "no_placement", "certificate"), res.message
     w, h = task.external_wrench(box.mass_kg), box.size_m / 2
     for faces in combinations_with_replacement(range(6), 3):
@@ -294,7 +294,7 @@ def test_seeds_on_patches_that_cannot_carry_the_load_are_followed_by_fresh_ones(
     cyl = Cylinder(0.03127, 0.13994, 0.1188)
     task = Task(force_N=[-3.178, 0.009, -0.111], moment_Nm=[0.0, -0.015, 0.0])
     model = ContactModel("soft", mu=0.3, torsion_m=0.00908, safety=2.0, limit_surface="elliptic")
-    opts = Stage1Options(n_contacts=2, stability="equilibrium", min_contact_distance_m=0.005, seed=5)
+    opts = least_force_options(n_contacts=2, stability="equilibrium", min_contact_distance_m=0.005, seed=5)
     res = synthesizer.synthesize(cyl, task, model, opts)
     assert res.status == "success", res.message
     c = res.best
@@ -311,7 +311,7 @@ def test_frictionless_sphere_cannot_resist_a_pure_moment(synthesizer, paper_sphe
         paper_sphere,
         Task(moment_Nm=[0.0, 0.0, 0.1]),
         ContactModel("frictionless"),
-        Stage1Options(n_contacts=4, stability="equilibrium"),
+        least_force_options(n_contacts=4, stability="equilibrium"),
     )
     assert res.status == "infeasible"
     assert "centre" in res.message
@@ -319,7 +319,7 @@ def test_frictionless_sphere_cannot_resist_a_pure_moment(synthesizer, paper_sphe
 
 def test_frictionless_equilibrium_under_weight_is_possible(synthesizer, paper_sphere):
     res = synthesizer.synthesize(
-        paper_sphere, CASE2, ContactModel("frictionless"), Stage1Options(n_contacts=3, stability="equilibrium")
+        paper_sphere, CASE2, ContactModel("frictionless"), least_force_options(n_contacts=3, stability="equilibrium")
     )
     assert res.status == "success", res.message
     assert res.best.force_closure is False
@@ -351,7 +351,7 @@ def test_safety_one_gives_a_verified_force_closure_grasp(synthesizer, name):
     the test asks for one inside mu / 1.005, exactly.
     """
     shape, task, model, n = SAFETY_ONE[name]
-    res = synthesizer.synthesize(shape, task, model, Stage1Options(n_contacts=n))
+    res = synthesizer.synthesize(shape, task, model, least_force_options(n_contacts=n))
     assert res.status == "success", res.message
     c = res.best
     w = task.external_wrench(shape.mass_kg)

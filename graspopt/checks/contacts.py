@@ -75,13 +75,15 @@ def check_contacts(
     *,
     min_distance_m: float,
     require_force_closure: bool,
+    min_normal_N: float = 0.0,
 ) -> ContactCheck:
     """Check a stage-1 answer from its numbers alone.
 
     Equilibrium, shrunk cones, points on the surface, normals equal to the
     surface normals, pairwise distance, and (if asked) force closure by the
     independent test of :func:`~graspopt.checks.quality.force_closure` (exact
-    cones, an internal force inside ``mu / 1.005`` verified in numpy).
+    cones, an internal force inside ``mu / 1.005`` verified in numpy), and
+    every contact's normal force at least the squeeze margin ``min_normal_N``.
     """
     problems: list[str] = []
     res = equilibrium_residual(points_m, forces_N, torsions_Nm[:, None] * normals, external_wrench)
@@ -91,6 +93,9 @@ def check_contacts(
     viol = float(model.cone_violation(forces_N, torsions_Nm, normals).max(initial=0.0))
     if viol > CONE_TOL * scale:
         problems.append(f"cone violated by {viol:.3g} N")
+    fn = -np.einsum("ij,ij->i", forces_N, normals)
+    if min_normal_N > 0.0 and fn.min(initial=np.inf) < min_normal_N - CONE_TOL * scale:
+        problems.append(f"a contact carries {fn.min():.4g} N < the squeeze margin {min_normal_N:.4g} N")
     surf = float(np.abs(shape.signed_distance(points_m)).max())
     if surf > SURFACE_TOL:
         problems.append(f"contact {surf:.3g} m off the surface")
@@ -126,6 +131,7 @@ def check_contact_set(
     *,
     min_distance_m: float,
     require_force_closure: bool,
+    min_normal_N: float = 0.0,
 ) -> ContactCheck:
     """:func:`check_contacts` on a contact set's own arrays."""
     return check_contacts(
@@ -139,4 +145,5 @@ def check_contact_set(
         contacts.patches,
         min_distance_m=min_distance_m,
         require_force_closure=require_force_closure,
+        min_normal_N=min_normal_N,
     )

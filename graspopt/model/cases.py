@@ -17,9 +17,11 @@ __all__ = ["CASE_STUDIES", "case_study"]
 
 _BASE: dict[str, Any] = {
     "object": {"shape": "sphere", "radius": 0.05, "weight": 5.0},
-    "contact": {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25},
+    "contact": {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25, "limit_surface": "decoupled"},
     "gripper": {"urdf": "two_finger"},
 }
+#: the paper's formulation: decoupled soft-finger limits, no squeeze margin, no wrench ball
+PAPER_SOLVE: dict[str, Any] = {"min_normal_force": 0.0, "wrench_margin": 0.0}
 
 #: name -> (title, task table)
 CASE_STUDIES: dict[str, tuple[str, dict[str, Any]]] = {
@@ -37,4 +39,4 @@ def case_study(name: str, **solve: Any) -> Problem:
             value=name,
             allowed=tuple(CASE_STUDIES),
         )
-    return Problem.from_dict({**_BASE, "task": CASE_STUDIES[name][1], "solve": dict(solve)})
+    return Problem.from_dict({**_BASE, "task": CASE_STUDIES[name][1], "solve": {**PAPER_SOLVE, **solve}})

@@ -8,8 +8,16 @@ i.e. the pure moment ``m_i = t_i n_i``. The normal component is
 
 * ``frictionless``: ``f = f_n (-n)``;
 * ``hard``: Coulomb cone ``||f_t|| <= mu f_n``;
-* ``soft``: the hard cone and ``|t| <= gamma f_n`` (``limit_surface="decoupled"``),
-  or the elliptic limit surface ``||(f_t/mu, t/gamma)|| <= f_n``.
+* ``soft``: the elliptic limit surface ``||(f_t/mu, t/gamma)|| <= f_n``
+  (``limit_surface="elliptic"``, the default), or the hard cone and
+  ``|t| <= gamma f_n`` separately (``"decoupled"``, the paper's).
+
+Why elliptic by default: a real soft fingertip's friction and torsion share
+one limit surface (Howe and Cutkosky; MuJoCo's soft contact, condim 4 with
+elliptic cones), so a contact cannot use its whole friction cone and its whole
+torsion limit at once. The decoupled pair allows just that: an ellipsoid grasp
+using 0.8 of both at once uses 1.28 of what the combined limit allows, and
+slips in simulation, while the elliptic solution of the same problem holds.
 
 Cones are exact second-order cones; this module is the numeric model (plain
 numpy). How the optimisers pose the cones in CasADi is
@@ -52,7 +60,7 @@ class ContactModel:
     mu: float = 0.9
     torsion_m: float = 0.005
     safety: float = 1.25
-    limit_surface: str = "decoupled"
+    limit_surface: str = "elliptic"
 
     def __post_init__(self) -> None:
         choice("contact.model", self.kind, MODELS)

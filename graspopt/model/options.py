@@ -12,6 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ..errors import ProblemError
 from .validate import boolean, choice, integer, number
 
@@ -27,6 +30,9 @@ __all__ = [
 ]
 
 STABILITIES = ("force_closure", "equilibrium")
+FloatArray = NDArray[np.float64]
+#: ``min_normal_force = "auto"``: every contact carries at least this share of the external force's magnitude
+AUTO_SQUEEZE = 0.2
 CHARTS = ("cartesian", "spherical")
 POSTURE_OBJECTIVES = ("max_torque", "sum_squares")
 
@@ -73,6 +79,12 @@ class Stage1Options:
         epsilon_linf: also compute the L-infinity Ferrari-Canny epsilon of the
             best contact set (a 6-D hull of a Minkowski sum: ~0.1 s for two soft
             contacts); the L1 epsilon is always computed.
+        min_normal_force: the squeeze margin, the least normal force every contact
+            carries [N], or ``"auto"``: :data:`AUTO_SQUEEZE` of the external force
+            (weight included), so that it scales with the load (:meth:`normal_floor_N`);
+            0 is the paper's least-force formulation.
+        wrench_margin: a ball of extra wrenches the grasp must also resist; only 0 (the
+            squeeze margin is the margin graspopt builds).
     """
 
     n_contacts: int = 2
@@ -85,8 +97,19 @@ class Stage1Options:
     max_candidates: int = 5
     agree: int = 2
     epsilon_linf: bool = False
+    min_normal_force: float | str = "auto"
+    wrench_margin: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.min_normal_force != "auto":
+            floor = number("solve.min_normal_force", self.min_normal_force, 0.0, '>= 0 in [N], or "auto"')
+            object.__setattr__(self, "min_normal_force", floor)
+        if number("solve.wrench_margin", self.wrench_margin, 0.0, ">= 0") != 0.0:
+            raise ProblemError(
+                "solve.wrench_margin",
+                "only 0 is supported: the margin graspopt builds is the squeeze (min_normal_force)",
+                value=self.wrench_margin,
+            )
         integer("solve.contacts", self.n_contacts, 2)
         choice("solve.stability", self.stability, STABILITIES)
         choice("solve.coordinates", self.chart, CHARTS)
@@ -100,6 +123,15 @@ class Stage1Options:
         integer("solve.candidates", self.max_candidates, 1)
         integer("solve.agree", self.agree, 0)
         boolean("solve.epsilon_linf", self.epsilon_linf)
+
+    def normal_floor_N(self, wrench: FloatArray) -> float:
+        """The least normal force of every contact [N] under the external wrench ``[F; M]``.
+
+        ``"auto"``: :data:`AUTO_SQUEEZE` of ``|F|`` (the weight included).
+        """
+        if self.min_normal_force == "auto":
+            return AUTO_SQUEEZE * float(np.linalg.norm(np.asarray(wrench, float)[:3]))
+        return float(self.min_normal_force)
 
 
 @dataclass(frozen=True)
@@ -162,6 +194,8 @@ SOLVE_KEYS: dict[str, tuple[str, str]] = {
     "starts": ("stage1", "starts"),
     "candidates": ("stage1", "max_candidates"),
     "epsilon_linf": ("stage1", "epsilon_linf"),
+    "min_normal_force": ("stage1", "min_normal_force"),
+    "wrench_margin": ("stage1", "wrench_margin"),
     "posture": ("solve", "posture"),
     "simulate": ("solve", "simulate"),
     "posture_objective": ("stage2", "objective"),

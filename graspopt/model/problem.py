@@ -260,7 +260,7 @@ class Problem:
             mu=c.get("mu", 0.9),
             torsion_m=c.get("torsion", 0.005),
             safety=c.get("safety", 1.25),
-            limit_surface=c.get("limit_surface", "decoupled"),
+            limit_surface=c.get("limit_surface", "elliptic"),
         )
         gripper = _gripper(check_keys("gripper", data.get("gripper", {}), _GRIPPER_KEYS), base_dir)
         environment = environment_from_dict(data.get("environment", {}))

@@ -50,6 +50,8 @@ class ContactSet:
             ``B_i`` their wrench basis and ``D = diag(1, 1, 1, 1/L^2)``, lies in the dual cone of
             contact i and is orthogonal to ``x_i``; ``-y`` is the gradient of the optimal objective
             with respect to the held wrench); not part of the result file.
+        normal_floor_N: the squeeze margin the forces were solved with: every contact's normal
+            force at least this [N] (0: the least forces, the paper's).
     """
 
     points_m: FloatArray
@@ -63,6 +65,7 @@ class ContactSet:
     internal: FloatArray | None = field(default=None, repr=False)
     force_status: str = ""
     equilibrium_multiplier: FloatArray | None = field(default=None, repr=False)
+    normal_floor_N: float = 0.0
 
     @property
     def n_contacts(self) -> int:
@@ -93,6 +96,16 @@ class ContactSet:
         """The largest violation of a shrunk cone [N] (0 inside)."""
         v = self.model.cone_violation(self.forces_N, self.torsions_Nm, self.normals)
         return float(np.max(v, initial=0.0))
+
+    @property
+    def normal_forces_N(self) -> FloatArray:
+        """(N,) each contact's normal force ``f_n = -n . f`` [N]."""
+        return np.asarray(-np.einsum("ij,ij->i", self.forces_N, self.normals))
+
+    @property
+    def least_normal_force_N(self) -> float:
+        """The smallest normal force of any contact [N]: the squeeze the grasp keeps (at least ``normal_floor_N``)."""
+        return float(self.normal_forces_N.min(initial=np.inf))
 
     @property
     def friction_margin(self) -> FloatArray:

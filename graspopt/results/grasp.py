@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -146,6 +146,8 @@ class GraspResult:
             "epsilon": c.epsilon if c else None,
             "epsilon_linf": c.epsilon_linf if c and self.problem.solve.stage1.epsilon_linf else None,
             "sigma_min": c.sigma_min if c else None,
+            "min_normal_force": c.normal_floor_N if c else None,
+            "least_normal_force": c.least_normal_force_N if c else None,
             "candidates": [
                 {
                     "objective": k.objective,
@@ -303,10 +305,14 @@ def _problem_from_json(p: dict[str, Any]) -> Problem:
 def _from_dict(d: dict[str, Any]) -> GraspResult:
     problem = _problem_from_json(d["problem"])
     s1 = d["stage1"]
-    candidates = [_contacts_from_json(k["contacts"], problem, k["held_wrench"]) for k in s1["candidates"]]
+    floor = float(s1.get("min_normal_force") or 0.0)  # the squeeze margin the forces were solved with
+    candidates = [
+        replace(_contacts_from_json(k["contacts"], problem, k["held_wrench"]), normal_floor_N=floor)
+        for k in s1["candidates"]
+    ]
     contacts = None
     if d["contacts"]:
-        contacts = _contacts_from_json(d["contacts"], problem, s1["held_wrench"])
+        contacts = replace(_contacts_from_json(d["contacts"], problem, s1["held_wrench"]), normal_floor_N=floor)
         for k in candidates:  # the chosen set is one of the candidates: share it
             if np.array_equal(k.points_m, contacts.points_m) and np.array_equal(k.forces_N, contacts.forces_N):
                 contacts = k

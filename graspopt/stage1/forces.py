@@ -5,6 +5,7 @@ With the contacts fixed, stage 1's problem in the forces alone is
     minimise    sum_i ||f_i||^2 + (t_i / L)^2
     subject to  sum_i B_i x_i + w = 0       (equilibrium)
                 x_i in K_i                  (the shrunk cones of the contact model)
+                -n_i . f_i >= f_min         (the squeeze margin, ``[solve] min_normal_force``)
 
 a second-order cone program: Clarabel (through :mod:`graspopt.conic`) certifies
 its optimum or its infeasibility. Stage 1 returns these forces, so they are the
@@ -78,7 +79,12 @@ class ForceOptimum:
 
 
 def least_forces(
-    model: ContactModel, points_m: FloatArray, normals: FloatArray, w_ext: FloatArray, length_m: float
+    model: ContactModel,
+    points_m: FloatArray,
+    normals: FloatArray,
+    w_ext: FloatArray,
+    length_m: float,
+    min_normal_N: float = 0.0,
 ) -> ForceOptimum:
     """Solve the force problem at fixed contacts (see the module docstring).
 
@@ -97,6 +103,9 @@ def least_forces(
         normals: (N, 3) outward unit normals.
         w_ext: ``[F; M]`` the external wrench on the object at its COM.
         length_m: the object's characteristic length L (scales the torsions in the objective).
+        min_normal_N: the squeeze margin: every contact's normal force at least this [N]. With a
+            margin no contact is unloaded and the KKT polish (which knows only the cones) is not
+            used: the forces are Clarabel's, to its tolerance, in exact equilibrium.
     """
     L = float(length_m)
     F_s = force_scale(w_ext, L)
@@ -104,14 +113,18 @@ def least_forces(
     P_hat, N = np.asarray(points_m, float) / L, np.asarray(normals, float)
     w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
     unit = replace(model, torsion_m=model.torsion_m / L)
-    sol = solve_conic(_unit_program(unit, P_hat, N, w_hat), tol=CONIC_TOL)
+    floor = float(min_normal_N) / F_s
+    sol = solve_conic(_unit_program(unit, P_hat, N, w_hat, floor), tol=CONIC_TOL)
     nan_f, nan_t, nan_y = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(6, np.nan)
     if sol.primal_infeasible:
         return ForceOptimum("infeasible", sol.status, nan_f, nan_t, nan_y)
     if not sol.solved or not np.all(np.isfinite(sol.x)):
         return ForceOptimum("unsolved", sol.status, nan_f, nan_t, nan_y)
-    x, y = _without_unloaded(unit, P_hat, N, w_hat, sol.x.reshape(n, nv), sol.z[:6])
-    exact = refine(unit, unit.wrench_basis(P_hat, N), N, w_hat, x, y)
+    if floor > 0.0:
+        x, y, exact = sol.x.reshape(n, nv).copy(), sol.z[:6], None
+    else:
+        x, y = _without_unloaded(unit, P_hat, N, w_hat, sol.x.reshape(n, nv), sol.z[:6])
+        exact = refine(unit, unit.wrench_basis(P_hat, N), N, w_hat, x, y)
     if exact is not None:
         x, y = exact
     x[:, :3] *= F_s
@@ -122,14 +135,28 @@ def least_forces(
     return ForceOptimum("optimal", sol.status, f, t, multiplier, exact is not None)
 
 
-def _unit_program(unit: ContactModel, points_hat: FloatArray, normals: FloatArray, w_hat: FloatArray) -> ConicProgram:
-    """The SOCP in unit coordinates (``unit``: the model with its torsion coefficient over L)."""
+def _unit_program(
+    unit: ContactModel, points_hat: FloatArray, normals: FloatArray, w_hat: FloatArray, floor: float = 0.0
+) -> ConicProgram:
+    """The SOCP in unit coordinates (``unit``: the model with its torsion coefficient over L).
+
+    ``floor > 0`` adds ``f_n,i = -n_i . f_i >= floor`` for every contact (unit forces).
+    """
     n, nv = len(points_hat), unit.n_vars
     G = np.concatenate(list(unit.wrench_basis(points_hat, normals)), axis=1)
     rows = cone_rows(unit, normals)
-    A = np.vstack([G, rows.A])
-    b = np.concatenate([-w_hat, np.zeros(len(rows.A))])
-    return ConicProgram(2.0 * np.eye(n * nv), np.zeros(n * nv), A, b, [clarabel.ZeroConeT(6), *rows.cones])
+    A, b, cones = [G, rows.A], [-w_hat, np.zeros(len(rows.A))], [clarabel.ZeroConeT(6), *rows.cones]
+    if floor > 0.0:  # s = -n . f - floor >= 0, i.e. A = n (on f), b = -floor
+        F = np.zeros((n, n * nv))
+        for i, nrm in enumerate(normals):
+            if unit.effective_kind == "frictionless":  # the variable is f_n itself
+                F[i, i * nv] = -1.0
+            else:
+                F[i, i * nv : i * nv + 3] = nrm
+        A.append(F)
+        b.append(np.full(n, -floor))
+        cones.append(clarabel.NonnegativeConeT(n))
+    return ConicProgram(2.0 * np.eye(n * nv), np.zeros(n * nv), np.vstack(A), np.concatenate(b), cones)
 
 
 def _without_unloaded(

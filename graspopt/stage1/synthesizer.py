@@ -281,7 +281,8 @@ class _Run:
         P_hat = nlp.unpack(out.x, p)[0]
         pts = shape.project(P_hat * L, patches)
         nrm = shape.normals(pts, patches)
-        opt = least_forces(model, pts, nrm, self.w_ext, L)
+        floor = options.normal_floor_N(self.w_ext)
+        opt = least_forces(model, pts, nrm, self.w_ext, L, floor)
         if not opt.optimal:
             self.timings["checks_s"] += time.perf_counter() - t0
             self.no_forces += opt.status == "infeasible"
@@ -306,6 +307,7 @@ class _Run:
             internal=internal,
             force_status="optimal",
             equilibrium_multiplier=opt.multiplier,
+            normal_floor_N=floor,
         )
         cs = canonical(cs, self.sym, self.up)
         chk = check_contact_set(
@@ -315,6 +317,7 @@ class _Run:
             cs,
             min_distance_m=options.min_contact_distance_m,
             require_force_closure=options.stability == "force_closure",
+            min_normal_N=floor,
         )
         self.timings["checks_s"] += time.perf_counter() - t0
         if chk.ok:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -50,6 +50,7 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
+from ..stage1.forces import least_forces
 from ..stage1.nlp import contact_block
 from ..stage1.synthesizer import force_scale, polish
 from .gripper import Gripper
@@ -371,7 +372,9 @@ class CoupledReach:
         if not out.converged:
             return None
         base, q = nlp.base_and_q(out.x)
-        found = verified_coupled_answer(problem, gripper, nlp.unpack(out.x, p), cs.patches, F_s, w_ext, base, q)
+        found = verified_coupled_answer(
+            problem, gripper, nlp.unpack(out.x, p), cs.patches, F_s, w_ext, base, q, squeeze=True
+        )
         if found is not None:
             found[1].time_s = out.solve_time
         return found
@@ -386,6 +389,7 @@ def verified_coupled_answer(
     held_wrench: FloatArray,
     base: FloatArray,
     q: FloatArray,
+    squeeze: bool = False,
 ) -> tuple[ContactSet, PostureResult] | None:
     """A coupled solve's contacts and posture, polished and verified; None when a check fails.
 
@@ -403,9 +407,18 @@ def verified_coupled_answer(
         held_wrench: the wrench the forces must hold.
         base: ``[x, y, z, yaw, pitch, roll]``.
         q: the joint values.
+        squeeze: the forces are the task's grasp: solved again at the polished contacts with the
+            squeeze margin (``[solve] min_normal_force``), as stage 1's are.
     """
     shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
     found = polish(shape, model, held_wrench, *unit_contacts, patches, F_s)
+    floor = s1.normal_floor_N(held_wrench) if squeeze else 0.0
+    if floor > 0.0:
+        opt = least_forces(model, found.points_m, found.normals, held_wrench, shape.characteristic_length, floor)
+        if not opt.optimal:
+            log.info("coupled answer rejected: no forces with the squeeze margin (%s)", opt.status)
+            return None
+        found = replace(found.with_forces(opt.forces_N, opt.torsions_Nm, held_wrench), normal_floor_N=floor)
     chk = check_contact_set(
         shape,
         model,
@@ -413,6 +426,7 @@ def verified_coupled_answer(
         found,
         min_distance_m=s1.min_contact_distance_m,
         require_force_closure=s1.stability == "force_closure",
+        min_normal_N=floor,
     )
     if not chk.ok:
         log.info("coupled answer rejected: %s", "; ".join(chk.problems))
