@@ -41,6 +41,9 @@ import numpy as np
 
 from graspopt import GraspSolver, Problem
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from batch import SHAPES, TASKS
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:
@@ -50,19 +53,6 @@ BODEX = "BODex (MuJoCo, its own benchmark): > 75 % success"
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
-SHAPES: list[dict[str, Any]] = [
-    {"shape": "sphere", "radius": 0.04, "mass": 0.3},
-    {"shape": "box", "size": [0.05, 0.04, 0.04], "mass": 0.3},
-    {"shape": "cylinder", "radius": 0.03, "height": 0.08, "mass": 0.3},
-    {"shape": "ellipsoid", "radii": [0.045, 0.035, 0.03], "mass": 0.3},
-    {"shape": "superquadric", "radii": [0.04, 0.035, 0.03], "exponents": [0.6, 0.6], "mass": 0.3},
-]
-TASKS: list[dict[str, Any]] = [
-    {},
-    {"force": [0.0, 3.0, 0.0]},
-    {"moment": [0.0, 0.0, 0.02]},
-    {"force": [1.0, 0.0, 0.0], "moment": [0.01, 0.0, 0.0]},
-]
 MESHES = ["mug.toml", "bottle.toml"]
 
 HAND_CONTACT = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
