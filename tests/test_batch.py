@@ -258,3 +258,24 @@ def test_ray_engine_gives_the_same_records(reference, ray_cluster, tmp_path):
     assert sorted(records) == sorted(i.id for i in items)
     for item_id, rec in records.items():
         _same(rec, reference[item_id])
+
+
+def test_simulate_adds_each_grasps_report_and_the_held_rate(tmp_path, capsys):
+    """``graspopt batch --simulate``: each success's record carries its MuJoCo report, the table its held rate."""
+    pytest.importorskip("mujoco")
+    spec = tmp_path / "spec"
+    spec.mkdir()
+    for name in ("a", "b"):
+        (spec / f"{name}.toml").write_text('[object]\nshape = "sphere"\nradius = 0.05\nweight = 5.0\n')
+    out = tmp_path / "r.jsonl"
+    parser = argparse.ArgumentParser()
+    add_batch_parser(parser.add_subparsers(dest="command"), argparse.ArgumentParser(add_help=False))
+    args = parser.parse_args(["batch", str(spec), "--out", str(out), "--workers", "1", "--simulate"])
+    assert batch_main(args) == 0
+    records = read_records(out)
+    assert len(records) == 2 and all(r.status == "success" for r in records)
+    for r in records:
+        sim = r.result["simulation"]
+        assert sim["held"] is True and sim["protocol"] == "task"
+        assert flat_fields(r)["sim_held"] is True and flat_fields(r)["sim_max_displacement_m"] < 1e-3
+    assert "held in simulation (task): 2 of 2 (100 %)" in capsys.readouterr().out
