@@ -250,12 +250,14 @@ def simulation_table(report: dict[str, Any]) -> str:
 
 def _simulate(args: argparse.Namespace) -> int:
     from .sim import simulate
+    from .stage2.gripper import Gripper
 
     res = GraspResult.from_json(args.result)
     for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):
         if given:
             _check_viz(flag)
-    report = simulate(res, posture=args.posture, protocol=args.protocol)
+    gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
+    report = simulate(res, posture=args.posture, protocol=args.protocol, gripper=gripper)
     d = report.to_dict()
     if not args.quiet:
         print(simulation_table(d))
@@ -270,17 +272,15 @@ def _simulate(args: argparse.Namespace) -> int:
 
         plot_displacement(report, args.plot)
     if args.html or args.view:
-        _show_simulation(res, report, args)
+        _show_simulation(res, report, gripper, args)
     return 0  # a grasp that falls is an answer, as an unreachable one is
 
 
-def _show_simulation(res: GraspResult, report: Any, args: argparse.Namespace) -> None:
+def _show_simulation(res: GraspResult, report: Any, gripper: Gripper | None, args: argparse.Namespace) -> None:
     """The page and the live viewer of the first trial's motion."""
-    from .stage2.gripper import Gripper
     from .viz import animate_trial, build_scene, simulation_html
     from .viz.scene import meshcat_module
 
-    gripper = Gripper.from_spec(res.problem.gripper)
     title = Path(args.result).name
     if args.html:
         Path(args.html).write_text(simulation_html(res, report, gripper, title=title), encoding="utf-8")

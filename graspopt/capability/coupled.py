@@ -40,7 +40,7 @@ from ..results.contact_set import ContactSet
 from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
-from ..stage1.nlp import contact_block
+from ..stage1.nlp import contact_block, contact_bounds
 from ..stage2.gripper import Gripper
 from ..stage2.kinematics import zyx_pose
 from ..stage2.nlp import pad_offsets, pad_tips, posture_bounds, reach_constraints
@@ -311,11 +311,7 @@ class CapabilitySynthesizer:
                 problem.environment.parameters(L),
             ]
         )
-        lo, hi = shape.unit_box()
-        k = 3 * nlp.n
-        lbx = np.concatenate([np.tile(lo, nlp.n), nlp.lbx[k:]])
-        ubx = np.concatenate([np.tile(hi, nlp.n), nlp.ubx[k:]])
-        out = nlp.solver.solve(x0, p, lbx, ubx)
+        out = nlp.solver.solve(x0, p, *contact_bounds(shape, nlp.n, nlp.lbx, nlp.ubx))
         alpha = float(out.x[-1]) * F_s
         if not out.converged or not math.isfinite(alpha):
             return None

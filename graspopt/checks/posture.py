@@ -363,9 +363,8 @@ def _distance(g: Any, M: pin.SE3, shape: Shape, spacing: float) -> GeometryDista
             sd = shape.signed_distance(pts)
             d, p = float(sd.min()), pts[int(np.argmin(sd))]
     elif mesh_object:  # apart from the mesh's surface: wholly outside it, or wholly inside (coal cannot tell)
-        probe = _geometry_points(g, M, spacing)[:1]
-        if len(probe) and float(shape.signed_distance(probe)[0]) < 0.0:
-            pts = _geometry_points(g, M, spacing)
+        pts = _geometry_points(g, M, spacing)
+        if len(pts) and float(shape.signed_distance(pts[:1])[0]) < 0.0:
             sd = shape.signed_distance(pts)
             d, p = float(sd.min()), pts[int(np.argmin(sd))]
     if _object_inside(g, M, shape):

@@ -37,6 +37,7 @@ be the origin.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -116,7 +117,6 @@ class MeshShape(Shape):
         self._vertex_normals, self._edge_normals = _pseudo_normals(V, F, self.face_normals, self._neighbours)
         self.corner_normals = corner_normals(V, F, self.face_normals, crease_deg)
         self._cover: FloatArray | None = None
-        self._deepest: FloatArray | None = None
         #: how the shape was loaded, for the problem file it writes (:meth:`to_dict`)
         self.file_args: dict[str, Any] = {}
         self.placement: dict[str, list[float]] = {}
@@ -181,7 +181,7 @@ class MeshShape(Shape):
         surf = COVER_SPHERES - INNER_SPHERES
         radius = math.sqrt(self.areas_m2.sum() / (math.pi * surf)) / 0.8
         C, R = mesh_cover(self.vertices_m, self.faces, radius, surf, mesh=self._bvh)
-        Ci, Ri = self._inscribed(INNER_SPHERES)
+        Ci, Ri = self._inner_spheres
         C, R = np.concatenate([C, Ci]), np.concatenate([R, Ri])
         pad = COVER_SPHERES - len(R)
         C = np.concatenate([C / L, np.full((pad, 3), _FAR)])
@@ -190,13 +190,12 @@ class MeshShape(Shape):
 
     def deepest_point_m(self) -> FloatArray:
         """A point deep inside the mesh (the centre of its largest inscribed sphere on a grid) [m]."""
-        if self._deepest is None:
-            C, _ = self._inscribed(1)
-            self._deepest = C[0] if len(C) else self.vertices_m.mean(axis=0)
-        return self._deepest
+        C, _ = self._inner_spheres
+        return C[0] if len(C) else self.vertices_m.mean(axis=0)
 
-    def _inscribed(self, k: int) -> tuple[FloatArray, FloatArray]:
-        """Up to ``k`` spheres inside the mesh, greedily the deepest points of a grid not yet covered."""
+    @functools.cached_property
+    def _inner_spheres(self) -> tuple[FloatArray, FloatArray]:
+        """Up to :data:`INNER_SPHERES` spheres inside: the deepest grid points not yet covered, deepest first."""
         lo, hi = self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)
         axes = [np.linspace(a, b, 14)[1:-1] for a, b in zip(lo, hi, strict=True)]
         G = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
@@ -204,7 +203,7 @@ class MeshShape(Shape):
         G, depth = G[depth > 0], depth[depth > 0]
         C: list[FloatArray] = []
         R: list[float] = []
-        for _ in range(k):
+        for _ in range(INNER_SPHERES):
             if not len(G):
                 break
             i = int(np.argmax(depth))

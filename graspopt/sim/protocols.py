@@ -2,9 +2,9 @@
 
 **Actuation.** Each actuated joint's motor commands the returned torque
 ``tau_j`` (``tau = J^T F`` at the contacts) plus a posture-holding PD,
-``kp (q0 - q) - kd qdot``, capped at :data:`ServoOptions.share` (a quarter) of
-``max(|tau_j|, 0.1 max_k |tau_k|)``, so that the servo cannot carry the load by
-itself (halved torques must fall); ``kp`` saturates the cap at
+``kp (q0 - q) - kd qdot``, capped on every joint at :data:`ServoOptions.share`
+(a quarter) of the largest returned torque ``max_k |tau_k|``, so that the servo
+cannot carry the load by itself (halved torques must fall); ``kp`` saturates the cap at
 :data:`ServoOptions.saturation_rad` of error, ``kd = kp * damping_s``; the total
 is clipped to the joint's effort. The hand's own weight is not simulated (the
 scene has no gravity: its hand controller would compensate it).
@@ -53,7 +53,7 @@ class ServoOptions:
     """The posture-holding PD (module docstring).
 
     Attributes:
-        share: the servo's cap as a share of each joint's planned torque (at least 0.1 of the largest).
+        share: the servo's cap on every joint, as a share of the largest planned torque.
         saturation_rad: joint error [rad] (or [m]) at which the servo reaches its cap.
         damping_s: ``kd / kp`` [s].
         torque_scale: multiplies the returned torques (0.5: halved; a test that the torques carry the load).

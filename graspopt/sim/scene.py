@@ -31,6 +31,7 @@ model's own gravity is off.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -55,6 +56,8 @@ __all__ = ["SimOptions", "SimScene", "build_scene", "mujoco_module"]
 log = logging.getLogger(__name__)
 
 _HAND_BITS, _OBJECT_BITS = 1, 2
+#: CoACD's pieces by (mesh content, piece count): the decomposition takes seconds
+_PIECES: dict[tuple[str, int], list[tuple[FloatArray, FloatArray]]] = {}
 
 
 def mujoco_module() -> Any:
@@ -243,10 +246,7 @@ def _mesh_pieces(mj: Any, spec: Any, body: Any, shape: Shape, options: SimOption
     notes = []
     if isinstance(shape, MeshShape) and not tm.is_convex:
         try:
-            import coacd
-
-            parts = coacd.run_coacd(coacd.Mesh(tm.vertices, tm.faces), max_convex_hull=options.convex_pieces, seed=0)
-            pieces = [(np.asarray(v), np.asarray(f)) for v, f in parts]
+            pieces = _convex_pieces(np.asarray(tm.vertices), np.asarray(tm.faces), options.convex_pieces)
         except ImportError:
             notes.append("the mesh is not convex and CoACD is not installed: MuJoCo collides its convex hull")
     for k, (V, F) in enumerate(pieces):
@@ -254,6 +254,23 @@ def _mesh_pieces(mj: Any, spec: Any, body: Any, shape: Shape, options: SimOption
         spec.add_mesh(name=name, uservert=V.ravel().tolist(), userface=F.astype(np.int32).ravel().tolist())
         body.add_geom(name=f"object_{k}", type=mj.mjtGeom.mjGEOM_MESH, meshname=name, **kw)
     return notes
+
+
+def _convex_pieces(V: FloatArray, F: NDArray[np.int64], max_pieces: int) -> list[tuple[FloatArray, FloatArray]]:
+    """CoACD's convex pieces of a mesh, computed once per mesh content (a mesh is simulated once per protocol).
+
+    Raises:
+        ImportError: CoACD is not installed.
+    """
+    import coacd
+
+    key = (hashlib.sha1(V.tobytes() + F.tobytes()).hexdigest(), int(max_pieces))
+    if key not in _PIECES:
+        if len(_PIECES) > 32:
+            _PIECES.clear()
+        parts = coacd.run_coacd(coacd.Mesh(V, F), max_convex_hull=max_pieces, seed=0)
+        _PIECES[key] = [(np.asarray(v), np.asarray(f)) for v, f in parts]
+    return _PIECES[key]
 
 
 def _contact_parameters(model: Any, contact: ContactModel, options: SimOptions, object_geoms: list[int]) -> None:

@@ -117,6 +117,17 @@ class ContactBlock:
         return [0.0, -3 * math.pi], [math.pi, 3 * math.pi]
 
 
+def contact_bounds(shape: Shape, n: int, lbx: FloatArray, ubx: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(lbx, ubx)`` with the contacts' Cartesian unit coordinates bounded by the shape's unit box.
+
+    The first ``3 n`` entries are ``n`` contacts' coordinates (every problem that lays its contacts first);
+    :meth:`~graspopt.objects.shapes.Shape.unit_box` bounds them.
+    """
+    lo, hi = shape.unit_box()
+    k = 3 * n
+    return np.concatenate([np.tile(lo, n), lbx[k:]]), np.concatenate([np.tile(hi, n), ubx[k:]])
+
+
 def contact_block(
     shape_cls: type[Shape],
     n_shape_par: int,
@@ -286,9 +297,7 @@ class Stage1Problem:
         """``(lbx, ubx)`` with the contacts' Cartesian coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
         if self.chart != "cartesian":
             return self.lbx, self.ubx
-        lo, hi = shape.unit_box()
-        k = self.cdim * self.n
-        return np.concatenate([np.tile(lo, self.n), self.lbx[k:]]), np.concatenate([np.tile(hi, self.n), self.ubx[k:]])
+        return contact_bounds(shape, self.n, self.lbx, self.ubx)
 
     def solve_from(self, x0: FloatArray, p: FloatArray, shape: Shape | None = None) -> IpoptOutcome:
         """Run IPOPT from ``x0`` with parameters ``p``."""

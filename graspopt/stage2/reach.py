@@ -51,7 +51,7 @@ from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
-from ..stage1.nlp import contact_block
+from ..stage1.nlp import contact_block, contact_bounds
 from ..stage1.synthesizer import force_scale, polish
 from .gripper import Gripper
 from .kinematics import zyx_pose
@@ -192,9 +192,7 @@ class CoupledReachProblem:
 
     def bounds(self, shape: Shape) -> tuple[FloatArray, FloatArray]:
         """``(lbx, ubx)`` with the contacts' unit coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
-        lo, hi = shape.unit_box()
-        k = 3 * self.n
-        return np.concatenate([np.tile(lo, self.n), self.lbx[k:]]), np.concatenate([np.tile(hi, self.n), self.ubx[k:]])
+        return contact_bounds(shape, self.n, self.lbx, self.ubx)
 
     def parameters(self, problem: Problem, patches: IntArray, w_hat: FloatArray, F_s: float) -> FloatArray:
         """The parameter vector (``w_hat``: the task wrench over ``F_s`` and ``F_s L``)."""
