@@ -29,8 +29,8 @@ from .results.capability import Capability
 from .results.grasp import GraspResult, to_jsonable
 
 if TYPE_CHECKING:
+    from .hands.gripper import Gripper
     from .pipeline import GraspSolver
-    from .stage2.gripper import Gripper
 
 __all__ = ["format_table", "main"]
 
@@ -223,7 +223,7 @@ def _view(args: argparse.Namespace) -> int:
         print(format_table(res, Path(args.result).name))
 
     def gripper(spec: GripperSpec) -> Gripper:
-        from .stage2.gripper import Gripper
+        from .hands.gripper import Gripper
 
         return Gripper.from_spec(spec)
 
@@ -249,8 +249,8 @@ def simulation_table(report: dict[str, Any]) -> str:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from .hands.gripper import Gripper
     from .sim import simulate
-    from .stage2.gripper import Gripper
 
     res = GraspResult.from_json(args.result)
     for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):

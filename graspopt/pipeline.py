@@ -14,11 +14,11 @@ from typing import Any
 from .capability.coupled import CapabilitySynthesizer
 from .capability.fixed import CapabilitySolver
 from .errors import ProblemError
+from .hands.gripper import Gripper
 from .model.problem import GripperSpec, Problem
 from .results.capability import Capability
 from .results.grasp import GraspResult, Timing
 from .stage1.synthesizer import ContactSynthesizer, Stage1Result
-from .stage2.gripper import Gripper
 from .stage2.posture import ALL_ASSIGNMENTS_UP_TO, PostureSeed, PostureSolver
 from .stage2.reach import CoupledReach
 

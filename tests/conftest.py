@@ -40,7 +40,7 @@ PAPER_TIPS = ("finger_1_tip", "finger_2_tip")
 @pytest.fixture(scope="session")
 def gripper():
     """The paper's hand loaded once for the session (fingertips at the tip frames)."""
-    from graspopt.stage2.gripper import Gripper
+    from graspopt.hands.gripper import Gripper
 
     return Gripper(PAPER_URDF, PAPER_TIPS)
 

@@ -15,6 +15,7 @@ PKG = Path(__file__).resolve().parents[1] / "graspopt"
 LAYERS = [
     {"errors", "rotations"},
     {"model", "objects"},  # a problem holds its object; shapes validate with the model's validators
+    {"hands"},  # the hand: URDF through Pinocchio, its kinematics and collision model
     {"conic"},
     {"checks"},
     {"results"},

@@ -15,8 +15,8 @@ from reference import pinocchio_tip_jacobians, reference_capability
 from graspopt import GraspSolver, Task
 from graspopt.capability import CapabilitySolver
 from graspopt.errors import ProblemError
+from graspopt.hands.gripper import Gripper
 from graspopt.model.cases import case_study
-from graspopt.stage2.gripper import Gripper
 
 CASES = ["case1_force_and_weight", "case2_weight_only"]
 #: force directions (3) and wrench directions (6), normalised in the tests

@@ -30,10 +30,10 @@ from graspopt.checks.posture import (
     hand_clearance,
     touch_depths,
 )
+from graspopt.hands.gripper import Gripper
+from graspopt.hands.two_finger import two_finger_urdf
 from graspopt.model.hand import FingertipSpec, example_robot_data_dir
 from graspopt.model.problem import Problem
-from graspopt.stage2.gripper import Gripper
-from graspopt.stage2.two_finger import two_finger_urdf
 
 CASE1 = "case1_force_and_weight"
 TIPS = ["finger_1_tip", "finger_2_tip"]

@@ -1,4 +1,4 @@
-"""The optimiser's collision model (graspopt.stage2.collision) against independent numbers.
+"""The optimiser's collision model (graspopt.hands.collision) against independent numbers.
 
 Covers: every point sampled here on a collision geometry's surface (numpy on the
 triangles Pinocchio loaded, or on the primitives' analytic surfaces) lies in
@@ -18,8 +18,7 @@ import pinocchio as pin
 import pytest
 
 from graspopt import Problem
-from graspopt.model.hand import example_robot_data_dir
-from graspopt.stage2.collision import (
+from graspopt.hands.collision import (
     MAX_MESH_SPHERES,
     collision_samples,
     hand_samples,
@@ -28,8 +27,9 @@ from graspopt.stage2.collision import (
     touch_cones,
     touch_extents_m,
 )
-from graspopt.stage2.gripper import Gripper
-from graspopt.stage2.two_finger import two_finger_urdf
+from graspopt.hands.gripper import Gripper
+from graspopt.hands.two_finger import two_finger_urdf
+from graspopt.model.hand import example_robot_data_dir
 
 needs_hands = pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data is not installed")
 

@@ -8,10 +8,10 @@ import pytest
 from conftest import PAPER_TIPS, PAPER_URDF
 
 from graspopt import FrameNotFound, GripperError, ProblemError, UnsupportedJoint, URDFError
+from graspopt.hands.gripper import Gripper
+from graspopt.hands.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 from graspopt.model import GripperSpec
 from graspopt.model.hand import FingertipSpec
-from graspopt.stage2.gripper import Gripper
-from graspopt.stage2.two_finger import PAPER_DIMENSIONS_M, two_finger_urdf
 
 URDF, TIPS = PAPER_URDF, PAPER_TIPS
 

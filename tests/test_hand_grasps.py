@@ -297,14 +297,14 @@ def _verify_posture(js: dict, post: dict) -> np.ndarray:
 def test_the_hand_holds_the_object_and_every_posture_verifies(solved, name):
     js = solved[name]
     if js["status"] != "success" and not solved.touch_zones(name):
-        pytest.xfail("the gripper's collision model has no fingertip touch zones yet (stage2/collision, gripper.py)")
+        pytest.xfail("the gripper's collision model has no fingertip touch zones yet (hands/collision, gripper.py)")
     assert verify(js)
 
 
 def test_panda_fallback_puts_the_jaw_on_faces_it_opens_around(solved):
     js = solved["panda_tall_box"]
     if js["status"] != "success" and not solved.touch_zones("panda_tall_box"):
-        pytest.xfail("the gripper's collision model has no fingertip touch zones yet (stage2/collision, gripper.py)")
+        pytest.xfail("the gripper's collision model has no fingertip touch zones yet (hands/collision, gripper.py)")
     assert "solved together" in js["message"]
     P = np.array([c["point"] for c in js["contacts"]])
     assert np.linalg.norm(P[0] - P[1]) <= 0.08 + 0.001  # the 50 or 60 mm faces, within the jaw's opening

@@ -18,12 +18,12 @@ import pinocchio as pin
 import pytest
 
 from graspopt import GripperError, Problem, URDFError
+from graspopt.hands.collision import touch_cones
+from graspopt.hands.gripper import Gripper
 from graspopt.model.hand import FingertipSpec, example_robot_data_dir
 from graspopt.model.presets import PRESETS, hands_table
 from graspopt.results.posture import PostureResult
 from graspopt.rotations import pose_from_zyx
-from graspopt.stage2.collision import touch_cones
-from graspopt.stage2.gripper import Gripper
 
 ROBOTS = example_robot_data_dir()
 pytestmark = pytest.mark.skipif(ROBOTS is None, reason="example-robot-data (graspopt[hands]) is not installed")

@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 from conftest import PAPER_TIPS, PAPER_URDF
 
+from graspopt.hands.kinematics import zyx_pose
 from graspopt.rotations import pose_from_zyx
-from graspopt.stage2.kinematics import zyx_pose
 
 URDF, TIPS = PAPER_URDF, PAPER_TIPS
 

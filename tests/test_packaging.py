@@ -89,7 +89,7 @@ for name in names:
         continue  # the viz extra's modules import Meshcat lazily; checked with the rest by the tests
     importlib.import_module(name)
 from graspopt.model import GripperSpec
-from graspopt.stage2.gripper import Gripper
+from graspopt.hands.gripper import Gripper
 spec = GripperSpec()
 Gripper(spec.urdf_path, spec.fingertips)
 for name, module in sorted(sys.modules.items()):
@@ -113,7 +113,7 @@ def test_installed_copy_imports_only_itself_and_finds_its_gripper(wheel, tmp_pat
     )
     assert r.returncode == 0, r.stderr
     files = dict(line.split(" ", 1) for line in r.stdout.splitlines())
-    assert {"graspopt", "graspopt.model", "graspopt.stage2.gripper", "graspopt.pipeline", "urdf"} <= set(files)
+    assert {"graspopt", "graspopt.model", "graspopt.hands.gripper", "graspopt.pipeline", "urdf"} <= set(files)
     elsewhere = {name: f for name, f in files.items() if not Path(f).resolve().is_relative_to(target.resolve())}
     assert not elsewhere, f"modules not from the installed copy: {elsewhere}"
 

@@ -22,9 +22,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from graspopt import GraspSolver, Problem
+from graspopt.hands.two_finger import two_finger_urdf
 from graspopt.model.cases import case_study
 from graspopt.stage2.posture import PostureSolver, verify_posture
-from graspopt.stage2.two_finger import two_finger_urdf
 
 CASE1, CASE2 = "case1_force_and_weight", "case2_weight_only"
 PAPER = {

@@ -91,7 +91,7 @@ def test_bad_problem_files_raise_a_problem_error_naming_the_field(path):
 @pytest.mark.parametrize("name", sorted(GRIPPER_BAD), ids=str)
 def test_bad_hands_load_as_problems_and_fail_as_grippers_naming_the_field(name):
     from graspopt import GripperError
-    from graspopt.stage2.gripper import Gripper
+    from graspopt.hands.gripper import Gripper
 
     problem = load_problem(BAD_DIR / name)
     with pytest.raises(GripperError) as exc:

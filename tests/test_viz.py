@@ -103,10 +103,10 @@ def _panda_grasp():
         hand_clearance,
         touch_depths,
     )
+    from graspopt.hands.gripper import Gripper
     from graspopt.model.problem import Problem
     from graspopt.results.grasp import GraspResult
     from graspopt.results.posture import PostureResult
-    from graspopt.stage2.gripper import Gripper
 
     problem = Problem.from_dict(
         {"object": {"shape": "box", "size": [0.05, 0.05, 0.05], "weight": 3.0}, "gripper": {"preset": "panda_hand"}}

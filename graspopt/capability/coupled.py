@@ -30,6 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import SolverError
+from ..hands.gripper import Gripper
+from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
@@ -41,8 +43,6 @@ from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block, contact_bounds
-from ..stage2.gripper import Gripper
-from ..stage2.kinematics import zyx_pose
 from ..stage2.nlp import pad_offsets, pad_tips, posture_bounds, reach_constraints
 from ..stage2.posture import verify_posture
 from ..stage2.reach import verified_coupled_answer

@@ -37,10 +37,10 @@ from numpy.typing import NDArray
 
 from ..conic import ConeRows, ConicProgram, ConicSolution, cone_rows, solve_conic
 from ..errors import ProblemError
+from ..hands.gripper import Gripper
 from ..results.capability import Capability
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
-from ..stage2.gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 

@@ -60,7 +60,7 @@ from ..objects.placed import PlacedShape
 from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
 
 if TYPE_CHECKING:
-    from ..stage2.gripper import Gripper
+    from ..hands.gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 

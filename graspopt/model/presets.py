@@ -147,7 +147,7 @@ def _dex3(side: str) -> HandPreset:
 
 #: every preset, by name
 #: the paper's hand ends its distal links in spheres of the link radius (3 mm) centred on the tip frames
-#: (graspopt.stage2.two_finger.two_finger_urdf, tip="round")
+#: (graspopt.hands.two_finger.two_finger_urdf, tip="round")
 TWO_FINGER_TIPS = tuple(FingertipSpec(kind="sphere", frame=f, radius_m=0.003) for f in ("finger_1_tip", "finger_2_tip"))
 
 PRESETS: dict[str, HandPreset] = {

@@ -80,7 +80,7 @@ class GripperSpec:
 
     Validated on construction (from a file or in code); whatever needs the
     URDF itself (frames, links, joints, meshes) is checked when the gripper is
-    loaded (:class:`~graspopt.stage2.gripper.Gripper`), raising a
+    loaded (:class:`~graspopt.hands.gripper.Gripper`), raising a
     :class:`~graspopt.errors.GripperError`.
 
     Attributes:

@@ -10,7 +10,7 @@ coal model, each centre is sunk into the body along its group's inward normal
 as far as that lowers the bound ``r - delta`` on how far the sphere stands out
 of the body (``delta``: the centre's distance to the surface, by coal).
 
-Used for the hand's links (:mod:`graspopt.stage2.collision`) and for mesh
+Used for the hand's links (:mod:`graspopt.hands.collision`) and for mesh
 objects (:mod:`graspopt.objects.mesh`).
 """
 

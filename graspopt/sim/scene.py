@@ -42,12 +42,12 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import SimulationError
+from ..hands.gripper import Gripper
+from ..hands.kinematics import joint_axis
 from ..model.contact import ContactModel
 from ..objects.mesh import MeshShape
 from ..objects.placed import PlacedShape
 from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
-from ..stage2.gripper import Gripper
-from ..stage2.kinematics import joint_axis
 
 FloatArray = NDArray[np.float64]
 

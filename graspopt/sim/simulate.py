@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import SimulationError
+from ..hands.gripper import Gripper
 from ..results.grasp import GraspResult
-from ..stage2.gripper import Gripper
 from .protocols import Load, ServoOptions, Trial, run_trial, shake_loads
 from .scene import SimOptions, build_scene
 

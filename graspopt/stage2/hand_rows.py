@@ -3,7 +3,7 @@
 * **Touch cones.** A sphere or point fingertip's own link enters the object near
   the contact (or stands off it: a tip sphere fitted to a curved mesh) unless the
   contact's direction from the tip, in the tip's frame, lies in its cone
-  (:func:`graspopt.stage2.collision.touch_cones`: axis ``a``, half angle
+  (:func:`graspopt.hands.collision.touch_cones`: axis ``a``, half angle
   ``theta``). The row is ``(R_tip a) . (-n) >= cos theta``, ``R_tip`` the tip
   frame's rotation (``kinematics.tip_rotations``), exact. Cones narrower than
   :data:`MIN_CONE_DEG` (a flat tip: one allowed direction) or spanning every
@@ -31,8 +31,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .collision import touch_cones
-from .gripper import Gripper
+from ..hands.collision import touch_cones
+from ..hands.gripper import Gripper
 from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]

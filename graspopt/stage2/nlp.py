@@ -46,14 +46,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
+from ..hands.gripper import Gripper
+from ..hands.kinematics import zyx_pose
 from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..objects.symbolic import symbolic
-from .gripper import Gripper
 from .hand_rows import finger_rows, touch_rows
-from .kinematics import zyx_pose
 
 FloatArray = NDArray[np.float64]
 
@@ -161,7 +161,7 @@ def reach_constraints(
         base: ``[x, y, z, yaw, pitch, roll]`` in [m] and [rad].
         q: joint angles.
         targets: (3, N) where each fingertip's reference point goes [m]
-            (:meth:`~graspopt.stage2.gripper.Gripper.tip_targets`: the contact, a
+            (:meth:`~graspopt.hands.gripper.Gripper.tip_targets`: the contact, a
             sphere tip's centre ``p + r n``).
         sp: the object's shape parameters over its characteristic length.
         L: the object's characteristic length [m].

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..checks.posture import EFFORT_RTOL, check_posture
+from ..hands.gripper import Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
 from ..multistart import de_population, select_distinct
@@ -45,7 +46,6 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
-from .gripper import Gripper
 from .nlp import PostureProblem, oriented_tips, torque_limits_Nm
 from .seeding import aligned_seeds, rigid_fit_cost
 from .span import assignment_fits, fingertip_spans

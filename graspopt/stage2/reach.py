@@ -42,6 +42,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from ..checks.contacts import check_contact_set
+from ..hands.gripper import Gripper
+from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
@@ -53,8 +55,6 @@ from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
 from ..stage1.nlp import contact_block, contact_bounds
 from ..stage1.synthesizer import force_scale, polish
-from .gripper import Gripper
-from .kinematics import zyx_pose
 from .nlp import PostureProblem, inverse_limits, pad_offsets, pad_tips, posture_bounds, reach_constraints
 from .posture import PostureSeed, verify_posture
 from .seeding import aligned_seeds, random_postures

@@ -8,8 +8,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..hands.gripper import Gripper
 from ..rotations import rotation_about, rotation_between, zyx_from_matrix
-from .gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 

@@ -23,8 +23,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ..hands.gripper import Gripper
 from ..multistart import IpoptSolver, select_distinct
-from .gripper import Gripper
 from .nlp import pad_tips
 from .seeding import random_postures
 

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..hands.gripper import Gripper
 from ..results.grasp import GraspResult
-from ..stage2.gripper import Gripper
 from .scene import ROOT, animate_trial, build_scene, meshcat_module, round_down, white_background
 
 __all__ = ["empty_scene_html", "scene_html", "simulation_html", "write_html"]

@@ -26,12 +26,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GraspoptError
+from ..hands.gripper import Gripper
 from ..objects.mesh import MeshShape
 from ..objects.placed import PlacedShape
 from ..objects.shapes import Box, Cylinder, Ellipsoid, Shape, SmoothShape, Sphere
 from ..results.grasp import GraspResult
 from ..rotations import rotation_between
-from ..stage2.gripper import Gripper
 
 FloatArray = NDArray[np.float64]
 
@@ -238,7 +238,7 @@ def _draw_postures(vis: Any, result: GraspResult, gripper: Gripper) -> list[str]
     """The gripper at each posture (Pinocchio's MeshcatVisualizer), the best one visible.
 
     The hand is drawn from its URDF's visual geometry as the gripper loaded it
-    (:meth:`~graspopt.stage2.gripper.Gripper.visual_geometry`: ``package://``
+    (:meth:`~graspopt.hands.gripper.Gripper.visual_geometry`: ``package://``
     meshes resolved, a hand cut out of a robot at its root link).
     """
     from pinocchio.visualize import MeshcatVisualizer

@@ -26,7 +26,7 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
   rotation ``world_R_tip``, side by side (a direction ``d`` fixed in tip ``i``'s
   frame is ``R[:, 3i:3i+3] @ d`` in the world);
 * ``sample_points(world_T_base, q) -> (3, S)`` the centres of the collision
-  spheres (:mod:`graspopt.stage2.collision`);
+  spheres (:mod:`graspopt.hands.collision`);
 * ``manipulability(world_T_base, q) -> (N,)`` each finger's normalised
   ``sqrt(det(Jv Jv^T)) / reach^k``.
 """
@@ -91,7 +91,7 @@ def joint_axis(joint: object) -> tuple[str, FloatArray]:
 
 
 class HandKinematics:
-    """The CasADi kinematics of a :class:`~graspopt.stage2.gripper.Gripper` (see the module docstring)."""
+    """The CasADi kinematics of a :class:`~graspopt.hands.gripper.Gripper` (see the module docstring)."""
 
     def __init__(self, gripper: Gripper) -> None:
         full = gripper.full_model

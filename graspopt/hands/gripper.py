@@ -3,7 +3,7 @@
 Pinocchio parses the URDF and is the kinematics reference: the ``pin_*``
 methods compute fingertip positions, Jacobians and torques with Pinocchio
 alone (the verifier's numbers); the optimisers use the CasADi functions of
-:class:`~graspopt.stage2.kinematics.HandKinematics` built from the same model.
+:class:`~graspopt.hands.kinematics.HandKinematics` built from the same model.
 
 The URDF first goes through :func:`~graspopt.model.hand.prepare_urdf`: its
 ``package://`` meshes are resolved (a missing package or mesh is named) and,
@@ -161,7 +161,7 @@ class Gripper:
             :class:`~graspopt.model.hand.FingertipSpec`.
         sample_spacing_m: largest spacing of the collision spheres on boxes [m]; a
             fingertip's own spheres are left out only where they reach into its tip
-            sphere or pad (:func:`~graspopt.stage2.collision.hand_samples`).
+            sphere or pad (:func:`~graspopt.hands.collision.hand_samples`).
         package_dirs: folders searched first for ``package://`` meshes.
         root_link: the link whose subtree is the hand (None: the URDF's root link).
         effort: effort limits by joint overriding the URDF's [N m] (actuated joints).
