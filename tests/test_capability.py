@@ -314,3 +314,11 @@ def test_bad_direction_is_a_problem_error(case_results, solver, direction):
     assert err.value.field == "direction"
     with pytest.raises(ProblemError):
         CapabilitySolver().at_posture(gripper, res.contacts, res.postures[0], res.external_wrench, direction)
+
+
+def test_readme_states_the_capability_optimal_grasp(coupled):
+    """The README's figure for `graspopt demo`'s capability-optimal grasp is today's (to its one decimal)."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    stated = re.findall(r"grasp holds (\d+\.\d) N along \+Y, at the joint torque limits", text)
+    assert stated, "the README no longer states the capability-optimal grasp's force"
+    assert float(stated[0]) == pytest.approx(coupled[0].capability.alpha, abs=0.051)

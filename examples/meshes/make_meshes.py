@@ -9,7 +9,8 @@ graspopt: ``pip install manifold3d``).
 
 Run ``python examples/meshes/make_meshes.py``: it writes the files next to itself
 and prints a line per file. The output is the same, byte for byte, on every run.
-``dense_mug`` gives a finely subdivided mug for benchmarks; it is not written to disk.
+``dense_mug`` gives a finely subdivided mug for benchmarks (read from the written
+``mug.stl``, so it needs no boolean engine); it is not written to disk.
 """
 
 from __future__ import annotations
@@ -218,7 +219,7 @@ def dense_mug(target_faces: int = 100_000) -> trimesh.Trimesh:
     Returns:
         The subdivided mug [mm].
     """
-    base = mug()
+    base = trimesh.load(Path(__file__).resolve().parent / "mug.stl", force="mesh")  # the written mug: no boolean
     vertices, faces = base.vertices, base.faces
     while len(faces) < target_faces:
         vertices, faces = trimesh.remesh.subdivide(vertices, faces)
