@@ -21,8 +21,10 @@ points, and minimises stage 1's least-force objective. Its starts
   the top and bottom, farther apart than the jaw opens.
 
 Starts are ranked by the stage-2 penalty surrogate (the same function for both
-kinds, alternating between them); at most :data:`MAX_STARTS` run, within
-:data:`BUDGET_S`, and the first that verifies is the answer. The answer's
+kinds, alternating between them); at most :data:`MAX_STARTS` run, each within
+:data:`COUPLED_MAX_ITER` iterations and no wall-clock limit (so the same problem
+and seed give the same answer on a loaded machine), and the first that
+verifies is the answer. The answer's
 contacts are projected on their faces with the forces' least-norm correction
 (:func:`graspopt.stage1.synthesizer.polish`) and pass the same checks as every
 other answer (:func:`graspopt.checks.contacts.check_contact_set`,
@@ -63,7 +65,6 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 __all__ = [
-    "BUDGET_S",
     "MAX_STARTS",
     "CoupledReach",
     "CoupledReachProblem",
@@ -73,11 +74,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: coupled starts run at most, and the wall time they may take together [s]
+#: coupled starts run at most (no wall-clock budget: the same problem and seed run the same starts on any
+#: machine, however loaded; COUPLED_MAX_ITER bounds each)
 MAX_STARTS = 6
-BUDGET_S = 4.0
-#: wall time of one coupled start [s]
-START_WALL_S = 2.0
 #: IPOPT iterations of one coupled start
 COUPLED_MAX_ITER = 150
 #: random postures turned by the cube's rotations in the hand-first starts
@@ -154,7 +153,6 @@ class CoupledReachProblem:
                 "ipopt.max_iter": COUPLED_MAX_ITER,
                 "ipopt.tol": 1e-8,
                 "ipopt.constr_viol_tol": 1e-10,
-                "ipopt.max_wall_time": START_WALL_S,
             },
         )
         self._unpack = ca.Function("coupled_reach_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces)])
@@ -268,7 +266,6 @@ class CoupledReach:
         gripper: Gripper,
         stage2: PostureProblem,
         attempts: list[tuple[ContactSet, list[PostureSeed]]],
-        budget_s: float = BUDGET_S,
     ) -> CoupledReachResult:
         """Contacts, forces and a posture for ``problem`` together, from the two-stage attempts and hand-first starts.
 
@@ -277,7 +274,6 @@ class CoupledReach:
             gripper: the hand.
             stage2: stage 2's NLP of this hand and object (its penalty ranks the starts).
             attempts: each stage-1 contact set with the postures stage 2 came closest with.
-            budget_s: wall time the starts may take [s].
         """
         t0 = time.perf_counter()
         nlp, build = self.problem(gripper, problem)
@@ -291,8 +287,6 @@ class CoupledReach:
         chosen = _interleaved(starts, MAX_STARTS)
         res = CoupledReachResult(None, None, "", build_time=build)
         for st in chosen:
-            if time.perf_counter() - t0 - build > budget_s:
-                break
             found = self._run(nlp, problem, gripper, st, res)
             if found is not None:
                 res.contacts, res.posture = found
