@@ -1,7 +1,11 @@
 """The ``graspopt`` command line (see INTERFACE.md).
 
-Exit status: 0 a result was written (success, infeasible or unreachable), 2 bad
-input (one line on stderr, nothing written), 1 an internal failure.
+Exit status: 0 a result was written (any status but an internal failure), 2 bad
+input (one line on stderr, nothing written; also a result file that is
+malformed or whose numbers do not hold up its claims), 1 an internal failure.
+``graspopt verify`` exits 0 only when every claim of the file holds, 2 when
+one fails or the file is malformed, 3 when none fails but some could not be
+checked here (``unverified``: the hand's URDF not on this machine).
 """
 
 from __future__ import annotations
@@ -22,11 +26,13 @@ from . import __version__
 from .batch.cli import add_batch_parser, batch_main
 from .errors import GraspoptError, GripperError, ProblemError, ResultError, SimulationError
 from .model.cases import CASE_STUDIES, case_study
+from .model.files import check_output
 from .model.presets import hands_table
 from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
 from .results.capability import Capability
 from .results.grasp import GraspResult, to_jsonable
+from .results.verify import ResultRefused, Verification
 
 if TYPE_CHECKING:
     from .hands.gripper import Gripper
@@ -69,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page of the grasp")
     v.add_argument("--live", dest="view", action="store_true", help="open a live Meshcat viewer")
     v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
+    c = sub.add_parser("verify", help="recompute every claim of a saved result JSON", parents=[common])
+    c.add_argument("result", help="result file written by graspopt solve --json")
+    c.add_argument("-q", "--quiet", action="store_true", help="no claims on stdout: the exit status only")
     m = sub.add_parser("simulate", help="does a saved grasp hold in MuJoCo? (graspopt[sim])", parents=[common])
     m.add_argument("result", help="result file written by graspopt solve --json")
     m.add_argument("--posture", type=int, default=0, metavar="K", help="which posture (default 0, the best)")
@@ -205,7 +214,7 @@ def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
         res.write_json(args.json_out)
         log.info("result written to %s", args.json_out)
     _show(solver.gripper, res, args, Path(args.problem).name)
-    return 0 if res.status in ("success", "infeasible", "unreachable") else 1
+    return 1 if res.reason_code == "internal" else 0  # every other status is an answer with its reason
 
 
 def _summary(problem: Problem) -> str:
@@ -216,8 +225,9 @@ def _summary(problem: Problem) -> str:
 
 
 def _view(args: argparse.Namespace) -> int:
-    res = GraspResult.from_json(args.result)
+    res = GraspResult.from_json(args.result)  # verified: a file that does not hold up is refused (exit 2)
     log.info("read %s: %s, %d posture(s)", args.result, res.status, len(res.postures))
+    _warn_unverified(args.result, res.verification)
     _check_outputs(args)
     if not args.quiet:
         print(format_table(res, Path(args.result).name))
@@ -228,6 +238,42 @@ def _view(args: argparse.Namespace) -> int:
         return Gripper.from_spec(spec)
 
     _show(gripper, res, args, Path(args.result).name)
+    return 0
+
+
+def _warn_unverified(name: str, verification: Verification | None) -> None:
+    """One warning line when some claims of a file read back could not be checked here."""
+    if verification is None or not verification.unverified:
+        return
+    first = verification.unverified[0]
+    log.warning(
+        "%s: %d of %d claims unverified here (%s: %s)",
+        name, len(verification.unverified), len(verification.claims), first.name, first.detail,
+    )  # fmt: skip
+
+
+def _verify(args: argparse.Namespace) -> int:
+    """``graspopt verify``: every claim of a result file with its figure; 0 all hold, 2 refused, 3 some unverified."""
+    try:
+        res = GraspResult.from_json(args.result)
+    except ResultRefused as exc:
+        if not args.quiet:
+            print("\n".join(c.line() for c in exc.verification.claims))
+        raise
+    v = res.verification
+    assert v is not None
+    if not args.quiet:
+        print("\n".join(c.line() for c in v.claims))
+    if v.unverified:
+        first = v.unverified[0]
+        print(
+            f"graspopt: {args.result}: {len(v.unverified)} of {len(v.claims)} claims unverified here "
+            f"({first.name}: {first.detail}); none fails",
+            file=sys.stderr,
+        )
+        return 3
+    if not args.quiet:
+        print(f"verified: all {len(v.claims)} claims of {Path(args.result).name} hold")
     return 0
 
 
@@ -256,6 +302,13 @@ def _simulate(args: argparse.Namespace) -> int:
     for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):
         if given:
             _check_viz(flag)
+    for flag, out in (
+        ("--json", args.json_out if args.json_out != "-" else None),
+        ("--plot", args.plot),
+        ("--html", args.html),
+    ):
+        if out:
+            check_output(out, flag)  # before the simulation, not after it
     gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
     report = simulate(res, posture=args.posture, protocol=args.protocol, gripper=gripper)
     d = report.to_dict()
@@ -292,12 +345,16 @@ def _show_simulation(res: GraspResult, report: Any, gripper: Gripper | None, arg
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Fail early, as bad input, on a page or viewer that cannot be made."""
+    """Fail early, as bad input, on an output that cannot be written or a page or viewer that cannot be made."""
     if args.html or args.view:
         _check_viz("--html" if args.html else "--live" if args.command == "view" else "--view")
-    if args.html and not Path(args.html).resolve().parent.is_dir():
-        folder = str(Path(args.html).resolve().parent)
-        raise ProblemError("--html", f"folder {folder!r} does not exist", value=args.html)
+    json_out = getattr(args, "json_out", None)
+    if json_out and json_out != "-":
+        check_output(json_out, "--json")
+    if args.html:
+        check_output(args.html, "--html")
+        if json_out and json_out != "-" and Path(json_out).resolve() == Path(args.html).resolve():
+            raise ProblemError("--html", f"{args.html!r} is also the --json file", value=args.html)
 
 
 def _show(load: Callable[[GripperSpec], Gripper], res: GraspResult, args: argparse.Namespace, title: str) -> None:
@@ -329,7 +386,7 @@ def _profile(solver: GraspSolver, res: GraspResult) -> tuple[np.ndarray, ...] | 
     e1, e2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     gripper = solver.gripper(res.problem.gripper)
     angles, alphas, _ = solver.capability.profile(
-        gripper, res.contacts, res.postures[0], res.external_wrench, (e1, e2), n=48
+        gripper, res.contacts, res.postures[0], res.external_wrench, (e1, e2), n=48, com_m=res.problem.object.com_m
     )
     return angles, alphas, e1, e2
 
@@ -376,6 +433,8 @@ def _run(argv: Sequence[str] | None) -> int:
         return 0
     if args.command == "simulate":
         return _simulate(args)
+    if args.command == "verify":
+        return _verify(args)
     from .pipeline import GraspSolver
 
     solver = GraspSolver()

@@ -185,9 +185,8 @@ class GraspSolver:
         if result.contacts is None or not result.postures:
             raise ProblemError("capability", f"capability needs a grasp with a posture; this result is {result.status}")
         gripper = self.gripper(result.problem.gripper)
-        return self.capability.at_posture(
-            gripper, result.contacts, result.postures[posture], result.external_wrench, direction
-        )
+        post, com = result.postures[posture], result.problem.object.com_m  # a force direction acts at the COM
+        return self.capability.at_posture(gripper, result.contacts, post, result.external_wrench, direction, com)
 
 
 _DEFAULT: GraspSolver | None = None

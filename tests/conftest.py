@@ -12,6 +12,21 @@ from graspopt import ContactModel, ContactSynthesizer, Sphere, Stage1Options, Ta
 PAPER_MASS_KG = 5.0 / 9.81
 
 
+def pytest_configure(config):
+    """The suite's cache in a session folder (set before collection, inherited by subprocesses), never the user's."""
+    import os
+    import tempfile
+
+    config.graspopt_cache = tempfile.mkdtemp(prefix="graspopt-test-cache-")
+    os.environ["GRASPOPT_CACHE_DIR"] = config.graspopt_cache
+
+
+def pytest_unconfigure(config):
+    import shutil
+
+    shutil.rmtree(getattr(config, "graspopt_cache", ""), ignore_errors=True)
+
+
 @pytest.fixture(scope="session")
 def synthesizer() -> ContactSynthesizer:
     return ContactSynthesizer()

@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parents[1] / "graspopt"
 
 #: DESIGN.md's layers, lowest first: a module may import only from its own layer or those before it
 LAYERS = [
-    {"errors", "rotations"},
+    {"errors", "rotations", "cache", "console"},  # cache: one folder for costly work; console: phases, status line
     {"model", "objects"},  # a problem holds its object; shapes validate with the model's validators
     {"hands"},  # the hand: URDF through Pinocchio, its kinematics and collision model
     {"conic"},

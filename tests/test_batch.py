@@ -12,6 +12,10 @@ import hashlib
 import json
 import os
 import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from conftest import strip_times
@@ -29,7 +33,10 @@ from graspopt.batch import (
     write_parquet,
 )
 from graspopt.batch.cli import add_batch_parser, batch_main
+from graspopt.batch.outputs import OutputError, OutputLock, OutputLocked, lock_path
 from graspopt.batch.worker import CRASH_HOOK_ENV
+from graspopt.cli import main as cli_main
+from graspopt.errors import SolverError
 
 SEED = 7
 SHAPES = [
@@ -279,3 +286,140 @@ def test_simulate_adds_each_grasps_report_and_the_held_rate(tmp_path, capsys):
         assert sim["held"] is True and sim["protocol"] == "task"
         assert flat_fields(r)["sim_held"] is True and flat_fields(r)["sim_max_displacement_m"] < 1e-3
     assert "held in simulation (task): 2 of 2 (100 %)" in capsys.readouterr().out
+
+
+# -- outputs: checked before work, one writer per records file -----------------------------------------------
+
+
+def _spec_file(tmp_path, items) -> str:
+    spec = tmp_path / "spec.jsonl"
+    spec.write_text("".join(json.dumps({"id": i.id, **_tables(i)}) + "\n" for i in items))
+    return str(spec)
+
+
+def _no_solving(monkeypatch) -> None:
+    """Make any solve an internal error (exit 1): an exit 2 then shows that nothing was solved."""
+
+    def run(self, items):
+        raise AssertionError("a problem was solved")
+        yield
+
+    monkeypatch.setattr(LocalEngine, "run", run)
+
+
+def _one_error_line(capsys, *words: str) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("graspopt: error: "), err
+    assert all(w in err for w in words), err
+    return err
+
+
+def test_a_second_batch_on_the_same_out_exits_2_and_no_id_is_written_twice(tmp_path, capsys):
+    items, out = ITEMS[:4], tmp_path / "results.jsonl"
+    argv = ["batch", _spec_file(tmp_path, items), "--out", str(out), "--workers", "1", "--seed", str(SEED), "-q"]
+    first = solve_many(items, workers=1, seed=SEED, out=out)
+    assert next(first).id in {i.id for i in items}  # the first batch is running
+    assert cli_main(argv) == 2
+    _one_error_line(capsys, "--out", repr(str(out)), f"process {os.getpid()} on host {socket.gethostname()}")
+    with pytest.raises(OutputLocked) as locked:
+        solve_many(items, workers=1, seed=SEED, out=out)
+    assert (locked.value.field, locked.value.pid, locked.value.path) == ("out", os.getpid(), str(out))
+    assert len(list(first)) == 3
+    assert not lock_path(out).exists()  # released at the end
+    assert cli_main(argv) == 0  # resumes: every id done, nothing solved again
+    assert sorted(_by_id(out)) == sorted(i.id for i in items) and len(out.read_text().splitlines()) == 4
+
+
+def test_the_lock_of_a_killed_batch_is_taken_over(tmp_path, caplog):
+    out = tmp_path / "results.jsonl"
+    holder = "import sys, time; from graspopt.batch.outputs import OutputLock; OutputLock(sys.argv[1]).acquire(); "
+    holder += "print('locked', flush=True); time.sleep(60)"
+    child = subprocess.Popen([sys.executable, "-c", holder, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "locked"
+        with pytest.raises(OutputLocked) as locked:
+            solve_many(ITEMS[:1], seed=SEED, out=out)
+        assert locked.value.pid == child.pid and locked.value.host == socket.gethostname()
+    finally:
+        child.kill()  # SIGKILL: the lock file stays behind, naming a dead pid
+        child.wait()
+    assert json.loads(lock_path(out).read_text())["pid"] == child.pid
+    bad = BatchItem("unreadable", None, "bad")  # a record without a worker: fast
+    with caplog.at_level("WARNING", logger="graspopt.batch"):
+        assert [r.id for r in solve_many([bad], out=out)] == ["unreadable"]
+    assert f"taking over the lock of process {child.pid}" in caplog.text and "no longer running" in caplog.text
+    assert not lock_path(out).exists()
+    # a lock file of another host is not taken over (its process cannot be seen from here)
+    lock_path(out).write_text(json.dumps({"pid": 1, "host": "another-host"}))
+    with pytest.raises(OutputLocked, match=r"another-host.*delete the lock file"):
+        solve_many([bad], out=tmp_path / "results.jsonl")
+
+
+@pytest.mark.parametrize("case", ["missing_folder", "read_only", "folder", "file_as_folder", "spec", "parquet", "same"])
+def test_unwritable_outputs_exit_2_before_any_solve(case, tmp_path, capsys, monkeypatch):
+    _no_solving(monkeypatch)
+    out, parquet, spec = tmp_path / "results.jsonl", None, _spec_file(tmp_path, ITEMS[:1])
+    out.write_text(Record.failed("other", "bad_problem", "x").to_line() + "\n")
+    before, spec_text = out.read_text(), Path(spec).read_text()
+    if case == "missing_folder":
+        out = tmp_path / "missing" / "results.jsonl"
+    elif case == "read_only":
+        out.chmod(0o444)
+    elif case == "folder":
+        out = tmp_path
+    elif case == "file_as_folder":
+        out = out / "results.jsonl"
+    elif case == "spec":  # the records would be appended to the spec
+        out = Path(spec)
+    elif case == "parquet":
+        parquet = tmp_path / "missing" / "r.parquet"
+    else:
+        parquet = out
+    argv = ["batch", spec, "--out", str(out), "--workers", "1", "-q"]
+    assert cli_main(argv + (["--parquet", str(parquet)] if parquet else [])) == 2
+    flag, path = ("--parquet", parquet) if parquet else ("--out", out)
+    _one_error_line(capsys, f"error: {flag}: ", repr(str(path)))
+    assert (tmp_path / "results.jsonl").read_text() == before and Path(spec).read_text() == spec_text  # nothing written
+    assert not list(tmp_path.rglob("*.lock"))
+    if case not in ("spec", "parquet", "same"):
+        with pytest.raises(OutputError) as refused:  # the API too, before any worker starts
+            solve_many(ITEMS[:1], out=out)
+        assert (refused.value.field, refused.value.path) == ("out", str(out))
+
+
+@pytest.mark.parametrize("failure", [KeyboardInterrupt, SolverError])
+def test_the_lock_is_released_on_every_way_out(failure, tmp_path, monkeypatch):
+    def run(self, items):
+        yield Record.failed(items[0].id, "error", "solved")
+        raise failure("stop")
+
+    monkeypatch.setattr(LocalEngine, "run", run)
+    out = tmp_path / "results.jsonl"
+    argv = ["batch", _spec_file(tmp_path, ITEMS[:2]), "--out", str(out), "--workers", "1", "-q"]
+    assert cli_main(argv) == (130 if failure is KeyboardInterrupt else 1)
+    assert not lock_path(out).exists() and len(read_records(out)) == 1
+    run = solve_many(ITEMS[:2], out=out)  # never started, closed: released
+    assert lock_path(out).exists()
+    run.close()
+    assert not lock_path(out).exists()
+    with OutputLock(out) as lock:  # and free
+        assert lock.held
+
+
+def test_placed_primitives_run_on_one_and_two_workers(tmp_path, capsys):
+    solve = {"posture": False, "starts": 2}
+    objects = [
+        {"shape": "sphere", "radius": 0.04, "weight": 5.0, "position": [0.03, 0.0, 0.0]},
+        {"shape": "box", "size": [0.05, 0.04, 0.03], "mass": 0.3, "position": [0.0, 0.01, 0.02], "rpy": [0.3, 0, 0.5]},
+    ]
+    items = [BatchItem(f"placed{k}", Problem.from_dict({"object": o, "solve": solve})) for k, o in enumerate(objects)]
+    spec = _spec_file(tmp_path, items)
+    expected = {i.id: _alone(i) for i in load_spec(spec).items}  # as read back (rpy goes through its rotation)
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}.jsonl"
+        assert cli_main(["batch", spec, "--out", str(out), "--workers", str(workers), "--seed", str(SEED), "-q"]) == 0
+        records = _by_id(out)
+        assert sorted(records) == sorted(expected)
+        for item_id, rec in records.items():
+            assert rec.status == "success", rec.message
+            _same(rec, expected[item_id])

@@ -15,6 +15,8 @@ from conftest import strip_times
 import graspopt
 from graspopt.cli import format_table, main
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
 BAD = sorted(p for p in (Path(__file__).parent / "bad_problems").iterdir() if p.suffix in (".toml", ".json"))
 CASE1 = """
 [object]
@@ -285,3 +287,199 @@ def test_table_with_torque_limits_off_says_which_joint_is_over(tmp_path, capsys)
     assert abs(posture["torques"][over]) > effort[over]
     line = next(line for line in table.splitlines() if line.startswith("posture 0"))
     assert f"effort of {over}, over its limit" in line, line
+
+
+# -- outputs checked writable before any work (graspopt.model.files) --------------------------------------
+def test_check_output_refuses_what_cannot_be_written(tmp_path):
+    from graspopt.model.files import OutputError, check_output
+
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "file").write_text("")
+    read_only = tmp_path / "read_only.json"
+    read_only.write_text("")
+    read_only.chmod(0o444)
+    cases = {
+        "": "empty",
+        str(tmp_path / "missing" / "r.json"): "does not exist",
+        str(tmp_path / "folder"): "is a folder, not a file",
+        str(tmp_path / "file" / "r.json"): "is not a folder",
+        str(read_only): "read-only",
+    }
+    for path, words in cases.items():
+        with pytest.raises(OutputError, match=words) as err:
+            check_output(path, "--json")
+        assert err.value.field == "--json" and str(err.value).startswith("--json: "), path
+        assert isinstance(err.value, graspopt.ProblemError) and len(str(err.value).splitlines()) == 1
+    assert check_output(tmp_path / "new.json", "--json") == tmp_path / "new.json"
+    assert check_output(tmp_path / "file", "--html") == tmp_path / "file"  # an existing writable file is replaced
+
+
+@pytest.mark.parametrize("reason, code", [("stage1_failed", 0), ("internal", 1)])
+def test_a_failed_search_is_an_answer_and_only_an_internal_failure_exits_1(tmp_path, monkeypatch, reason, code):
+    """`failed` with a reason (the search found nothing) is written and exits 0; `internal` exits 1."""
+    from graspopt.pipeline import GraspSolver
+    from graspopt.results.grasp import GraspResult
+
+    def failed(self, problem, warm_start=None):
+        return GraspResult(status="failed", message="no start converged", problem=problem, reason_code=reason)
+
+    monkeypatch.setattr(GraspSolver, "solve", failed)
+    out = tmp_path / "r.json"
+    assert main(["solve", str(EXAMPLES / "case2_weight_only.toml"), "--json", str(out), "-q"]) == code
+    assert json.loads(out.read_text())["reason_code"] == reason
+
+
+# -- speaking: -v phases with times, -q silent, a status line on a terminal only; the cache command --------------
+@pytest.fixture(scope="module")
+def cli_solver():
+    """One GraspSolver for the command-line runs below (its CasADi problems built once)."""
+    from graspopt.pipeline import GraspSolver
+
+    return GraspSolver()
+
+
+@pytest.fixture
+def shared_solver(cli_solver, monkeypatch):
+    monkeypatch.setattr("graspopt.pipeline.GraspSolver", lambda: cli_solver)
+    return cli_solver
+
+
+def _end(messages: list[str], what: str) -> tuple[int, float]:
+    """The index and time [s] of the line that ends the phase ``what``."""
+    for k, m in enumerate(messages):
+        hit = re.fullmatch(re.escape(what) + r".*: (?:[^:]*, )?(\d+\.\d\d) s", m)
+        if hit and m.startswith(what):
+            return k, float(hit.group(1))
+    raise AssertionError(f"no end line for {what!r} in {messages}")
+
+
+def test_verbose_logs_each_phase_in_order_with_its_time(tmp_path, caplog, shared_solver):
+    import logging
+
+    out = tmp_path / "r.json"
+    with caplog.at_level(logging.INFO, logger="graspopt"):
+        assert main(["solve", str(EXAMPLES / "case2_weight_only.toml"), "-v", "-q", "--json", str(out)]) == 0
+    msgs = [r.getMessage() for r in caplog.records if r.name.startswith("graspopt")]
+    phases = ("problem load", "solve (sphere)", "stage 1: 2 soft contacts", "stage 1 seeds", "stage 2: candidate 1")
+    starts = {what: msgs.index(next(m for m in msgs if m.startswith(what))) for what in phases}
+    assert list(starts.values()) == sorted(starts.values()), msgs  # begun in this order
+    ends = {what: _end(msgs, what) for what in starts}
+    for what, (k, took) in ends.items():
+        assert k > starts[what] and 0.0 <= took < 60.0, (what, msgs)
+    assert ends["stage 1 seeds"][0] < ends["stage 1: 2 soft contacts"][0] < starts["stage 2: candidate 1"]
+    assert ends["stage 2: candidate 1"][0] < ends["solve (sphere)"][0]  # nested: the solve ends last
+    assert ends["solve (sphere)"][1] >= ends["stage 2: candidate 1"][1]
+    assert re.fullmatch(r"solve \(sphere\): success, \d+\.\d\d s", msgs[ends["solve (sphere)"][0]])
+
+
+def test_quiet_prints_nothing_not_even_what_libraries_write(tmp_path, capfd, monkeypatch, shared_solver):
+    """-q: no table, no warning, and nothing C or C++ code writes straight to the file descriptors."""
+    import logging
+
+    from graspopt.pipeline import GraspSolver
+
+    root_level = logging.getLogger().level
+    real = GraspSolver.solve
+    seen = {}
+
+    def noisy(self, problem, warm_start=None):
+        os.write(1, b"This program contains Ipopt, a library for large-scale nonlinear optimization.\n")
+        os.write(2, b'CasADi - WARNING("...") [.../casadi/core/function.cpp]\n')
+        seen["trimesh warns"] = logging.getLogger("trimesh").isEnabledFor(logging.WARNING)
+        seen["graspopt warns"] = logging.getLogger("graspopt.pipeline").isEnabledFor(logging.WARNING)
+        return real(self, problem, warm_start)
+
+    monkeypatch.setattr(GraspSolver, "solve", noisy)
+    (tmp_path / "p.toml").write_text(CASE1 + "[solve]\nposture = false\n")
+    out = tmp_path / "r.json"
+    assert main(["solve", str(tmp_path / "p.toml"), "-q", "--json", str(out)]) == 0
+    cap = capfd.readouterr()
+    assert (cap.out, cap.err) == ("", "")
+    assert seen == {"trimesh warns": False, "graspopt warns": False}
+    assert json.loads(out.read_text())["status"] == "success"
+    assert logging.getLogger().level == root_level  # main() leaves the log as it found it
+    # without -q the same run shows the noise (the capture is what silences it), and the table
+    assert main(["solve", str(tmp_path / "p.toml"), "--json", str(out)]) == 0
+    cap = capfd.readouterr()
+    assert "Ipopt" in cap.out and "CasADi" in cap.err and "contact" in cap.out
+
+
+class _Terminal:
+    """A stderr that says it is a terminal and keeps what is written."""
+
+    def __init__(self, tty: bool) -> None:
+        self.tty, self.text = tty, []
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def write(self, s: str) -> int:
+        self.text.append(s)
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize(
+    "flags, tty, shown",
+    [([], True, True), (["-q"], True, False), (["-v"], True, False), ([], False, False)],
+    ids=["terminal", "terminal -q", "terminal -v", "not a terminal"],
+)
+def test_a_status_line_shows_only_on_a_terminal_at_the_default_verbosity(
+    tmp_path, monkeypatch, capsys, shared_solver, flags, tty, shown
+):
+    from graspopt import console
+
+    monkeypatch.setattr(console, "DELAY_S", 0.0)  # the solve is short: show the line at once
+    term = _Terminal(tty)
+    monkeypatch.setattr(sys, "stderr", term)
+    (tmp_path / "p.toml").write_text(CASE1 + "[solve]\nposture = false\n")
+    assert main(["solve", str(tmp_path / "p.toml"), "--json", str(tmp_path / "r.json"), *flags]) == 0
+    text = "".join(term.text)
+    assert ("graspopt: solve (sphere) > stage 1: 2 soft contacts" in text) == shown, text
+    if shown:
+        assert "IPOPT starts)" in text
+    assert not console.progress_on()
+
+
+def test_wants_progress_is_the_terminal_rule():
+    from graspopt.console import wants_progress
+
+    assert wants_progress(False, 0, _Terminal(True))
+    assert not wants_progress(True, 0, _Terminal(True))
+    assert not wants_progress(False, 1, _Terminal(True))
+    assert not wants_progress(False, 0, _Terminal(False))
+    assert not wants_progress(False, 0, object())  # no isatty at all
+
+
+def test_cache_info_and_clear(tmp_path, monkeypatch, capsys):
+    from graspopt import cache
+
+    monkeypatch.setenv(cache.ENV, str(tmp_path / "c"))
+    for kind, n in (("coacd", 2), ("union", 1)):
+        for i in range(n):
+            cache.load_or_build(kind, cache.content_key(kind, i), lambda: bytes(1000))
+    assert main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert str(tmp_path / "c") in out
+    assert re.search(r"coacd\s+2 entries", out) and re.search(r"union\s+1 entry", out) and "total" in out
+    assert main(["cache", "clear", "--kind", "coacd"]) == 0
+    assert "removed 2 cache entries of kind coacd" in capsys.readouterr().out
+    assert [u.kind for u in cache.usage()] == ["union"]
+    assert main(["cache", "clear"]) == 0
+    assert "removed 1 cache entry" in capsys.readouterr().out and cache.usage() == []
+
+
+def test_cache_command_bad_input_is_one_line(tmp_path, monkeypatch, capsys):
+    from graspopt import cache
+
+    monkeypatch.setenv(cache.ENV, str(tmp_path / "c"))
+    assert main(["cache", "clear", "--kind", "../up"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("graspopt: error: --kind: ") and len(err.splitlines()) == 1
+    assert main(["cache"]) == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1
+    monkeypatch.setenv(cache.ENV, "off")
+    assert main(["cache", "info"]) == 0
+    assert "cache off" in capsys.readouterr().out

@@ -8,7 +8,9 @@ import pytest
 
 from graspopt import Box, Cylinder, Ellipsoid, ProblemError, Sphere, Superquadric, make_shape
 from graspopt.objects import SmoothShape
+from graspopt.objects.placed import place
 from graspopt.objects.symbolic import symbolic
+from graspopt.rotations import rotation_rpy
 
 SHAPES = [
     Sphere(0.05, 0.5),
@@ -86,6 +88,32 @@ def test_characteristic_lengths_and_symmetry():
     assert Ellipsoid([0.02, 0.02, 0.05], 1).symmetry_axes()[0].tolist() == [0.0, 0.0, 1.0]
     assert Sphere(0.1, 1).symmetry_axes() is None
     assert Box([1, 1, 1], 1).symmetry_axes() == []
+
+
+def test_symmetry_axes_pass_through_the_com():
+    """A placed primitive's axes through its COM: its own at its centre, the one through an offset COM, or none."""
+    t, R = np.array([0.03, -0.02, 0.05]), rotation_rpy([0.3, 0.2, 0.1])
+    sphere = place(Sphere(0.04, 1), t, [0.3, 0.2, 0.1])
+    np.testing.assert_allclose(sphere.com_m, t)  # the centre, not the frame's origin
+    assert sphere.symmetry_axes() is None
+    sphere.com_m = t + np.array([0.0, 0.0, 0.01])
+    np.testing.assert_allclose(np.abs(np.ravel(sphere.symmetry_axes())), [0.0, 0.0, 1.0], atol=1e-15)
+    cylinder = place(Cylinder(0.03, 0.1, 1), t, [0.3, 0.2, 0.1])
+    axis = R @ np.array([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(np.ravel(cylinder.symmetry_axes()), axis, atol=1e-15)
+    cylinder.com_m = t + 0.02 * axis  # on the axis: kept
+    np.testing.assert_allclose(np.ravel(cylinder.symmetry_axes()), axis, atol=1e-15)
+    cylinder.com_m = t + np.array([0.01, 0.0, 0.0])  # off it: no symmetry
+    assert cylinder.symmetry_axes() == []
+    centred = Sphere(0.04, 1)
+    centred.com_m = np.array([0.0, 0.01, 0.0])
+    np.testing.assert_allclose(np.ravel(centred.symmetry_axes()), [0.0, 1.0, 0.0])
+
+
+def test_to_dict_always_writes_the_com():
+    assert Sphere(0.05, 1).to_dict()["com"] == [0.0, 0.0, 0.0]
+    box = place(Box([0.08, 0.05, 0.04], 1), [0.01, 0.02, 0.03], [0.0, 0.0, 0.5])
+    assert box.to_dict()["com"] == [0.01, 0.02, 0.03]
 
 
 @pytest.mark.parametrize(

@@ -39,6 +39,14 @@ def test_the_table_round_trips():
         (lambda: Stage1Options(chart="polar"), "solve.coordinates"),
         (lambda: Stage1Options(seed=-1), "solve.seed"),
         (lambda: SolveOptions(posture=1), "solve.posture"),
+        # issue 19: the accepted ranges hold for options built in code too (a seed of 2**32 exited 1 in scipy)
+        (lambda: Stage1Options(seed=2**32), "solve.seed"),
+        (lambda: Stage1Options(starts=1001), "solve.starts"),
+        (lambda: Stage1Options(n_contacts=17), "solve.contacts"),
+        (lambda: Stage1Options(min_normal_force=1e8), "solve.min_normal_force"),
+        (lambda: Stage1Options(min_contact_distance_m=11.0), "solve.min_contact_distance"),
+        (lambda: PostureOptions(clearance_m=1e300), "solve.clearance"),
+        (lambda: PostureOptions(manipulability_floor=2.0), "solve.manipulability_floor"),
     ],
 )
 def test_bad_options_name_their_problem_file_key(make, field):

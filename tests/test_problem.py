@@ -72,6 +72,20 @@ EXPECTED_FIELD = {
     "zero_stiffness.toml": "gripper.stiffness.finger_1_joint_2",
     "bad_assignment.toml": "gripper.assignment",
     "missing_package_dir.toml": "gripper.package_dirs[0]",
+    # issue 19: numbers outside their accepted range, wrong keys told the right one
+    "force_1e300.toml": "task.force",
+    "weight_1e-300.toml": "object.weight",
+    "radius_1e6.toml": "object.radius",
+    "torsion_1e300.toml": "contact.torsion",
+    "preset_as_urdf.toml": "gripper.urdf",
+    "folder_as_urdf.toml": "gripper.urdf",
+    "folder_as_mesh.toml": "object.file",
+    "rpy_in_degrees.toml": "object.rpy[0]",
+    "solve_key_in_task.toml": "task.starts",
+    "moment_too_large.toml": "task.moment",
+    "seed_too_large.toml": "solve.seed",
+    "far_placement.toml": "object.position",
+    "far_com.toml": "object.com",
 }
 
 
@@ -211,3 +225,207 @@ def test_presets_fill_the_table_and_fingers_pick_a_subset():
     dex = _gripper({"preset": "dex3_left"}).gripper
     assert dex.root_link == "left_hand_palm_link" and dex.fingertip_names == ("thumb", "index", "middle")
     assert _gripper({"preset": "two_finger"}).gripper.fingertips == _gripper({}).gripper.fingertips
+
+
+# -- accepted ranges (issue 19): one table, the docs list it, every checker enforces it -------------------------
+
+INTERFACE_MD = Path(__file__).resolve().parents[1] / "docs" / "INTERFACE.md"
+
+
+def test_the_docs_list_every_accepted_range_as_the_code_states_it():
+    """docs/INTERFACE.md's table of accepted ranges is RANGES, row for row: the two cannot disagree."""
+    from graspopt.model.ranges import RANGES
+
+    text = INTERFACE_MD.read_text(encoding="utf-8")
+    section = text[text.index("### Accepted ranges") :]
+    section = section[: section.index("\n## ")]
+    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    assert rows == [r.row(key) for key, r in RANGES.items()]
+    assert all(r.low <= r.high and r.per in ("value", "component", "magnitude") for r in RANGES.values())
+
+
+_CUBE_V = [[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+_CUBE_F = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
+_CUBE_F += [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+
+
+def _cube(side: float, **keys) -> dict:
+    """An inline mesh cube of edge ``side`` (file units), centred on the origin."""
+    return {"shape": "mesh", "vertices": [[side * c for c in v] for v in _CUBE_V], "faces": _CUBE_F, **keys}
+
+
+def _with(key: str, v: float) -> tuple[dict, str]:
+    """A valid problem whose ``key`` is ``v`` (the rest well inside its ranges), and the field an error names."""
+    d: dict = {"object": {"shape": "sphere", "radius": 0.05, "mass": 1.0}, "solve": {"posture": False}}
+    d["solve"]["min_contact_distance"] = 0.0
+    o, section, name = d["object"], *key.split(".", 1)
+    field = key
+    if key in ("object.radius", "object.mass", "object.position", "object.rpy", "object.com"):
+        o[name] = [v, 0.0, 0.0] if name in ("position", "rpy", "com") else v
+    elif key == "object.height":
+        o.update(shape="cylinder", height=v)
+    elif key in ("object.radii", "object.size"):
+        o.update({"shape": "ellipsoid" if name == "radii" else "box", name: [v, v, v]})
+        del o["radius"]
+    elif key == "object.exponents":
+        o.update(shape="superquadric", radii=[0.05] * 3, exponents=[v, v])
+        del o["radius"]
+    elif key == "object.weight":  # the mass it gives is in range too: the heaviest under the strongest gravity
+        del o["mass"]
+        o["weight"] = v
+        d["task"] = {"gravity": [0.0, 0.0, -100.0 if v > 1.0 else -9.81]}
+    elif key == "object.density":
+        d["object"] = _cube(0.1, density=v)
+    elif key == "object.scale":
+        d["object"] = _cube(0.01 / v, mass=1.0, scale=v)
+    elif key == "object.file":
+        d["object"], field = _cube(v, mass=1e-3), "object.file"
+    elif section == "task":
+        d["task"] = {name: [v, 0.0, 0.0], "gravity": [0.0, 0.0, 0.0]}
+        if name == "gravity":
+            d["task"] = {"gravity": [0.0, 0.0, -v]}
+        if name == "moment":
+            o["radius"] = 10.0  # 1e8 N m over 10 m: 1e7 N of contact force
+    elif section == "contact":
+        d["contact"] = {name: v}
+    elif key.startswith("gripper.fingertips"):
+        what = name.split(".")[-1]
+        tip = {"frame": "finger_1_tip", "point": [v, 0.0, 0.0]} if what == "point" else {"frame": "finger_1_tip"}
+        if what == "radius":
+            tip["radius"] = v
+        if what == "size":
+            tip.update(normal=[0.0, 1.0, 0.0], size=[v, v])
+        d["gripper"], field = {"fingertips": [tip, "finger_2_tip"]}, f"gripper.fingertips[0].{what}"
+    elif section == "gripper":
+        d["gripper"], field = {name: {"finger_1_joint_1": v}}, f"{key}.finger_1_joint_1"
+    elif section == "solve":
+        d["solve"][name] = int(v) if isinstance(v, int) else v
+        if name == "min_contact_distance":
+            o["radius"] = 10.0
+    elif key == "environment.approach.max_angle_deg":
+        d["environment"] = {"approach": {"axis": [0.0, 0.0, -1.0], "max_angle_deg": v}}
+    else:  # environment positions and angles
+        part, what = name.split(".")
+        d["environment"] = {part: {what: [v, 0.0, 0.0]}}
+        if part == "table":
+            d["environment"][part]["normal"] = [0.0, 0.0, 1.0]
+    return d, field
+
+
+def _bounds_cases() -> list[tuple[str, float, bool]]:
+    """``(key, value, accepted)``: each range's bounds (and 0 where it is also accepted), and just outside them."""
+    from graspopt.model.ranges import RANGES
+
+    cases = []
+    for key, r in RANGES.items():
+        if r.integer:
+            low, high = int(r.low), int(r.high)
+            cases += [(key, low, True), (key, high, True), (key, low - 1, False), (key, high + 1, False)]
+            continue
+        cases += [(key, r.low, True), (key, r.high, True), (key, r.high * (1 + 1e-6), False)]
+        if r.per != "magnitude" or r.low > 0:
+            cases.append((key, r.low - 1e-6 * max(abs(r.low), 1e-6), False))
+        if r.zero:
+            cases += [(key, 0.0, True), (key, r.low / 2, False)]
+    return cases
+
+
+@pytest.mark.parametrize(("key", "value", "accepted"), _bounds_cases(), ids=str)
+def test_every_accepted_range_is_enforced_at_its_bounds(key, value, accepted):
+    """Each row of RANGES holds where the problem file is read: its bounds pass, just beyond them is refused
+    naming the field and the range (issue 19: a radius of 1e6 m, a force of 1e300 N exited 1)."""
+    from graspopt.model.ranges import RANGES
+
+    data, field = _with(key, value)
+    if accepted:
+        Problem.from_dict(data)
+        return
+    with pytest.raises(ProblemError) as exc:
+        Problem.from_dict(data)
+    r = RANGES[key]
+    assert exc.value.field == (f"{field}[0]" if r.per == "component" else field)
+    assert r.text in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("data", "field", "says"),
+    [
+        ({"task": {"seed": 3}}, "task.seed", "seed belongs in [solve]"),
+        ({"solve": {"force": [0, 1, 0]}}, "solve.force", "force belongs in [task]"),
+        ({"contact": {"torsoin": 0.003}}, "contact.torsoin", "did you mean 'torsion'?"),
+        ({"tasks": {}}, "tasks", "did you mean 'task'?"),
+        ({"contact": {"model": "soft_finger"}}, "contact.model", "did you mean 'soft'?"),
+        ({"object": {"shape": "Sphere", "radius": 0.05, "mass": 1.0}}, "object.shape", "did you mean 'sphere'?"),
+        ({"object": {"shape": "box", "radius": 0.05, "mass": 1.0}}, "object.radius", "a box takes size"),
+        ({"gripper": {"preset": "alegro_right"}}, "gripper.preset", "did you mean 'allegro_right'?"),
+        ({"gripper": {"preset": "hands/my.urdf"}}, "gripper.preset", 'urdf = "hands/my.urdf"'),
+        ({"gripper": {"urdf": "allegro_right"}}, "gripper.urdf", 'not a URDF file: use preset = "allegro_right"'),
+        ({"gripper": {"urdf": "alegro_right"}}, "gripper.urdf", 'preset = "allegro_right"'),
+        ({"gripper": {"urdf": ".", "fingertips": ["a", "b"]}}, "gripper.urdf", "is a folder, not a URDF file"),
+        ({"object": {"shape": "mesh", "file": ".", "mass": 1.0}}, "object.file", "is a folder, not a mesh file"),
+    ],
+    ids=lambda v: v if isinstance(v, str) else None,
+)
+def test_wrong_keys_are_told_the_right_one(data, field, says, tmp_path):
+    """A key in another table, a misspelling, a preset's name as urdf, a folder as a file: told what to write."""
+    data = {"object": {"shape": "sphere", "radius": 0.05, "mass": 1.0}, **data}
+    with pytest.raises(ProblemError) as exc:
+        Problem.from_dict(data, base_dir=tmp_path)
+    assert exc.value.field == field
+    assert says in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_a_folder_given_as_urdf_in_code_is_named_when_the_gripper_loads(tmp_path):
+    from graspopt import GripperError, GripperSpec
+    from graspopt.hands.gripper import Gripper
+
+    with pytest.raises(GripperError, match="is a folder, not a URDF file"):
+        Gripper.from_spec(GripperSpec(str(tmp_path), ("a", "b")))
+
+
+#: corners of the accepted ranges, each an answer through ``graspopt solve`` (stage 1): several exited 1
+#: before issue 19 (a load of 1e-306 N and a squeeze of 1e7 N: ``failed``; a seed of 2**31 - 1 is in range)
+CORNERS = {
+    "load_1e-306_N": {"object": {"radius": 0.05, "mass": 1e-6}, "task": {"gravity": [0.0, 0.0, -1e-300]}},
+    "squeeze_1e7_N": {"object": {"radius": 0.05, "mass": 1.0}, "solve": {"min_normal_force": 1e7}},
+    "force_1e7_N_on_0.1_mm": {"object": {"radius": 1e-4, "mass": 1e-6}, "task": {"force": [0.0, 1e7, 0.0]}},
+    "torsion_10_m_on_0.1_mm": {"object": {"radius": 1e-4, "mass": 1e-6}, "contact": {"torsion": 10.0}},
+    "100_t_under_100_m/s^2_mu_0.01": {
+        "object": {"radius": 10.0, "mass": 1e5},
+        "task": {"gravity": [0.0, 0.0, -100.0]},
+        "contact": {"mu": 0.01},
+    },
+    "moment_1e8_N_m": {"object": {"radius": 10.0, "mass": 1.0}, "task": {"moment": [1e8, 0.0, 0.0]}},
+    "com_900_sizes_off": {"object": {"radius": 1e-3, "mass": 1.0, "com": [0.9, 0.0, 0.0]}},
+    "seed_2**31-1": {"object": {"radius": 0.05, "weight": 1e-5}, "solve": {"seed": 2**31 - 1}},
+    "force_1e7_N_turned_into_the_object_frame": {  # the turned force's round-off is not out of range
+        "object": {"radius": 0.05, "mass": 1.0},
+        "task": {"force": [1e7, 0.0, 0.0], "gravity": [0.0, 0.0, 0.0]},
+        "environment": {"world_T_object": {"rpy": [0.3, 0.7, 1.1]}},
+    },
+}
+
+
+@pytest.mark.parametrize("name", list(CORNERS))
+def test_corners_of_the_ranges_are_answers_never_internal_errors(name, tmp_path):
+    from graspopt.cli import main
+
+    d = CORNERS[name]
+    obj = {"shape": "sphere", **d["object"]}
+    tables = {**d, "object": obj, "solve": {"posture": False, "min_contact_distance": 0.0, **d.get("solve", {})}}
+    path, out = tmp_path / "p.json", tmp_path / "r.json"
+    path.write_text(json.dumps(tables))
+    assert main(["solve", str(path), "--json", str(out), "-q"]) == 0
+    result = json.loads(out.read_text())
+    assert result["status"] == "success", result["message"]
+    assert result["stage1"]["equilibrium_residual"] < 1e-8
+
+
+def test_a_mesh_at_the_smallest_accepted_size_keeps_its_closed_surface():
+    """The mug scaled to 0.11 mm (in range) was "not a closed surface": trimesh merged its vertices 1e-8 m apart."""
+    mug = Path(__file__).resolve().parents[1] / "examples" / "meshes" / "mug.stl"
+    obj = {"shape": "mesh", "file": str(mug), "scale": 1e-6, "mass": 1e-6}  # no com: the solid's, by trimesh
+    p = Problem.from_dict({"object": obj, "solve": {"posture": False, "min_contact_distance": 0.0}})
+    lo, hi = p.object.bounds_m()
+    assert 1e-4 <= float((hi - lo).max()) <= 2e-4
+    assert np.all(p.object.com_m >= lo) and np.all(p.object.com_m <= hi)

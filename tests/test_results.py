@@ -100,6 +100,62 @@ def test_round_trip_is_exact(variants, name, tmp_path):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_every_kind_of_result_verifies_when_read_back(variants, name):
+    """Each claim holds; only a negative answer's status (not re-derived: a solve) is unverified."""
+    res = variants[name]
+    v = GraspResult.from_json(res.to_dict()).verification
+    assert v is not None and v.ok, [c.line() for c in v.failed]
+    assert [c.name for c in v.unverified] == ([] if res.status == "success" else ["status"])
+    if res.postures:
+        assert "postures[0].clearance" in {c.name for c in v.claims}
+
+
+def test_a_synthesised_grasp_holds_the_task_plus_alpha_along_its_direction(variants):
+    """maximize_force: the contacts hold w0 + alpha d; an alpha or a w0 changed in the file is refused."""
+    d = variants["maximize_force"].to_dict()
+    cap = d["capability"]
+    own = np.array(d["external_wrench"]) + cap["alpha"] * np.concatenate([cap["direction"], np.zeros(3)])
+    np.testing.assert_allclose(d["stage1"]["held_wrench"], own, rtol=1e-12, atol=1e-12)
+    more = copy.deepcopy(d)
+    more["capability"]["alpha"] *= 1.1
+    with pytest.raises(ResultError, match=r"stage1\.held_wrench"):
+        GraspResult.from_json(more)
+    other = copy.deepcopy(d)
+    other["capability"]["w0"][1] += 1.0
+    with pytest.raises(ResultError, match=r"capability\.w0"):
+        GraspResult.from_json(other)
+
+
+def test_figures_do_not_depend_on_the_arrays_memory_layout(variants):
+    """A contact set made of strided views (as a solver leaves them) computes what its file read back does."""
+    c = variants["maximize_force"].contacts
+    strided = {
+        name: np.hstack([getattr(c, name).reshape(len(c.points_m), -1), np.ones((len(c.points_m), 1))])[:, :-1]
+        for name in ("points_m", "forces_N")
+    }
+    views = replace(c, normals=np.asfortranarray(c.normals), **strided)
+    copies = replace(c, **{name: np.array(getattr(c, name).tolist()) for name in ("points_m", "normals", "forces_N")})
+    for name in ("points_m", "normals", "forces_N"):  # its own C-ordered arrays, whatever it was given
+        assert getattr(views, name).flags.c_contiguous and getattr(views, name).flags.owndata
+    assert views.least_normal_force_N == copies.least_normal_force_N
+    assert views.objective == copies.objective
+    assert views.friction_margin.tolist() == copies.friction_margin.tolist()
+
+
+def test_a_capability_with_a_tiny_moment_part_round_trips_exactly():
+    """The direction is written whole unless its moment part is exactly zero: the held wrench is its w0 + alpha d."""
+    from graspopt.results import Capability
+
+    cap = Capability(
+        direction=np.array([0.0, 1.0, 0.0, 1e-12, 0.0, 0.0]), w0_wrench=np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0]),
+        alpha=40.0, active=["joint j"], forces_N=np.zeros((2, 3)), torsions_Nm=np.zeros(2), joint_names=("j",),
+        tau_Nm=np.zeros(1),
+    )  # fmt: skip
+    d = cap.to_dict()
+    assert len(d["direction"]) == 6 and Capability.from_dict(d).to_dict() == d
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_the_file_says_its_format_version_and_reason(variants, name):
     d = variants[name].to_dict()
     assert d["format"] == FORMAT
@@ -166,11 +222,16 @@ def test_read_back_figures_match_numpy_on_the_files_numbers(variants, name):
 
 
 def test_read_back_results_compute_their_figures_from_the_numbers(case_results):
-    """A force changed in the file changes the recomputed residual: nothing is copied from the file."""
+    """A force changed in the file changes the recomputed residual: nothing is copied from the file.
+
+    Read with ``verify=False``: verified, such a file is refused (tests/test_verify.py).
+    """
     _, _, data = case_results["case2_weight_only"]
     d = copy.deepcopy(data)
     d["contacts"][0]["force"][0] += 1.0
-    res = GraspResult.from_json(d)
+    with pytest.raises(ResultError, match=r"stage1\.equilibrium"):
+        GraspResult.from_json(d)
+    res = GraspResult.from_json(d, verify=False)
     assert _residual(d) > 1.0
     assert res.contacts.equilibrium_residual == pytest.approx(_residual(d), rel=1e-12)
     assert res.to_dict()["stage1"]["equilibrium_residual"] == pytest.approx(_residual(d), rel=1e-12)

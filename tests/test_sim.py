@@ -160,3 +160,73 @@ def test_the_motion_is_drawn_as_a_page_and_a_plot(case_results, tmp_path):
     assert len(page) > len(scene_html(res, gripper)) + 2_000  # the still scene and the animation's 31 frames
     png = plot_displacement(report, tmp_path / "d.png")
     assert png.stat().st_size > 10_000
+
+
+# -- a mesh: CoACD's pieces decomposed once (kept in the cache folder), CoACD's output never shown ---------------
+@pytest.fixture(scope="module")
+def l_block_result(tmp_path_factory):
+    """A solved grasp of an L-shaped block (not convex: the scene needs CoACD's pieces), as a result file."""
+    import trimesh
+
+    folder = tmp_path_factory.mktemp("l_block")
+    bar = trimesh.creation.box([0.08, 0.04, 0.04])
+    post = trimesh.creation.box([0.04, 0.04, 0.05])
+    post.apply_translation([-0.02, 0.0, 0.045])
+    block = trimesh.boolean.union([bar, post], engine="manifold")
+    assert not block.is_convex and block.is_watertight
+    block.export(folder / "l_block.obj")
+    problem = Problem.from_dict(
+        {
+            "object": {"shape": "mesh", "file": "l_block.obj", "mass": 0.2},
+            "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
+            "gripper": {"urdf": "two_finger"},
+            "solve": {"contacts": 2},
+        },
+        base_dir=folder,
+    )
+    res = GraspSolver().solve(problem)
+    assert res.status == "success" and res.postures, res.message
+    res.write_json(folder / "result.json")
+    return folder / "result.json"
+
+
+def _count_coacd(monkeypatch) -> list[int]:
+    """Calls of coacd.run_coacd from now on; the in-memory pieces forgotten (as in a new process)."""
+    import coacd
+
+    from graspopt.sim import scene
+
+    calls: list[int] = []
+    real = coacd.run_coacd
+    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(scene, "_PIECES", {})
+    return calls
+
+
+def test_a_mesh_is_decomposed_once_and_coacd_prints_nothing(l_block_result, monkeypatch, capfd):
+    from graspopt import cache
+    from graspopt.sim import scene
+
+    res = GraspResult.from_json(l_block_result)
+    cache.clear("coacd")
+    calls = _count_coacd(monkeypatch)
+    first = simulate(res)
+    assert calls == [1]
+    assert capfd.readouterr() == ("", "")  # CoACD's dozens of lines were captured
+    assert [(u.kind, u.entries) for u in cache.usage() if u.kind == "coacd"] == [("coacd", 1)]
+    monkeypatch.setattr(scene, "_PIECES", {})  # another process: only the cache folder remembers
+    second = simulate(res)
+    assert calls == [1]  # not decomposed again
+    assert second.held == first.held and not any("hull" in n for n in second.notes)
+    assert second.trials[0].max_displacement_m == pytest.approx(first.trials[0].max_displacement_m, abs=1e-9)
+
+
+def test_simulate_quiet_on_a_mesh_prints_nothing(l_block_result, monkeypatch, capfd):
+    from graspopt import cache
+    from graspopt.cli import main
+
+    cache.clear("coacd")
+    calls = _count_coacd(monkeypatch)
+    assert main(["simulate", str(l_block_result), "-q"]) == 0
+    assert calls == [1]  # it did decompose, and said nothing
+    assert capfd.readouterr() == ("", "")

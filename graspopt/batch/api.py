@@ -5,12 +5,14 @@ from __future__ import annotations
 import logging
 import sys
 import time
+import weakref
 from collections.abc import Generator, Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol
 
 from ..errors import ProblemError
+from .outputs import OutputLock, check_output
 from .records import Record, RecordsFile
 from .spec import BatchItem, BatchSpec, derive_seed, items_from
 from .summary import BatchSummary
@@ -85,7 +87,9 @@ def solve_many(
         seed: the batch seed: every problem is solved with ``derive_seed(seed, id)``
             (None: with its own seed).
         out: a records file (JSON Lines): finished ids in it are skipped, new
-            records are appended as they finish.
+            records are appended as they finish. It is checked writable and
+            locked (:class:`~graspopt.batch.outputs.OutputLock`) here, before
+            any worker starts; the lock is held until the run ends or is closed.
         retry_failed: solve the ``failed`` records of ``out`` again.
         quiet: no progress bar (the bar needs tqdm).
 
@@ -95,16 +99,27 @@ def solve_many(
 
     Raises:
         ProblemError: bad arguments, duplicate ids, or ``out`` written with another batch seed.
+        OutputError: ``out`` cannot be written (:class:`~graspopt.batch.outputs.OutputError`,
+            field ``out``, with the ``path``).
+        OutputLocked: another live process is writing ``out`` (its ``pid`` and ``host``).
     """
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise ProblemError("seed", f"expected an integer >= 0 or None, got {seed!r}", value=seed)
     items = items_from(problems)
     runner = make_engine(engine, workers, timeout_s, address)
-    records = RecordsFile(out) if out is not None else None
-    done = records.load(retry_failed) if records is not None else {}
-    if seed is not None:
-        _check_seeds(done, {i.id for i in items}, seed, out)
-    return BatchRun([i.seeded(seed) for i in items if i.id not in done], runner, records, len(items), quiet)
+    if out is None:
+        return BatchRun([i.seeded(seed) for i in items], runner, None, len(items), quiet)
+    lock = OutputLock(check_output(out, "out"), "out").acquire()
+    try:
+        records = RecordsFile(out)
+        done = records.load(retry_failed)
+        if seed is not None:
+            _check_seeds(done, {i.id for i in items}, seed, out)
+    except BaseException:
+        lock.release()
+        raise
+    todo = [i.seeded(seed) for i in items if i.id not in done]
+    return BatchRun(todo, runner, records, len(items), quiet, lock)
 
 
 def _check_seeds(done: dict[str, Record], ids: set[str], seed: int, out: Any) -> None:
@@ -126,18 +141,28 @@ class BatchRun:
 
     The engine starts on the first ``next``; closing the iterator (``close``, a
     ``break`` in a ``with`` block, Ctrl-C) stops the workers and keeps every
-    record written so far.
+    record written so far. The records file's lock is released when the run
+    ends, fails or is closed (or the run is garbage collected unstarted).
     """
 
     def __init__(
-        self, todo: list[BatchItem], engine: Engine, records: RecordsFile | None, problems: int, quiet: bool
+        self,
+        todo: list[BatchItem],
+        engine: Engine,
+        records: RecordsFile | None,
+        problems: int,
+        quiet: bool,
+        lock: OutputLock | None = None,
     ) -> None:
         self.todo = todo
         self.engine = engine
         self.records = records
         self.quiet = quiet
+        self.lock = lock
         self.summary = BatchSummary(engine=engine.describe(), problems=problems, resumed=problems - len(todo))
         self._gen = self._run()
+        if lock is not None:
+            weakref.finalize(self, lock.release)
 
     def __iter__(self) -> BatchRun:
         return self
@@ -152,8 +177,12 @@ class BatchRun:
         self.close()
 
     def close(self) -> None:
-        """Stop the workers; what finished is kept."""
-        self._gen.close()
+        """Stop the workers and release the records file; what finished is kept."""
+        try:
+            self._gen.close()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
 
     def run(self) -> BatchSummary:
         """Solve the whole batch (records go to the records file, if any); the summary."""
@@ -168,27 +197,35 @@ class BatchRun:
         good = [i for i in self.todo if i.problem is not None]
         try:
             for item in bad:
-                yield self._emit(Record.failed(item.id, "bad_problem", item.error), bar)
+                rec = Record.failed(item.id, "bad_problem", item.error)
+                if self._emit(rec, bar):
+                    yield rec
             if good:
                 for rec in self.engine.run(good):
-                    yield self._emit(rec, bar)
+                    if self._emit(rec, bar):
+                        yield rec
         finally:
             self.summary.wall_s = time.perf_counter() - t0
             self.summary.interrupted = self.summary.solved < len(self.todo)
             if bar is not None:
                 bar.close()
-            if self.records is not None:
-                self.records.close()
+            try:
+                if self.records is not None:
+                    self.records.close()
+            finally:
+                if self.lock is not None:
+                    self.lock.release()
 
-    def _emit(self, rec: Record, bar: Any) -> Record:
-        if self.records is not None:
-            self.records.append(rec)
+    def _emit(self, rec: Record, bar: Any) -> bool:
+        """Write and count a record; False for a second record of an id (dropped: no id is written twice)."""
+        if self.records is not None and not self.records.append(rec):
+            return False
         self.summary.add(rec)
         if bar is not None:
             s = self.summary.statuses
             bar.set_postfix(ok=s["success"], failed=s["failed"], refresh=False)
             bar.update(1)
-        return rec
+        return True
 
 
 def _progress(total: int, quiet: bool) -> Any:

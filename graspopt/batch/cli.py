@@ -11,12 +11,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import ProblemError
-from .api import ENGINES, solve_many
+from .api import ENGINES, BatchRun, solve_many
+from .outputs import OutputError, check_output
 from .records import read_records, write_parquet
 from .spec import BatchItem, BatchSpec, load_spec
 
@@ -53,40 +55,41 @@ def _note(text: str) -> None:
 def batch_main(args: argparse.Namespace) -> int:
     """Run ``graspopt batch``; the exit status.
 
+    The outputs are checked writable and ``--out`` is locked before the first
+    solve; the lock is released on every way out (the end, an error, Ctrl-C).
+
     Raises:
-        ProblemError: a spec or option that cannot be used (the command line exits 2).
+        ProblemError: a spec or option that cannot be used (the command line exits 2),
+            :class:`~graspopt.batch.outputs.OutputError` for an output (``--out`` locked by
+            another batch: :class:`~graspopt.batch.outputs.OutputLocked`).
     """
+    out, parquet = _check_outputs(args)
     spec = load_spec(args.spec)
     if args.simulate:
         spec = with_simulation(spec)
     seed = spec.seed if args.seed is None else args.seed
     if seed < 0:
         raise ProblemError("--seed", f"expected an integer >= 0, got {seed}", value=seed)
-    out = Path(args.out)
-    if not out.resolve().parent.is_dir():
-        raise ProblemError("--out", f"folder {str(out.resolve().parent)!r} does not exist", value=args.out)
-    parquet = args.parquet
     if parquet is not None and importlib.util.find_spec("pyarrow") is None:
         _note("--parquet skipped: it needs pyarrow (pip install pyarrow); the JSON Lines records are written")
         parquet = None
-    run = solve_many(
-        spec,
-        workers=args.workers,
-        engine=args.engine,
-        address=args.address,
-        timeout_s=args.timeout,
-        seed=seed,
-        out=out,
-        retry_failed=args.retry_failed,
-        quiet=args.quiet,
-    )
-    if run.records is not None and run.records.repair_note:
-        _note(f"resuming: {run.records.repair_note}")
-    interrupted = False
     try:
-        run.run()
-    except KeyboardInterrupt:
-        interrupted = True
+        run = solve_many(
+            spec,
+            workers=args.workers,
+            engine=args.engine,
+            address=args.address,
+            timeout_s=args.timeout,
+            seed=seed,
+            out=out,
+            retry_failed=args.retry_failed,
+            quiet=args.quiet,
+        )
+        if run.records is not None and run.records.repair_note:
+            _note(f"resuming: {run.records.repair_note}")
+        interrupted = _run_to_end(run)
+    except OutputError as exc:  # the API's ``out`` is this command's --out
+        raise exc.for_field("--out") from None
     if not args.quiet:
         sys.stdout.write(run.summary.table() + "\n")
     if parquet is not None:
@@ -94,6 +97,33 @@ def batch_main(args: argparse.Namespace) -> int:
         if not args.quiet:
             sys.stdout.write(f"parquet: {n} row(s) in {parquet}\n")
     return 130 if interrupted else 0
+
+
+def _run_to_end(run: BatchRun) -> bool:
+    """Run the batch, its lock released on every way out; True when interrupted (Ctrl-C)."""
+    try:
+        with run:
+            run.run()
+    except KeyboardInterrupt:
+        return True
+    return False
+
+
+def _check_outputs(args: argparse.Namespace) -> tuple[Path, str | None]:
+    """``--out`` and ``--parquet`` checked writable, and neither the other nor the spec file.
+
+    Raises:
+        OutputError: an output that cannot be written or would overwrite an input.
+    """
+    out = check_output(args.out, "--out")
+    real = os.path.realpath(out)
+    if os.path.isfile(args.spec) and os.path.realpath(args.spec) == real:
+        raise OutputError("--out", args.out, f"{args.out!r} is the spec: the records would be appended to it")
+    if args.parquet is not None:
+        check_output(args.parquet, "--parquet")
+        if os.path.realpath(args.parquet) == real:
+            raise OutputError("--parquet", args.parquet, f"{args.parquet!r} is the --out file: it would overwrite it")
+    return out, args.parquet
 
 
 def with_simulation(spec: BatchSpec) -> BatchSpec:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
+import pickle
 import signal
 import time
 from collections import Counter, deque
@@ -146,7 +147,7 @@ class _Supervisor:
     def loop(self) -> Iterator[Record]:
         while self.queue or any(s.item is not None for s in self.slots.values()):
             self._top_up()
-            self._assign()
+            yield from self._assign()
             handles: list[Any] = [s.conn for s in self.slots.values()]
             handles += [s.process.sentinel for s in self.slots.values()]
             ready = set(wait(handles, timeout=self._wait_s()))
@@ -166,9 +167,11 @@ class _Supervisor:
             self.slots[self.spawned] = _Slot(process, parent)
             self.spawned += 1
 
-    def _assign(self) -> None:
+    def _assign(self) -> list[Record]:
+        """Send queued problems to idle workers; the records of problems that cannot be sent."""
+        out = []
         for slot in self.slots.values():
-            if slot.ready and slot.item is None and not slot.broken and self.queue:
+            while slot.ready and slot.item is None and not slot.broken and self.queue:
                 item, attempt = self.queue.popleft()
                 try:
                     slot.conn.send((item, attempt))
@@ -176,7 +179,13 @@ class _Supervisor:
                     self.queue.appendleft((item, attempt))
                     slot.broken = True
                     continue
+                except (pickle.PicklingError, TypeError, AttributeError) as exc:  # pickled before a byte is sent
+                    log.debug("problem %s cannot be sent to a worker", item.id, exc_info=True)
+                    why = f"the problem cannot be sent to a worker: {type(exc).__name__}: {exc}"
+                    out.append(Record.failed(item.id, "error", why))
+                    continue
                 slot.item, slot.attempt, slot.started = item, attempt, time.monotonic()
+        return out
 
     def _wait_s(self) -> float:
         """Until the next deadline (at most 1 s)."""

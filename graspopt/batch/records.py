@@ -21,6 +21,7 @@ from typing import Any
 
 from ..errors import ProblemError, ResultError
 from ..results.grasp import STATUSES, GraspResult
+from .outputs import OutputError, check_output
 
 __all__ = ["BATCH_REASON_CODES", "FLAT_FIELDS", "Record", "RecordsFile", "flat_fields", "read_records", "write_parquet"]
 
@@ -139,16 +140,24 @@ def _scan(raw: bytes) -> tuple[list[tuple[Record, bytes]], int, bool]:
 class RecordsFile:
     """A records file opened to resume and append.
 
+    Its one writer is the batch that holds its lock
+    (:class:`~graspopt.batch.outputs.OutputLock`, taken by
+    :func:`~graspopt.batch.solve_many`); it appends no second record of an id.
+
     Args:
         path: the JSON Lines file (created if missing).
         fsync_every_s: how often appended lines are forced to disk (they are
             flushed to the OS after every line).
+        field: the option named in errors (``"out"``, ``"--out"``).
     """
 
-    def __init__(self, path: str | Path, fsync_every_s: float = 2.0) -> None:
+    def __init__(self, path: str | Path, fsync_every_s: float = 2.0, field: str = "out") -> None:
         self.path = Path(path)
         self.fsync_every_s = fsync_every_s
+        self.field = field
         self.repair_note = ""
+        #: the ids with a record in the file (after :meth:`load`, and of every append)
+        self.ids: set[str] = set()
         self._fh: Any = None
         self._last_sync = 0.0
 
@@ -160,14 +169,14 @@ class RecordsFile:
         removed; their problems are solved again. ``repair_note`` says what was done.
 
         Raises:
-            ProblemError: the file exists but cannot be read or repaired.
+            OutputError: the file exists but cannot be read or repaired.
         """
         if not self.path.exists():
             return {}
         try:
             raw = self.path.read_bytes()
         except OSError as exc:
-            raise ProblemError("--out", f"cannot read records file {str(self.path)!r}: {exc}") from None
+            raise OutputError(self.field, self.path, f"cannot read records file {str(self.path)!r}: {exc}") from None
         parsed, bad, torn = _scan(raw)
         keep: dict[str, Record] = {}
         lines: list[bytes] = []
@@ -186,6 +195,7 @@ class RecordsFile:
             self._rewrite(lines, raw, only_torn=not (bad or any(dropped.values())))
             self.repair_note = f"{self.path}: " + ", ".join(notes)
             log.warning("%s", self.repair_note)
+        self.ids = set(keep)
         return keep
 
     def _rewrite(self, lines: list[bytes], raw: bytes, only_torn: bool) -> None:
@@ -199,21 +209,31 @@ class RecordsFile:
             tmp.write_bytes(b"".join(line + b"\n" for line in lines))
             os.replace(tmp, self.path)
         except OSError as exc:
-            raise ProblemError("--out", f"cannot repair records file {str(self.path)!r}: {exc}") from None
+            raise OutputError(self.field, self.path, f"cannot repair records file {str(self.path)!r}: {exc}") from None
 
-    def append(self, record: Record) -> None:
-        """Append one record (one write of a whole line, flushed)."""
+    def append(self, record: Record) -> bool:
+        """Append one record (one write of a whole line, flushed); False (nothing written) for an id it has.
+
+        Raises:
+            OutputError: the file cannot be written.
+        """
+        if record.id in self.ids:
+            log.error("%s: a second record of %s not written (the first is kept)", self.path, record.id)
+            return False
         if self._fh is None:
             try:
                 self._fh = self.path.open("ab")
             except OSError as exc:
-                raise ProblemError("--out", f"cannot write records file {str(self.path)!r}: {exc}") from None
+                reason = f"cannot write records file {str(self.path)!r}: {exc}"
+                raise OutputError(self.field, self.path, reason) from None
         self._fh.write((record.to_line() + "\n").encode())
+        self.ids.add(record.id)
         self._fh.flush()
         now = time.monotonic()
         if now - self._last_sync >= self.fsync_every_s:
             os.fsync(self._fh.fileno())
             self._last_sync = now
+        return True
 
     def close(self) -> None:
         """Force what was appended to disk and close."""
@@ -292,7 +312,9 @@ def write_parquet(records: Iterable[Record], path: str | Path) -> int:
 
     Raises:
         ProblemError: pyarrow is not installed.
+        OutputError: ``path`` cannot be written.
     """
+    check_output(path, "parquet")
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -35,6 +35,7 @@ from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
+from ..model.ranges import RANGES
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..results.capability import Capability
@@ -227,27 +228,30 @@ class CapabilitySynthesizer:
         d3 = problem.object_task().maximize_force  # the object frame's
         world_d3 = problem.task.maximize_force
         assert d3 is not None and world_d3 is not None
-        d = problem.object.wrench_about_origin(direction_wrench(d3))  # a force at the centre of mass
+        com = problem.object.com_m
+        d = direction_wrench(d3, com)  # a unit force at the centre of mass: alpha in N
         base = replace(problem, task=replace(problem.task, maximize_force=None))
         first = two_stage(base)
         if not first.found:
             first.message = f"no two-stage grasp of the task to start from: {first.message}"
             return replace(first, problem=problem)
         w0 = first.external_wrench
-        seeds = self._seeds(gripper, first, w0, d)
+        seeds = self._seeds(gripper, first, w0, d3, com)
         first_alpha = max((s.capability.alpha for s in seeds), default=0.0)
         timing = first.timing
         # two-stage grasps of the task with extra force along d: a ladder from what the first grasp
         # holds and from the task's own load (a grasp made for more force usually holds more)
         load = float(np.linalg.norm(w0[:3]))
         for extra in sorted({e for e in (0.5 * first_alpha, first_alpha, load, 2 * load) if e > 0}):
+            if np.linalg.norm(base.task.force_N + extra * world_d3) > RANGES["task.force"].high:
+                continue  # beyond the forces a task may ask for (graspopt.model.ranges)
             task = replace(base.task, force_N=base.task.force_N + extra * world_d3)
             r = two_stage(replace(base, task=task))
             timing.stage1_s, timing.stage2_s = (
                 timing.stage1_s + r.timing.stage1_s,
                 timing.stage2_s + r.timing.stage2_s,
             )
-            seeds += self._seeds(gripper, r, w0, d) if r.found else []
+            seeds += self._seeds(gripper, r, w0, d3, com) if r.found else []
         two_stage_alpha = max((s.capability.alpha for s in seeds), default=0.0)  # the best two-stage grasp tried
         if not seeds:
             msg = "no posture of the two-stage grasps holds any extra force along the direction"
@@ -266,11 +270,13 @@ class CapabilitySynthesizer:
         answer.timing = timing
         return _summarised(answer, world_d3)
 
-    def _seeds(self, gripper: Gripper, res: GraspResult, w0: FloatArray, d: FloatArray) -> list[_Seed]:
+    def _seeds(
+        self, gripper: Gripper, res: GraspResult, w0: FloatArray, d3: FloatArray, com_m: FloatArray
+    ) -> list[_Seed]:
         out = []
         for post in res.postures:
             assert res.contacts is not None
-            cap = self.fixed.at_posture(gripper, res.contacts, post, w0, d)
+            cap = self.fixed.at_posture(gripper, res.contacts, post, w0, d3, com_m)
             if cap.status == "success":
                 out.append(_Seed(res.contacts, post, cap))
         return out
@@ -322,7 +328,7 @@ class CapabilitySynthesizer:
         if answer is None:
             return None
         found, verified = answer
-        return _Seed(found, verified, self.fixed.at_posture(gripper, found, verified, w0, d))
+        return _Seed(found, verified, self.fixed.at_posture(gripper, found, verified, w0, d[:3], shape.com_m))
 
     def _at_limit(self, problem: Problem, gripper: Gripper, best: _Seed, two_stage_alpha: float) -> GraspResult:
         """The grasp reported at its limit: the forces holding ``w0 + alpha d``, their posture and torques."""

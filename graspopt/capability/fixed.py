@@ -1,8 +1,10 @@
 """Wrench capability at a fixed posture: what a grasp withstands under the hand's joint torque limits.
 
 At a fixed posture, the capability along a direction ``d`` (a force direction,
-or a 6-D wrench direction, normalised) is the largest ``alpha`` such that the
-external wrench ``w0 + alpha d`` is held:
+a unit force acting at the centre of mass ``c``: ``d = [u; c x u]`` about the
+object frame's origin, so ``alpha`` is in N; or a 6-D wrench direction,
+normalised) is the largest ``alpha`` such that the external wrench
+``w0 + alpha d`` is held:
 
     maximise    alpha
     subject to  sum_i [f_i; p_i x f_i + t_i n_i] + w0 + alpha d = 0
@@ -53,8 +55,13 @@ UNBOUNDED = "unbounded: no joint torque limit or contact cone limits this direct
 INFEASIBLE = "infeasible: no force along this direction, of either sign, lets the grasp hold w0 within its limits"
 
 
-def direction_wrench(direction: Any) -> FloatArray:
-    """A unit 6-D wrench direction from a 3-D force direction or a 6-D wrench.
+def direction_wrench(direction: Any, com_m: Any = None) -> FloatArray:
+    """A 6-D wrench direction about the object frame's origin from a 3-D force direction or a 6-D wrench.
+
+    Args:
+        direction: a force direction (3), which becomes the unit force ``u`` acting at
+            ``com_m``: ``[u; com_m x u]`` (so its multiple is in N); or a wrench (6), normalised.
+        com_m: where a force direction acts (the object's centre of mass) [m]; default the origin.
 
     Raises:
         ProblemError: not 3 or 6 finite numbers, or all zero.
@@ -68,7 +75,8 @@ def direction_wrench(direction: Any) -> FloatArray:
             allowed="3 or 6 finite numbers, not all zero",
         )
     if d.shape == (3,):
-        d = np.concatenate([d, np.zeros(3)])
+        u = d / np.linalg.norm(d)
+        return np.concatenate([u, np.cross(np.zeros(3) if com_m is None else np.asarray(com_m, float), u)])
     return np.asarray(d / np.linalg.norm(d))
 
 
@@ -143,6 +151,7 @@ def capability(
     joint_names: list[str] | tuple[str, ...],
     w0: Any,
     direction: Any,
+    com_m: Any = None,
 ) -> Capability:
     """The largest ``alpha`` held along ``direction`` on top of ``w0`` (see the module docstring).
 
@@ -152,13 +161,14 @@ def capability(
         tau_max_Nm: (nq,) joint torque limits (0 or inf: no limit).
         joint_names: names of the nq joints.
         w0: the wrench that acts besides the one being maximised.
-        direction: 3-D force direction or 6-D wrench direction.
+        direction: 3-D force direction or 6-D wrench direction (:func:`direction_wrench`).
+        com_m: where a force direction acts: the object's centre of mass [m] (default the origin).
 
     Raises:
         ProblemError: ``direction`` or ``w0`` is not a valid wrench.
     """
     t0 = time.perf_counter()
-    d, w = direction_wrench(direction), _wrench(w0)
+    d, w = direction_wrench(direction, com_m), _wrench(w0)
     prog, layout = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w, d)
     sol = solve_conic(prog)
     names = tuple(joint_names)
@@ -221,14 +231,20 @@ class CapabilitySolver:
     """Capability of grasps at their postures (URDF effort limits)."""
 
     def at_posture(
-        self, gripper: Gripper, contacts: ContactSet, posture: PostureResult, w0: FloatArray, direction: Any
+        self,
+        gripper: Gripper,
+        contacts: ContactSet,
+        posture: PostureResult,
+        w0: FloatArray,
+        direction: Any,
+        com_m: Any = None,
     ) -> Capability:
-        """The capability of a contact set held at a stage-2 posture."""
+        """The capability of a contact set held at a stage-2 posture (a force direction acting at ``com_m``)."""
         Js = gripper.pin_jacobians(posture.base_transform, posture.q, contacts.points_m[posture.assignment])
         by_contact: list[FloatArray] = [np.zeros((6, gripper.nq))] * contacts.n_contacts
         for tip, k in enumerate(posture.assignment):
             by_contact[k] = Js[tip]
-        return capability(contacts, by_contact, gripper.effort, gripper.joint_names, w0, direction)
+        return capability(contacts, by_contact, gripper.effort, gripper.joint_names, w0, direction, com_m)
 
     def profile(
         self,
@@ -238,8 +254,9 @@ class CapabilitySolver:
         w0: FloatArray,
         plane: tuple[Any, Any] = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
         n: int = 72,
+        com_m: Any = None,
     ) -> tuple[FloatArray, FloatArray, list[str]]:
-        """Capability over force directions ``cos(a) e1 + sin(a) e2`` in a plane.
+        """Capability over force directions ``cos(a) e1 + sin(a) e2`` in a plane, acting at ``com_m``.
 
         Returns:
             ``(angles [rad], alpha [N], limiting)`` over ``n`` directions.
@@ -248,7 +265,7 @@ class CapabilitySolver:
         angles = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
         alphas, limits = [], []
         for a in angles:
-            cap = self.at_posture(gripper, contacts, posture, w0, math.cos(a) * e1 + math.sin(a) * e2)
+            cap = self.at_posture(gripper, contacts, posture, w0, math.cos(a) * e1 + math.sin(a) * e2, com_m)
             alphas.append(cap.alpha if cap.status == "success" else float("nan"))
             limits.append(cap.limiting)
         return angles, np.array(alphas), limits

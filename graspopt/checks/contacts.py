@@ -12,12 +12,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.contact import ContactModel
+from ..objects.mesh import MeshShape
 from ..objects.shapes import Shape
 from .quality import force_closure
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ContactCheck", "check_contact_set", "check_contacts", "equilibrium_residual"]
+__all__ = ["ContactCheck", "check_contact_set", "check_contacts", "equilibrium_residual", "inside_problems"]
 
 #: tolerances of :func:`check_contacts`
 EQUILIBRIUM_TOL = 1e-8  # norm of the residual wrench, [N] and [N m]
@@ -79,7 +80,8 @@ def check_contacts(
 ) -> ContactCheck:
     """Check a stage-1 answer from its numbers alone.
 
-    Equilibrium, shrunk cones, points on the surface, normals equal to the
+    Equilibrium, shrunk cones, points on the surface (for a mesh, also on the
+    outer boundary of its file's solid: :func:`inside_problems`), normals equal to the
     surface normals, pairwise distance, and (if asked) force closure by the
     independent test of :func:`~graspopt.checks.quality.force_closure` (exact
     cones, an internal force inside ``mu / 1.005`` verified in numpy), and
@@ -99,6 +101,7 @@ def check_contacts(
     surf = float(np.abs(shape.signed_distance(points_m)).max())
     if surf > SURFACE_TOL:
         problems.append(f"contact {surf:.3g} m off the surface")
+    problems += inside_problems(shape, points_m, normals) or []
     n_true = shape.normals(points_m, patches)
     nerr = float(np.abs(n_true - normals).max())
     if nerr > 1e-7:
@@ -109,10 +112,23 @@ def check_contacts(
     )
     if dmin < min_distance_m - 1e-9:
         problems.append(f"contacts {dmin:.3g} m apart < {min_distance_m:g} m")
-    fc = force_closure(points_m, normals, model, shape.characteristic_length)
+    fc = force_closure(points_m - shape.com_m, normals, model, shape.characteristic_length)
     if require_force_closure and not fc.closed:
         problems.append(f"not force closure by the independent test: {fc.reason}")
     return ContactCheck(not problems, res, viol, surf, dmin, fc.closed, fc.sigma_min, problems)
+
+
+def inside_problems(shape: Shape, points_m: FloatArray, normals: FloatArray) -> list[str] | None:
+    """Contacts inside the solid, by the object's own file: a mesh's contacts off the file's faces or inside it.
+
+    A mesh made of several pieces, or with internal faces dropped or holes filled, is checked against the
+    file's own geometry (:meth:`graspopt.objects.mesh.MeshShape.surface_problems`: every contact on the file's
+    faces, and just outside it outside every closed piece by winding number). None when there is nothing
+    to check (a primitive, or a mesh that is the file's own closed surface); else what fails (empty: none).
+    """
+    if not isinstance(shape, MeshShape) or shape.solid is None or shape.solid.exact:
+        return None
+    return shape.surface_problems(points_m, normals)
 
 
 class _ContactSetLike(Protocol):

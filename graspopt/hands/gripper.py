@@ -414,6 +414,51 @@ class Gripper:
         """
         return np.asarray(points_m, float) + self.tip_radii[:, None] * np.asarray(normals, float)
 
+    @property
+    def oriented_tips(self) -> list[int]:
+        """The fingertips with a surface normal (declared points and pads)."""
+        return [i for i, t in enumerate(self.fingertips) if t.kind in ("point", "pad")]
+
+    def contact_targets(
+        self, base_T: FloatArray, q: FloatArray, points_m: FloatArray, normals: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Where each fingertip's reference point must be for its contact at a posture, by Pinocchio.
+
+        A sphere tip's centre at ``p + r n``, a frame or point at ``p``, and a pad's
+        centre where the contact's projection on its plane, clipped to the pad's
+        rectangle, puts it: the distance from the pad's centre to that target is the
+        contact's distance from the pad.
+
+        Args:
+            base_T: 4x4 ``world_T_base``.
+            q: (nq,) the actuated joints [rad] or [m].
+            points_m: (N, 3) each fingertip's contact [m], in fingertip order.
+            normals: (N, 3) their outward surface normals.
+
+        Returns:
+            ``(targets (N, 3) [m], angle (N,) [rad])``: the angle between a point's or pad's
+            normal and the contact's inward normal (0 for the other kinds).
+        """
+        targets = self.tip_targets(points_m, normals)
+        angle = np.zeros(len(targets))
+        oriented = self.oriented_tips
+        if not oriented:
+            return targets, angle
+        self.pin_forward(q)
+        R, t = base_T[:3, :3], base_T[:3, 3]
+        for i in oriented:
+            M = self.data.oMf[self.tip_ids[i]]
+            Rt = R @ M.rotation
+            n_t = Rt @ self.tip_normals_local[i]
+            angle[i] = math.atan2(float(np.linalg.norm(np.cross(n_t, -normals[i]))), float(n_t @ -normals[i]))
+            if self.fingertips[i].kind == "pad":
+                d = points_m[i] - (R @ M.translation + t)
+                half = 0.5 * self.tip_sizes[i]
+                for k in range(2):
+                    axis = Rt @ self.tip_axes_local[i, k]
+                    targets[i] = targets[i] - float(np.clip(d @ axis, -half[k], half[k])) * axis
+        return targets, angle
+
     def setpoints(self, q: FloatArray, tau_Nm: FloatArray) -> FloatArray | None:
         """Position setpoints ``q + tau / K`` of a position-controlled hand (None without stiffness)."""
         if self.stiffness is None:

@@ -26,6 +26,7 @@ numpy). How the optimisers pose the cones in CasADi is
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rotations import skew
-from .validate import choice, number
+from .validate import choice, ranged
 
 FloatArray = NDArray[np.float64]
 
@@ -49,9 +50,9 @@ class ContactModel:
 
     Attributes:
         kind: ``frictionless``, ``hard`` or ``soft``.
-        mu: Coulomb friction coefficient (>= 0).
-        torsion_m: torsional friction coefficient ``gamma`` in [m] (soft).
-        safety: friction safety factor (>= 1); cones use ``mu/safety`` and
+        mu: Coulomb friction coefficient (0, or 0.01 to 10: :data:`~graspopt.model.ranges.RANGES`).
+        torsion_m: torsional friction coefficient ``gamma`` in [m] (soft; 0, or 1e-4 to 10).
+        safety: friction safety factor (1 to 10); cones use ``mu/safety`` and
             ``torsion_m/safety``.
         limit_surface: ``decoupled`` or ``elliptic`` (soft fingers).
     """
@@ -65,9 +66,18 @@ class ContactModel:
     def __post_init__(self) -> None:
         choice("contact.model", self.kind, MODELS)
         choice("contact.limit_surface", self.limit_surface, LIMIT_SURFACES)
-        object.__setattr__(self, "mu", number("contact.mu", self.mu, 0.0, ">= 0"))
-        object.__setattr__(self, "torsion_m", number("contact.torsion", self.torsion_m, 0.0, ">= 0 in [m]"))
-        object.__setattr__(self, "safety", number("contact.safety", self.safety, 1.0, ">= 1"))
+        object.__setattr__(self, "mu", ranged("contact.mu", self.mu))
+        object.__setattr__(self, "torsion_m", ranged("contact.torsion", self.torsion_m))
+        object.__setattr__(self, "safety", ranged("contact.safety", self.safety))
+
+    def in_units_of(self, length_m: float) -> ContactModel:
+        """The model with its torsion coefficient over ``length_m``: the optimisers' unit coordinates.
+
+        Not validated again: ``torsion / L`` is a number of the unit problem, not a problem file's.
+        """
+        unit = copy.copy(self)
+        object.__setattr__(unit, "torsion_m", self.torsion_m / float(length_m))
+        return unit
 
     # -- effective model -------------------------------------------------------
     @property

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from ..errors import ProblemError
 from ..rotations import rotation_rpy, rpy_from_rotation
 from .task import Task
-from .validate import check_keys, number, vector
+from .validate import check_keys, ranged, ranged_vector, vector
 
 FloatArray = NDArray[np.float64]
 
@@ -142,8 +142,8 @@ def _pose(value: Any) -> FloatArray:
     if isinstance(value, dict):
         check_keys("environment.world_T_object", value, ("position", "rpy"))
         T = np.eye(4)
-        T[:3, :3] = rotation_rpy(vector("environment.world_T_object.rpy", value.get("rpy", [0.0, 0.0, 0.0])))
-        T[:3, 3] = vector("environment.world_T_object.position", value.get("position", [0.0, 0.0, 0.0]))
+        T[:3, :3] = rotation_rpy(ranged_vector("environment.world_T_object.rpy", value.get("rpy", [0.0, 0.0, 0.0])))
+        T[:3, 3] = ranged_vector("environment.world_T_object.position", value.get("position", [0.0, 0.0, 0.0]))
         return T
     try:
         T = np.asarray(value, float)
@@ -156,6 +156,7 @@ def _pose(value: Any) -> FloatArray:
             "expected { position = [...], rpy = [...] } or a 4x4 rigid transform (rows)",
             value=value,
         )
+    ranged_vector("environment.world_T_object.position", T[:3, 3].tolist())  # its translation's range
     return T
 
 
@@ -171,7 +172,7 @@ def environment_from_dict(table: Any) -> Environment:
     if "table" in env:
         t = check_keys("environment.table", env["table"], ("point", "normal"))
         plane = Plane(
-            vector("environment.table.point", t.get("point", [0.0, 0.0, 0.0])),
+            ranged_vector("environment.table.point", t.get("point", [0.0, 0.0, 0.0])),
             _unit("environment.table.normal", t.get("normal", [0.0, 0.0, 1.0])),
         )
     cone = None
@@ -179,9 +180,7 @@ def environment_from_dict(table: Any) -> Environment:
         a = check_keys("environment.approach", env["approach"], ("axis", "max_angle_deg", "hand_axis"))
         if "axis" not in a:
             raise ProblemError("environment.approach.axis", "missing: the world direction the hand approaches along")
-        angle = number("environment.approach.max_angle_deg", a.get("max_angle_deg", 30.0), 0.0, "in [0, 180] degrees")
-        if angle > 180.0:
-            raise ProblemError("environment.approach.max_angle_deg", "must be at most 180 degrees", value=angle)
+        angle = ranged("environment.approach.max_angle_deg", a.get("max_angle_deg", 30.0))
         cone = ApproachCone(
             _unit("environment.approach.axis", a["axis"]),
             angle,

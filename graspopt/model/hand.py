@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError, ProblemError, UnsupportedJoint, URDFError
-from .validate import positive, positive_vector, vector
+from .validate import ranged, ranged_vector, vector
 
 FloatArray = NDArray[np.float64]
 
@@ -138,7 +138,9 @@ class FingertipSpec:
 
     @classmethod
     def _from_table(cls, field: str, t: Mapping[str, Any]) -> FingertipSpec:
-        pt = vector(f"{field}.point", t["point"]) if "point" in t else np.zeros(3)
+        pt = np.zeros(3)
+        if "point" in t:
+            pt = ranged_vector(f"{field}.point", t["point"], 3, "gripper.fingertips[i].point")
         common: dict[str, Any] = {
             "frame": t.get("frame", ""),
             "link": t.get("link", ""),
@@ -148,7 +150,8 @@ class FingertipSpec:
         if "radius" in t:
             if "normal" in t or "size" in t or "axis" in t:
                 raise ProblemError(field, "a sphere tip (radius) has no normal, size or axis")
-            return cls(kind="sphere", radius_m=positive(f"{field}.radius", t["radius"]), **common)
+            radius = ranged(f"{field}.radius", t["radius"], "gripper.fingertips[i].radius")
+            return cls(kind="sphere", radius_m=radius, **common)
         if "normal" not in t:
             if "size" in t or "axis" in t:
                 raise ProblemError(f"{field}.normal", "missing; a pad (size, axis) needs its outward normal")
@@ -158,7 +161,7 @@ class FingertipSpec:
             if "axis" in t:
                 raise ProblemError(f"{field}.axis", "only a pad (with a size) has an axis")
             return cls(kind="point", normal=normal, **common)
-        size = positive_vector(f"{field}.size", t["size"], 2)
+        size = ranged_vector(f"{field}.size", t["size"], 2, "gripper.fingertips[i].size")
         axis = None
         if "axis" in t:
             axis = _unit(f"{field}.axis", t["axis"])
@@ -305,6 +308,8 @@ class PreparedURDF:
 
 
 def _parse(path: Path) -> ET.Element:
+    if path.is_dir():
+        raise URDFError(f"gripper.urdf: {str(path)!r} is a folder, not a URDF file", path=str(path))
     if not path.is_file():
         raise URDFError(f"gripper.urdf: URDF file {str(path)!r} does not exist", path=str(path))
     try:

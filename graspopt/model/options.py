@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ProblemError
-from .validate import boolean, choice, integer, number
+from .validate import boolean, choice, integer, number, ranged
 
 __all__ = [
     "CHARTS",
@@ -102,25 +102,22 @@ class Stage1Options:
 
     def __post_init__(self) -> None:
         if self.min_normal_force != "auto":
-            floor = number("solve.min_normal_force", self.min_normal_force, 0.0, '>= 0 in [N], or "auto"')
-            object.__setattr__(self, "min_normal_force", floor)
+            object.__setattr__(self, "min_normal_force", ranged("solve.min_normal_force", self.min_normal_force))
         if number("solve.wrench_margin", self.wrench_margin, 0.0, ">= 0") != 0.0:
             raise ProblemError(
                 "solve.wrench_margin",
                 "only 0 is supported: the margin graspopt builds is the squeeze (min_normal_force)",
                 value=self.wrench_margin,
             )
-        integer("solve.contacts", self.n_contacts, 2)
+        ranged("solve.contacts", self.n_contacts)
         choice("solve.stability", self.stability, STABILITIES)
         choice("solve.coordinates", self.chart, CHARTS)
         object.__setattr__(
-            self,
-            "min_contact_distance_m",
-            number("solve.min_contact_distance", self.min_contact_distance_m, 0.0, ">= 0 in [m]"),
+            self, "min_contact_distance_m", ranged("solve.min_contact_distance", self.min_contact_distance_m)
         )
-        integer("solve.starts", self.starts, 1)
-        integer("solve.seed", self.seed, 0)
-        integer("solve.candidates", self.max_candidates, 1)
+        ranged("solve.starts", self.starts)
+        ranged("solve.seed", self.seed)
+        ranged("solve.candidates", self.max_candidates)
         integer("solve.agree", self.agree, 0)
         boolean("solve.epsilon_linf", self.epsilon_linf)
 
@@ -167,20 +164,15 @@ class PostureOptions:
 
     def __post_init__(self) -> None:
         choice("solve.posture_objective", self.objective, POSTURE_OBJECTIVES)
-        integer("solve.posture_starts", self.starts, 1)
-        integer("solve.postures", self.max_postures, 1)
-        object.__setattr__(self, "clearance_m", number("solve.clearance", self.clearance_m, 0.0, ">= 0 in [m]"))
+        ranged("solve.posture_starts", self.starts)
+        ranged("solve.postures", self.max_postures)
+        object.__setattr__(self, "clearance_m", ranged("solve.clearance", self.clearance_m))
         object.__setattr__(
-            self, "manipulability_floor", number("solve.manipulability_floor", self.manipulability_floor, 0.0)
+            self, "manipulability_floor", ranged("solve.manipulability_floor", self.manipulability_floor)
         )
         boolean("solve.torque_limits", self.torque_limits)
-        frac = number("solve.effort_fraction", self.effort_fraction, 0.0, "in (0, 1]", strict=True)
-        if frac > 1.0:
-            raise ProblemError(
-                "solve.effort_fraction", f"expected a number in (0, 1], got {frac!r}", value=frac, allowed="(0, 1]"
-            )
-        object.__setattr__(self, "effort_fraction", frac)
-        integer("solve.seed", self.seed, 0)
+        object.__setattr__(self, "effort_fraction", ranged("solve.effort_fraction", self.effort_fraction))
+        ranged("solve.seed", self.seed)
         integer("solve.agree", self.agree, 0)
 
 

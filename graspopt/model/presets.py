@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from ..errors import ProblemError
 from .hand import FingertipSpec, example_robot_data_dir
+from .validate import close_match
 
 FloatArray = NDArray[np.float64]
 
@@ -197,12 +198,15 @@ def preset(name: object) -> HandPreset:
     """The preset of that name.
 
     Raises:
-        ProblemError: an unknown name (lists the presets).
+        ProblemError: an unknown name (lists the presets, and the closest one to a misspelt name).
     """
     if not isinstance(name, str) or name not in PRESETS:
+        hint = close_match(name, PRESETS)
+        if isinstance(name, str) and name.lower().endswith((".urdf", ".xml")):
+            hint = f'a URDF file is given as urdf = "{name}" (with its fingertips); '
         raise ProblemError(
             "gripper.preset",
-            f"unknown hand {name!r}; presets: {', '.join(PRESETS)}",
+            f"unknown hand {name!r}; {hint}presets: {', '.join(PRESETS)}",
             value=name,
             allowed=tuple(PRESETS),
         )

@@ -19,14 +19,15 @@ from numpy.typing import NDArray
 
 from ..errors import ProblemError
 from ..objects.placed import place
-from ..objects.shapes import SIZE_FIELDS, Shape, make_shape
+from ..objects.shapes import SIZE_FIELDS, Cylinder, Ellipsoid, Shape, Sphere, make_shape
 from .contact import ContactModel
 from .environment import Environment, environment_from_dict
 from .hand import FingertipSpec, as_fingertip
 from .options import SOLVE_KEYS, SolveOptions
-from .presets import TWO_FINGER_TIPS, preset
+from .presets import PRESETS, TWO_FINGER_TIPS, preset
+from .ranges import MAX_CONTACT_LOAD_N, MAX_OFFSET_SIZES, RANGES
 from .task import Task
-from .validate import check_keys, choice, integer, number, positive, vector
+from .validate import boolean, check_keys, choice, close_match, closest, integer, ranged, ranged_vector
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -59,7 +60,7 @@ JointValues = tuple[tuple[str, float], ...]
 
 
 def _joint_values(field: str, value: Any, unit: str) -> JointValues:
-    """``{joint = value}`` (positive, finite) as a tuple of pairs."""
+    """``{joint = value}`` (within ``field``'s accepted range) as a tuple of pairs."""
     if isinstance(value, Mapping):
         items = list(value.items())
     elif isinstance(value, (list, tuple)) and all(isinstance(v, (list, tuple)) and len(v) == 2 for v in value):
@@ -70,7 +71,7 @@ def _joint_values(field: str, value: Any, unit: str) -> JointValues:
     for name, v in items:
         if not isinstance(name, str) or not name:
             raise ProblemError(field, f"expected joint names, got {name!r}", value=name)
-        out.append((name, positive(f"{field}.{name}", v, unit)))
+        out.append((name, ranged(f"{field}.{name}", v, field)))
     return tuple(out)
 
 
@@ -187,6 +188,119 @@ def _assignment(value: Any, n: int) -> tuple[int, ...]:
     return out
 
 
+_ENVIRONMENT_KEYS = ("world_T_object", "table", "approach")
+
+
+def _table_keys() -> dict[str, tuple[str, ...]]:
+    """Every table's keys (``object``: every shape's), for the hint that a key belongs elsewhere."""
+    sizes = tuple(dict.fromkeys(k for keys in SIZE_FIELDS.values() for k in keys))
+    return {
+        "object": ("shape", "mass", "weight", *sizes, *_MESH_KEYS, *_PLACEMENT_KEYS),
+        "task": _TASK_KEYS,
+        "contact": _CONTACT_KEYS,
+        "gripper": _GRIPPER_KEYS,
+        "solve": tuple(SOLVE_KEYS),
+        "environment": _ENVIRONMENT_KEYS,
+    }
+
+
+def _elsewhere(key: str, section: str) -> str:
+    """``"seed belongs in [solve]; "`` when ``key`` is another table's key, else ``""``."""
+    homes = [name for name, keys in _table_keys().items() if name != section and key in keys]
+    return f"{key} belongs in {' or '.join(f'[{h}]' for h in homes)}; " if homes else ""
+
+
+def _table(
+    section: str, table: Any, allowed: tuple[str, ...], kind: str = "", own: tuple[str, ...] = ()
+) -> Mapping[str, Any]:
+    """:func:`check_keys`, an unknown key told where it belongs (another table, another shape) or its spelling.
+
+    ``kind`` and ``own``: the object's shape and its size keys (``[object]`` only).
+    """
+    if isinstance(table, Mapping):
+        for key in table:
+            if key in allowed:
+                continue
+            key = str(key)
+            hint = _elsewhere(key, section) or close_match(key, allowed)
+            sizes = [k for k, fields in SIZE_FIELDS.items() if key in fields]
+            if kind and sizes:
+                hint = f"{key} is a size of a {' or '.join(sizes)}; a {kind} takes {', '.join(own)}; "
+            raise ProblemError(
+                f"{section}.{key}", f"unknown key; {hint}allowed in [{section}]: {', '.join(allowed)}", allowed=allowed
+            )
+    return check_keys(section, table, allowed)
+
+
+def _check_magnitudes(problem: Problem, placed: bool) -> None:
+    """The checks that tie magnitudes together (:mod:`graspopt.model.ranges`): where the object lies, its load.
+
+    Raises:
+        ProblemError: the object lies too far from the object frame's origin for its size, or its centre of
+            mass too far from it; its load calls for
+            contact forces beyond :data:`~graspopt.model.ranges.MAX_CONTACT_LOAD_N`; ``min_contact_distance``
+            exceeds the object's diameter (:func:`_diameter`).
+    """
+    shape = problem.object
+    L = shape.characteristic_length
+    lo, hi = shape.bounds_m()
+    centre = 0.5 * (lo + hi)
+    far = float(np.linalg.norm(centre))
+    if far > MAX_OFFSET_SIZES * L:
+        raise ProblemError(
+            "object.position" if placed or shape.kind != "mesh" else "object.file",
+            f"the shape lies {far:.4g} m from the object frame's origin, more than {MAX_OFFSET_SIZES:g} times its "
+            f"size ({L:.4g} m); put the object frame on it and place it with [environment] world_T_object",
+            value=centre.tolist(),
+        )
+    off = float(np.linalg.norm(shape.com_m - centre))
+    if off > MAX_OFFSET_SIZES * L:
+        raise ProblemError(
+            "object.com",
+            f"the centre of mass lies {off:.4g} m from the shape, more than {MAX_OFFSET_SIZES:g} times its size "
+            f"({L:.4g} m)",
+            value=shape.com_m.tolist(),
+        )
+    w = problem.external_wrench()
+    force = float(np.linalg.norm(w[:3]))
+    moment = float(np.linalg.norm(w[3:] - np.cross(centre, w[:3]))) / L  # about the shape's centre, over L
+    if max(force, moment) > MAX_CONTACT_LOAD_N:
+        field = "task.force" if force >= moment else "task.moment"
+        raise ProblemError(
+            field,
+            f"the load calls for contact forces of about {max(force, moment):.3g} N on this object (|F + m g| = "
+            f"{force:.3g} N, |M| / L = {moment:.3g} N about the shape's centre), more than the accepted "
+            f"{MAX_CONTACT_LOAD_N:g} N",
+            value=w.tolist(),
+            allowed=f"at most {MAX_CONTACT_LOAD_N:g} N",
+        )
+    extent = _diameter(shape)
+    d_min = problem.solve.stage1.min_contact_distance_m
+    if d_min > extent:
+        raise ProblemError(
+            "solve.min_contact_distance",
+            f"{d_min:g} m is more than the object's extent ({extent:.4g} m): no two points of it lie that far apart",
+            value=d_min,
+            allowed=f"at most {extent:.4g} m",
+        )
+
+
+def _diameter(shape: Shape) -> float:
+    """The largest distance between two points of the object [m] (superquadrics, meshes: their bounding box's diagonal).
+
+    A sphere's, an ellipsoid's and a cylinder's exactly (placing a primitive does not change it).
+    """
+    base = getattr(shape, "base", shape)
+    if isinstance(base, Sphere):
+        return 2.0 * base.radius_m
+    if isinstance(base, Ellipsoid):
+        return 2.0 * float(base.radii_m.max())
+    if isinstance(base, Cylinder):
+        return float(np.hypot(2.0 * base.radius_m, base.height_m))
+    lo, hi = shape.bounds_m()
+    return float(np.linalg.norm(hi - lo))
+
+
 @dataclass(frozen=True)
 class Problem:
     """A complete grasp problem.
@@ -249,12 +363,13 @@ class Problem:
             raise ProblemError("", f"a problem file holds tables ({', '.join(_SECTIONS)}), got {type(data).__name__}")
         for key in data:
             if key not in _SECTIONS:
-                raise ProblemError(str(key), f"unknown table; allowed: {', '.join(_SECTIONS)}", allowed=_SECTIONS)
+                hint = _elsewhere(str(key), "") or close_match(key, _SECTIONS)
+                raise ProblemError(str(key), f"unknown table; {hint}allowed: {', '.join(_SECTIONS)}", allowed=_SECTIONS)
         if "object" not in data:
             raise ProblemError("object", "missing; every problem needs an [object] table")
-        task = _task(check_keys("task", data.get("task", {}), _TASK_KEYS))
+        task = _task(_table("task", data.get("task", {}), _TASK_KEYS))
         shape = _object(data["object"], task, base_dir)
-        c = check_keys("contact", data.get("contact", {}), _CONTACT_KEYS)
+        c = _table("contact", data.get("contact", {}), _CONTACT_KEYS)
         contact = ContactModel(
             kind=c.get("model", "soft"),
             mu=c.get("mu", 0.9),
@@ -262,14 +377,16 @@ class Problem:
             safety=c.get("safety", 1.25),
             limit_surface=c.get("limit_surface", "elliptic"),
         )
-        gripper = _gripper(check_keys("gripper", data.get("gripper", {}), _GRIPPER_KEYS), base_dir)
-        environment = environment_from_dict(data.get("environment", {}))
-        solve = _solve(check_keys("solve", data.get("solve", {}), tuple(SOLVE_KEYS)), len(gripper.fingertips))
+        gripper = _gripper(_table("gripper", data.get("gripper", {}), _GRIPPER_KEYS), base_dir)
+        environment = environment_from_dict(_table("environment", data.get("environment", {}), _ENVIRONMENT_KEYS))
+        solve = _solve(_table("solve", data.get("solve", {}), tuple(SOLVE_KEYS)), len(gripper.fingertips))
         if solve.stage1.chart == "spherical" and "spherical" not in type(shape).charts:
             raise ProblemError(
                 "solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape.kind}", value="spherical"
             )
-        return cls(shape, task, contact, gripper, solve, environment)
+        problem = cls(shape, task, contact, gripper, solve, environment)
+        _check_magnitudes(problem, "position" in data["object"])
+        return problem
 
 
 def _task(t: Any) -> Task:
@@ -283,7 +400,8 @@ def _task(t: Any) -> Task:
 
 #: keys every object takes besides its size: where it sits in the object frame and its centre of mass
 _PLACEMENT_KEYS = ("position", "rpy", "com")
-_MESH_KEYS = ("file", "vertices", "faces", "scale", "units", "density")
+#: a mesh's keys; ``repaired`` is what a result writes (what ``repair = true`` filled), read back as it was
+_MESH_KEYS = ("file", "vertices", "faces", "scale", "units", "density", "repair", "bodies", "repaired")
 
 
 def _object(obj: Any, task: Task, base_dir: Path | None = None) -> Shape:
@@ -293,19 +411,20 @@ def _object(obj: Any, task: Task, base_dir: Path | None = None) -> Shape:
     kind = obj.get("shape")
     kinds = (*SIZE_FIELDS, "mesh")
     if not isinstance(kind, str) or kind not in kinds:
-        what = "missing" if kind is None else f"unknown shape {kind!r}"
-        raise ProblemError("object.shape", f"{what}; allowed: {', '.join(kinds)}", value=kind, allowed=kinds)
+        what = "missing; " if kind is None else f"unknown shape {kind!r}; {close_match(kind, kinds)}"
+        raise ProblemError("object.shape", f"{what}allowed: {', '.join(kinds)}", value=kind, allowed=kinds)
     own = _MESH_KEYS if kind == "mesh" else SIZE_FIELDS[kind]
-    check_keys("object", obj, ("shape", "mass", "weight", *own, *_PLACEMENT_KEYS))
-    position = vector("object.position", obj["position"]) if "position" in obj else None
-    rpy = vector("object.rpy", obj["rpy"]) if "rpy" in obj else None
-    com = vector("object.com", obj["com"]) if "com" in obj else None
+    _table("object", obj, ("shape", "mass", "weight", *own, *_PLACEMENT_KEYS), kind, own)
+    position = ranged_vector("object.position", obj["position"]) if "position" in obj else None
+    rpy = ranged_vector("object.rpy", obj["rpy"]) if "rpy" in obj else None
+    com = ranged_vector("object.com", obj["com"]) if "com" in obj else None
     if kind == "mesh":
         return _mesh_object(obj, task, base_dir, position, rpy, com)
     shape = make_shape(kind, _mass(obj, task), **{k: v for k, v in obj.items() if k in SIZE_FIELDS[kind]})
+    shape = place(shape, position, rpy)  # the COM moves with it: the shape's centre unless com is given
     if com is not None:
         shape.com_m = com
-    return place(shape, position, rpy)
+    return shape
 
 
 def _mass(obj: Mapping[str, Any], task: Task, density_ok: bool = False) -> float:
@@ -315,12 +434,21 @@ def _mass(obj: Mapping[str, Any], task: Task, density_ok: bool = False) -> float
         what = " and ".join(given)
         raise ProblemError("object", f"give one of mass (kg), weight (N) or density (kg/m^3), not {what}")
     if "mass" in obj:
-        return number("object.mass", obj["mass"], 0.0, "> 0 in [kg]", strict=True)
+        return ranged("object.mass", obj["mass"])
     if "weight" in obj:
-        weight = number("object.weight", obj["weight"], 0.0, "> 0 in [N]", strict=True)
+        weight = ranged("object.weight", obj["weight"])
         g = float(np.linalg.norm(task.gravity_mps2))
         if g == 0.0:
             raise ProblemError("object.weight", "a weight needs non-zero gravity; give mass (kg) instead")
+        mass = RANGES["object.mass"]
+        if not mass.contains(weight / g):
+            raise ProblemError(
+                "object.weight",
+                f"{weight:g} N under gravity of {g:g} m/s^2 is a mass of {weight / g:.4g} kg, outside the "
+                f"accepted range of masses: {mass.text}",
+                value=weight,
+                allowed=mass.text,
+            )
         return weight / g
     what = "mass (kg), weight (N) or density (kg/m^3)" if density_ok else "mass (kg) or weight (N)"
     raise ProblemError("object", f"missing {what}; give exactly one")
@@ -334,8 +462,12 @@ def _mesh_object(
     rpy: FloatArray | None,
     com: FloatArray | None,
 ) -> Shape:
-    """``shape = "mesh"``: the file (relative to the problem file), its units or scale, mass or density."""
+    """``shape = "mesh"``: the file (relative to the problem file), its units or scale, mass or density.
+
+    ``repair = true`` fills holes; ``bodies = "one"`` grasps several bodies that do not touch as one rigid object.
+    """
     from ..objects.mesh import UNITS, inline_mesh, load_mesh  # trimesh is loaded only for mesh objects
+    from ..objects.solid import BODIES
 
     inline = "vertices" in obj or "faces" in obj
     if inline == ("file" in obj) or not (inline or isinstance(obj["file"], str)):
@@ -349,15 +481,23 @@ def _mesh_object(
     if "units" in obj:
         scale = UNITS[choice("object.units", obj["units"], tuple(UNITS))]
     elif "scale" in obj:
-        scale = number("object.scale", obj["scale"], 0.0, "> 0 (file units to metres)", strict=True)
+        scale = ranged("object.scale", obj["scale"])
     density = None
     if "density" in obj:
-        density = number("object.density", obj["density"], 0.0, "> 0 in [kg/m^3]", strict=True)
+        density = ranged("object.density", obj["density"])
     mass = _mass(obj, task, density_ok=True) if density is None or "mass" in obj or "weight" in obj else None
+    repair = boolean("object.repair", obj["repair"]) if "repair" in obj else False
+    bodies = choice("object.bodies", obj.get("bodies", "single"), BODIES)
+    if "repaired" in obj and not isinstance(obj["repaired"], Mapping):
+        raise ProblemError("object.repaired", "expected the table a result writes (holes, faces_added, volume_change)")
     if inline:
-        return inline_mesh(obj.get("vertices"), obj.get("faces"), scale, mass, density, com, position, rpy)
+        V, F = obj.get("vertices"), obj.get("faces")
+        shape = inline_mesh(V, F, scale, mass, density, com, position, rpy, repair=repair, bodies=bodies)
+        if "repaired" in obj and shape.solid is not None and shape.solid.repaired is None:
+            shape.solid.repaired = dict(obj["repaired"])  # the inline vertices are the repaired solid's already
+        return shape
     path = _resolve(Path(obj["file"]), base_dir)
-    return load_mesh(path, scale, mass_kg=mass, density_kg_m3=density, com_m=com, position_m=position, rpy_rad=rpy)
+    return load_mesh(path, scale, mass, density, com, position, rpy, repair=repair, bodies=bodies)
 
 
 def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
@@ -370,8 +510,7 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
     urdf = gt.get("urdf", filled.get("urdf", "two_finger"))
     if not isinstance(urdf, str) or not urdf:
         raise ProblemError("gripper.urdf", f"expected a bundled gripper name or a URDF path, got {urdf!r}", value=urdf)
-    if urdf not in BUNDLED_GRIPPERS:
-        urdf = str(_resolve(Path(urdf), base_dir))
+    urdf = _urdf(urdf, base_dir)
     tips = gt.get("fingertips", filled.get("fingertips", BUNDLED_GRIPPERS.get(urdf)))
     if tips is None:
         raise ProblemError(
@@ -392,6 +531,30 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
         assignment=gt.get("assignment"),
         preset=name,
     )
+
+
+def _urdf(urdf: str, base_dir: Path | None) -> str:
+    """A bundled gripper's name, or the URDF's absolute path; a preset's name or a folder is told what to write.
+
+    A URDF that does not exist is named when the gripper is loaded (a result file read on another machine
+    keeps its problem); one whose name is a preset's, or a folder, is refused here.
+    """
+    if urdf in BUNDLED_GRIPPERS:
+        return urdf
+    path = _resolve(Path(urdf), base_dir)
+    if path.is_dir():
+        raise ProblemError("gripper.urdf", f"{str(path)!r} is a folder, not a URDF file", value=urdf)
+    if not path.exists() and Path(urdf).name == urdf and not Path(urdf).suffix:
+        if urdf in PRESETS:
+            raise ProblemError(
+                "gripper.urdf", f'"{urdf}" is a preset, not a URDF file: use preset = "{urdf}"', value=urdf
+            )
+        near = closest(urdf, PRESETS)
+        if near is not None:
+            raise ProblemError(
+                "gripper.urdf", f'no URDF file {urdf!r}; did you mean the preset: preset = "{near}"?', value=urdf
+            )
+    return str(path)
 
 
 def _resolve(path: Path, base_dir: Path | None) -> Path:

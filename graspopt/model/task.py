@@ -12,8 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ProblemError
-from .validate import vector
+from .validate import ranged_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -28,7 +27,7 @@ class Task:
         force_N: external force [N] (without the weight).
         moment_Nm: external moment about the COM [N m].
         gravity_mps2: gravitational acceleration [m/s^2].
-        maximize_force: a direction; when set, the task asks for the largest
+        maximize_force: a direction (normalised); when set, the task asks for the largest
             external force along it that the grasp can hold (capability
             synthesis) and ``force_N`` is the force acting besides it.
     """
@@ -39,15 +38,11 @@ class Task:
     maximize_force: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "force_N", vector("task.force", self.force_N))
-        object.__setattr__(self, "moment_Nm", vector("task.moment", self.moment_Nm))
-        object.__setattr__(self, "gravity_mps2", vector("task.gravity", self.gravity_mps2))
+        object.__setattr__(self, "force_N", ranged_vector("task.force", self.force_N))
+        object.__setattr__(self, "moment_Nm", ranged_vector("task.moment", self.moment_Nm))
+        object.__setattr__(self, "gravity_mps2", ranged_vector("task.gravity", self.gravity_mps2))
         if self.maximize_force is not None:
-            d = vector("task.maximize_force", self.maximize_force)
-            if np.linalg.norm(d) == 0.0:
-                raise ProblemError(
-                    "task.maximize_force", "expected a non-zero direction, got [0, 0, 0]", value=d.tolist()
-                )
+            d = ranged_vector("task.maximize_force", self.maximize_force)
             object.__setattr__(self, "maximize_force", d / np.linalg.norm(d))
 
     def external_wrench(self, mass_kg: float) -> FloatArray:

@@ -6,18 +6,33 @@ these functions, so a bad value gets the same message wherever it comes from.
 
 from __future__ import annotations
 
+import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ProblemError
+from .ranges import RANGES
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["boolean", "check_keys", "choice", "integer", "number", "positive", "positive_vector", "vector"]
+__all__ = [
+    "boolean",
+    "check_keys",
+    "choice",
+    "close_match",
+    "closest",
+    "integer",
+    "number",
+    "positive",
+    "positive_vector",
+    "ranged",
+    "ranged_vector",
+    "vector",
+]
 
 _NUMBER = (int, float, np.floating, np.integer)
 
@@ -58,11 +73,74 @@ def boolean(field: str, value: Any) -> bool:
     return bool(value)
 
 
+def closest(value: Any, allowed: Iterable[str]) -> str | None:
+    """The allowed word closest to a misspelt ``value`` (difflib, ignoring case), or None."""
+    if not isinstance(value, str):
+        return None
+    by_lower = {w.lower(): w for w in allowed}
+    near = difflib.get_close_matches(value.lower(), list(by_lower), n=1, cutoff=0.6)
+    if not near:  # a word inside the value, or the value inside a word ("soft_finger", "allegro")
+        near = [w for w in by_lower if len(w) > 2 and len(value) > 2 and (w in value.lower() or value.lower() in w)]
+    return by_lower[near[0]] if near else None
+
+
+def close_match(value: Any, allowed: Iterable[str]) -> str:
+    """``"did you mean 'x'? "`` for the allowed word closest to a misspelt ``value``, else ``""``."""
+    near = closest(value, allowed)
+    return f"did you mean {near!r}? " if near else ""
+
+
 def choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
-    """One of ``allowed``."""
+    """One of ``allowed`` (a misspelt one is told the closest)."""
     if not isinstance(value, str) or value not in allowed:
-        raise ProblemError(field, f"got {value!r}; allowed: {', '.join(allowed)}", value=value, allowed=allowed)
+        hint = close_match(value, allowed)
+        raise ProblemError(field, f"got {value!r}; {hint}allowed: {', '.join(allowed)}", value=value, allowed=allowed)
     return value
+
+
+def ranged(field: str, value: Any, key: str | None = None) -> float:
+    """A number within the accepted range of ``key`` (default ``field``) in :data:`~graspopt.model.ranges.RANGES`.
+
+    Raises:
+        ProblemError: naming ``field`` and the range: not a number, not finite, outside it (or not an
+            integer where the range is of integers).
+    """
+    r = RANGES[key or field]
+    if r.integer:
+        whole = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+        if not whole or not r.contains(float(value)):
+            raise ProblemError(field, f"expected {r.text}, got {value!r}", value=value, allowed=r.text)
+        return int(value)
+    if not _is_number(value) or not math.isfinite(float(value)):
+        raise ProblemError(field, f"expected a finite number, {r.text}, got {value!r}", value=value, allowed=r.text)
+    if not r.contains(float(value)):
+        hint = " (radians, not degrees)" if r.unit == "rad" else ""
+        raise ProblemError(
+            field, f"{float(value)!r} is outside the accepted range: {r.text}{hint}", value=value, allowed=r.text
+        )
+    return float(value)
+
+
+def ranged_vector(field: str, value: Any, n: int = 3, key: str | None = None) -> FloatArray:
+    """A list of ``n`` finite numbers within the accepted range of ``key`` (each component, or the magnitude).
+
+    Raises:
+        ProblemError: naming ``field`` (or ``field[i]``) and the range.
+    """
+    r = RANGES[key or field]
+    v = vector(field, value, n)
+    if r.per != "magnitude":
+        return np.array([ranged(f"{field}[{i}]", float(x), key or field) for i, x in enumerate(v)])
+    big = float(np.abs(v).max(initial=0.0))
+    size = big * float(np.linalg.norm(v / big)) if big > 0.0 else 0.0  # no overflow nor underflow
+    if not r.contains(size) and not r.low <= size <= r.high * (1 + 1e-12):  # a turned vector's round-off
+        raise ProblemError(
+            field,
+            f"{v.tolist()!r} (magnitude {size:.4g}) is outside the accepted range: {r.text}",
+            value=value,
+            allowed=r.text,
+        )
+    return v
 
 
 def vector(field: str, value: Any, n: int = 3) -> FloatArray:

@@ -47,9 +47,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ProblemError
+from ..model.ranges import RANGES
+from ..model.validate import ranged
 from ..rotations import rotation_rpy
 from .cover import mesh_cover
 from .shapes import Shape
+from .simplify import SurfaceIndex, large_solid, read_large_stl, simplified_surface
+from .solid import BODIES, Piece, Solid, build_solid
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -79,6 +83,11 @@ class MeshShape(Shape):
         com_m: centre of mass in the object frame [m].
         source: where the mesh came from (a file), for messages.
         crease_deg: faces meeting at a larger angle keep their own normals (a sharp edge).
+        length_m: the characteristic length L [m] (default: half the bounding box's largest side).
+
+    A mesh of more than :data:`graspopt.objects.simplify.SIMPLIFY_ABOVE_FACES` faces answers its queries
+    from a :class:`~graspopt.objects.simplify.SurfaceIndex` (its BVH built only when asked for) and stage 1
+    searches on its :meth:`search_surface`.
     """
 
     kind = "mesh"
@@ -93,6 +102,7 @@ class MeshShape(Shape):
         com_m: Any = (0.0, 0.0, 0.0),
         source: str = "",
         crease_deg: float = CREASE_DEG,
+        length_m: float | None = None,
     ) -> None:
         super().__init__(mass_kg)
         V = np.asarray(vertices_m, float).reshape(-1, 3)
@@ -112,11 +122,23 @@ class MeshShape(Shape):
         self.areas_m2 = 0.5 * area2
         self.com_m = np.asarray(com_m, float).reshape(3)
         self._cdf = np.cumsum(self.areas_m2) / self.areas_m2.sum()
-        self._edges(tri)
-        self._bvh = _bvh(V, F)
-        self._vertex_normals, self._edge_normals = _pseudo_normals(V, F, self.face_normals, self._neighbours)
-        self.corner_normals = corner_normals(V, F, self.face_normals, crease_deg)
+        self._length = float(0.5 * np.ptp(V, axis=0).max()) if length_m is None else float(length_m)
+        self._crease_deg = crease_deg
+        self._index = SurfaceIndex.of_big(V, F, self.face_normals, crease_deg)  # None: not a big mesh
+        self._search: MeshShape | None = None
+        self._bvh: Any = None
+        if self._index is None:
+            self._edges(tri)
+            self._bvh = _bvh(V, F)
+            self._vertex_normals, self._edge_normals = _pseudo_normals(V, F, self.face_normals, self._neighbours)
+            self.corner_normals = corner_normals(V, F, self.face_normals, crease_deg)
         self._cover: FloatArray | None = None
+        #: the solid the mesh came from (the file's pieces, their union, what a repair filled), if any
+        self.solid: Solid | None = None
+        #: ``[object] bodies``: "one" when several bodies are grasped as one rigid object
+        self.bodies = "single"
+        #: faces a contact may lie on (not inside the solid, not a filled hole: :meth:`attach_solid`)
+        self._graspable = np.ones(len(F), bool)
         #: how the shape was loaded, for the problem file it writes (:meth:`to_dict`)
         self.file_args: dict[str, Any] = {}
         self.placement: dict[str, list[float]] = {}
@@ -124,7 +146,7 @@ class MeshShape(Shape):
     # -- description ---------------------------------------------------------
     @property
     def characteristic_length(self) -> float:
-        return float(0.5 * np.ptp(self.vertices_m, axis=0).max())
+        return self._length
 
     @property
     def n_faces(self) -> int:
@@ -133,13 +155,50 @@ class MeshShape(Shape):
 
     def size_dict(self) -> dict[str, Any]:
         """The file, its scale and placement; a mesh not loaded from a file: its vertices and faces inline."""
+        bodies = {"bodies": self.bodies} if self.bodies != "single" else {}
         if self.file_args:
-            return {**self.file_args, **self.placement}
-        return {"vertices": self.vertices_m.tolist(), "faces": self.faces.tolist()}
+            return {**self.file_args, **bodies, **self.placement}
+        return {"vertices": self.vertices_m.tolist(), "faces": self.faces.tolist(), **bodies}
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``[object]`` table that loads this mesh again (``file``, ``scale``, placement, mass, ``com``)."""
-        return {**super().to_dict(), "com": self.com_m.tolist()}
+        """The ``[object]`` table that loads this mesh again (``file``, ``scale``, placement, mass, ``com``).
+
+        With ``repaired`` when a repair filled holes (``holes``, ``faces_added``, ``volume_change``).
+        """
+        out = {**super().to_dict(), "com": self.com_m.tolist()}
+        if self.repaired is not None:
+            out["repaired"] = dict(self.repaired)
+        return out
+
+    @property
+    def repaired(self) -> dict[str, Any] | None:
+        """What ``[object] repair = true`` filled (``holes``, ``faces_added``, ``volume_change``), or None."""
+        return None if self.solid is None else self.solid.repaired
+
+    def attach_solid(self, solid: Solid, bodies: str = "single") -> None:
+        """Keep the solid this mesh is the boundary of; faces it refuses a contact on are not sampled or hopped to.
+
+        Args:
+            solid: the solid (:func:`graspopt.objects.solid.build_solid`) whose boundary this mesh is.
+            bodies: ``[object] bodies``.
+        """
+        self.solid, self.bodies = solid, bodies
+        if solid.exact:
+            return
+        centres = self.vertices_m[self.faces].mean(axis=1)
+        ok = solid.graspable(centres, self.face_normals, windings=len(solid.pieces) > 1)
+        if ok.any():
+            self._graspable = ok
+            weights = np.cumsum(self.areas_m2 * ok)
+            self._cdf = weights / weights[-1]
+
+    def surface_problems(self, points_m: FloatArray, normals: FloatArray) -> list[str]:
+        """What the mesh file's own geometry says against contacts (:meth:`Solid.contact_problems`): empty if none.
+
+        A contact must lie on the file's faces and outside every closed piece of the file just outside it
+        (so never on a face inside the solid); nothing to say when the mesh is the file's own closed surface.
+        """
+        return [] if self.solid is None else self.solid.contact_problems(points_m, normals)
 
     def symmetry_axes(self) -> list[FloatArray] | None:
         return []
@@ -148,8 +207,24 @@ class MeshShape(Shape):
         return self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)
 
     def coal_geometry(self) -> Any:
-        """The mesh as a coal BVH model (object frame)."""
+        """The mesh as a coal BVH model (object frame); a big mesh builds it on the first call."""
+        if self._bvh is None:
+            self._bvh = _bvh(self.vertices_m, self.faces)
         return self._bvh
+
+    def search_surface(self) -> MeshShape | None:
+        """The simplified surface stage 1 searches on, for a big mesh (:mod:`graspopt.objects.simplify`); else None.
+
+        About :data:`~graspopt.objects.simplify.SEARCH_FACES` faces, the same mass, centre of mass and
+        characteristic length; built once (and cached by content).
+        """
+        if self._index is None:
+            return None
+        if self._search is None:
+            V, F = simplified_surface(self.vertices_m, self.faces)
+            name = f"{self.source or 'the mesh'} (simplified)"
+            self._search = MeshShape(V, F, self.mass_kg, self.com_m, name, self._crease_deg, length_m=self._length)
+        return self._search
 
     # -- optimiser maps ------------------------------------------------------------
     @classmethod
@@ -164,16 +239,24 @@ class MeshShape(Shape):
         face); then the smoothed normals at its corners.
         """
         L, k = self.characteristic_length, int(patch)
-        parts = [self.face_normals[k], [self._plane_d[k] / L]]
+        if self._index is None:
+            plane_d, out, edge_d, edge_h = self._plane_d[k], self._edge_out[k], self._edge_d[k], self._edge_h[k]
+            corners = self.corner_normals[k]
+        else:  # a big mesh: this face's numbers only
+            planes = _face_planes(self.vertices_m[self.faces[k : k + 1]], self.face_normals[k : k + 1])
+            plane_d, out, edge_d, edge_h = (a[0] for a in planes)
+            corners = self._index.corner_normals(np.array([k]))[0]
+        parts = [self.face_normals[k], [plane_d / L]]
         for e in range(3):
-            h = self._edge_h[k, e] / L  # the opposite vertex's height over the edge, unit lengths
-            parts += [self._edge_out[k, e] / h, [self._edge_d[k, e] / L / h]]
-        return np.concatenate([*parts, self.corner_normals[k].ravel()])
+            h = edge_h[e] / L  # the opposite vertex's height over the edge, unit lengths
+            parts += [out[e] / h, [edge_d[e] / L / h]]
+        return np.concatenate([*parts, corners.ravel()])
 
     def unit_params(self) -> FloatArray:
         """The smooth model's spheres, ``[centres / L (3K), radii / L (K)]`` (module docstring)."""
         if self._cover is None:
-            self._cover = self._smooth_model()
+            search = self.search_surface()  # a big mesh: the simplified surface's (stage 2 re-checks on the mesh)
+            self._cover = self._smooth_model() if search is None else search.unit_params()
         return self._cover
 
     def _smooth_model(self) -> FloatArray:
@@ -225,7 +308,8 @@ class MeshShape(Shape):
         """The smoothed normal: the corner normals blended by the point's barycentric coordinates, normalised."""
         k = np.asarray(patches, np.int64)
         b = np.clip(barycentric(np.atleast_2d(np.asarray(points, float)), self.vertices_m[self.faces[k]]), 0.0, 1.0)
-        n = np.einsum("mk,mkd->md", b, self.corner_normals[k])
+        corners = self.corner_normals[k] if self._index is None else self._index.corner_normals(k)
+        n = np.einsum("mk,mkd->md", b, corners)
         return np.asarray(n / np.linalg.norm(n, axis=1, keepdims=True))
 
     def project(self, points: FloatArray, patches: IntArray) -> FloatArray:
@@ -248,8 +332,11 @@ class MeshShape(Shape):
         e = int(np.argmin(b))  # the edge opposite vertex e is edge (e+1, e+2)
         if b[e] > EDGE_TOL:
             return None
-        nb = int(self._neighbours[int(patch), (e + 1) % 3])
-        return None if nb < 0 else nb
+        if self._index is None:
+            nb = int(self._neighbours[int(patch), (e + 1) % 3])
+        else:
+            nb = self._index.neighbour(int(patch), (e + 1) % 3)
+        return None if nb < 0 or not self._graspable[nb] else nb
 
     def patch_name(self, patch: int) -> str:
         return f"face {int(patch)}"
@@ -257,17 +344,7 @@ class MeshShape(Shape):
     # -- internals ---------------------------------------------------------------
     def _edges(self, tri: FloatArray) -> None:
         """Each face's plane offset, its edges' in-plane outward normals and offsets, and its neighbours."""
-        n = self.face_normals
-        self._plane_d = np.einsum("ij,ij->i", n, tri[:, 0])
-        out = np.empty((len(tri), 3, 3))
-        for e in range(3):  # edge e runs from vertex e to vertex e+1
-            d = tri[:, (e + 1) % 3] - tri[:, e]
-            o = np.cross(d, n)
-            out[:, e] = o / np.linalg.norm(o, axis=1, keepdims=True)
-        self._edge_out = out
-        self._edge_d = np.einsum("fej,fej->fe", out, tri)
-        opposite = tri[:, [2, 0, 1]]  # edge e's opposite vertex is e + 2
-        self._edge_h = self._edge_d - np.einsum("fej,fej->fe", out, opposite)
+        self._plane_d, self._edge_out, self._edge_d, self._edge_h = _face_planes(tri, self.face_normals)
         F = self.faces
         a, b = F, np.roll(F, -1, axis=1)  # edge e runs from vertex e to vertex e + 1
         key = np.minimum(a, b).ravel() * (int(F.max()) + 1) + np.maximum(a, b).ravel()
@@ -284,7 +361,9 @@ class MeshShape(Shape):
         self._neighbours = nb  # neighbour across edge e (vertex e to e+1)
 
     def _nearest(self, P: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
-        """Per point: unsigned distance, nearest face and nearest point (exact), by coal's BVH."""
+        """Per point: unsigned distance, nearest face and nearest point (exact), by coal's BVH (big: the index)."""
+        if self._index is not None:
+            return self._index.nearest(P)
         req, res = coal.DistanceRequest(), coal.DistanceResult()
         probe, origin, at = coal.Sphere(0.0), coal.Transform3s(), coal.Transform3s()
         faces = np.empty(len(P), np.int64)
@@ -298,6 +377,8 @@ class MeshShape(Shape):
 
     def _feature_normals(self, near: FloatArray, faces: IntArray) -> FloatArray:
         """The pseudo-normal of the feature (face, edge or vertex) each nearest point lies on."""
+        if self._index is not None:
+            return self._index.feature_normals(near, faces)
         tri = self.vertices_m[self.faces[faces]]
         b = barycentric(near, tri)
         small = b <= 1e-9
@@ -311,6 +392,19 @@ class MeshShape(Shape):
             v = int(np.argmax(b[i]))
             out[i] = self._vertex_normals[self.faces[faces[i], v]]
         return out
+
+
+def _face_planes(tri: FloatArray, n: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Per face: its plane's offset, its edges' in-plane outward normals, their offsets, the opposite heights."""
+    plane_d = np.einsum("ij,ij->i", n, tri[:, 0])
+    out = np.empty((len(tri), 3, 3))
+    for e in range(3):  # edge e runs from vertex e to vertex e+1
+        d = tri[:, (e + 1) % 3] - tri[:, e]
+        o = np.cross(d, n)
+        out[:, e] = o / np.linalg.norm(o, axis=1, keepdims=True)
+    edge_d = np.einsum("fej,fej->fe", out, tri)
+    opposite = tri[:, [2, 0, 1]]  # edge e's opposite vertex is e + 2
+    return plane_d, out, edge_d, edge_d - np.einsum("fej,fej->fe", out, opposite)
 
 
 def _bvh(V: FloatArray, F: IntArray) -> Any:
@@ -424,8 +518,14 @@ def load_mesh(
     com_m: Any | None = None,
     position_m: Any | None = None,
     rpy_rad: Any | None = None,
+    *,
+    repair: bool = False,
+    bodies: str = "single",
 ) -> MeshShape:
-    """A mesh object from a file (OBJ, STL, PLY, GLB, ... through trimesh).
+    """A mesh object from a file (OBJ, STL, PLY, GLB, ... through trimesh): the solid it describes.
+
+    The file's pieces are its OBJ groups (``o``/``g``) or its connected components; the object is the outer
+    boundary of their union (:mod:`graspopt.objects.solid`).
 
     Args:
         path: the mesh file.
@@ -435,27 +535,62 @@ def load_mesh(
         com_m: the centre of mass in the object frame [m] (default: the solid's, by trimesh).
         position_m: where the mesh's frame sits in the object frame [m] (default: they coincide).
         rpy_rad: the mesh frame's roll-pitch-yaw in the object frame [rad].
+        repair: fill the holes of a surface that is not closed (``[object] repair``).
+        bodies: ``"one"``: several bodies that do not touch are one rigid object (``[object] bodies``).
 
     Raises:
         ProblemError: missing or unreadable file, NaN vertices, a non-positive
             scale, zero volume, a mesh that is not closed where the mass or the
-            centre of mass needs its volume.
+            centre of mass needs its volume (without ``repair``), several bodies
+            (without ``bodies = "one"``).
     """
     p = Path(path)
-    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-        raise ProblemError("object.scale", f"must be a positive number, got {scale!r}", value=scale)
+    scale = ranged("object.scale", scale)
+    if p.is_dir():
+        raise ProblemError("object.file", f"{str(p)!r} is a folder, not a mesh file", value=str(p))
     if not p.is_file():
         raise ProblemError("object.file", f"mesh file not found: {p}", value=str(p))
     tm = _trimesh()
     try:
-        mesh = tm.load(str(p), force="mesh", process=False)  # processing would drop NaN vertices unseen
+        mesh = read_large_stl(p)  # a big binary STL: its arrays, without trimesh's scene and copies
+        if mesh is None:
+            mesh = tm.load(str(p), force="mesh", process=False)  # processing would drop NaN vertices unseen
     except Exception as exc:  # any parser failure is a bad file
         raise ProblemError("object.file", f"cannot read mesh {p.name}: {exc}", value=str(p)) from exc
     if not isinstance(mesh, tm.Trimesh) or len(mesh.faces) == 0:
         raise ProblemError("object.file", f"{p.name} holds no triangles", value=str(p))
-    shape = mesh_from_trimesh(mesh, scale, mass_kg, density_kg_m3, com_m, str(p), position_m, rpy_rad)
-    shape.file_args = {"file": str(p.resolve()), "scale": float(scale)}
+    pieces = _obj_groups(tm, p) if p.suffix.lower() == ".obj" else None
+    shape = mesh_from_trimesh(
+        mesh,
+        scale,
+        mass_kg,
+        density_kg_m3,
+        com_m,
+        str(p),
+        position_m,
+        rpy_rad,
+        pieces=pieces,
+        repair=repair,
+        bodies=bodies,
+    )
+    shape.file_args = {"file": str(p.resolve()), "scale": float(scale), **({"repair": True} if repair else {})}
     return shape
+
+
+def _obj_groups(tm: Any, path: Path) -> list[Piece] | None:
+    """An OBJ file's ``o``/``g`` groups as pieces (file units), or None for fewer than two."""
+    try:
+        with path.open("rb") as fh:
+            loaded = tm.exchange.obj.load_obj(fh, split_objects=True, split_groups=True, group_material=False)
+    except Exception:  # the whole file was read already: groups it cannot split are no groups
+        return None
+    groups = loaded.get("geometry", {}) if isinstance(loaded, dict) else {}
+    pieces = [
+        Piece(str(name), np.asarray(g["vertices"], float), np.asarray(g["faces"], np.int64))
+        for name, g in groups.items()
+        if len(g.get("faces", ())) and len(g.get("vertices", ()))
+    ]
+    return pieces if len(pieces) > 1 else None
 
 
 def inline_mesh(
@@ -467,6 +602,9 @@ def inline_mesh(
     com_m: Any | None = None,
     position_m: Any | None = None,
     rpy_rad: Any | None = None,
+    *,
+    repair: bool = False,
+    bodies: str = "single",
 ) -> MeshShape:
     """A mesh given in the problem itself (``[object] vertices``, ``faces``); see :func:`load_mesh`."""
     try:
@@ -479,7 +617,9 @@ def inline_mesh(
     if not np.all(np.isfinite(V)):
         raise ProblemError("object.vertices", "the mesh has NaN or infinite vertices")
     mesh = _trimesh().Trimesh(V, F, process=False)
-    return mesh_from_trimesh(mesh, scale, mass_kg, density_kg_m3, com_m, "inline mesh", position_m, rpy_rad)
+    return mesh_from_trimesh(
+        mesh, scale, mass_kg, density_kg_m3, com_m, "inline mesh", position_m, rpy_rad, repair=repair, bodies=bodies
+    )
 
 
 def mesh_from_trimesh(
@@ -491,39 +631,89 @@ def mesh_from_trimesh(
     source: str = "mesh",
     position_m: Any | None = None,
     rpy_rad: Any | None = None,
+    *,
+    pieces: list[Piece] | None = None,
+    repair: bool = False,
+    bodies: str = "single",
 ) -> MeshShape:
-    """A :class:`MeshShape` from a ``trimesh.Trimesh`` (see :func:`load_mesh`); repairs what trimesh can."""
+    """A :class:`MeshShape` from a ``trimesh.Trimesh`` (see :func:`load_mesh`): the solid it describes.
+
+    Args:
+        mesh: the triangles (file units).
+        scale: file units to metres.
+        mass_kg: the mass [kg]; or
+        density_kg_m3: a density [kg/m^3].
+        com_m: the centre of mass in the object frame [m] (default: the solid's).
+        source: where the mesh came from, for messages.
+        position_m: where the mesh's frame sits in the object frame [m].
+        rpy_rad: the mesh frame's roll-pitch-yaw in the object frame [rad].
+        pieces: the file's groups (file units), when it has them; else the mesh's connected components.
+        repair: fill holes (nothing is filled unless asked).
+        bodies: ``"one"``: several bodies that do not touch are one rigid object.
+    """
     name = Path(source).name
     V = np.asarray(mesh.vertices, float)
     if not np.all(np.isfinite(V)):
         raise ProblemError("object.file", f"{name} has NaN or infinite vertices", value=source)
-    mesh = mesh.copy()
-    mesh.apply_scale(float(scale))
+    scale = ranged("object.scale", scale)
+    extent = float(np.ptp(mesh.vertices, axis=0).max()) * scale if len(mesh.vertices) else 0.0
+    if not RANGES["object.file"].contains(extent):
+        raise ProblemError(
+            "object.file",
+            f"{name} is {extent:.4g} m across (its bounding box's largest side, scaled), outside the accepted "
+            f"range: {RANGES['object.file'].text} (units or scale?)",
+            value=source,
+            allowed=RANGES["object.file"].text,
+        )
     T = np.eye(4)
     T[:3, :3] = rotation_rpy(np.zeros(3) if rpy_rad is None else rpy_rad)
     T[:3, 3] = np.zeros(3) if position_m is None else np.asarray(position_m, float)
-    mesh.apply_transform(T)
-    mesh.merge_vertices()
-    if not mesh.is_watertight:
-        mesh.fill_holes()
-    watertight = bool(mesh.is_watertight)
-    if watertight:
-        mesh.fix_normals()
-    volume = float(mesh.volume) if watertight else 0.0
-    if watertight and volume <= 1e-15:
-        raise ProblemError("object.file", f"{name} encloses zero volume", value=source)
-    if not watertight and (density_kg_m3 is not None or com_m is None):
-        need = "a mass from density" if density_kg_m3 is not None else "its centre of mass (give com)"
-        raise ProblemError(
-            "object.file", f"{name} is not a closed surface (trimesh could not repair it); {need} needs one"
-        )
+    digits = 8 + max(0, math.ceil(math.log10(0.01 / extent)))  # 1e-8 m; below 1 cm, 1e-6 of the size
+    solid = None if pieces else large_solid(mesh.vertices, mesh.faces, scale, T, digits, source)  # big and closed
+    if solid is None:
+        parts = pieces or [Piece("", np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))]
+        placed = [Piece(q.name, (q.vertices_m * scale) @ T[:3, :3].T + T[:3, 3], q.faces) for q in parts]
+        need = "a mass from density" if density_kg_m3 is not None else ""
+        need = need or ("its centre of mass (give com)" if com_m is None else "")
+        solid = build_solid(placed, source=source, need_volume=need, repair=bool(repair), digits=digits)
+    _check_bodies(solid, name, bodies)
+    volume = solid.volume_m3
     if density_kg_m3 is not None:
         mass_kg = density_kg_m3 * volume
+        if not RANGES["object.mass"].contains(mass_kg):
+            raise ProblemError(
+                "object.density",
+                f"{density_kg_m3:g} kg/m^3 over {name}'s {volume:.4g} m^3 is a mass of {mass_kg:.4g} kg, outside the "
+                f"accepted range of masses: {RANGES['object.mass'].text}",
+                value=density_kg_m3,
+                allowed=RANGES["object.mass"].text,
+            )
     if mass_kg is None:
         raise ProblemError("object", "a mesh needs mass (kg), weight (N) or density (kg/m^3)")
-    com = np.asarray(mesh.center_mass, float) if com_m is None else np.asarray(com_m, float)
-    shape = MeshShape(mesh.vertices, mesh.faces, mass_kg, com, source=source)
+    com = solid.com_m if com_m is None else np.asarray(com_m, float)
+    shape = MeshShape(solid.vertices_m, solid.faces, mass_kg, com, source=source)
+    shape.attach_solid(solid, bodies)
     shape.placement = {
         k: [float(x) for x in v] for k, v in (("position", position_m), ("rpy", rpy_rad)) if v is not None
     }
     return shape
+
+
+def _check_bodies(solid: Solid, name: str, bodies: str) -> None:
+    """Several bodies that do not touch are refused unless ``bodies = "one"`` (one line naming them)."""
+    if bodies not in BODIES:
+        raise ProblemError("object.bodies", f"expected one of {', '.join(BODIES)}, got {bodies!r}", allowed=BODIES)
+    if len(solid.bodies) <= 1 or bodies == "one":
+        return
+
+    def named(group: tuple[str, ...]) -> str:
+        return ", ".join(group[:3]) + (f" and {len(group) - 3} more" if len(group) > 3 else "")
+
+    listed = "; ".join(f"body {k + 1}: {named(g)}" for k, g in enumerate(solid.bodies[:4]))
+    raise ProblemError(
+        "object.bodies",
+        f"{name} is {len(solid.bodies)} bodies that do not touch (pieces more than {solid.tolerance_m:.2g} m "
+        f'apart; {listed}): set [object] bodies = "one" to grasp them as one rigid object',
+        value="single",
+        allowed=BODIES,
+    )

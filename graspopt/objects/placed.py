@@ -8,9 +8,15 @@ into the primitive's frame and its answers back; the CasADi maps
 (:func:`graspopt.objects.symbolic.symbolic`) do the same with ``R`` and ``t``
 among the shape's parameters, so one built problem serves every pose.
 
+The centre of mass moves with the shape: ``com_m = R @ base.com_m + t`` (the
+translation for a centred primitive, whose centre of mass is its centre) unless
+``[object] com`` sets it afterwards (:mod:`graspopt.model.problem`).
+
 Each primitive kind has its own placed class (:func:`placed_class`), so the
 optimisers' caches, which are keyed by the shape's class, keep a placed box's
-problem apart from a centred box's.
+problem apart from a centred box's. These classes are made at run time, so a
+placed shape pickles (and deep-copies) through :func:`placed_blank`, which finds
+its class again from the primitive's.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from .shapes import Shape
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["PlacedShape", "place", "placed_class"]
+__all__ = ["PlacedShape", "place", "placed_blank", "placed_class"]
 
 
 class PlacedShape(Shape):
@@ -35,12 +41,20 @@ class PlacedShape(Shape):
 
     base_class: ClassVar[type[Shape]]
 
-    def __init__(self, base: Shape, rotation: Any, translation_m: Any) -> None:
+    def __init__(self, base: Shape, rotation: Any, translation_m: Any, rpy_rad: Any = None) -> None:
         super().__init__(base.mass_kg)
         self.base = base
         self.rotation = np.asarray(rotation, float).reshape(3, 3)
         self.translation_m = np.asarray(translation_m, float).reshape(3)
-        self.com_m = base.com_m.copy()
+        #: the roll-pitch-yaw the rotation was made from [rad] (written back as given, so a problem file
+        #: reads back to the same numbers), else computed from the rotation
+        self.rpy_rad = rpy_from_rotation(self.rotation) if rpy_rad is None else np.asarray(rpy_rad, float).reshape(3)
+        #: the centre of mass moves with the shape (``[object] com`` may set it afterwards)
+        self.com_m = self.rotation @ base.com_m + self.translation_m
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle (and deep-copy) by the primitive's class: the placed class is made at run time."""
+        return placed_blank, (self.base_class,), self.__dict__
 
     # -- the frame change ------------------------------------------------------
     def _local(self, points: FloatArray) -> FloatArray:
@@ -61,7 +75,7 @@ class PlacedShape(Shape):
         return {
             **super().to_dict(),
             "position": self.translation_m.tolist(),
-            "rpy": [float(a) for a in rpy_from_rotation(self.rotation)],
+            "rpy": [float(a) for a in self.rpy_rad],
         }
 
     def unit_params(self) -> FloatArray:
@@ -69,16 +83,15 @@ class PlacedShape(Shape):
         L = self.characteristic_length
         return np.concatenate([self.rotation.ravel(), self.translation_m / L, self.base.unit_params()])
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
-        """The primitive's axes of symmetry that pass through the object frame's origin."""
-        t = self.translation_m
-        axes = self.base.symmetry_axes()
-        if np.linalg.norm(t) < 1e-12:
-            return None if axes is None else [self.rotation @ a for a in axes]
-        along = t / np.linalg.norm(t)
-        if axes is None:
-            return [along]
-        return [self.rotation @ a for a in axes if abs(abs(float((self.rotation @ a) @ along)) - 1.0) < 1e-12]
+    @property
+    def centre_m(self) -> FloatArray:
+        """The primitive's centre in the object frame [m]: the translation."""
+        return self.translation_m
+
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
+        """The primitive's axes of symmetry through its centre, turned into the object frame."""
+        axes = self.base.centre_symmetry_axes()
+        return None if axes is None else [self.rotation @ a for a in axes]
 
     def bounds_m(self) -> tuple[FloatArray, FloatArray]:
         lo, hi = self.base.bounds_m()
@@ -127,10 +140,16 @@ def placed_class(base_class: type[Shape]) -> type[PlacedShape]:
     return type(f"Placed{base_class.__name__}", (PlacedShape,), attrs)
 
 
+def placed_blank(base_class: type[Shape]) -> PlacedShape:
+    """An empty placed shape of ``base_class`` for unpickling (its state is set by :mod:`pickle`)."""
+    cls = placed_class(base_class)
+    return cls.__new__(cls)
+
+
 def place(shape: Shape, position_m: Any = None, rpy_rad: Any = None) -> Shape:
     """``shape`` at ``position_m`` with roll-pitch-yaw ``rpy_rad`` in the object frame (itself when neither is set)."""
     if position_m is None and rpy_rad is None:
         return shape
-    R = rotation_rpy(np.zeros(3) if rpy_rad is None else np.asarray(rpy_rad, float))
+    rpy = np.zeros(3) if rpy_rad is None else np.asarray(rpy_rad, float)
     t = np.zeros(3) if position_m is None else np.asarray(position_m, float)
-    return placed_class(type(shape))(shape, R, t)
+    return placed_class(type(shape))(shape, rotation_rpy(rpy), t, rpy)

@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ProblemError
-from ..model.validate import positive, positive_vector
+from ..model.ranges import MAX_RADII_RATIO
+from ..model.validate import ranged, ranged_vector
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -47,6 +48,10 @@ __all__ = [
 ]
 
 
+#: a COM within this share of L of the centre (or of an axis: of its direction) is on it
+COM_AT_CENTRE = 1e-12
+
+
 def _unit_sphere_directions(u: FloatArray) -> FloatArray:
     """Map ``u`` in [0, 1]^2 (shape (M, 2)) to uniformly spread unit vectors."""
     z = 2.0 * u[:, 0] - 1.0
@@ -56,7 +61,7 @@ def _unit_sphere_directions(u: FloatArray) -> FloatArray:
 
 
 class Shape(ABC):
-    """A rigid object with its centre of mass at the world origin.
+    """A rigid object in the object frame; its centre of mass ``com_m`` (default: the shape's centre).
 
     Attributes:
         mass_kg: the object's mass in [kg].
@@ -74,9 +79,15 @@ class Shape(ABC):
     normals_through_centre: ClassVar[bool] = False
 
     def __init__(self, mass_kg: float) -> None:
-        self.mass_kg = positive("object.mass", mass_kg, "[kg]")
-        #: the centre of mass in the object frame [m] (where gravity and the task wrench act)
+        self.mass_kg = ranged("object.mass", mass_kg)
+        #: the centre of mass in the object frame [m] (where gravity and the task wrench act);
+        #: a primitive's centre (the frame's origin) unless set
         self.com_m = np.zeros(3)
+
+    @property
+    def centre_m(self) -> FloatArray:
+        """The shape's centre in the object frame [m]: the point its symmetry axes pass through (the origin)."""
+        return np.zeros(3)
 
     def bounds_m(self) -> tuple[FloatArray, FloatArray]:
         """An axis-aligned box ``(lo, hi)`` holding the object, object frame [m] (a primitive: its ``L`` cube)."""
@@ -106,21 +117,41 @@ class Shape(ABC):
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[object]`` table as understood, sizes in [m], mass in [kg]."""
-        d = {"shape": self.kind, **self.size_dict(), "mass": self.mass_kg}
-        return {**d, "com": self.com_m.tolist()} if np.any(self.com_m) else d
+        return {"shape": self.kind, **self.size_dict(), "mass": self.mass_kg, "com": self.com_m.tolist()}
 
     @abstractmethod
     def unit_params(self) -> FloatArray:
         """Shape parameters of the CasADi surface map, lengths divided by L."""
 
-    @abstractmethod
-    def symmetry_axes(self) -> list[FloatArray] | None:
-        """Axes through the COM of continuous rotational symmetry.
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
+        """The shape's axes of continuous rotational symmetry through its centre :attr:`centre_m`.
 
         Returns:
-            ``None`` when every axis through the COM is one (a sphere), else the
-            list of axes (possibly empty).
+            ``None`` when every axis through the centre is one (a sphere), else the
+            list of unit axes (possibly empty; the default: none).
         """
+        return []
+
+    def symmetry_axes(self) -> list[FloatArray] | None:
+        """Axes through the COM of continuous rotational symmetry (of the surface and the COM together).
+
+        Those of :meth:`centre_symmetry_axes` that pass through ``com_m``: all of them
+        when the COM is the centre; with the COM elsewhere, the one axis through both
+        (a sphere's: along the offset), or none.
+
+        Returns:
+            ``None`` when every axis through the COM is one (a sphere about its centre),
+            else the list of unit axes (possibly empty).
+        """
+        axes = self.centre_symmetry_axes()
+        offset = self.com_m - self.centre_m
+        far = float(np.linalg.norm(offset))
+        if far <= COM_AT_CENTRE * self.characteristic_length:
+            return axes
+        along = offset / far
+        if axes is None:
+            return [along]
+        return [a for a in axes if np.linalg.norm(np.cross(a, along)) <= COM_AT_CENTRE]
 
     # -- optimiser maps (CasADi) -----------------------------------------------
     @classmethod
@@ -239,7 +270,7 @@ class Sphere(SmoothShape):
 
     def __init__(self, radius_m: float, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radius_m = positive("object.radius", radius_m)
+        self.radius_m = ranged("object.radius", radius_m)
 
     @property
     def characteristic_length(self) -> float:
@@ -251,7 +282,7 @@ class Sphere(SmoothShape):
     def unit_params(self) -> FloatArray:
         return np.zeros(0)
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
         return None
 
     def h(self, points: FloatArray) -> FloatArray:
@@ -276,14 +307,15 @@ class Superquadric(SmoothShape):
 
     def __init__(self, radii_m: Any, exponents: Any, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radii_m = positive_vector("object.radii", radii_m, 3)
-        ex = positive_vector("object.exponents", exponents, 2)
-        for i, e in enumerate(ex):
-            if not 0.1 <= e <= 1.0:
-                raise ProblemError(
-                    f"object.exponents[{i}]", f"expected a number in [0.1, 1] (convex shapes), got {e!r}"
-                )
-        self.exponents = ex
+        self.radii_m = ranged_vector("object.radii", radii_m, 3)
+        if self.radii_m.max() > MAX_RADII_RATIO * self.radii_m.min():
+            raise ProblemError(
+                "object.radii",
+                f"the largest radius is more than {MAX_RADII_RATIO:g} times the smallest ({self.radii_m.tolist()}); "
+                "model a needle or a sheet as a cylinder or a box",
+                value=self.radii_m.tolist(),
+            )
+        self.exponents = ranged_vector("object.exponents", exponents, 2)  # [0.1, 1]: convex shapes
 
     @property
     def characteristic_length(self) -> float:
@@ -295,7 +327,7 @@ class Superquadric(SmoothShape):
     def unit_params(self) -> FloatArray:
         return np.concatenate([self.radii_m / self.characteristic_length, self.exponents])
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
         a, b, _ = self.radii_m
         return [np.array([0.0, 0.0, 1.0])] if math.isclose(a, b) and self.exponents[1] == 1.0 else []
 
@@ -345,7 +377,7 @@ class Ellipsoid(Superquadric):
     def unit_params(self) -> FloatArray:
         return np.asarray(self.radii_m / self.characteristic_length)
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
         a, b, c = self.radii_m
         if math.isclose(a, b) and math.isclose(b, c):
             return None
@@ -378,7 +410,7 @@ class Box(Shape):
 
     def __init__(self, size_m: Any, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.size_m = positive_vector("object.size", size_m, 3)
+        self.size_m = ranged_vector("object.size", size_m, 3)
         self.half_m = self.size_m / 2.0
 
     @property
@@ -391,7 +423,7 @@ class Box(Shape):
     def unit_params(self) -> FloatArray:
         return np.asarray(self.half_m / self.characteristic_length)
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
         return []
 
     @classmethod
@@ -464,8 +496,8 @@ class Cylinder(Shape):
 
     def __init__(self, radius_m: float, height_m: float, mass_kg: float) -> None:
         super().__init__(mass_kg)
-        self.radius_m = positive("object.radius", radius_m)
-        self.height_m = positive("object.height", height_m)
+        self.radius_m = ranged("object.radius", radius_m)
+        self.height_m = ranged("object.height", height_m)
 
     @property
     def characteristic_length(self) -> float:
@@ -478,7 +510,7 @@ class Cylinder(Shape):
         L = self.characteristic_length
         return np.array([self.radius_m / L, self.height_m / 2.0 / L])
 
-    def symmetry_axes(self) -> list[FloatArray] | None:
+    def centre_symmetry_axes(self) -> list[FloatArray] | None:
         return [np.array([0.0, 0.0, 1.0])]
 
     @classmethod

@@ -69,7 +69,7 @@ class Capability:
 
     def to_dict(self) -> dict[str, Any]:
         """The result file's ``capability`` block."""
-        is_force = bool(np.allclose(self.direction[3:], 0.0))
+        is_force = not np.any(self.direction[3:])  # exactly: the held wrench is computed from what is written
         out: dict[str, Any] = {
             "direction": (self.direction[:3] if is_force else self.direction).tolist(),
             "w0": self.w0_wrench.tolist(),

@@ -52,6 +52,8 @@ class ContactSet:
             with respect to the held wrench); not part of the result file.
         normal_floor_N: the squeeze margin the forces were solved with: every contact's normal
             force at least this [N] (0: the least forces, the paper's).
+        com_m: (3,) the object's centre of mass [m]: the quality figures (epsilon, sigma_min) take
+            moments about it, so they do not depend on where the object frame's origin is.
     """
 
     points_m: FloatArray
@@ -66,6 +68,14 @@ class ContactSet:
     force_status: str = ""
     equilibrium_multiplier: FloatArray | None = field(default=None, repr=False)
     normal_floor_N: float = 0.0
+    com_m: FloatArray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        # own C-ordered copies: numpy's reductions (einsum, sums) round by memory layout, so figures computed
+        # from a solver's strided views and from the same numbers read back from a file would differ in the last digit
+        for name in ("points_m", "normals", "forces_N", "torsions_Nm", "held_wrench", "com_m"):
+            setattr(self, name, np.array(getattr(self, name), dtype=float, order="C"))
+        self.patches = np.array(self.patches, dtype=np.int64, order="C")
 
     @property
     def n_contacts(self) -> int:
@@ -114,7 +124,7 @@ class ContactSet:
 
     @functools.cached_property
     def _closure(self) -> Any:
-        return force_closure(self.points_m, self.normals, self.model, self.length_m)
+        return force_closure(self.points_m - self.com_m, self.normals, self.model, self.length_m)
 
     @property
     def force_closure(self) -> bool:
@@ -129,17 +139,27 @@ class ContactSet:
     @functools.cached_property
     def epsilon(self) -> float:
         """Ferrari-Canny epsilon over the L1 grasp wrench space (moments over L)."""
-        return ferrari_canny(self.points_m, self.normals, self.model, self.length_m, "L1")
+        return ferrari_canny(self.points_m - self.com_m, self.normals, self.model, self.length_m, "L1")
 
     @functools.cached_property
     def epsilon_linf(self) -> float:
         """Ferrari-Canny epsilon over the L-infinity grasp wrench space (slower: a Minkowski sum's hull)."""
-        return ferrari_canny(self.points_m, self.normals, self.model, self.length_m, "Linf", max_points=6000)
+        return ferrari_canny(
+            self.points_m - self.com_m, self.normals, self.model, self.length_m, "Linf", max_points=6000
+        )
 
     def with_forces(self, forces_N: FloatArray, torsions_Nm: FloatArray, held_wrench: FloatArray) -> ContactSet:
         """The same contacts with other forces holding another wrench (quality figures are recomputed)."""
         return ContactSet(
-            self.points_m, self.normals, forces_N, torsions_Nm, self.patches, self.model, held_wrench, self.length_m
+            self.points_m,
+            self.normals,
+            forces_N,
+            torsions_Nm,
+            self.patches,
+            self.model,
+            held_wrench,
+            self.length_m,
+            com_m=self.com_m,
         )
 
     def reordered(self, order: Any) -> ContactSet:

@@ -4,7 +4,9 @@ The JSON layout is fixed by INTERFACE.md; fields may be added, never changed.
 :meth:`GraspResult.from_json` reads a result file back: its contact sets,
 postures and capability are rebuilt from the file's numbers and their
 residuals and quality figures recomputed from them, so
-``GraspResult.from_json(r.to_dict()).to_dict() == r.to_dict()``.
+``GraspResult.from_json(r.to_dict()).to_dict() == r.to_dict()``; and it is
+verified (:mod:`graspopt.results.verify`): a file whose numbers do not hold
+up what its status claims, or that is malformed, is refused.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,9 +27,12 @@ from .capability import Capability
 from .contact_set import ContactSet
 from .posture import PostureResult
 
+if TYPE_CHECKING:
+    from .verify import Verification
+
 FloatArray = NDArray[np.float64]
 
-__all__ = ["FORMAT", "REASON_CODES", "STATUSES", "GraspResult", "Timing", "to_jsonable"]
+__all__ = ["FORMAT", "REASON_CODES", "STATUSES", "GraspResult", "Timing", "read_json", "to_jsonable"]
 
 FORMAT = "graspopt.result/1"
 STATUSES = ("success", "infeasible", "unreachable", "failed")
@@ -108,6 +113,8 @@ class GraspResult:
         timing: wall times.
         simulation: the MuJoCo check of the best posture (``[solve] simulate``; the report's mapping,
             :meth:`graspopt.sim.SimReport.to_dict`), None when not asked for.
+        verification: for a result read back by :meth:`from_json`, every claim of its file recomputed
+            (unverified ones included); None for a result solved here or read with ``verify=False``.
     """
 
     status: str
@@ -122,6 +129,7 @@ class GraspResult:
     proof: str = ""
     timing: Timing = field(default_factory=Timing)
     simulation: dict[str, Any] | None = None
+    verification: Verification | None = field(default=None, repr=False, compare=False)
 
     @property
     def found(self) -> bool:
@@ -204,33 +212,62 @@ class GraspResult:
         Path(path).write_text(self.to_json() + "\n", encoding="utf-8")
 
     @classmethod
-    def from_json(cls, source: str | Path | dict[str, Any]) -> GraspResult:
-        """Read a result file (a path, or its parsed mapping) back.
+    def from_json(cls, source: str | Path | dict[str, Any], *, verify: bool = True) -> GraspResult:
+        """Read a result file (a path, or its parsed mapping) back, and verify it.
 
         Contact sets, postures and capability are rebuilt from the file's
-        numbers; residuals, margins and quality figures are recomputed from them.
+        numbers; residuals, margins and quality figures are recomputed from
+        them. The file's structure is always checked (every field there, of its
+        length, finite). With ``verify`` (the default) every claim of its status
+        is recomputed from its own problem (:mod:`graspopt.results.verify`):
+        one that fails refuses the file; those that cannot be checked here (the
+        hand's URDF missing) are kept in :attr:`verification` and do not raise.
+
+        Args:
+            source: a result file's path or its parsed mapping (not changed).
+            verify: recompute the claims; ``False`` only for callers that need the data
+                and have a reason not to (say it where they call).
 
         Raises:
             ResultError: the file cannot be read, is not a graspopt result file, or a field is
-                missing or malformed (one line, naming the file and, for the problem, the field).
+                missing or malformed (one line, naming the file and the field);
+                :class:`~graspopt.results.verify.ResultRefused` when a claim fails (naming it).
         """
-        path = str(source) if isinstance(source, (str, Path)) else ""
-        data = _read(Path(source)) if isinstance(source, (str, Path)) else source
-        where = f"result file {path!r}" if path else "result mapping"
-        if not isinstance(data, dict) or data.get("format") != FORMAT:
-            got = data.get("format") if isinstance(data, dict) else type(data).__name__
-            raise ResultError(
-                f"{where} is not a graspopt result file (format {got!r}; graspopt {_version()} reads {FORMAT!r})",
-                path=path,
-            )
+        from .verify import check_patches, check_structure, refuse_unless_ok, verify_result
+
+        data, where, path = read_json(source)
+        check_structure(data, where, path)
         try:
-            return _from_dict(data)
+            result = _from_dict(data)
         except GraspoptError as exc:
             raise ResultError(f"{where}: bad problem: {exc}", path=path, field=exc.field) from None
         except KeyError as exc:
             raise ResultError(f"{where} is malformed: missing key {exc}", path=path) from None
         except (TypeError, ValueError, IndexError, AttributeError) as exc:
             raise ResultError(f"{where} is malformed: {type(exc).__name__}: {exc}", path=path) from None
+        check_patches(result, where, path)
+        if verify:
+            result.verification = verify_result(result, data)
+            refuse_unless_ok(result.verification, where, path)
+        return result
+
+
+def read_json(source: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str, str]:
+    """A result file's parsed mapping, how to name it in errors and its path ('' for a mapping).
+
+    Raises:
+        ResultError: the file cannot be read or is not a graspopt result file.
+    """
+    path = str(source) if isinstance(source, (str, Path)) else ""
+    data = _read(Path(source)) if isinstance(source, (str, Path)) else source
+    where = f"result file {path!r}" if path else "result mapping"
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        got = data.get("format") if isinstance(data, dict) else type(data).__name__
+        raise ResultError(
+            f"{where} is not a graspopt result file (format {got!r}; graspopt {_version()} reads {FORMAT!r})",
+            path=path,
+        )
+    return data, where, path
 
 
 def _read(path: Path) -> Any:
@@ -278,6 +315,7 @@ def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, held: Any
         model=problem.contact,
         held_wrench=np.array(held, float),
         length_m=problem.object.characteristic_length,
+        com_m=problem.object.com_m,
     )
 
 

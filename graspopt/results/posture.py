@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,6 +66,13 @@ class PostureResult:
     mimic: tuple[MimicJoint, ...] = ()
     mimic_tau_Nm: FloatArray = field(default_factory=lambda: np.zeros(0))
     stiffness_Nm_per_rad: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        # own C-ordered copies (as ContactSet's): figures computed from them do not depend on a solver's layout
+        for name in ("q", "base_position_m", "base_zyx_rad", "tau_Nm", "effort_Nm", "mimic_tau_Nm"):
+            setattr(self, name, np.array(getattr(self, name), dtype=float, order="C"))
+        if self.stiffness_Nm_per_rad is not None:
+            self.stiffness_Nm_per_rad = np.array(self.stiffness_Nm_per_rad, dtype=float, order="C")
 
     @classmethod
     def from_transform(cls, base_transform: FloatArray, **fields: Any) -> PostureResult:
@@ -166,7 +174,7 @@ class PostureResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PostureResult:
-        """The inverse of :meth:`to_dict`."""
+        """The inverse of :meth:`to_dict` (an effort or a clearance written as ``null``: infinite)."""
         mimic = tuple(
             MimicJoint(name, m["joint"], float(m["multiplier"]), float(m["offset"]))
             for name, m in d.get("mimic", {}).items()
@@ -183,10 +191,10 @@ class PostureResult:
             base_position_m=np.array(d["base_position"], float),
             base_zyx_rad=np.array(d["base_zyx"], float),
             tau_Nm=np.array([tau[n] for n in names], float),
-            effort_Nm=np.array([d["effort"][n] for n in names], float),
+            effort_Nm=np.array([_infinite_if_null(d["effort"][n]) for n in names], float),
             assignment=[int(a) for a in d["assignment"]],
             fingertip_error_m=float(d["fingertip_error"]),
-            clearance_m=float(d["clearance"]),
+            clearance_m=_infinite_if_null(d["clearance"]),
             manipulability=[float(v) for v in d["manipulability"]],
             objective=float(d["objective"]),
             time_s=float(d["time_s"]),
@@ -194,3 +202,8 @@ class PostureResult:
             mimic_tau_Nm=np.array([float(d["torques"][mj.name]) for mj in mimic]),
             stiffness_Nm_per_rad=stiffness,
         )
+
+
+def _infinite_if_null(value: Any) -> float:
+    """A figure the file wrote as ``null`` (JSON has no infinity) read back as infinity."""
+    return math.inf if value is None else float(value)

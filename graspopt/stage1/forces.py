@@ -17,7 +17,7 @@ contacts). The program is posed in unit coordinates: forces over a force scale
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import clarabel
 import numpy as np
@@ -29,7 +29,7 @@ from .kkt import dual_cone_margin, refine
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["FORCE_STATUSES", "ForceOptimum", "force_scale", "least_forces"]
+__all__ = ["FORCE_STATUSES", "MIN_FORCE_SCALE_N", "ForceOptimum", "force_scale", "least_forces"]
 
 #: what :attr:`ForceOptimum.status` can be
 FORCE_STATUSES = ("optimal", "infeasible", "unsolved")
@@ -41,9 +41,30 @@ APEX_SHARE = 1e-3
 DUAL_TOL = 1e-9
 
 
-def force_scale(w: FloatArray, L: float) -> float:
-    """The force unit of stage 1's problems: the external wrench's size (moments over L) [N]."""
-    return max(float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:])) / L, 1e-6)
+#: stage 1's least force unit [N]: a load below it (even 1e-300 N) is posed in this unit, where IPOPT's
+#: arithmetic does not underflow (in units of 1e-6 N, 1e-200 N of load ended every start Restoration_Failed)
+MIN_FORCE_SCALE_N = 1e-200
+
+
+def _size(v: FloatArray) -> float:
+    """The Euclidean norm, without underflow (a vector of 1e-200 components is not 0)."""
+    size = float(np.linalg.norm(v))
+    big = float(np.abs(v).max(initial=0.0))
+    return size if size >= big else big * float(np.linalg.norm(v / big))
+
+
+def force_scale(w: FloatArray, L: float, min_normal_N: float = 0.0, least_N: float = 1e-6) -> float:
+    """The force unit of the optimisers' problems [N]: the external wrench's size (moments over L), or the squeeze.
+
+    Args:
+        w: ``[F; M]`` the external wrench.
+        L: the object's characteristic length [m].
+        min_normal_N: the squeeze margin, which counts: 1e7 N of squeeze on a 10 N load is posed in
+            units of 1e7 N, not as a floor of 1e6 units (which Clarabel read as infeasible).
+        least_N: the unit of a load smaller than it (stage 1: :data:`MIN_FORCE_SCALE_N`).
+    """
+    w = np.asarray(w, float)
+    return max(_size(w[:3]), _size(w[3:]) / L, float(min_normal_N), least_N)
 
 
 @dataclass(frozen=True)
@@ -108,11 +129,11 @@ def least_forces(
             used: the forces are Clarabel's, to its tolerance, in exact equilibrium.
     """
     L = float(length_m)
-    F_s = force_scale(w_ext, L)
+    F_s = force_scale(w_ext, L, min_normal_N, MIN_FORCE_SCALE_N)
     n, nv = len(points_m), model.n_vars
     P_hat, N = np.asarray(points_m, float) / L, np.asarray(normals, float)
     w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
-    unit = replace(model, torsion_m=model.torsion_m / L)
+    unit = model.in_units_of(L)
     floor = float(min_normal_N) / F_s
     sol = solve_conic(_unit_program(unit, P_hat, N, w_hat, floor), tol=CONIC_TOL)
     nan_f, nan_t, nan_y = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(6, np.nan)

@@ -28,15 +28,23 @@ PROOFS = ("analytic", "certificate", "none")
 
 
 def _axisymmetric(shape: Shape, w_ext: FloatArray, fc: bool) -> tuple[str, str] | None:
-    """Frictionless forces on a surface of revolution: each meets the axis or parallels it."""
-    axes = shape.symmetry_axes()
-    moment = w_ext[3:]
+    """Frictionless forces on a surface of revolution: each meets the axis or parallels it.
+
+    The axes are the surface's, through its centre (wherever the COM is), and the
+    moment the one about that centre (``w_ext`` is about the object frame's origin).
+    """
+    axes = shape.centre_symmetry_axes()
+    centre = shape.centre_m
+    moment = w_ext[3:] - np.cross(centre, w_ext[:3])
+    # a placed shape's moment about its centre carries the round-off of w_ext's c x F
+    lever = float(np.linalg.norm(centre))
+    tol = 1e-12 * (lever * float(np.linalg.norm(w_ext[:3])) + float(np.linalg.norm(w_ext[3:]))) if lever else 0.0
     if axes is None:  # every axis through the centre: a sphere
         if fc:
             return "frictionless_sphere", (
                 "frictionless forces on a sphere all pass through its centre, so they can never be force closure"
             )
-        if np.linalg.norm(moment) > 0:
+        if np.linalg.norm(moment) > tol:
             return "frictionless_sphere", (
                 "frictionless forces on a sphere all pass through its centre, so they cannot resist the moment "
                 f"{np.round(moment, 6).tolist()} N m"
@@ -49,7 +57,7 @@ def _axisymmetric(shape: Shape, w_ext: FloatArray, fc: bool) -> tuple[str, str] 
             return "frictionless_axisymmetric", (
                 f"{what} all meet its axis or parallel it, so none resists a moment about the axis: never force closure"
             )
-        if about != 0.0:
+        if abs(about) > tol:
             return "frictionless_axisymmetric", (
                 f"{what} all meet its axis or parallel it, so they cannot resist the moment of {about:.6g} N m about it"
             )

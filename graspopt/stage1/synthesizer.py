@@ -32,11 +32,12 @@ from ..model.contact import ContactModel
 from ..model.options import DESettings, Stage1Options
 from ..model.task import Task
 from ..multistart import INFEASIBLE_STATUSES, IpoptOutcome, de_population, select_distinct
+from ..objects.mesh import MeshShape
 from ..objects.shapes import Shape, SmoothShape
 from ..results.contact_set import ContactSet
 from .certificates import box_placements
 from .cones import to_polar
-from .forces import force_scale, least_forces
+from .forces import MIN_FORCE_SCALE_N, force_scale, least_forces
 from .infeasible import known_infeasible
 from .nlp import CLOSURE_MIN_NORMAL, Stage1Problem
 from .surrogate import internal_guess, surrogate
@@ -144,7 +145,7 @@ def polish(
     G = np.concatenate(list(model.wrench_basis(pts, nrm)), axis=1)
     xv = x.ravel() - np.linalg.pinv(G, rcond=1e-12) @ (G @ x.ravel() + w_ext)
     f, t = model.split(xv.reshape(x.shape), nrm)
-    return ContactSet(pts, nrm, f, t, patches.copy(), model, np.asarray(w_ext, float), L)
+    return ContactSet(pts, nrm, f, t, patches.copy(), model, np.asarray(w_ext, float), L, com_m=shape.com_m)
 
 
 @dataclass
@@ -178,10 +179,11 @@ class _Run:
     no_forces: int = 0  # converged starts at whose contacts Clarabel certified that no forces hold the load
     hops: int = 0  # IPOPT runs again after a contact stopped on a mesh face's edge (:meth:`hop`)
     hopped: list[IntArray] = field(default_factory=list)  # the sets of faces hopped to
+    original: MeshShape | None = None  # a big mesh, when ``shape`` is its simplified surface (:meth:`_accept`)
 
     @property
     def F_s(self) -> float:
-        return force_scale(self.w_ext, self.shape.characteristic_length)
+        return force_scale(self.w_ext, self.shape.characteristic_length, least_N=MIN_FORCE_SCALE_N)
 
     @property
     def w_hat(self) -> FloatArray:
@@ -280,6 +282,10 @@ class _Run:
         t0 = time.perf_counter()
         P_hat = nlp.unpack(out.x, p)[0]
         pts = shape.project(P_hat * L, patches)
+        if self.original is not None:  # searched on a big mesh's simplified surface: onto the mesh itself
+            shape = self.original
+            patches = shape.patch_of(pts)
+            pts = shape.project(pts, patches)
         nrm = shape.normals(pts, patches)
         floor = options.normal_floor_N(self.w_ext)
         opt = least_forces(model, pts, nrm, self.w_ext, L, floor)
@@ -308,8 +314,9 @@ class _Run:
             force_status="optimal",
             equilibrium_multiplier=opt.multiplier,
             normal_floor_N=floor,
+            com_m=shape.com_m,
         )
-        cs = canonical(cs, self.sym, self.up)
+        cs = canonical(cs, self.sym, self.up, shape.com_m)
         chk = check_contact_set(
             shape,
             model,
@@ -488,18 +495,26 @@ class ContactSynthesizer:
         if known is not None:
             elapsed = time.perf_counter() - t0
             return Stage1Result("infeasible", known[1], [], w_ext, elapsed, reason_code=known[0], proof="analytic")
-        nlp, build = self.problem(shape, model, options)
+        search = shape.search_surface() if isinstance(shape, MeshShape) else None  # a big mesh's, else None
+        nlp, build = self.problem(shape if search is None else search, model, options)
         t_solve = time.perf_counter()
         g = task.gravity_mps2
         up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
         timings = {"de_s": 0.0, "ipopt_s": 0.0, "checks_s": 0.0}
-        run = _Run(nlp, shape, model, options, w_ext, symmetry(shape, task, w_ext), up, timings)
+        sym = symmetry(shape, task, w_ext)
+        run = _Run(nlp, shape if search is None else search, model, options, w_ext, sym, up, timings)
+        if search is not None and isinstance(shape, MeshShape):
+            run.original = shape
         if warm_start is not None and warm_start.n_contacts == options.n_contacts:
             L, F_s = shape.characteristic_length, run.F_s
             x_warm = model.to_contact_variables(
                 warm_start.forces_N / F_s, warm_start.torsions_Nm / (F_s * L), warm_start.normals
             )
-            run.start(warm_start.points_m / L, warm_start.patches, x_warm, warm_start.internal)
+            P, patches = warm_start.points_m, warm_start.patches
+            if search is not None:  # the big mesh's contacts, onto the simplified surface
+                patches = search.patch_of(P)
+                P = search.project(P, patches)
+            run.start(P / L, patches, x_warm, warm_start.internal)
         if not run.candidates:
             _seeded_starts(run)
         return self._answer(run, time.perf_counter() - t_solve, build)

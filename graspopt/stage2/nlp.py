@@ -62,7 +62,6 @@ __all__ = [
     "PostureProblem",
     "Reach",
     "inverse_limits",
-    "oriented_tips",
     "pad_offsets",
     "pad_tips",
     "posture_bounds",
@@ -85,11 +84,6 @@ SOFTMIN_M = 2e-4
 def pad_tips(gripper: Gripper) -> list[int]:
     """The fingertips that are flat pads (each has two in-plane variables)."""
     return [i for i, t in enumerate(gripper.fingertips) if t.kind == "pad"]
-
-
-def oriented_tips(gripper: Gripper) -> list[int]:
-    """The fingertips with a surface normal (declared points and pads)."""
-    return [i for i, t in enumerate(gripper.fingertips) if t.kind in ("point", "pad")]
 
 
 @dataclass
@@ -176,7 +170,7 @@ def reach_constraints(
     """
     G, kin, T = gripper.size_m, gripper.kinematics, zyx_pose(base)
     tips = kin.fk_tips(T, q)
-    oriented, pads = oriented_tips(gripper), pad_tips(gripper)
+    oriented, pads = gripper.oriented_tips, pad_tips(gripper)
     align, facing = [], []
     if oriented:
         if normals is None:

@@ -46,7 +46,7 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
-from .nlp import PostureProblem, oriented_tips, torque_limits_Nm
+from .nlp import PostureProblem, torque_limits_Nm
 from .seeding import aligned_seeds, rigid_fit_cost
 from .span import assignment_fits, fingertip_spans
 
@@ -121,34 +121,16 @@ class Stage2Result:
 def contact_targets(
     gripper: Gripper, base_T: FloatArray, q: FloatArray, points_m: FloatArray, normals: FloatArray
 ) -> tuple[FloatArray, list[str]]:
-    """Where each fingertip's reference point must be for its contact, by Pinocchio; and what is wrong.
+    """Each fingertip's target for its contact (:meth:`Gripper.contact_targets`), and what is wrong.
 
-    A sphere tip's centre at ``p + r n``, a frame or point at ``p``, and a pad's
-    centre where the contact's projection on its plane, clipped to the pad's
-    rectangle, puts it: the distance from the pad's centre to that target is the
-    contact's distance from the pad. A point's or pad's normal must oppose the
-    contact's within :data:`NORMAL_TOL_RAD` (the problems otherwise).
+    A point's or pad's normal must oppose the contact's within :data:`NORMAL_TOL_RAD`.
     """
-    targets = gripper.tip_targets(points_m, normals)
-    oriented = oriented_tips(gripper)
-    if not oriented:
-        return targets, []
-    gripper.pin_forward(q)
-    R, t = base_T[:3, :3], base_T[:3, 3]
-    problems = []
-    for i in oriented:
-        M = gripper.data.oMf[gripper.tip_ids[i]]
-        Rt = R @ M.rotation
-        n_t = Rt @ gripper.tip_normals_local[i]
-        angle = math.atan2(float(np.linalg.norm(np.cross(n_t, -normals[i]))), float(n_t @ -normals[i]))
-        if angle > NORMAL_TOL_RAD:
-            problems.append(f"fingertip {gripper.fingertip_names[i]}'s normal {angle:.3g} rad off the contact's")
-        if gripper.fingertips[i].kind == "pad":
-            d = points_m[i] - (R @ M.translation + t)
-            half = 0.5 * gripper.tip_sizes[i]
-            for k in range(2):
-                axis = Rt @ gripper.tip_axes_local[i, k]
-                targets[i] = targets[i] - float(np.clip(d @ axis, -half[k], half[k])) * axis
+    targets, angle = gripper.contact_targets(base_T, q, points_m, normals)
+    problems = [
+        f"fingertip {gripper.fingertip_names[i]}'s normal {angle[i]:.3g} rad off the contact's"
+        for i in gripper.oriented_tips
+        if angle[i] > NORMAL_TOL_RAD
+    ]
     return targets, problems
 
 

@@ -342,6 +342,7 @@ class CoupledReach:
                 problem.contact,
                 w_ext,
                 shape.characteristic_length,
+                com_m=shape.com_m,
             )
             x, cost = _fitted_posture(gripper, problem, stage2, cs)
             out.append(_Start(cs, x, cost, "hand-first"))

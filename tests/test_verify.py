@@ -1,0 +1,180 @@
+"""Result files re-verified when read back: ``from_json``, ``graspopt view`` and ``graspopt verify`` refuse a
+file whose numbers do not hold up its claims, or that is malformed; a check that cannot run here is unverified.
+
+The files are the case studies' results (the session's ``case_results``), written and then tampered with.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import pytest
+
+import graspopt
+from graspopt import GraspResult, ResultError
+from graspopt.cli import main
+from graspopt.results.verify import ResultRefused
+
+
+def _case1(case_results):
+    return copy.deepcopy(case_results["case1_force_and_weight"][2])
+
+
+def _case2(case_results):
+    return copy.deepcopy(case_results["case2_weight_only"][2])
+
+
+def _set(d, path, value):
+    *head, last = path
+    for key in head:
+        d = d[key]
+    d[last] = value
+
+
+#: tampered files: what was done -> (the edit, a word the refusal names)
+TAMPERED = {
+    "status word": (lambda d, other: d.update(status="solved"), "status"),
+    "made-up reason code": (lambda d, other: d.update(status="infeasible", reason_code="bad_luck"), "reason_code"),
+    "a success with a reason code": (lambda d, other: d.update(reason_code="no_posture"), "reason_code"),
+    "a force": (lambda d, other: d["contacts"][0]["force"].__setitem__(1, d["contacts"][0]["force"][1] + 0.5),
+                "stage1.equilibrium"),
+    "contacts of another problem": (lambda d, other: d.update(contacts=other["contacts"]), "stage1.equilibrium"),
+    "posture figures of another posture": (
+        lambda d, other: d["postures"][0].update(
+            fingertip_error=d["postures"][1]["fingertip_error"], clearance=d["postures"][1]["clearance"]
+        ),
+        "postures[0].clearance",
+    ),
+    "a joint angle": (lambda d, other: d["postures"][0]["q"].__setitem__(1, d["postures"][0]["q"][1] + 0.05),
+                      "postures[0].fingertip_error"),
+    "a torque": (lambda d, other: _set(d, ("postures", 0, "torques", "finger_1_joint_1"), 0.01),
+                 "postures[0].torques"),
+    "q one short": (lambda d, other: d["postures"][0].update(q=d["postures"][0]["q"][:-1]), "postures[0].q"),
+    "a NaN": (lambda d, other: d["contacts"][1]["force"].__setitem__(2, math.nan), "contacts[1].force[2]"),
+    "a null number": (lambda d, other: d["contacts"][0].update(torsion=None), "contacts[0].torsion"),
+    "a short base": (lambda d, other: d["postures"][1].update(base_zyx=[0.0, 0.0]), "postures[1].base_zyx"),
+    "an objective": (lambda d, other: d["stage1"].update(objective=60.0), "stage1.objective"),
+}  # fmt: skip
+
+
+@pytest.fixture
+def tampered(case_results, tmp_path):
+    def write(name):
+        d = _case1(case_results)
+        TAMPERED[name][0](d, _case2(case_results))
+        path = tmp_path / "tampered.json"
+        path.write_text(json.dumps(d))  # NaN is written as JSON's NaN
+        return path, TAMPERED[name][1]
+
+    return write
+
+
+@pytest.mark.parametrize("name", list(TAMPERED))
+def test_a_tampered_file_is_refused_by_from_json_view_and_verify(tampered, capsys, name):
+    path, word = tampered(name)
+    with pytest.raises(ResultError) as err:
+        GraspResult.from_json(path)
+    message = str(err.value)
+    assert word in message and path.name in message and len(message.splitlines()) == 1, message
+    assert isinstance(err.value, graspopt.GraspoptError)
+    for quiet in ([], ["-q"]):
+        assert main(["view", str(path), *quiet]) == 2, (name, quiet)
+        out = capsys.readouterr()
+        assert out.out == ""
+        lines = out.err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("graspopt: error:") and word in lines[0], out.err
+    assert main(["verify", str(path)]) == 2
+    out = capsys.readouterr()
+    assert "success" not in out.out  # never a success printed for a refused file
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0] and path.name in lines[0], out.err
+
+
+def test_a_refused_file_lists_its_failing_claims(tampered, capsys):
+    path, _ = tampered("a force")
+    with pytest.raises(ResultRefused) as err:
+        GraspResult.from_json(path)
+    failed = {c.name for c in err.value.verification.failed}
+    assert "stage1.equilibrium" in failed and "postures[0].torques" in failed, failed
+    assert err.value.claim.name == "stage1.equilibrium" and err.value.field == "contacts"
+    assert main(["verify", str(path)]) == 2
+    out = capsys.readouterr().out
+    assert "stage1.equilibrium: FAILS: " in out and "stage1.surface: holds: " in out, out
+
+
+def test_the_untampered_file_verifies_every_claim(case_results, tmp_path, capsys):
+    path = tmp_path / "case1.json"
+    path.write_text(json.dumps(case_results["case1_force_and_weight"][2]))
+    res = GraspResult.from_json(path)
+    v = res.verification
+    assert v is not None and v.ok and v.verified and not v.unverified
+    names = {c.name for c in v.claims}
+    for want in ("stage1.equilibrium", "stage1.cones", "stage1.surface", "stage1.force_closure", "figures"):
+        assert want in names
+    for k in range(len(res.postures)):
+        for what in ("fingertip_error", "clearance", "torques", "effort_use", "joint_limits"):
+            assert f"postures[{k}].{what}" in names
+    assert main(["verify", str(path)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == len(v.claims) + 1, lines  # every claim, then the verdict
+    assert all(": holds: " in line for line in lines[:-1]), lines
+    assert lines[-1].startswith("verified: all")
+    assert main(["verify", str(path), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+
+
+def test_a_missing_urdf_leaves_the_posture_claims_unverified(case_results, tmp_path, capsys, caplog):
+    d = _case1(case_results)
+    d["problem"]["gripper"]["urdf"] = str(tmp_path / "elsewhere" / "two_finger.urdf")
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(d))
+    res = GraspResult.from_json(path)  # unverifiable is not refused
+    v = res.verification
+    assert v.ok and not v.verified
+    assert [c.name for c in v.unverified] == [f"postures[{k}]" for k in range(len(d["postures"]))]
+    assert all("not on this machine" in c.detail for c in v.unverified)
+    assert v.claims[[c.name for c in v.claims].index("stage1.equilibrium")].holds is True
+    assert main(["verify", str(path)]) == 3
+    out = capsys.readouterr()
+    unverified = [line for line in out.out.splitlines() if ": unverified: " in line]
+    assert len(unverified) == len(d["postures"]) and "verified: all" not in out.out
+    assert not any(line.startswith("postures[") and ": holds" in line for line in out.out.splitlines())
+    assert len(out.err.strip().splitlines()) == 1 and "unverified" in out.err
+    assert main(["view", str(path), "-q"]) == 0  # the table needs no hand: one warning line
+    assert [r.levelname for r in caplog.records] == ["WARNING"] and "unverified" in caplog.records[0].getMessage()
+
+
+def test_from_json_without_verification_checks_the_structure_only(tampered, case_results):
+    path, _ = tampered("a force")
+    res = GraspResult.from_json(path, verify=False)
+    assert res.verification is None and res.contacts.equilibrium_residual > 0.4
+    short, _ = tampered("q one short")
+    with pytest.raises(ResultError, match=r"postures\[0\]\.q"):
+        GraspResult.from_json(short, verify=False)
+
+
+CASE1 = """
+[object]
+shape = "sphere"
+radius = 0.05
+weight = 5.0
+[task]
+force = [0.0, 10.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize(("flag", "target"), [("--json", "missing/r.json"), ("--html", "folder")])
+def test_solve_refuses_an_output_it_cannot_write_before_solving(tmp_path, capsys, monkeypatch, flag, target):
+    from graspopt.pipeline import GraspSolver
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved before checking the outputs")
+
+    monkeypatch.setattr(GraspSolver, "solve", no_solve)
+    (tmp_path / "p.toml").write_text(CASE1)
+    (tmp_path / "folder").mkdir()
+    assert main(["solve", str(tmp_path / "p.toml"), flag, str(tmp_path / target), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"graspopt: error: {flag}: ") and target.split("/")[0] in err[0], err
