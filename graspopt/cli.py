@@ -32,6 +32,7 @@ from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
 from .results.capability import Capability
 from .results.grasp import GraspResult, to_jsonable
+from .results.posture import PostureResult
 from .results.verify import ResultRefused, Verification
 
 if TYPE_CHECKING:
@@ -98,6 +99,26 @@ def _fmt(v: Sequence[float] | np.ndarray, digits: int = 4) -> str:
     return "[" + ", ".join(f"{x: .{digits}f}" for x in np.asarray(v, float)) + "]"
 
 
+def _largest_torques(p: PostureResult) -> str:
+    """``max |tau| X N m`` over the revolute joints, ``max |f| Y N`` over the prismatic ones (forces)."""
+    prismatic = [n in p.prismatic for n in p.joint_names]
+    parts = []
+    for is_p, label, unit in ((False, "max |tau|", "N m"), (True, "max |f|", "N")):
+        vals = [abs(float(t)) for t, flag in zip(p.tau_Nm, prismatic, strict=True) if flag == is_p]
+        if vals:
+            parts.append(f"{label} {max(vals):.5f} {unit}")
+    return ", ".join(parts) or "max |tau| 0 N m"
+
+
+def _per_joint(label: str, values: dict[str, float], p: PostureResult, which: int, digits: int) -> str:
+    """One line of every joint's value with its unit (``rad`` / ``m``, ``N m`` / ``N``)."""
+    if not p.prismatic:
+        unit = ("rad", "N m")[which]
+        head = f"{label} [{unit}]:"
+        return f"  {head:<14} " + ", ".join(f"{n}={v: .{digits}f}" for n, v in values.items())
+    return f"  {label}: " + ", ".join(f"{n}={v: .{digits}f} {p.unit(n)[which]}" for n, v in values.items())
+
+
 def format_table(result: GraspResult, title: str = "") -> str:
     """A short human-readable summary of a result."""
     lines = [f"== {title}"] if title else []
@@ -120,11 +141,11 @@ def format_table(result: GraspResult, title: str = "") -> str:
         j = int(np.argmax(use)) if len(use) else 0
         over = "" if p.within_effort else ", over its limit: [solve] torque_limits = false"
         lines.append(
-            f"posture {k}: base at {_fmt(p.base_position_m)} m, max |tau| {p.max_abs_torque:.5f} N m "
+            f"posture {k}: base at {_fmt(p.base_position_m)} m, {_largest_torques(p)} "
             f"({100 * float(np.max(use, initial=0.0)):.1f} % of the effort of {p.joint_names[j]}{over})"
         )
-        lines.append("  joints [rad]:  " + ", ".join(f"{n}={v: .4f}" for n, v in p.joints.items()))
-        lines.append("  torques [N m]: " + ", ".join(f"{n}={v: .5f}" for n, v in p.torques.items()))
+        lines.append(_per_joint("joints", p.joints, p, 0, 4))
+        lines.append(_per_joint("torques", p.torques, p, 1, 5))
     if result.capability is not None:
         lines.append(_capability_line(result.capability))
     tm = result.timing

@@ -23,7 +23,7 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import minimize
 
-from graspopt import Problem
+from graspopt import GraspResult, Problem
 from graspopt.model.hand import example_robot_data_dir
 from graspopt.pipeline import GraspSolver
 from graspopt.stage2.span import fingertip_spans
@@ -371,3 +371,19 @@ def test_panda_span_is_its_opening_across_the_pads(solved):
     w, h = 0.0175, 0.0185
     # the pads lie 0.02 mm inside their fingers' frames, which open 0 to 40 mm each
     assert fingertip_spans(gripper)[0, 1] == pytest.approx(math.sqrt((0.08 - 4e-5) ** 2 + w**2 + h**2), abs=1e-9)
+
+
+def test_prismatic_joints_report_forces_in_newtons(solved):
+    """The Panda's jaw is prismatic: the result lists those joints, and the table gives m and N, never N m."""
+    from graspopt.cli import format_table
+
+    js = solved["panda_box"]
+    assert js["status"] == "success", js["message"]
+    post = js["postures"][0]
+    assert set(post["prismatic"]) == {"panda_finger_joint1", "panda_finger_joint2"}
+    table = format_table(GraspResult.from_json(js))
+    torque_lines = [ln for ln in table.splitlines() if ln.strip().startswith("torques")]
+    assert torque_lines and all("N m" not in ln and ln.rstrip().endswith(" N") for ln in torque_lines)
+    assert "max |f|" in table and "max |tau|" not in table
+    revolute = solved["allegro_2"]["postures"][0]
+    assert "prismatic" not in revolute

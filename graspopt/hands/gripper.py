@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
 from ..model.hand import FingertipSpec, MimicJoint, PreparedURDF, as_fingertip, prepare_urdf
 from .collision import CollisionSample, hand_samples, touch_extents_m
-from .kinematics import SUPPORTED_JOINTS, HandKinematics
+from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 
 if TYPE_CHECKING:
     from ..model.problem import GripperSpec
@@ -414,6 +414,12 @@ class Gripper:
         """
         return np.asarray(points_m, float) + self.tip_radii[:, None] * np.asarray(normals, float)
 
+    @functools.cached_property
+    def prismatic_joints(self) -> tuple[str, ...]:
+        """The model's prismatic joints (coupled ones included): their coordinates are in [m], torques in [N]."""
+        full = self.full_model
+        return tuple(full.names[j] for j in range(1, full.njoints) if joint_axis(full.joints[j])[0] == "prismatic")
+
     @property
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
@@ -470,15 +476,21 @@ class Gripper:
     ) -> dict[str, Any]:
         """The :class:`~graspopt.results.posture.PostureResult` fields about coupled joints and stiffness.
 
-        ``{"mimic", "mimic_tau_Nm", "stiffness_Nm_per_rad"}``: the couplings, each
-        coupled joint's own torque (Pinocchio, free model) and the stiffness per coordinate.
+        ``{"mimic", "mimic_tau_Nm", "stiffness_Nm_per_rad", "prismatic"}``: the couplings, each
+        coupled joint's own torque (Pinocchio, free model), the stiffness per coordinate and the
+        prismatic joints (whose "torques" are forces in [N]).
         """
         if self.mimic:
             tau = self.pin_joint_torques(base_T, q, wrenches, points_m)
             own = np.array([tau[self.model_joint_names.index(mj.name)] for mj in self.mimic])
         else:
             own = np.zeros(0)
-        return {"mimic": self.mimic, "mimic_tau_Nm": own, "stiffness_Nm_per_rad": self.stiffness}
+        return {
+            "mimic": self.mimic,
+            "mimic_tau_Nm": own,
+            "stiffness_Nm_per_rad": self.stiffness,
+            "prismatic": self.prismatic_joints,
+        }
 
     # -- numeric reference (Pinocchio) --------------------------------------------------------
     def pin_forward(self, q: FloatArray) -> None:

@@ -49,6 +49,8 @@ class PostureResult:
         mimic_tau_Nm: each coupled joint's own torque [N m], in ``mimic`` order.
         stiffness_Nm_per_rad: (nq,) the actuators' stiffness (inf: rigid), or None
             for a torque-controlled hand; gives :attr:`setpoints`.
+        prismatic: the hand's prismatic joints (coupled ones included): their coordinate is
+            in [m], their "torque" and effort are forces in [N] (a stiffness in [N/m]).
     """
 
     joint_names: tuple[str, ...]
@@ -66,6 +68,11 @@ class PostureResult:
     mimic: tuple[MimicJoint, ...] = ()
     mimic_tau_Nm: FloatArray = field(default_factory=lambda: np.zeros(0))
     stiffness_Nm_per_rad: FloatArray | None = None
+    prismatic: tuple[str, ...] = ()
+
+    def unit(self, joint: str) -> tuple[str, str]:
+        """``(coordinate unit, torque unit)`` of a joint: ``("m", "N")`` prismatic, ``("rad", "N m")`` revolute."""
+        return ("m", "N") if joint in self.prismatic else ("rad", "N m")
 
     def __post_init__(self) -> None:
         # own C-ordered copies (as ContactSet's): figures computed from them do not depend on a solver's layout
@@ -170,6 +177,8 @@ class PostureResult:
             k = self.stiffness_Nm_per_rad
             out["stiffness"] = {n: float(v) for n, v in zip(self.joint_names, k, strict=True) if np.isfinite(v)}
             out["setpoints"] = self.setpoints
+        if self.prismatic:
+            out["prismatic"] = list(self.prismatic)
         return out
 
     @classmethod
@@ -201,6 +210,7 @@ class PostureResult:
             mimic=mimic,
             mimic_tau_Nm=np.array([float(d["torques"][mj.name]) for mj in mimic]),
             stiffness_Nm_per_rad=stiffness,
+            prismatic=tuple(str(n) for n in d.get("prismatic", ())),
         )
 
 
