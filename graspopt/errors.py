@@ -7,11 +7,13 @@ exceptions do::
 
     GraspoptError
     ├── ProblemError          a problem description is invalid (field, value, allowed)
+    │   └── FileMissing       a file it names is not on this machine (path)
     ├── GripperError          a hand cannot be loaded or used
     │   ├── URDFError         missing or unparsable URDF (path)
     │   ├── FrameNotFound     unknown frame (name, valid)
     │   └── UnsupportedJoint  a joint graspopt does not model (joint)
     ├── ResultError           a result file cannot be read back (path)
+    │   └── ResultUnverifiable  its problem cannot be rebuilt here (missing)
     └── SolverError           an internal solver failure, not an answer (solver, status)
 """
 
@@ -21,11 +23,13 @@ from collections.abc import Iterable
 from typing import Any
 
 __all__ = [
+    "FileMissing",
     "FrameNotFound",
     "GraspoptError",
     "GripperError",
     "ProblemError",
     "ResultError",
+    "ResultUnverifiable",
     "SimulationError",
     "SolverError",
     "URDFError",
@@ -58,6 +62,18 @@ class ProblemError(GraspoptError, ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"{field}: {message}" if field else message)
+
+
+class FileMissing(ProblemError):
+    """A file or folder a problem names is not on this machine (a mesh, a package folder).
+
+    Attributes:
+        path: the missing path.
+    """
+
+    def __init__(self, field: str, message: str, *, path: str) -> None:
+        self.path = path
+        super().__init__(field, message, value=path)
 
 
 class GripperError(GraspoptError):
@@ -121,6 +137,20 @@ class ResultError(GraspoptError, ValueError):
         self.path = path
         self.field = field
         super().__init__(message)
+
+
+class ResultUnverifiable(ResultError):
+    """A result file whose problem cannot be rebuilt here: it is neither refused nor verified.
+
+    Its mesh file or a package folder is not on this machine.
+
+    Attributes:
+        missing: the missing path.
+    """
+
+    def __init__(self, message: str, *, path: str = "", field: str = "", missing: str = "") -> None:
+        self.missing = missing
+        super().__init__(message, path=path, field=field)
 
 
 class SolverError(GraspoptError, RuntimeError):

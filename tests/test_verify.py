@@ -13,7 +13,7 @@ import math
 import pytest
 
 import graspopt
-from graspopt import GraspResult, ResultError
+from graspopt import GraspResult, GraspSolver, Problem, ResultError
 from graspopt.cli import main
 from graspopt.results.verify import ResultRefused
 
@@ -178,3 +178,38 @@ def test_solve_refuses_an_output_it_cannot_write_before_solving(tmp_path, capsys
     assert main(["solve", str(tmp_path / "p.toml"), flag, str(tmp_path / target), "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"graspopt: error: {flag}: ") and target.split("/")[0] in err[0], err
+
+
+def test_a_mesh_not_on_this_machine_is_unverified_never_verified(tmp_path):
+    """A result whose mesh file is gone: `verify` says unverified (exit 3), `from_json` and `view` refuse to
+    rebuild it; never a verified success."""
+    from graspopt.errors import ResultUnverifiable
+
+    mesh = tmp_path / "cube.obj"
+    v = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
+    f = [
+        (1, 3, 7),
+        (1, 7, 5),
+        (2, 6, 8),
+        (2, 8, 4),
+        (1, 5, 6),
+        (1, 6, 2),
+        (3, 4, 8),
+        (3, 8, 7),
+        (1, 2, 4),
+        (1, 4, 3),
+        (5, 7, 8),
+        (5, 8, 6),
+    ]
+    mesh.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a} {b} {c}\n" for a, b, c in f))
+    problem = {"object": {"shape": "mesh", "file": str(mesh), "scale": 0.05, "mass": 0.2}, "solve": {"posture": False}}
+    res = GraspSolver().solve(Problem.from_dict(problem))
+    assert res.status == "success", res.message
+    out = tmp_path / "r.json"
+    res.write_json(out)
+    mesh.unlink()
+    with pytest.raises(ResultUnverifiable) as err:
+        GraspResult.from_json(out)
+    assert str(mesh) in str(err.value) and err.value.missing == str(mesh)
+    assert main(["verify", str(out)]) == 3
+    assert main(["view", str(out), "-q"]) == 2

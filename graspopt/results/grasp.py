@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import GraspoptError, ResultError
+from ..errors import FileMissing, GraspoptError, ResultError, ResultUnverifiable
 from ..model.problem import BUNDLED_GRIPPERS, GripperSpec, Problem
 from ..objects.shapes import Shape, SmoothShape
 from .capability import Capability
@@ -231,7 +231,9 @@ class GraspResult:
         Raises:
             ResultError: the file cannot be read, is not a graspopt result file, or a field is
                 missing or malformed (one line, naming the file and the field);
-                :class:`~graspopt.results.verify.ResultRefused` when a claim fails (naming it).
+                :class:`~graspopt.results.verify.ResultRefused` when a claim fails (naming it);
+                :class:`~graspopt.errors.ResultUnverifiable` when its problem cannot be rebuilt on this
+                machine (its mesh file or a package folder is missing): nothing could be checked.
         """
         from .verify import check_patches, check_structure, refuse_unless_ok, verify_result
 
@@ -239,6 +241,13 @@ class GraspResult:
         check_structure(data, where, path)
         try:
             result = _from_dict(data)
+        except FileMissing as exc:
+            raise ResultUnverifiable(
+                f"{where} cannot be verified here: {exc} (not on this machine)",
+                path=path,
+                field=exc.field,
+                missing=exc.path,
+            ) from None
         except GraspoptError as exc:
             raise ResultError(f"{where}: bad problem: {exc}", path=path, field=exc.field) from None
         except KeyError as exc:
