@@ -152,6 +152,25 @@ def _entry(kind: str, key: str) -> Path:
     return cache_dir() / kind / f"{key}{_SUFFIX}"
 
 
+def _header_problem(data: bytes, kind: str, key: str) -> tuple[str, dict[str, Any], bytes]:
+    """(what is wrong with the entry's header or checksum, or "", the header, the payload)."""
+    if not data.startswith(_MAGIC) or b"\n" not in data[len(_MAGIC) :]:
+        return "not a graspopt cache file", {}, b""
+    end = data.index(b"\n", len(_MAGIC))
+    try:
+        head = json.loads(data[len(_MAGIC) : end])
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return "an unreadable header", {}, b""
+    if not isinstance(head, dict):
+        return "an unreadable header", {}, b""
+    payload = data[end + 1 :]
+    if head.get("version") == __version__ and (head.get("kind") != kind or head.get("key") != key):
+        return f"it holds {head.get('kind')}/{head.get('key')}", head, payload
+    if head.get("size") != len(payload) or head.get("sha256") != hashlib.sha256(payload).hexdigest():
+        return "its checksum does not match (truncated or damaged)", head, payload
+    return "", head, payload
+
+
 def _read(path: Path, kind: str, key: str) -> tuple[bool, Any]:
     """(found, value) of the entry at ``path``; a damaged or stale entry is (False, None)."""
     try:
@@ -161,23 +180,15 @@ def _read(path: Path, kind: str, key: str) -> tuple[bool, Any]:
     except OSError as exc:
         log.warning("cache entry %s unreadable (%s): rebuilding it", path, exc)
         return False, None
-    problem = ""
-    try:
-        if not data.startswith(_MAGIC):
-            raise ValueError("not a graspopt cache file")
-        end = data.index(b"\n", len(_MAGIC))
-        head = json.loads(data[len(_MAGIC) : end])
-        payload = data[end + 1 :]
-        if head.get("version") != __version__:
-            log.debug("cache entry %s is from graspopt %s: rebuilding it", path, head.get("version"))
-            return False, None
-        if head.get("kind") != kind or head.get("key") != key:
-            raise ValueError(f"it holds {head.get('kind')}/{head.get('key')}")
-        if head.get("size") != len(payload) or head.get("sha256") != hashlib.sha256(payload).hexdigest():
-            raise ValueError("its checksum does not match (truncated or damaged)")
-        return True, pickle.loads(payload)
-    except Exception as exc:  # anything wrong with the file: never trusted
-        problem = str(exc) or type(exc).__name__
+    problem, head, payload = _header_problem(data, kind, key)
+    if not problem and head.get("version") != __version__:
+        log.debug("cache entry %s is from graspopt %s: rebuilding it", path, head.get("version"))
+        return False, None
+    if not problem:
+        try:
+            return True, pickle.loads(payload)
+        except Exception as exc:  # a payload that does not unpickle (a class moved, a damaged file): never trusted
+            problem = f"its value does not unpickle: {exc or type(exc).__name__}"
     log.warning("cache entry %s is corrupt (%s): rebuilding it", path, problem)
     return False, None
 

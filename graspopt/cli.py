@@ -11,6 +11,7 @@ checked here (``unverified``: the hand's URDF not on this machine).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -22,9 +23,9 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
-from . import __version__
+from . import __version__, console
 from .batch.cli import add_batch_parser, batch_main
-from .errors import GraspoptError, GripperError, ProblemError, ResultError, SimulationError
+from .errors import GraspoptError, GripperError, ProblemError, ResultError, ResultUnverifiable, SimulationError
 from .model.cases import CASE_STUDIES, case_study
 from .model.files import check_output
 from .model.presets import hands_table
@@ -92,6 +93,11 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--html-dir", metavar="DIR", help="write one standalone page per case study")
     add_batch_parser(sub, common)
     sub.add_parser("hands", help="the preset hands and their fingertips", parents=[common])
+    k = sub.add_parser("cache", help="the cache folder: what it holds, or clear it", parents=[common])
+    what = k.add_subparsers(dest="cache_command", parser_class=_Parser, required=True, metavar="clear|info")
+    clear = what.add_parser("clear", help="remove the cached entries", parents=[common])
+    clear.add_argument("--kind", metavar="K", help="only this kind (union, coacd, simplified, ...)")
+    what.add_parser("info", help="the folder, and the entries and bytes of each kind", parents=[common])
     return p
 
 
@@ -214,8 +220,16 @@ def _page(solver: GraspSolver, res: GraspResult, html_dir: Path | None, name: st
     print(f"page: {page}")
 
 
+def _quiet(args: argparse.Namespace) -> contextlib.AbstractContextManager[None]:
+    """With ``-q`` (and no ``-v``), what libraries write to stdout and stderr inside is captured, not shown."""
+    if getattr(args, "quiet", False) and not getattr(args, "verbose", 0):
+        return console.captured(log)
+    return contextlib.nullcontext()
+
+
 def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
-    problem = load_problem(args.problem)
+    with _quiet(args), console.phase(log, f"problem load: {Path(args.problem).name}", short="problem load"):
+        problem = load_problem(args.problem)
     if args.seed is not None:
         if args.seed < 0:
             raise ProblemError("--seed", f"expected an integer >= 0, got {args.seed}", value=args.seed)
@@ -223,10 +237,11 @@ def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
     direction = _direction(args.capability) if args.capability is not None else None
     _check_outputs(args)
     log.info("solving %s: %s", args.problem, _summary(problem))
-    res = solver.solve(problem)
-    log.info("%s: %s%s", args.problem, res.status, f" [{res.reason_code}]" if res.reason_code else "")
-    if direction is not None and res.postures:
-        res.capability = solver.capability_of(res, direction)
+    with _quiet(args):
+        res = solver.solve(problem)
+        log.info("%s: %s%s", args.problem, res.status, f" [{res.reason_code}]" if res.reason_code else "")
+        if direction is not None and res.postures:
+            res.capability = solver.capability_of(res, direction)
     if not args.quiet:
         print(format_table(res, Path(args.problem).name), file=sys.stderr if args.json_out == "-" else sys.stdout)
     if args.json_out == "-":
@@ -246,7 +261,8 @@ def _summary(problem: Problem) -> str:
 
 
 def _view(args: argparse.Namespace) -> int:
-    res = GraspResult.from_json(args.result)  # verified: a file that does not hold up is refused (exit 2)
+    with _quiet(args):
+        res = GraspResult.from_json(args.result)  # verified: a file that does not hold up is refused (exit 2)
     log.info("read %s: %s, %d posture(s)", args.result, res.status, len(res.postures))
     _warn_unverified(args.result, res.verification)
     _check_outputs(args)
@@ -276,7 +292,13 @@ def _warn_unverified(name: str, verification: Verification | None) -> None:
 def _verify(args: argparse.Namespace) -> int:
     """``graspopt verify``: every claim of a result file with its figure; 0 all hold, 2 refused, 3 some unverified."""
     try:
-        res = GraspResult.from_json(args.result)
+        with _quiet(args):
+            res = GraspResult.from_json(args.result)
+    except ResultUnverifiable as exc:  # the mesh or a package folder is not here: nothing can be checked
+        if not args.quiet:
+            print(f"unverified: {exc}")
+            print(f"graspopt: {args.result}: unverified here: {exc.missing} is not on this machine", file=sys.stderr)
+        return 3
     except ResultRefused as exc:
         if not args.quiet:
             print("\n".join(c.line() for c in exc.verification.claims))
@@ -287,11 +309,12 @@ def _verify(args: argparse.Namespace) -> int:
         print("\n".join(c.line() for c in v.claims))
     if v.unverified:
         first = v.unverified[0]
-        print(
-            f"graspopt: {args.result}: {len(v.unverified)} of {len(v.claims)} claims unverified here "
-            f"({first.name}: {first.detail}); none fails",
-            file=sys.stderr,
-        )
+        if not args.quiet:
+            print(
+                f"graspopt: {args.result}: {len(v.unverified)} of {len(v.claims)} claims unverified here "
+                f"({first.name}: {first.detail}); none fails",
+                file=sys.stderr,
+            )
         return 3
     if not args.quiet:
         print(f"verified: all {len(v.claims)} claims of {Path(args.result).name} hold")
@@ -319,7 +342,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from .hands.gripper import Gripper
     from .sim import simulate
 
-    res = GraspResult.from_json(args.result)
+    with _quiet(args):
+        res = GraspResult.from_json(args.result)
     for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):
         if given:
             _check_viz(flag)
@@ -330,8 +354,10 @@ def _simulate(args: argparse.Namespace) -> int:
     ):
         if out:
             check_output(out, flag)  # before the simulation, not after it
-    gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
-    report = simulate(res, posture=args.posture, protocol=args.protocol, gripper=gripper)
+    with _quiet(args), console.phase(log, f"simulation: MuJoCo, {args.protocol} protocol") as ph:
+        gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
+        report = simulate(res, posture=args.posture, protocol=args.protocol, gripper=gripper)
+        ph.outcome = "held" if report.held else "fell"
     d = report.to_dict()
     if not args.quiet:
         print(simulation_table(d))
@@ -436,15 +462,52 @@ def _check_viz(option: str) -> None:
             raise ProblemError(option, 'needs the viz extra: pip install "graspopt[viz]"')
 
 
+def _speak(args: argparse.Namespace) -> None:
+    """The log levels and the status line: -v INFO, -vv DEBUG; -q nothing below an error, from any library."""
+    verbose, quiet = getattr(args, "verbose", 0), bool(getattr(args, "quiet", False))
+    if verbose:
+        logging.getLogger("graspopt").setLevel(logging.DEBUG if verbose > 1 else logging.INFO)
+    elif quiet:  # silent: the exit status (and the result file) says what a warning would
+        logging.getLogger().setLevel(logging.ERROR)
+        logging.getLogger("graspopt").setLevel(logging.ERROR)
+    # batch draws its own progress bar (its workers solve in other processes)
+    console.set_progress(args.command != "batch" and console.wants_progress(quiet, verbose))
+
+
+def _cache(args: argparse.Namespace) -> int:
+    """``graspopt cache clear [--kind K]`` and ``graspopt cache info``."""
+    from . import cache
+
+    folder = cache.cache_dir()
+    if not cache.enabled():
+        print(f"cache off ({cache.ENV}={os.environ.get(cache.ENV, '')!r}): nothing is cached")
+        return 0
+    if args.cache_command == "clear":
+        try:
+            n = cache.clear(args.kind)
+        except cache.CacheError as exc:
+            raise ProblemError("--kind", exc.detail, value=args.kind) from None
+        kind = f" of kind {args.kind}" if args.kind else ""
+        print(f"removed {n} cache entr{'y' if n == 1 else 'ies'}{kind} from {folder}")
+        return 0
+    usage = cache.usage()
+    print(f"cache folder: {folder}" + ("" if folder.is_dir() else " (not created yet)"))
+    rows = [(u.kind, u.entries, u.size_bytes) for u in usage]
+    rows.append(("total", sum(u.entries for u in usage), sum(u.size_bytes for u in usage)))
+    for kind, n, size in rows:
+        print(f"  {kind:<12} {n:>6} {'entry  ' if n == 1 else 'entries'} {size / 1e6:>10.3f} MB")
+    return 0
+
+
 def _run(argv: Sequence[str] | None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    verbose = getattr(args, "verbose", 0)
-    if verbose:
-        logging.getLogger("graspopt").setLevel(logging.DEBUG if verbose > 1 else logging.INFO)
+    _speak(args)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    if args.command == "cache":
+        return _cache(args)
     if args.command == "view":
         return _view(args)
     if args.command == "batch":
@@ -467,6 +530,8 @@ def _run(argv: Sequence[str] | None) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``graspopt`` command."""
     logging.basicConfig(level=logging.WARNING, format="graspopt: %(levelname)s: %(name)s: %(message)s")
+    logging.captureWarnings(True)  # Python warnings through the log: -q silences them too
+    levels = {name: logging.getLogger(name).level for name in ("", "graspopt")}
     try:
         return _run(argv)
     except _UsageError as exc:
@@ -483,6 +548,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"graspopt: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
+    finally:  # main() called again in one process (tests, notebooks) starts from the same state
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+        logging.captureWarnings(False)
+        console.set_progress(False)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,6 +11,7 @@ import logging
 import time
 from typing import Any
 
+from . import console
 from .capability.coupled import CapabilitySynthesizer
 from .capability.fixed import CapabilitySolver
 from .errors import ProblemError
@@ -70,13 +71,27 @@ class GraspSolver:
             GripperError: the gripper cannot be loaded (before any solving).
         """
         if problem.task.maximize_force is not None:
-            return self.synthesis.synthesize(problem, self.gripper(problem.gripper), self.solve)
+            with console.phase(log, "capability synthesis (task.maximize_force)") as ph:
+                res = self.synthesis.synthesize(problem, self.gripper(problem.gripper), self.solve)
+                ph.outcome = res.status
+            return res
+        with console.phase(log, f"solve ({problem.object.kind})", short="solve") as ph:
+            res = self._solve(problem, warm_start)
+            ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
+        return res
+
+    def _solve(self, problem: Problem, warm_start: GraspResult | None) -> GraspResult:
+        """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`)."""
         t0 = time.perf_counter()
         gripper = self.gripper(problem.gripper) if problem.solve.posture else None
         warm_c = warm_start.contacts if warm_start is not None else None
-        s1 = self.contacts.synthesize(
-            problem.object, problem.object_task(), problem.contact, problem.solve.stage1, warm_start=warm_c
-        )
+        s1_options, kind = problem.solve.stage1, problem.contact.effective_kind
+        what = f"stage 1: {s1_options.n_contacts} {kind} contacts on the {problem.object.kind}"
+        with console.phase(log, what, unit="IPOPT starts", short="stage 1") as ph:
+            s1 = self.contacts.synthesize(
+                problem.object, problem.object_task(), problem.contact, s1_options, warm_start=warm_c
+            )
+            ph.outcome = f"{s1.status} from {s1.starts} IPOPT start(s), {len(s1.candidates)} contact set(s)"
         result = GraspResult(
             status=s1.status,
             message=s1.message,
@@ -97,7 +112,9 @@ class GraspSolver:
         if problem.solve.simulate and gripper is not None and result.found and result.postures:
             from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
 
-            result.simulation = simulate(result, gripper=gripper).to_dict()
+            with console.phase(log, "simulation (MuJoCo, the task's load)", short="simulation") as ph:
+                result.simulation = simulate(result, gripper=gripper).to_dict()
+                ph.outcome = "held" if result.simulation["held"] else "fell"
         result.timing.total_s = time.perf_counter() - t0
         return result
 
@@ -113,15 +130,19 @@ class GraspSolver:
         reasons: list[tuple[str, str]] = []
         attempts: list[tuple[Any, list[PostureSeed]]] = []
         many = len(gripper.tip_ids) > ALL_ASSIGNMENTS_UP_TO
-        for k, cand in enumerate(s1.candidates[:MANY_FINGER_CANDIDATES] if many else s1.candidates):
-            s2 = self.postures.solve(
-                gripper,
-                problem.object,
-                cand,
-                problem.solve.stage2,
-                warm_start=warm_p if k == 0 else None,
-                environment=problem.environment,
-            )
+        pool = s1.candidates[:MANY_FINGER_CANDIDATES] if many else s1.candidates
+        for k, cand in enumerate(pool):
+            what = f"stage 2: candidate {k + 1} of {len(pool)}"
+            with console.phase(log, what, short=f"stage 2 candidate {k + 1}/{len(pool)}") as ph:
+                s2 = self.postures.solve(
+                    gripper,
+                    problem.object,
+                    cand,
+                    problem.solve.stage2,
+                    warm_start=warm_p if k == 0 else None,
+                    environment=problem.environment,
+                )
+                ph.outcome = f"{len(s2.postures)} posture(s)" if s2.postures else f"none [{s2.reason_code}]"
             timing.stage2_s += s2.solve_time - s2.build_time
             timing.build_s += s2.build_time
             if s2.postures:
@@ -148,7 +169,10 @@ class GraspSolver:
         problem, timing = result.problem, result.timing
         stage2, build = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
         timing.build_s += build
-        fb = self.reach.solve(problem, gripper, stage2, attempts)
+        what = "coupled fallback: contacts, forces and posture together"
+        with console.phase(log, what, unit="IPOPT starts", short="coupled fallback") as ph:
+            fb = self.reach.solve(problem, gripper, stage2, attempts)
+            ph.outcome = f"{'a grasp' if fb.contacts is not None else 'none'} from {fb.starts} start(s)"
         timing.build_s += fb.build_time
         timing.stage2_s += fb.solve_time - fb.build_time
         if fb.contacts is None or fb.posture is None:

@@ -376,8 +376,7 @@ def test_quiet_prints_nothing_not_even_what_libraries_write(tmp_path, capfd, mon
     """-q: no table, no warning, and nothing C or C++ code writes straight to the file descriptors."""
     import logging
 
-    from graspopt.pipeline import GraspSolver
-
+    GraspSolver = type(shared_solver)
     root_level = logging.getLogger().level
     real = GraspSolver.solve
     seen = {}
@@ -395,7 +394,7 @@ def test_quiet_prints_nothing_not_even_what_libraries_write(tmp_path, capfd, mon
     assert main(["solve", str(tmp_path / "p.toml"), "-q", "--json", str(out)]) == 0
     cap = capfd.readouterr()
     assert (cap.out, cap.err) == ("", "")
-    assert seen == {"trimesh warns": False, "graspopt warns": False}
+    assert seen == {"trimesh warns": False, "graspopt warns": False}  # silent: the exit status says it
     assert json.loads(out.read_text())["status"] == "success"
     assert logging.getLogger().level == root_level  # main() leaves the log as it found it
     # without -q the same run shows the noise (the capture is what silences it), and the table
@@ -431,16 +430,43 @@ def test_a_status_line_shows_only_on_a_terminal_at_the_default_verbosity(
 ):
     from graspopt import console
 
-    monkeypatch.setattr(console, "DELAY_S", 0.0)  # the solve is short: show the line at once
+    monkeypatch.setattr(console, "DELAY_S", 0.0)  # the solve is short: show the line at once, and at every step
+    monkeypatch.setattr(console, "REFRESH_S", 0.0)
+    monkeypatch.setenv("COLUMNS", "200")
     term = _Terminal(tty)
     monkeypatch.setattr(sys, "stderr", term)
     (tmp_path / "p.toml").write_text(CASE1 + "[solve]\nposture = false\n")
     assert main(["solve", str(tmp_path / "p.toml"), "--json", str(tmp_path / "r.json"), *flags]) == 0
     text = "".join(term.text)
-    assert ("graspopt: solve (sphere) > stage 1: 2 soft contacts" in text) == shown, text
+    assert ("graspopt: solve > stage 1 (" in text) == shown, text
     if shown:
-        assert "IPOPT starts)" in text
+        assert re.search(r"stage 1 \([1-9]\d* IPOPT starts\) \[00:0\d\]", text), text
     assert not console.progress_on()
+
+
+def test_the_status_line_draws_on_a_real_terminal(tmp_path, monkeypatch, capsys, shared_solver):
+    """A pseudo-terminal (of size 0 x 0, as under ``script``: tqdm alone would draw nothing there)."""
+    import select
+
+    from graspopt import console
+
+    monkeypatch.setattr(console, "DELAY_S", 0.0)
+    monkeypatch.setattr(console, "REFRESH_S", 0.0)
+    master, slave = os.openpty()
+    term = os.fdopen(slave, "w", buffering=1)
+    monkeypatch.setattr(sys, "stderr", term)
+    (tmp_path / "p.toml").write_text(CASE1 + "[solve]\nposture = false\n")
+    try:
+        assert main(["solve", str(tmp_path / "p.toml"), "--json", str(tmp_path / "r.json")]) == 0
+        term.flush()
+        chunks = []
+        while select.select([master], [], [], 0.2)[0]:
+            chunks.append(os.read(master, 1 << 16))
+    finally:
+        term.close()
+        os.close(master)
+    text = b"".join(chunks).decode("utf-8", "replace")
+    assert re.search(r"graspopt: solve > stage 1 \([1-9]\d* IPOPT starts\) \[00:0\d\]", text), text
 
 
 def test_wants_progress_is_the_terminal_rule():

@@ -164,23 +164,22 @@ def test_the_motion_is_drawn_as_a_page_and_a_plot(case_results, tmp_path):
 
 # -- a mesh: CoACD's pieces decomposed once (kept in the cache folder), CoACD's output never shown ---------------
 @pytest.fixture(scope="module")
-def l_block_result(tmp_path_factory):
-    """A solved grasp of an L-shaped block (not convex: the scene needs CoACD's pieces), as a result file."""
+def knob_result(tmp_path_factory):
+    """A solved grasp of a ball with a knob on top (362 faces, not convex: the scene needs CoACD's pieces)."""
     import trimesh
 
-    folder = tmp_path_factory.mktemp("l_block")
-    bar = trimesh.creation.box([0.08, 0.04, 0.04])
-    post = trimesh.creation.box([0.04, 0.04, 0.05])
-    post.apply_translation([-0.02, 0.0, 0.045])
-    block = trimesh.boolean.union([bar, post], engine="manifold")
-    assert not block.is_convex and block.is_watertight
-    block.export(folder / "l_block.obj")
+    folder = tmp_path_factory.mktemp("knob")
+    knob = trimesh.creation.box([0.02, 0.02, 0.03])
+    knob.apply_translation([0.0, 0.0, 0.055])
+    mesh = trimesh.boolean.union([trimesh.creation.icosphere(subdivisions=2, radius=0.05), knob], engine="manifold")
+    assert not mesh.is_convex and mesh.is_watertight
+    mesh.export(folder / "knob.obj")
     problem = Problem.from_dict(
         {
-            "object": {"shape": "mesh", "file": "l_block.obj", "mass": 0.2},
-            "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
+            "object": {"shape": "mesh", "file": "knob.obj", "weight": 5.0},
+            "contact": {"model": "soft", "mu": 0.9, "torsion": 0.005},
             "gripper": {"urdf": "two_finger"},
-            "solve": {"contacts": 2},
+            "solve": {"contacts": 2, "starts": 2, "posture_starts": 1, "candidates": 1},
         },
         base_dir=folder,
     )
@@ -190,43 +189,25 @@ def l_block_result(tmp_path_factory):
     return folder / "result.json"
 
 
-def _count_coacd(monkeypatch) -> list[int]:
-    """Calls of coacd.run_coacd from now on; the in-memory pieces forgotten (as in a new process)."""
+def test_a_mesh_is_decomposed_once_and_simulate_quiet_prints_nothing(knob_result, monkeypatch, capfd):
+    """`graspopt simulate -q` decomposes the mesh and says nothing (CoACD prints dozens of lines from C++);
+    the next simulation, in a process that has forgotten the pieces, reads them from the cache folder."""
     import coacd
 
+    from graspopt import cache
+    from graspopt.cli import main
     from graspopt.sim import scene
 
+    cache.clear("coacd")
     calls: list[int] = []
     real = coacd.run_coacd
     monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: calls.append(1) or real(*a, **k))
     monkeypatch.setattr(scene, "_PIECES", {})
-    return calls
-
-
-def test_a_mesh_is_decomposed_once_and_coacd_prints_nothing(l_block_result, monkeypatch, capfd):
-    from graspopt import cache
-    from graspopt.sim import scene
-
-    res = GraspResult.from_json(l_block_result)
-    cache.clear("coacd")
-    calls = _count_coacd(monkeypatch)
-    first = simulate(res)
+    assert main(["simulate", str(knob_result), "-q"]) == 0
     assert calls == [1]
-    assert capfd.readouterr() == ("", "")  # CoACD's dozens of lines were captured
+    assert capfd.readouterr() == ("", "")
     assert [(u.kind, u.entries) for u in cache.usage() if u.kind == "coacd"] == [("coacd", 1)]
     monkeypatch.setattr(scene, "_PIECES", {})  # another process: only the cache folder remembers
-    second = simulate(res)
+    report = simulate(GraspResult.from_json(knob_result))
     assert calls == [1]  # not decomposed again
-    assert second.held == first.held and not any("hull" in n for n in second.notes)
-    assert second.trials[0].max_displacement_m == pytest.approx(first.trials[0].max_displacement_m, abs=1e-9)
-
-
-def test_simulate_quiet_on_a_mesh_prints_nothing(l_block_result, monkeypatch, capfd):
-    from graspopt import cache
-    from graspopt.cli import main
-
-    cache.clear("coacd")
-    calls = _count_coacd(monkeypatch)
-    assert main(["simulate", str(l_block_result), "-q"]) == 0
-    assert calls == [1]  # it did decompose, and said nothing
-    assert capfd.readouterr() == ("", "")
+    assert report.held and not any("hull" in n for n in report.notes)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import math
 
 import pytest
@@ -142,8 +143,14 @@ def test_a_missing_urdf_leaves_the_posture_claims_unverified(case_results, tmp_p
     assert len(unverified) == len(d["postures"]) and "verified: all" not in out.out
     assert not any(line.startswith("postures[") and ": holds" in line for line in out.out.splitlines())
     assert len(out.err.strip().splitlines()) == 1 and "unverified" in out.err
-    assert main(["view", str(path), "-q"]) == 0  # the table needs no hand: one warning line
+    assert main(["view", str(path)]) == 0  # the table needs no hand: one warning line
     assert [r.levelname for r in caplog.records] == ["WARNING"] and "unverified" in caplog.records[0].getMessage()
+    capsys.readouterr()
+    caplog.clear()
+    assert main(["view", str(path), "-q"]) == 0  # -q: silent, the exit status says it
+    assert main(["verify", str(path), "-q"]) == 3
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == "" and not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 def test_from_json_without_verification_checks_the_structure_only(tampered, case_results):

@@ -31,7 +31,6 @@ model's own gravity is off.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .. import cache, console
 from ..errors import SimulationError
 from ..hands.gripper import Gripper
 from ..hands.kinematics import joint_axis
@@ -56,8 +56,8 @@ __all__ = ["SimOptions", "SimScene", "build_scene", "mujoco_module"]
 log = logging.getLogger(__name__)
 
 _HAND_BITS, _OBJECT_BITS = 1, 2
-#: CoACD's pieces by (mesh content, piece count): the decomposition takes seconds
-_PIECES: dict[tuple[str, int], list[tuple[FloatArray, FloatArray]]] = {}
+#: CoACD's pieces by cache key, in memory (a mesh is simulated once per protocol; the cache folder keeps them too)
+_PIECES: dict[str, list[tuple[FloatArray, NDArray[np.int64]]]] = {}
 
 
 def mujoco_module() -> Any:
@@ -256,21 +256,47 @@ def _mesh_pieces(mj: Any, spec: Any, body: Any, shape: Shape, options: SimOption
     return notes
 
 
-def _convex_pieces(V: FloatArray, F: NDArray[np.int64], max_pieces: int) -> list[tuple[FloatArray, FloatArray]]:
-    """CoACD's convex pieces of a mesh, computed once per mesh content (a mesh is simulated once per protocol).
+def _convex_pieces(V: FloatArray, F: NDArray[np.int64], max_pieces: int) -> list[tuple[FloatArray, NDArray[np.int64]]]:
+    """CoACD's convex pieces of a mesh, decomposed once per mesh content, settings and CoACD version.
+
+    The pieces are kept in the cache folder (:mod:`graspopt.cache`, kind ``coacd``), so
+    the next run on the same mesh does not decompose it again. What CoACD prints
+    (from C++, to the process's stdout) is captured and logged at DEBUG.
 
     Raises:
         ImportError: CoACD is not installed.
     """
     import coacd
 
-    key = (hashlib.sha1(V.tobytes() + F.tobytes()).hexdigest(), int(max_pieces))
+    settings = {"max_convex_hull": int(max_pieces), "seed": 0}
+    V, F = np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64)
+    key = cache.content_key("coacd", _coacd_version(), V, F, settings)
     if key not in _PIECES:
         if len(_PIECES) > 32:
             _PIECES.clear()
-        parts = coacd.run_coacd(coacd.Mesh(V, F), max_convex_hull=max_pieces, seed=0)
-        _PIECES[key] = [(np.asarray(v), np.asarray(f)) for v, f in parts]
+        _PIECES[key] = cache.load_or_build("coacd", key, lambda: _decompose(coacd, V, F, settings))
     return _PIECES[key]
+
+
+def _decompose(
+    coacd: Any, V: FloatArray, F: NDArray[np.int64], settings: dict[str, int]
+) -> list[tuple[FloatArray, NDArray[np.int64]]]:
+    """CoACD run on the mesh, its output captured (logged at DEBUG)."""
+    what = f"decomposition: CoACD, at most {settings['max_convex_hull']} convex pieces of {len(F)} faces"
+    with console.phase(log, what, short="CoACD decomposition") as ph:
+        with console.captured(log, "coacd"):
+            parts = coacd.run_coacd(coacd.Mesh(V, F), **settings)
+        ph.outcome = f"{len(parts)} pieces"
+    return [(np.asarray(v, np.float64), np.asarray(f, np.int64)) for v, f in parts]
+
+
+def _coacd_version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("coacd")
+    except metadata.PackageNotFoundError:  # pragma: no cover - an unpackaged build
+        return "unknown"
 
 
 def _contact_parameters(model: Any, contact: ContactModel, options: SimOptions, object_geoms: list[int]) -> None:

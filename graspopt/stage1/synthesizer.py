@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from .. import console
 from ..checks.contacts import check_contact_set
 from ..errors import ResultError
 from ..model.contact import ContactModel
@@ -228,6 +229,7 @@ class _Run:
         out = nlp.solve_from(nlp.pack(coords0, z0, lam), p, shape)
         self.timings["ipopt_s"] += out.solve_time
         self.outcomes.append(out.status)
+        console.step()
         if out.converged:
             if not self.hop(out.x, p, patches, chain):  # a contact on an edge goes on; the last set is checked
                 self._accept(out, p, patches)
@@ -361,8 +363,10 @@ def _seeded_starts(run: _Run) -> None:
     )
     w_hat = run.w_hat
     dim = options.n_contacts * shape.coord_dim
-    members, _ = de_population(lambda u: surrogate(shape, model, w_hat, options, u)[0], dim, options.seed, de)
-    _, seeds = surrogate(shape, model, w_hat, options, members)
+    what = f"stage 1 seeds: differential evolution ({de.popsize * dim} members, {de.maxiter} generations)"
+    with console.phase(log, what, short="stage 1 seeds (DE)"):
+        members, _ = de_population(lambda u: surrogate(shape, model, w_hat, options, u)[0], dim, options.seed, de)
+        _, seeds = surrogate(shape, model, w_hat, options, members)
     pick: list[int] = []
     for threshold in (0.25, 0.1, 0.02):  # relax until K seeds (a converged DE has one cluster)
         pick = select_distinct(list(seeds["P"]), pointset_distance, threshold, options.starts)
@@ -459,9 +463,10 @@ class ContactSynthesizer:
             options.chart,
         )
         if key not in self._problems:
-            self._problems[key] = Stage1Problem(
-                type(shape), len(shape.unit_params()), options.n_contacts, model, options.stability, options.chart
-            )
+            with console.phase(log, "stage 1: building its CasADi problem"):
+                self._problems[key] = Stage1Problem(
+                    type(shape), len(shape.unit_params()), options.n_contacts, model, options.stability, options.chart
+                )
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
 

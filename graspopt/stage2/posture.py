@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import console
 from ..checks.posture import EFFORT_RTOL, check_posture
 from ..hands.gripper import Gripper
 from ..model.environment import Environment
@@ -226,6 +227,7 @@ class _Attempt:
         nlp, k = self.nlp, 6 + self.gripper.nq
         out = nlp.solver.solve(nlp.start_vector(x0, p), p, nlp.lbx, nlp.ubx)
         self.outcomes.append(out.status)
+        console.step()
         post = None
         if out.converged:
             base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
@@ -307,7 +309,8 @@ class PostureSolver:
         """The (cached) NLP and the time spent building it now."""
         key = (id(gripper), type(shape), objective)
         if key not in self._problems:
-            self._problems[key] = PostureProblem(gripper, type(shape), len(shape.unit_params()), objective)
+            with console.phase(log, f"stage 2: building the CasADi problem of {gripper.name}"):
+                self._problems[key] = PostureProblem(gripper, type(shape), len(shape.unit_params()), objective)
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
 
@@ -381,7 +384,11 @@ class PostureSolver:
                 seeds=self._fitted_seeds(attempt),
             )
         for a, perm in orders:
-            attempt.assignment(a, list(perm))
+            what, short = f"stage 2: fingertips on contacts {list(perm)}", f"fingertips on {list(perm)}"
+            with console.phase(log, what, unit="IPOPT starts", short=short) as ph:
+                n_found = len(attempt.found)
+                attempt.assignment(a, list(perm))
+                ph.outcome = f"{len(attempt.found) - n_found} verified posture(s)"
         postures = attempt.distinct()
         if postures:
             return Stage2Result(postures, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)

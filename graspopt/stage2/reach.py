@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from .. import console
 from ..checks.contacts import check_contact_set
 from ..hands.gripper import Gripper
 from ..hands.kinematics import zyx_pose
@@ -256,7 +257,10 @@ class CoupledReach:
         shape, model, stability = problem.object, problem.contact, problem.solve.stage1.stability
         key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability)
         if key not in self._problems:
-            self._problems[key] = CoupledReachProblem(gripper, type(shape), len(shape.unit_params()), model, stability)
+            with console.phase(log, "coupled fallback: building its CasADi problem"):
+                self._problems[key] = CoupledReachProblem(
+                    gripper, type(shape), len(shape.unit_params()), model, stability
+                )
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
 
@@ -362,6 +366,7 @@ class CoupledReach:
         out = nlp.solver.solve(nlp.start(cs, cs.internal, st.x, F_s), p, *nlp.bounds(shape))
         res.starts += 1
         res.outcomes.append(out.status)
+        console.step()
         if not out.converged:
             return None
         base, q = nlp.base_and_q(out.x)
