@@ -11,6 +11,8 @@ Per set and worker count: the wall time (spawning the workers included), the
 verified grasps per second over it, the same at steady state (from the
 ``workers``-th record on, so the ~1 s start of the workers is left out), and
 the ratio to one worker. BODex makes 49 grasps/s on one RTX 3090 GPU.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -6,6 +6,8 @@ first solve of each case is not counted), its status, and how it was found
 (two stages, or contacts, forces and posture solved together). Targets (issue 11):
 Allegro with 4 contacts under 3 s (aim 1 s), the Panda hand under 0.5 s, an
 unreachable answer under 5 s.
+
+Needs the ``hands`` extra (``pip install "graspopt[hands]"``: the preset hands' URDFs).
 """
 
 from __future__ import annotations

@@ -7,6 +7,8 @@ the warm median, with the objective and the ratio to the primitive sphere's
 warm time in the same run (the baseline). Targets (issue 12): stage 1 on a
 10k-face mesh warm under 0.3 s (aim 0.1 s), build and load under 2 s, a
 100k-face mesh works.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

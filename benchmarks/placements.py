@@ -16,6 +16,8 @@ centre): ``sum f + F + m g = 0`` and ``sum (p - c) x f + t n + M = 0``. A ``succ
 exceeds 1e-8 is a false success. ``--old-com`` solves with the COM graspopt used before issue 19
 (the given ``com``, else the frame's origin) and checks against the real one: the false successes
 of the old code.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ this machine.
    per stage, with where stage 1's time goes.
 3. Re-solving 100 new tasks on the same object without rebuilding.
 4. Stage 1 time against the number of contacts.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -25,6 +25,9 @@ trials), the median and 90th percentile of the task displacement [mm], and the
 mean wall time per simulated grasp [s] per protocol (scene building included).
 Then the grasps that fell under the task. BODex's own figure is printed for
 comparison.
+
+Needs the ``sim`` and ``hands`` extras (``pip install "graspopt[sim,hands]"``: MuJoCo, CoACD for the
+meshes, the preset hands' URDFs).
 """
 
 from __future__ import annotations

@@ -1,6 +1,8 @@
 """Stage-1 time per case study: warm (problem built) and cold (import + build + solve).
 
 Run: ``python benchmarks/stage1.py [--repeat 20]``. Not a test: it prints a table.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -12,6 +12,8 @@ Tables: the outcomes (and what backs each ``infeasible``), the time per
 problem by outcome and by contact model and N, and stage 1's time against the
 number of contacts (the sphere of the case studies under its weight, soft
 contacts, warm: the problem built).
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -1,6 +1,8 @@
 """Stage-2 time per case study (warm: problems built) and end-to-end ``graspopt solve`` wall time.
 
 Run: ``python benchmarks/stage2.py [--repeat 5]``. Not a test: it prints a table.
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

@@ -9,6 +9,8 @@ result. It prints, for each, the steps whose best posture jumps by more than
 tracking the grasp would see a discontinuity there), the successes, and the
 median time per step; the ratio of the medians is against the cold solve of the
 same run (the baseline).
+
+Needs graspopt alone (no extra).
 """
 
 from __future__ import annotations

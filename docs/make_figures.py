@@ -100,10 +100,11 @@ if __name__ == "__main__":
     curves = {}
     two_stage = solver.solve(case_study("case1_force_and_weight"))
     best = solver.solve(weight_only.with_task(Task(maximize_force=[0.0, 1.0, 0.0])))
-    w0 = weight_only.task.external_wrench(weight_only.object.mass_kg)
+    # the weight alone, acting at the object's COM (the wrench about the frame's origin, as the solver's)
+    w0, com_m = weight_only.external_wrench(), weight_only.object.com_m
     for label, res in (("two-stage grasp of case 1", two_stage), ("capability-optimal grasp (+Y)", best)):
         g = solver.gripper(res.problem.gripper)
-        angles, alphas, _ = solver.capability.profile(g, res.contacts, res.postures[0], w0, (e1, e2), n=72)
+        angles, alphas, _ = solver.capability.profile(g, res.contacts, res.postures[0], w0, (e1, e2), n=72, com_m=com_m)
         curves[label] = alphas
     print(
         plot_profile(

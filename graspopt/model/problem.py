@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ProblemError
+from ..errors import FileMissing, ProblemError
 from ..objects.placed import place
 from ..objects.shapes import SIZE_FIELDS, Cylinder, Ellipsoid, Shape, Sphere, make_shape
 from .contact import ContactModel
@@ -574,7 +574,7 @@ def _package_dirs(value: Any, base_dir: Path | None) -> tuple[str, ...]:
             raise ProblemError(f"gripper.package_dirs[{i}]", f"expected a folder, got {d!r}", value=d)
         path = _resolve(Path(d), base_dir)
         if not path.is_dir():
-            raise ProblemError(f"gripper.package_dirs[{i}]", f"folder {str(path)!r} does not exist", value=d)
+            raise FileMissing(f"gripper.package_dirs[{i}]", f"folder {str(path)!r} does not exist", path=str(path))
         out.append(str(path))
     return tuple(out)
 

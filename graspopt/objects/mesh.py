@@ -38,7 +38,9 @@ be the origin.
 from __future__ import annotations
 
 import functools
+import logging
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -46,14 +48,16 @@ import coal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ProblemError
+from ..errors import FileMissing, ProblemError
 from ..model.ranges import RANGES
 from ..model.validate import ranged
 from ..rotations import rotation_rpy
 from .cover import mesh_cover
 from .shapes import Shape
-from .simplify import SurfaceIndex, large_solid, read_large_stl, simplified_surface
+from .simplify import SurfaceIndex, large_solid, read_large_stl, simplified_surface, span
 from .solid import BODIES, Piece, Solid, build_solid
+
+log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -114,17 +118,18 @@ class MeshShape(Shape):
         tri = V[F]
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         area2 = np.linalg.norm(cross, axis=1)
-        keep = area2 > 1e-12 * max(float(np.ptp(V, axis=0).max()) ** 2, 1e-300)
-        F, tri, cross, area2 = F[keep], tri[keep], cross[keep], area2[keep]
+        keep = area2 > 1e-12 * max(span(V) ** 2, 1e-300)
+        if not keep.all():  # (no copies of a big mesh's arrays when every face is kept)
+            F, tri, cross, area2 = F[keep], tri[keep], cross[keep], area2[keep]
         self.source = source
         self.vertices_m, self.faces = V, F
         self.face_normals = cross / area2[:, None]
         self.areas_m2 = 0.5 * area2
         self.com_m = np.asarray(com_m, float).reshape(3)
         self._cdf = np.cumsum(self.areas_m2) / self.areas_m2.sum()
-        self._length = float(0.5 * np.ptp(V, axis=0).max()) if length_m is None else float(length_m)
+        self._length = 0.5 * span(V) if length_m is None else float(length_m)
         self._crease_deg = crease_deg
-        self._index = SurfaceIndex.of_big(V, F, self.face_normals, crease_deg)  # None: not a big mesh
+        self._index = SurfaceIndex.of_big(V, F, self.face_normals, crease_deg, tri)  # None: not a big mesh
         self._search: MeshShape | None = None
         self._bvh: Any = None
         if self._index is None:
@@ -185,8 +190,10 @@ class MeshShape(Shape):
         self.solid, self.bodies = solid, bodies
         if solid.exact:
             return
-        centres = self.vertices_m[self.faces].mean(axis=1)
-        ok = solid.graspable(centres, self.face_normals, windings=len(solid.pieces) > 1)
+        ok = solid.face_ok  # computed (and cached) with the solid, for its faces: all of them kept here
+        if ok is None or len(ok) != self.n_faces:
+            centres = self.vertices_m[self.faces].mean(axis=1)
+            ok = solid.graspable(centres, self.face_normals, windings=len(solid.pieces) > 1)
         if ok.any():
             self._graspable = ok
             weights = np.cumsum(self.areas_m2 * ok)
@@ -221,9 +228,15 @@ class MeshShape(Shape):
         if self._index is None:
             return None
         if self._search is None:
-            V, F = simplified_surface(self.vertices_m, self.faces)
+            t0 = time.perf_counter()
+            V, F = simplified_surface(self.vertices_m, self.faces, self.face_normals * self.areas_m2[:, None])
+            if len(F) < 4:  # nothing left to search on: stage 1 searches the mesh itself
+                return None
             name = f"{self.source or 'the mesh'} (simplified)"
             self._search = MeshShape(V, F, self.mass_kg, self.com_m, name, self._crease_deg, length_m=self._length)
+            log.info(
+                "mesh simplified for stage 1: %d of %d faces, %.2f s", len(F), self.n_faces, time.perf_counter() - t0
+            )
         return self._search
 
     # -- optimiser maps ------------------------------------------------------------
@@ -362,7 +375,7 @@ class MeshShape(Shape):
 
     def _nearest(self, P: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
         """Per point: unsigned distance, nearest face and nearest point (exact), by coal's BVH (big: the index)."""
-        if self._index is not None:
+        if self._bvh is None and self._index is not None:  # a big mesh whose BVH nothing has needed yet
             return self._index.nearest(P)
         req, res = coal.DistanceRequest(), coal.DistanceResult()
         probe, origin, at = coal.Sphere(0.0), coal.Transform3s(), coal.Transform3s()
@@ -545,11 +558,12 @@ def load_mesh(
             (without ``bodies = "one"``).
     """
     p = Path(path)
+    t0 = time.perf_counter()
     scale = ranged("object.scale", scale)
     if p.is_dir():
         raise ProblemError("object.file", f"{str(p)!r} is a folder, not a mesh file", value=str(p))
     if not p.is_file():
-        raise ProblemError("object.file", f"mesh file not found: {p}", value=str(p))
+        raise FileMissing("object.file", f"mesh file not found: {p}", path=str(p))
     tm = _trimesh()
     try:
         mesh = read_large_stl(p)  # a big binary STL: its arrays, without trimesh's scene and copies
@@ -560,6 +574,8 @@ def load_mesh(
     if not isinstance(mesh, tm.Trimesh) or len(mesh.faces) == 0:
         raise ProblemError("object.file", f"{p.name} holds no triangles", value=str(p))
     pieces = _obj_groups(tm, p) if p.suffix.lower() == ".obj" else None
+    groups = f", {len(pieces)} groups" if pieces else ""
+    log.info("mesh load: %s read: %d faces%s, %.2f s", p.name, len(mesh.faces), groups, time.perf_counter() - t0)
     shape = mesh_from_trimesh(
         mesh,
         scale,
@@ -656,7 +672,7 @@ def mesh_from_trimesh(
     if not np.all(np.isfinite(V)):
         raise ProblemError("object.file", f"{name} has NaN or infinite vertices", value=source)
     scale = ranged("object.scale", scale)
-    extent = float(np.ptp(mesh.vertices, axis=0).max()) * scale if len(mesh.vertices) else 0.0
+    extent = span(V) * scale
     if not RANGES["object.file"].contains(extent):
         raise ProblemError(
             "object.file",
@@ -669,13 +685,19 @@ def mesh_from_trimesh(
     T[:3, :3] = rotation_rpy(np.zeros(3) if rpy_rad is None else rpy_rad)
     T[:3, 3] = np.zeros(3) if position_m is None else np.asarray(position_m, float)
     digits = 8 + max(0, math.ceil(math.log10(0.01 / extent)))  # 1e-8 m; below 1 cm, 1e-6 of the size
-    solid = None if pieces else large_solid(mesh.vertices, mesh.faces, scale, T, digits, source)  # big and closed
+    t0 = time.perf_counter()
+    solid = None if pieces else large_solid(mesh.vertices, mesh.faces, scale, T, digits)  # big and closed
     if solid is None:
         parts = pieces or [Piece("", np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))]
         placed = [Piece(q.name, (q.vertices_m * scale) @ T[:3, :3].T + T[:3, 3], q.faces) for q in parts]
         need = "a mass from density" if density_kg_m3 is not None else ""
         need = need or ("its centre of mass (give com)" if com_m is None else "")
         solid = build_solid(placed, source=source, need_volume=need, repair=bool(repair), digits=digits)
+    log.info(
+        "mesh solid (pieces, union, repair): %s: %d piece(s), %d faces%s, %.2f s",
+        name, len(solid.pieces), len(solid.faces), ", repaired" if solid.repaired else "", time.perf_counter() - t0,
+    )  # fmt: skip
+    t0 = time.perf_counter()
     _check_bodies(solid, name, bodies)
     volume = solid.volume_m3
     if density_kg_m3 is not None:
@@ -696,6 +718,7 @@ def mesh_from_trimesh(
     shape.placement = {
         k: [float(x) for x in v] for k, v in (("position", position_m), ("rpy", rpy_rad)) if v is not None
     }
+    log.info("mesh model (distances, normals, contact faces): %s, %.2f s", name, time.perf_counter() - t0)
     return shape
 
 

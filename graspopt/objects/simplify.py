@@ -51,6 +51,7 @@ __all__ = [
     "merge_rows",
     "read_large_stl",
     "simplified_surface",
+    "span",
 ]
 
 #: meshes with more faces load lean and solve stage 1 on a simplified surface (below: exactly as before)
@@ -63,15 +64,22 @@ _LONG_QUANTILE = 0.999
 _CHUNK = 200_000
 #: the version of the simplification, in its cache key
 _SIMPLIFY_VERSION = 1
-_PRIMES = (np.uint64(0x9E3779B97F4A7C15), np.uint64(0xC2B2AE3D27D4EB4F), np.uint64(0x165667B19E3779F9))
+_MIX = (np.uint64(0xBF58476D1CE4E5B9),)  # SplitMix64's multiplier
 
 
 # -- reading and the closed surface -------------------------------------------------------------------------
+def span(points: FloatArray) -> float:
+    """The largest side of the points' bounding box (column by column: ``np.ptp(axis=0)`` is slow on (N, 3))."""
+    P = np.asarray(points)
+    return max((float(P[:, k].max() - P[:, k].min()) for k in range(P.shape[1])), default=0.0) if len(P) else 0.0
+
+
 def read_large_stl(path: str | Path) -> Any | None:
     """A binary STL of more than :data:`SIMPLIFY_ABOVE_FACES` triangles as a ``trimesh.Trimesh`` (unprocessed).
 
-    Reads the file's arrays directly (trimesh's STL parser, without its scene and copies); None for any other
-    file, which then loads as usual.
+    Reads the file's arrays directly (trimesh's STL parser, without its scene and copies) and joins the
+    bit-identical copies of each corner (the geometry unchanged); None for any other file, which then loads as
+    usual.
     """
     p = Path(path)
     if p.suffix.lower() != ".stl":
@@ -92,32 +100,69 @@ def read_large_stl(path: str | Path) -> Any | None:
             arrays = load_stl_binary(f)
     except (OSError, ValueError, IndexError):
         return None  # the usual path reports what is wrong with the file
-    V, F = np.asarray(arrays["vertices"]), np.asarray(arrays["faces"])
-    return trimesh.Trimesh(vertices=V, faces=F, process=False, validate=False)
+    V, F = np.asarray(arrays["vertices"]), np.asarray(arrays["faces"], np.int64)
+    first, inverse = merge_rows(V)  # an STL repeats each corner: bit-identical copies are one vertex
+    return trimesh.Trimesh(vertices=np.asarray(V[first], float), faces=inverse[F], process=False, validate=False)
 
 
-def merge_rows(keys: NDArray[Any]) -> tuple[IntArray, IntArray] | None:
+def merge_rows(keys: NDArray[Any]) -> tuple[IntArray, IntArray]:
     """Equal rows of ``keys`` (M, 3) grouped: ``(first, inverse)``, ``keys[first][inverse] == keys``.
 
-    ``first`` holds the index of each group's first row (the coordinates kept, as trimesh keeps them). Rows
-    are hashed to 64 bits and sorted; None when two different rows share a hash (then the caller takes the
-    ordinary path).
+    ``first`` holds the index of each group's first row (the coordinates trimesh keeps too). Each row is
+    hashed, the hash's high bits packed with the row's index into one integer and sorted (a plain sort, several
+    times faster than an argsort); rows sharing high hash bits but not their values are put in order by a
+    lexicographic sort of those few, so the grouping is exact.
+
+    Args:
+        keys: (M, C) rows of 4- or 8-byte numbers (float32 vertices, int64 rounded coordinates).
+
+    Returns:
+        ``first`` (G,), the first row of each group, and ``inverse`` (M,), each row's group.
     """
     k = np.ascontiguousarray(keys)
-    u = k.view(np.uint32 if k.dtype.itemsize == 4 else np.uint64).astype(np.uint64, copy=False)
-    h = (u[:, 0] * _PRIMES[0]) ^ (u[:, 1] * _PRIMES[1]) ^ (u[:, 2] * _PRIMES[2])
-    order = np.argsort(h, kind="stable")
-    hs = h[order]
-    start = np.r_[True, hs[1:] != hs[:-1]]
-    del h, hs
-    group = np.cumsum(start) - 1
-    first = order[start]
-    for c in range(3):
-        if not np.array_equal(k[order, c], k[first[group], c]):
-            return None  # a hash collision: astronomically rare
-    inverse = np.empty(len(k), np.int64)
-    inverse[order] = group
-    return first.astype(np.int64), inverse
+    n = len(k)
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    bits = max(1, (n - 1).bit_length())
+    u = k.view(np.uint32 if k.dtype.itemsize == 4 else np.uint64)
+    h = np.zeros(n, np.uint64)
+    for c in range(u.shape[1]):
+        x = np.ascontiguousarray(u[:, c]).astype(np.uint64, copy=False)
+        h ^= x ^ (x >> np.uint64(31))  # floats end in zero bits: fold the high ones down
+        h *= _MIX[0]
+    h ^= h >> np.uint64(29)
+    h = (h >> np.uint64(bits) << np.uint64(bits)) | np.arange(n, dtype=np.uint64)
+    h.sort()
+    idx = (h & np.uint64((1 << bits) - 1)).astype(np.int64)
+    h >>= np.uint64(bits)
+    new_hash = np.r_[True, h[1:] != h[:-1]]
+    del h
+    ks = k[idx]
+    same = _same_as_previous(ks)
+    clash = ~new_hash & ~same
+    if clash.any():  # different rows with the same high hash bits: sort those groups by value
+        group = _running_count(new_hash) - 1
+        pos = np.flatnonzero(np.isin(group, group[clash]))
+        order = np.lexsort((idx[pos], *(ks[pos, c] for c in reversed(range(k.shape[1])))))
+        idx[pos], ks[pos] = idx[pos[order]], ks[pos[order]]
+        same = _same_as_previous(ks)
+    start = ~same  # a new group: a new hash or a new value
+    inverse = np.empty(n, np.int64)
+    inverse[idx] = _running_count(start) - 1
+    return idx[start], inverse
+
+
+def _same_as_previous(rows: NDArray[Any]) -> NDArray[np.bool_]:
+    """Per row: equal to the row before it (column by column: ``all(axis=1)`` is slow on (N, 3))."""
+    same = np.ones(len(rows) - 1 if len(rows) else 0, bool)
+    for c in range(rows.shape[1]):
+        same &= rows[1:, c] == rows[:-1, c]
+    return np.r_[False, same]
+
+
+def _running_count(flags: NDArray[np.bool_]) -> IntArray:
+    """The running count of True flags (a bool cumsum is several times slower)."""
+    return np.cumsum(flags.view(np.int8), dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -145,56 +190,53 @@ def closed_surface(vertices: Any, faces: Any, scale: float, transform: FloatArra
     a vertex, every edge is shared by exactly two faces that run it in opposite directions, and all faces are
     one connected piece; it is then its own solid (nothing to repair or join), flipped outward if its volume
     is negative. Self-intersections are not looked for (nor are they on the ordinary path).
+
+    Args:
+        vertices: (V, 3) the file's vertices (file units).
+        faces: (F, 3) vertex indices.
+        scale: file units to metres.
+        transform: (4, 4) the mesh frame in the object frame.
+        digits: vertices equal to this many decimals [m] are one.
+
+    Returns:
+        The closed surface, or None when the mesh is not one (or encloses no volume).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     V0, F0 = np.asarray(vertices), np.asarray(faces, np.int64)
     used = np.flatnonzero(np.bincount(F0.ravel(), minlength=len(V0)))
-    exact = merge_rows(V0 if len(used) == len(V0) else V0[used])  # first the bit-identical corners (STL)
-    if exact is None:
-        return None
-    first, inverse = exact
+    V = np.asarray(V0 if len(used) == len(V0) else V0[used], float) * float(scale)
+    if not np.array_equal(transform, np.eye(4)):
+        V = V @ transform[:3, :3].T + transform[:3, 3]
+    first, inverse = merge_rows(np.round(V * 10.0**digits).astype(np.int64))
     remap = np.empty(len(V0), np.int64)
     remap[used] = inverse
-    V = np.asarray(V0[used[first]], float) * float(scale) @ transform[:3, :3].T + transform[:3, 3]
-    rounded = merge_rows(np.round(V * 10.0**digits).astype(np.int64))
-    if rounded is None:
-        return None
-    first2, inverse2 = rounded
-    F = inverse2[remap[F0]]
-    V = V[first2]
+    F = remap[F0]
+    V = V[first]
     if np.any((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])):
         return None
-    n = np.int64(len(V))
-    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()  # half-edge e of a face runs from vertex e to e + 1
-    directed = np.sort(a * n + b)
-    if np.any(directed[1:] == directed[:-1]):
-        return None  # an edge run twice the same way: inconsistent orientation or more than two faces
-    back = b * n + a
-    at = np.minimum(np.searchsorted(directed, back), len(directed) - 1)
-    if not np.array_equal(directed[at], back):
-        return None  # an edge with one face: a hole
-    del directed, back, at
-    graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(len(V), len(V)))
-    if connected_components(graph, directed=False)[0] != 1:
+    if not _paired_edges(F, len(V)):
+        return None
+    links = (F[:, :2].ravel(), F[:, 1:].ravel())  # v0 - v1 and v1 - v2 join a face's corners
+    graph = coo_matrix((np.ones(len(links[0]), np.int8), links), shape=(len(V), len(V)))
+    if connected_components(graph, directed=True, connection="weak")[0] != 1:
         return None  # several bodies: the ordinary path decides
     volume, com = _mass_properties(V, F)
     if volume < 0.0:
         F, volume = F[:, [0, 2, 1]], -volume
-    if volume <= 1e-12 * float(np.ptp(V, axis=0).max()) ** 3:
+    if volume <= 1e-12 * span(V) ** 3:
         return None  # no volume: the ordinary path says so
     return ClosedSurface(V, np.ascontiguousarray(F), float(volume), com)
 
 
-def large_solid(
-    vertices: Any, faces: Any, scale: float, transform: FloatArray, digits: int, source: str = ""
-) -> Solid | None:
+def large_solid(vertices: Any, faces: Any, scale: float, transform: FloatArray, digits: int) -> Solid | None:
     """A big mesh that is one closed surface (:func:`closed_surface`) as its own exact :class:`Solid`; else None.
 
     None for a mesh of at most :data:`SIMPLIFY_ABOVE_FACES` faces or any other mesh: those take
     :func:`graspopt.objects.solid.build_solid`. Such a surface has nothing to join, drop or fill, so the solid
     is the surface itself (what ``build_solid`` answers for one closed piece), found without trimesh's copies.
+    The arguments are :func:`closed_surface`'s.
     """
     if len(faces) <= SIMPLIFY_ABOVE_FACES:
         return None
@@ -202,7 +244,7 @@ def large_solid(
     if surface is None:
         return None
     V, F = surface.vertices_m, surface.faces
-    extent = float(np.ptp(V, axis=0).max())
+    extent = span(V)
     return Solid(
         V,
         F,
@@ -219,11 +261,24 @@ def large_solid(
     )
 
 
+def _paired_edges(F: IntArray, n_vertices: int) -> bool:
+    """Every edge lies in exactly two faces that run it in opposite directions (closed, consistently oriented)."""
+    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()  # half-edge e of a face runs from vertex e to e + 1
+    key = np.sort((np.minimum(a, b) * np.int64(n_vertices) + np.maximum(a, b)) * 2 + (a > b))
+    if len(key) % 2:
+        return False
+    edge, way = key >> 1, key & 1
+    pairs = edge[0::2] == edge[1::2]  # each edge twice, ...
+    single = edge[1::2][:-1] != edge[0::2][1:]  # ... not three times ...
+    return bool(pairs.all() and single.all() and np.all(way[0::2] != way[1::2]))  # ... once each way
+
+
 def _mass_properties(V: FloatArray, F: IntArray) -> tuple[float, FloatArray]:
     """Signed volume and centroid of the solid a closed surface bounds (tetrahedra to the origin, in chunks)."""
     volume, moment = 0.0, np.zeros(3)
     for s in range(0, len(F), _CHUNK):
-        a, b, c = (V[F[s : s + _CHUNK, k]] for k in range(3))
+        tri = V[F[s : s + _CHUNK]]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
         six = np.einsum("ij,ij->i", a, np.cross(b, c))  # six times each tetrahedron's signed volume
         volume += float(six.sum()) / 6.0
         moment += (six[:, None] * (a + b + c)).sum(axis=0) / 24.0
@@ -251,30 +306,51 @@ class SurfaceIndex:
         faces: (F, 3) vertex indices.
         face_normals: (F, 3) unit face normals.
         crease_deg: faces meeting at a larger angle keep their own normals (as :func:`corner_normals`).
+        triangles: (F, 3, 3) ``vertices_m[faces]`` when at hand (saves gathering them again).
     """
 
-    def __init__(self, vertices_m: FloatArray, faces: IntArray, face_normals: FloatArray, crease_deg: float) -> None:
+    def __init__(
+        self,
+        vertices_m: FloatArray,
+        faces: IntArray,
+        face_normals: FloatArray,
+        crease_deg: float,
+        triangles: FloatArray | None = None,
+    ) -> None:
         self.vertices_m, self.faces, self.face_normals = vertices_m, faces, face_normals
         self.cos_crease = math.cos(math.radians(crease_deg))
         corner_vertex = faces.ravel()
-        self._order = np.argsort(corner_vertex, kind="stable")  # corners (3 f + k) by vertex
-        self._starts = np.searchsorted(corner_vertex[self._order], np.arange(len(vertices_m) + 1))
-        longest = np.zeros(len(faces))
+        bits = max(1, (len(corner_vertex) - 1).bit_length())  # corners (3 f + k) by vertex, in order: one sort
+        packed = np.sort((corner_vertex << bits) | np.arange(len(corner_vertex)))
+        self._order = packed & ((1 << bits) - 1)
+        del packed
+        self._starts = np.concatenate([[0], np.cumsum(np.bincount(corner_vertex, minlength=len(vertices_m)))])
+        longest = np.zeros(len(faces))  # each face's longest edge, squared
         for s in range(0, len(faces), _CHUNK):
-            tri = vertices_m[faces[s : s + _CHUNK]]
-            longest[s : s + _CHUNK] = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+            tri = vertices_m[faces[s : s + _CHUNK]] if triangles is None else triangles[s : s + _CHUNK]
+            for k in range(3):
+                e = tri[:, (k + 1) % 3] - tri[:, k]
+                np.maximum(longest[s : s + _CHUNK], np.einsum("ij,ij->i", e, e), out=longest[s : s + _CHUNK])
+        longest = np.sqrt(longest)
         cut = float(np.quantile(longest, _LONG_QUANTILE))
         self._long = np.flatnonzero(longest > cut)  # always tried: a few long faces must not widen every query
         self._reach = cut  # the longest edge of every other face
         self._used = np.flatnonzero(np.diff(self._starts) > 0)  # vertices on some face
-        self._tree = cKDTree(vertices_m[self._used])
+        self._tree = cKDTree(vertices_m[self._used], balanced_tree=False, compact_nodes=False)  # twice as fast
 
     @classmethod
     def of_big(
-        cls, vertices_m: FloatArray, faces: IntArray, face_normals: FloatArray, crease_deg: float
+        cls,
+        vertices_m: FloatArray,
+        faces: IntArray,
+        face_normals: FloatArray,
+        crease_deg: float,
+        triangles: FloatArray | None = None,
     ) -> SurfaceIndex | None:
         """The index of a mesh of more than :data:`SIMPLIFY_ABOVE_FACES` faces; None for a smaller one."""
-        return cls(vertices_m, faces, face_normals, crease_deg) if len(faces) > SIMPLIFY_ABOVE_FACES else None
+        if len(faces) <= SIMPLIFY_ABOVE_FACES:
+            return None
+        return cls(vertices_m, faces, face_normals, crease_deg, triangles)
 
     def _star(self, vertices: IntArray) -> tuple[IntArray, IntArray]:
         """The corners at each vertex: ``(owner, corner)``, ``owner`` the position in ``vertices``."""
@@ -355,9 +431,18 @@ class SurfaceIndex:
 
 # -- the simplified surface ---------------------------------------------------------------------------------
 def simplified_surface(
-    vertices_m: FloatArray, faces: IntArray, target_faces: int | None = None
+    vertices_m: FloatArray, faces: IntArray, area_normals: FloatArray, target_faces: int | None = None
 ) -> tuple[FloatArray, IntArray]:
     """About ``target_faces`` (default :data:`SEARCH_FACES`) faces that follow the mesh, cached by content.
+
+    Args:
+        vertices_m: (V, 3) the mesh's vertices [m].
+        faces: (F, 3) its faces.
+        area_normals: (F, 3) the faces' normals times their areas [m^2] (a vertex's normal is their sum).
+        target_faces: about how many faces (at most half :data:`SIMPLIFY_ABOVE_FACES`).
+
+    Returns:
+        ``(vertices_m, faces)`` of the simplified surface.
 
     Vertex clustering: the vertices of each grid cell (split by the side their normal faces, so the two sides
     of a wall thinner than a cell stay apart) become their mean; faces whose corners fall in three different
@@ -369,18 +454,15 @@ def simplified_surface(
     target = max(4, min(target, SIMPLIFY_ABOVE_FACES // 2))  # the simplified surface is no big mesh itself
     V, F = np.asarray(vertices_m, float), np.asarray(faces, np.int64)
     key = content_key("simplified", _SIMPLIFY_VERSION, target, V, F)
-    return load_or_build("simplified", key, lambda: _simplify(V, F, target))
+    return load_or_build("simplified", key, lambda: _simplify(V, F, np.asarray(area_normals, float), target))
 
 
-def _simplify(V: FloatArray, F: IntArray, target: int) -> tuple[FloatArray, IntArray]:
-    cross = np.zeros((len(F), 3))
-    for s in range(0, len(F), _CHUNK):
-        tri = V[F[s : s + _CHUNK]]
-        cross[s : s + _CHUNK] = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * float(np.linalg.norm(cross, axis=1).sum())
-    vn = np.stack([np.bincount(F.ravel(), np.repeat(cross[:, k], 3), minlength=len(V)) for k in range(3)], axis=1)
-    del cross
-    h = math.sqrt(3.0 * area / target)
+def _simplify(V: FloatArray, F: IntArray, area_normals: FloatArray, target: int) -> tuple[FloatArray, IntArray]:
+    area = float(np.linalg.norm(area_normals, axis=1).sum())
+    vn = np.stack(
+        [np.bincount(F.ravel(), np.repeat(area_normals[:, k], 3), minlength=len(V)) for k in range(3)], axis=1
+    ).astype(float)
+    h = math.sqrt(2.4 * area / target)  # about the count on a smooth surface (corrected below)
     best: tuple[FloatArray, IntArray] | None = None
     for _ in range(4):
         Vs, Fs = _cluster(V, F, vn, h)

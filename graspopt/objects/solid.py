@@ -12,23 +12,30 @@ triangles into the solid a finger can touch:
 2. **Internal faces**: in a piece that is not closed (an edge in more than two
    faces), a face is internal when both its sides, its centroid
    ``+- 1e-6 L`` along its normal (:data:`SIDE`), have a winding number of at least
-   1, either of the whole piece or of the piece without that face (and its twin
-   with the same corners); internal faces are dropped. The test runs per
-   patch of faces joined by ordinary edges (a few of its largest faces).
+   1 (3/4 in floating point), either of the whole piece (two cells sharing a
+   wall, each closed) or of the piece without that face and its twins (a single
+   partition face, which adds -1/2 and +1/2 to its two sides); internal faces
+   are dropped. The test runs per patch of faces joined by ordinary edges (a
+   few of its largest faces). Partitions that cross each other leave fractional
+   winding numbers and may stay: the piece is then not closed (step 3), and
+   contacts are still checked against it.
 3. **Holes**: a piece still open exits 2 where its volume is needed, unless
    ``[object] repair = true``: then each boundary loop is closed by a fan of
    triangles about its centroid, and :class:`Solid` says what was filled.
 4. **Union**: pieces within :data:`TOUCH_TOL` of each other touch (manifold3d's
    ``min_gap``). Where two touching pieces have faces facing each other (normals
-   within 60 degrees of opposed), each such pair of faces gets a **bridge**: the
-   convex hull of the parts of both faces within the tolerance of the other face,
-   and of the same parts moved half the tolerance into their own piece. A bridge
-   fills the gap between the two faces and overlaps both pieces, so the union
-   (manifold3d, exact booleans in double precision) has no surface in the gap:
-   faces pressed against another piece are inside. Bridges only fill space
-   within the tolerance of both pieces (a fillet of at most the tolerance in the
-   concave corners at a seam's rim). Of the union's shells only the outer
-   boundary is kept (cavities and shells inside another dropped).
+   within 60 degrees of opposed), each such pair of faces gives a **bridge**: the
+   convex hull of the parts of both faces within the tolerance of the other
+   face (its prism and slab grown by the tolerance), moved half the tolerance
+   into their own piece. Between two convex pieces (hull within 1e-4 of the
+   volume: a decomposition's) the space within the tolerance of both is convex,
+   and one hull of all their pairs' points bridges it. A bridge fills the gap
+   between the faces and overlaps both pieces, so the union (manifold3d's
+   booleans at a relative precision of 1e-6, which also clears slivers) has no
+   surface in the gap: faces pressed against another piece are inside. Bridges
+   only fill space within the tolerance of both pieces (a fillet of at most the
+   tolerance in the concave corners at a seam's rim). Of the union's shells only
+   the outer boundary is kept (cavities and shells inside another dropped).
 5. **Bodies**: pieces that touch, directly or through others, are one body.
    Several bodies exit 2 unless ``[object] bodies = "one"`` (grasp them as one
    rigid object).
@@ -38,9 +45,10 @@ file's own geometry (:meth:`Solid.contact_problems`): on the file's faces
 (within twice the tolerance: a bridge's faces lie that close) and outside
 every closed piece just outside the contact (winding numbers at
 ``1e-6 L`` and at 1.5 tolerances along its normal, so a contact on a face
-pressed against another piece is refused too). The union is costly: it is
-cached (``graspopt.cache``, kind ``"union"``) by the pieces' coordinates and
-the settings.
+pressed against another piece is refused too); the faces whose centroid fails
+that test (:attr:`Solid.face_ok`) are neither sampled nor hopped to by stage 1.
+The union is costly: it is cached (``graspopt.cache``, kind ``"union"``) by the
+pieces' coordinates and the settings.
 """
 
 from __future__ import annotations
@@ -81,7 +89,10 @@ FACING_DEG = 60.0
 #: ``[object] bodies``: "single" (the default: several bodies exit 2) or "one" (several bodies, one rigid object)
 BODIES = ("single", "one")
 #: bumped when the solid's construction changes (part of the cache key)
-SOLID_VERSION = 1
+SOLID_VERSION = 2
+#: the union's relative precision (manifold3d: what counts as coplanar or degenerate, of the pieces' size):
+#: coarse enough that no sliver is left for the mesh to drop, 200 times below the touching tolerance
+PRECISION = 1e-6
 #: points x faces evaluated at once by the winding numbers and closest points
 _CHUNK = 400_000
 
@@ -121,6 +132,7 @@ class Solid:
         bridges: bridges that closed gaps between pieces.
         repaired: what ``repair = true`` filled (``holes``, ``faces_added``, ``volume_change``), or None.
         exact: the solid is the file's own surface (one closed piece, nothing dropped, filled or joined).
+        face_ok: per face of the boundary, :meth:`graspable` at its centroid (None for an exact solid).
     """
 
     vertices_m: FloatArray
@@ -138,6 +150,7 @@ class Solid:
     bridges: int = 0
     repaired: dict[str, Any] | None = None
     exact: bool = True
+    face_ok: NDArray[np.bool_] | None = None
 
     @property
     def offsets_m(self) -> tuple[float, float]:
@@ -302,10 +315,28 @@ def _pieces(tm: Any, pieces: Sequence[Piece], digits: int) -> list[tuple[str, An
         return out
     whole = tm.Trimesh(np.concatenate([p.vertices_m for p in pieces]), _stacked_faces(pieces), process=False)
     whole.merge_vertices(digits_vertex=digits)
-    parts = whole.split(only_watertight=False) if len(whole.faces) > 1 else [whole]
+    parts = _components(whole)
     if len(parts) <= 1:
         return [(pieces[0].name if len(pieces) == 1 else "", whole)]
     return [(f"component {k}", m) for k, m in enumerate(parts)]
+
+
+def _components(mesh: Any) -> list[Any]:
+    """The mesh's connected components: faces joined by a shared edge, however many faces it lies in."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    F = np.asarray(mesh.faces, np.int64)
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    key = e[:, 0] * (int(F.max(initial=0)) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    a, b = order[:-1][same] // 3, order[1:][same] // 3
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
+    n, labels = connected_components(graph, directed=False)
+    if n <= 1:
+        return [mesh]
+    return [mesh.submesh([np.flatnonzero(labels == k)], append=True) for k in range(n)]
 
 
 def _stacked_faces(pieces: Sequence[Piece]) -> IntArray:
@@ -328,16 +359,20 @@ def _build(
         if not mesh.is_watertight:
             if need_volume or len(meshes) > 1:
                 raise _open_error(name, piece_name, mesh, need_volume, len(meshes))
-            return _finish(tm, name, [Piece(piece_name, mesh.vertices, mesh.faces)], mesh, base, exact=not internal)
-        closed.append(Piece(piece_name or f"component {len(closed)}", mesh.vertices, mesh.faces))
+            exact = not internal and _edge_counts(mesh).max(initial=0) <= 2  # else: checked against it
+            return _finish(tm, name, [Piece(piece_name, mesh.vertices, mesh.faces)], mesh, base, exact=exact)
+        closed.append(Piece(piece_name or name, mesh.vertices, mesh.faces))  # unnamed: the file's one piece
     extra: dict[str, Any] = {"internal_faces": internal, "repaired": _repaired(fills)}
     if len(closed) == 1:
-        only = tm.Trimesh(closed[0].vertices_m, closed[0].faces, process=False)
-        return _finish(tm, name, closed, only, {**base, **extra}, exact=False)
-    V, F, bridges, bodies = _union(closed, base["tolerance_m"])
-    union = tm.Trimesh(V, F, process=False)
-    extra.update(bridges=bridges, bodies=bodies)
-    return _finish(tm, name, closed, union, {**base, **extra}, exact=False)
+        boundary = tm.Trimesh(closed[0].vertices_m, closed[0].faces, process=False)
+    else:
+        V, F, bridges, bodies = _union(closed, base["tolerance_m"])
+        boundary = tm.Trimesh(V, F, process=False)
+        extra.update(bridges=bridges, bodies=bodies)
+    solid = _finish(tm, name, closed, boundary, {**base, **extra}, exact=False)
+    tri = solid.vertices_m[solid.faces]
+    solid.face_ok = solid.graspable(tri.mean(axis=1), _unit_normals(tri), windings=len(closed) > 1)
+    return solid
 
 
 def _finish(tm: Any, name: str, pieces: list[Piece], mesh: Any, base: dict[str, Any], *, exact: bool) -> Solid:
@@ -511,6 +546,7 @@ def _union(pieces: list[Piece], tol: float) -> tuple[FloatArray, IntArray, int, 
             i = parent[i]
         return i
 
+    convex = [_is_convex(p) for p in pieces]
     bridges = []
     for i in range(len(pieces)):
         for j in range(i + 1, len(pieces)):
@@ -519,17 +555,35 @@ def _union(pieces: list[Piece], tol: float) -> tuple[FloatArray, IntArray, int, 
             if solids[i].min_gap(solids[j], 2.0 * tol) > tol:
                 continue
             parent[root(i)] = root(j)
-            for pts in face_bridges(pieces[i], pieces[j], tol):
+            sets = face_bridges(pieces[i], pieces[j], tol)
+            if convex[i] and convex[j] and sets:  # the space within tol of both is convex: one hull bridges it
+                sets = [np.concatenate(sets)]
+            for pts in sets:
                 hull = mf.Manifold.hull_points(pts)
                 if not hull.is_empty():
                     bridges.append(hull)
-    total = mf.Manifold.batch_boolean(solids + bridges, mf.OpType.Add)
+    extent = float(np.ptp(np.concatenate([p.vertices_m for p in pieces]), axis=0).max())
+    inputs = [m.with_precision(PRECISION) for m in solids + bridges]
+    total = mf.Manifold.batch_boolean(inputs, mf.OpType.Add).remove_degenerates()
     out = total.to_mesh64()
-    V, F = _outer_shells(np.asarray(out.vert_properties, float)[:, :3], np.asarray(out.tri_verts, np.int64))
+    V, F = np.asarray(out.vert_properties, float)[:, :3], np.asarray(out.tri_verts, np.int64)
+    V, F = _outer_shells(V, _flip_slivers(V, F, extent))
     groups: dict[int, list[str]] = {}
     for k, p in enumerate(pieces):
         groups.setdefault(root(k), []).append(p.name)
     return V, F, len(bridges), tuple(tuple(g) for g in groups.values())
+
+
+def _is_convex(piece: Piece) -> bool:
+    """The piece is its convex hull, to 1e-4 of its volume (a decomposition's hulls, written to a few digits)."""
+    from scipy.spatial import ConvexHull
+
+    volume = _signed_volume(piece.vertices_m, piece.faces, piece.vertices_m.mean(axis=0))
+    try:
+        hull = float(ConvexHull(piece.vertices_m).volume)
+    except Exception:  # flat or too few points: scipy's Qhull refuses
+        return False
+    return bool(volume > 0.0 and hull <= (1.0 + 1e-4) * volume)
 
 
 def _manifold(mf: Any, V: FloatArray, F: IntArray, name: str) -> Any:
@@ -543,8 +597,8 @@ def face_bridges(a: Piece, b: Piece, tol: float) -> list[FloatArray]:
     """The point sets whose hulls bridge the gaps between two pieces' facing faces (module docstring, step 4).
 
     For each face of ``a`` and face of ``b`` within ``tol`` whose normals are within :data:`FACING_DEG` of
-    opposed: the part of each face inside the other's region (its prism and slab grown by ``tol``), and the
-    same parts moved ``tol / 2`` into their own piece.
+    opposed: the part of each face inside the other's region (its prism and slab grown by ``tol``), moved
+    ``tol / 2`` into its own piece.
     """
     from scipy.spatial import cKDTree
 
@@ -554,15 +608,20 @@ def face_bridges(a: Piece, b: Piece, tol: float) -> list[FloatArray]:
     ra = np.linalg.norm(ta - ca[:, None], axis=2).max(axis=1)
     rb = np.linalg.norm(tb - cb[:, None], axis=2).max(axis=1)
     near = cKDTree(ca).sparse_distance_matrix(cKDTree(cb), float(ra.max() + rb.max() + tol), output_type="ndarray")
+    fa, fb = near["i"].astype(np.int64), near["j"].astype(np.int64)
+    facing = np.einsum("ij,ij->i", na[fa], nb[fb]) <= -math.cos(math.radians(FACING_DEG))
+    keep = (near["v"] <= ra[fa] + rb[fb] + tol) & facing
+    fa, fb = fa[keep], fb[keep]
+    (Pa, qa), (Pb, qb) = _regions(ta, na, tol), _regions(tb, nb, tol)
+    # a pair is kept unless one of the regions' planes has all three corners of the other face outside it
+    outside_b = np.all(np.einsum("pkd,pvd->pkv", Pb[fb], ta[fa]) > qb[fb][:, :, None], axis=2).any(axis=1)
+    outside_a = np.all(np.einsum("pkd,pvd->pkv", Pa[fa], tb[fb]) > qa[fa][:, :, None], axis=2).any(axis=1)
     out = []
-    facing = -math.cos(math.radians(FACING_DEG))
-    for i, j, d in zip(near["i"], near["j"], near["v"], strict=True):
-        if d > ra[i] + rb[j] + tol or float(na[i] @ nb[j]) > facing:
-            continue
-        pa = _clip(ta[i], _region(tb[j], nb[j], tol))
-        pb = _clip(tb[j], _region(ta[i], na[i], tol)) if len(pa) else pa
+    for i, j in zip(fa[~(outside_a | outside_b)], fb[~(outside_a | outside_b)], strict=True):
+        pa = _clip(ta[i], Pb[j], qb[j])
+        pb = _clip(tb[j], Pa[i], qa[i]) if len(pa) else pa
         if len(pa) and len(pb):
-            out.append(np.concatenate([pa, pa - 0.5 * tol * na[i], pb, pb - 0.5 * tol * nb[j]]))
+            out.append(np.concatenate([pa - 0.5 * tol * na[i], pb - 0.5 * tol * nb[j]]))
     return out
 
 
@@ -571,32 +630,76 @@ def _unit_normals(tri: FloatArray) -> FloatArray:
     return np.asarray(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))
 
 
-def _region(tri: FloatArray, n: FloatArray, tol: float) -> list[tuple[FloatArray, float]]:
-    """Half-spaces ``a . x <= b`` of a triangle's slab and prism grown by ``tol``."""
-    planes = [(n, float(n @ tri[0]) + tol), (-n, float(-n @ tri[0]) + tol)]
+def _regions(tri: FloatArray, n: FloatArray, tol: float) -> tuple[FloatArray, FloatArray]:
+    """(F, 5, 3) and (F, 5): the half-spaces ``a . x <= b`` of each triangle's slab and prism grown by ``tol``."""
+    A = np.empty((len(tri), 5, 3))
+    A[:, 0], A[:, 1] = n, -n
     for e in range(3):
-        o = np.cross(tri[(e + 1) % 3] - tri[e], n)
-        o = o / max(float(np.linalg.norm(o)), 1e-300)
-        planes.append((o, float(o @ tri[e]) + tol))
-    return planes
+        o = np.cross(tri[:, (e + 1) % 3] - tri[:, e], n)
+        A[:, 2 + e] = o / np.maximum(np.linalg.norm(o, axis=1, keepdims=True), 1e-300)
+    corner = tri[:, [0, 0, 0, 1, 2]]  # a point on each plane
+    return A, np.einsum("fkd,fkd->fk", A, corner) + tol
 
 
-def _clip(poly: FloatArray, planes: list[tuple[FloatArray, float]]) -> FloatArray:
-    """A convex polygon (K, 3) clipped by half-spaces (Sutherland-Hodgman); (0, 3) when nothing is left."""
+def _clip(poly: FloatArray, A: FloatArray, b: FloatArray) -> FloatArray:
+    """A convex polygon (K, 3) clipped by the half-spaces ``A x <= b`` (Sutherland-Hodgman); (0, 3) if none is left."""
     P = np.asarray(poly, float)
-    for a, b in planes:
+    for a, limit in zip(A, b, strict=True):
         if not len(P):
             break
-        s = P @ a - b
+        s = P @ a - limit
+        inside = s <= 0.0
+        if inside.all():
+            continue
         keep: list[FloatArray] = []
         for k in range(len(P)):
-            q, sq, r, sr = P[k], s[k], P[(k + 1) % len(P)], s[(k + 1) % len(P)]
-            if sq <= 0.0:
-                keep.append(q)
-            if (sq <= 0.0) != (sr <= 0.0):
-                keep.append(q + (r - q) * (sq / (sq - sr)))
+            m = (k + 1) % len(P)
+            if inside[k]:
+                keep.append(P[k])
+            if inside[k] != inside[m]:
+                keep.append(P[k] + (P[m] - P[k]) * (s[k] / (s[k] - s[m])))
         P = np.asarray(keep).reshape(-1, 3)
     return P
+
+
+def _flip_slivers(V: FloatArray, F: IntArray, extent: float) -> IntArray:
+    """The triangles with the booleans' slivers taken away (a closed mesh stays closed).
+
+    A sliver is a triangle :class:`~graspopt.objects.mesh.MeshShape` would drop as degenerate (twice its area
+    at most ``1e-11`` of the extent squared); manifold3d's own clean-up at :data:`PRECISION` leaves few. One
+    with an edge shorter than ``1e-6`` of the extent loses that edge (its two ends merged: the surface moves by
+    at most that); else its corner ``c`` lies on its longest edge ``ab``: it is removed and the face across
+    ``ab`` split at ``c`` (the surface moves by the sliver's height).
+    """
+    F = np.array(F, np.int64)
+    skipped: set[tuple[int, ...]] = set()
+    tri = V[F]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    for _ in range(4 * int(np.sum(area2 <= 1e-11 * extent**2))):
+        tri = V[F]
+        area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+        slivers = [k for k in np.flatnonzero(area2 <= 1e-11 * extent**2) if tuple(F[k]) not in skipped]
+        if not slivers:
+            break
+        k = int(slivers[0])
+        lengths = np.linalg.norm(tri[k, [1, 2, 0]] - tri[k], axis=1)  # edge e: corner e to e + 1
+        if lengths.min() <= 1e-6 * extent:
+            e = int(np.argmin(lengths))
+            u, v = F[k, e], F[k, (e + 1) % 3]
+            F[F == v] = u
+            F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
+            continue
+        e = int(np.argmax(lengths))
+        a, b, c = F[k, e], F[k, (e + 1) % 3], F[k, (e + 2) % 3]
+        across = np.flatnonzero(np.any((F == b) & (np.roll(F, -1, axis=1) == a), axis=1))
+        if not len(across):
+            skipped.add(tuple(F[k]))
+            continue
+        j = int(across[0])
+        x = F[j, (int(np.flatnonzero(F[j] == b)[0]) + 2) % 3]
+        F[j] = (b, c, x)
+        F = np.concatenate([np.delete(F, k, axis=0), [[c, a, x]]])
+    return F
 
 
 def _outer_shells(V: FloatArray, F: IntArray) -> tuple[FloatArray, IntArray]:

@@ -590,7 +590,7 @@ def _contact_claims(
     out.append(claim("surface", surf <= SURFACE_TOL, surf, f"<= {SURFACE_TOL:g} m from the {shape.kind}'s surface"))
     inside = inside_problems(shape, cs.points_m, cs.normals)
     if inside is not None:  # a mesh of pieces, internal faces or holes: no contact inside the file's solid
-        limit = "contacts inside the solid or off the mesh file's faces: 0"
+        limit = "== 0 (contacts inside the solid or off the mesh file's faces)"
         out.append(claim("outer_boundary", not inside, float(len(inside)), limit, "; ".join(inside)))
     nerr = float(np.abs(shape.normals(cs.points_m, cs.patches) - cs.normals).max(initial=0.0))  # patches checked
     out.append(claim("normals", nerr <= NORMAL_TOL, nerr, f"<= {NORMAL_TOL:g} from the surface normals"))
