@@ -293,14 +293,19 @@ def example_problem(name: str, posture: bool, scale: float | None = None) -> Pro
 
 #: name -> (example, scale or None for the file's units)
 EXAMPLE_CASES = {"mug": ("mug", None), "torus": ("torus", TORUS_SCALE)}
+#: the examples also solved with the paper's hand (the mug's two-stage search costs half a minute: its stage-1
+#: contacts are out of the hand's reach and the coupled fallback finds the grasp; tests/test_hand_grasps.py and
+#: benchmarks/wild_meshes.py cover that path)
+TWO_STAGE = ("torus",)
 
 
 @pytest.fixture(scope="module")
 def example_results(solver):
-    """The mug and the (scaled) torus, stage 1 alone and with the paper's hand: name -> (stage 1, two-stage)."""
+    """The mug and the (scaled) torus, stage 1 alone (and, for TWO_STAGE, with the paper's hand): name -> results."""
     out = {}
     for name, (example, scale) in EXAMPLE_CASES.items():
-        out[name] = tuple(solver.solve(example_problem(example, posture, scale)) for posture in (False, True))
+        postures = (False, True) if name in TWO_STAGE else (False,)
+        out[name] = tuple(solver.solve(example_problem(example, posture, scale)) for posture in postures)
     return out
 
 
@@ -452,7 +457,7 @@ def test_example_mesh_stage1_grasp_verifies_and_is_force_closure(example_results
     assert closure_margin(res.contacts.points_m, res.contacts.normals, contact, length_m(mesh)) > 1e-3
 
 
-@pytest.mark.parametrize("name", EXAMPLE_CASES)
+@pytest.mark.parametrize("name", TWO_STAGE)
 def test_example_mesh_two_stage_grasp_clears_the_mesh(example_results, name):
     """With the paper's hand: its contacts verify as stage 1's, and every posture (read from the result JSON)
     puts the tip spheres on the contacts and keeps the URDF's collision geometry out of the mesh (coal)."""
@@ -582,9 +587,9 @@ def _same(back: GraspResult, res: GraspResult) -> None:
 
 
 def test_mesh_file_result_round_trips_through_json(example_results, tmp_path):
-    """The mug with the hand: ``from_json`` of the parsed text and of the file gives the same contacts,
+    """The torus with the hand: ``from_json`` of the parsed text and of the file gives the same contacts,
     objective, postures and file (the mesh read again from the path the file names)."""
-    res = example_results["mug"][1]
+    res = example_results["torus"][1]
     text = res.to_json()
     path = tmp_path / "r.json"
     path.write_text(text)

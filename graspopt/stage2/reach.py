@@ -22,9 +22,9 @@ points, and minimises stage 1's least-force objective. Its starts
 
 Starts are ranked by the stage-2 penalty surrogate (the same function for both
 kinds, alternating between them); at most :data:`MAX_STARTS` run, each within
-:data:`COUPLED_MAX_ITER` iterations and no wall-clock limit (so the same problem
-and seed give the same answer on a loaded machine), and the first that
-verifies is the answer. The answer's
+:data:`COUPLED_MAX_ITER` iterations, none once :data:`COUPLED_TOTAL_ITER` are
+used, and no wall-clock limit (so the same problem and seed give the same answer
+on a loaded machine); the first that verifies is the answer. The answer's
 contacts are projected on their faces with the forces' least-norm correction
 (:func:`graspopt.stage1.synthesizer.polish`) and pass the same checks as every
 other answer (:func:`graspopt.checks.contacts.check_contact_set`,
@@ -76,10 +76,13 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 #: coupled starts run at most (no wall-clock budget: the same problem and seed run the same starts on any
-#: machine, however loaded; COUPLED_MAX_ITER bounds each)
+#: machine, however loaded; COUPLED_MAX_ITER bounds each, COUPLED_TOTAL_ITER all of them together)
 MAX_STARTS = 6
 #: IPOPT iterations of one coupled start
 COUPLED_MAX_ITER = 150
+#: IPOPT iterations of all the coupled starts together: no start begins once they are used up (about three
+#: starts that run to their limit; a start that converges takes 20-60)
+COUPLED_TOTAL_ITER = 450
 #: random postures turned by the cube's rotations in the hand-first starts
 HAND_FIRST_POSTURES = 48
 #: hand-first starts kept, per set of faces and in all (least penalty first)
@@ -95,6 +98,7 @@ class CoupledReachResult:
         posture: its verified posture, fingertip ``i`` on contact ``i``.
         message: what was tried, when nothing verified.
         starts: coupled IPOPT starts run.
+        iterations: their IPOPT iterations, all together.
         outcomes: their IPOPT statuses.
         solve_time: wall time [s].
         build_time: time spent building CasADi problems [s].
@@ -104,6 +108,7 @@ class CoupledReachResult:
     posture: PostureResult | None
     message: str
     starts: int = 0
+    iterations: int = 0
     outcomes: list[str] = field(default_factory=list)
     solve_time: float = 0.0
     build_time: float = 0.0
@@ -291,6 +296,8 @@ class CoupledReach:
         chosen = _interleaved(starts, MAX_STARTS)
         res = CoupledReachResult(None, None, "", build_time=build)
         for st in chosen:
+            if res.iterations >= COUPLED_TOTAL_ITER:
+                break
             found = self._run(nlp, problem, gripper, st, res)
             if found is not None:
                 res.contacts, res.posture = found
@@ -365,6 +372,7 @@ class CoupledReach:
         p = nlp.parameters(problem, cs.patches, w_hat, F_s)
         out = nlp.solver.solve(nlp.start(cs, cs.internal, st.x, F_s), p, *nlp.bounds(shape))
         res.starts += 1
+        res.iterations += out.iterations
         res.outcomes.append(out.status)
         console.step()
         if not out.converged:
