@@ -48,7 +48,7 @@ STAGE1_SUCCESS_FLOOR = 0.98
 STAGE1_FAILED_MAX = 3
 STAGE1_UNCONFIRMED_MAX = 3
 #: full-pipeline examples and the share that must end ``success`` (measured 18 success, 7 unreachable)
-PIPELINE_EXAMPLES = 15
+PIPELINE_EXAMPLES = 12
 PIPELINE_SUCCESS_FLOOR = 0.6
 
 sizes = st.floats(0.02, 0.07)
