@@ -24,6 +24,7 @@ __all__ = ["ContactCheck", "check_contact_set", "check_contacts", "equilibrium_r
 EQUILIBRIUM_TOL = 1e-8  # norm of the residual wrench, [N] and [N m]
 CONE_TOL = 1e-8  # [N]
 SURFACE_TOL = 1e-9  # [m]
+NORMAL_TOL = 1e-7  # largest component of a contact normal's difference from the surface normal
 
 
 def equilibrium_residual(
@@ -104,7 +105,7 @@ def check_contacts(
     problems += inside_problems(shape, points_m, normals) or []
     n_true = shape.normals(points_m, patches)
     nerr = float(np.abs(n_true - normals).max())
-    if nerr > 1e-7:
+    if nerr > NORMAL_TOL:
         problems.append(f"normal differs from the surface normal by {nerr:.3g}")
     n = len(points_m)
     dmin = min(

@@ -58,7 +58,11 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Gripper", "mesh_vertices"]
+__all__ = ["NORMAL_TOL_RAD", "Gripper", "mesh_vertices"]
+
+#: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
+#: (what :meth:`Gripper.contact_targets` measures; stage 2 and the result verification both hold to it)
+NORMAL_TOL_RAD = 1e-6
 
 log = logging.getLogger(__name__)
 

@@ -58,7 +58,14 @@ from typing import TYPE_CHECKING, Any, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from ..checks.contacts import CONE_TOL, EQUILIBRIUM_TOL, SURFACE_TOL, equilibrium_residual, inside_problems
+from ..checks.contacts import (
+    CONE_TOL,
+    EQUILIBRIUM_TOL,
+    NORMAL_TOL,
+    SURFACE_TOL,
+    equilibrium_residual,
+    inside_problems,
+)
 from ..errors import GripperError, ResultError
 from ..model.problem import GripperSpec, Problem
 from ..rotations import pose_from_zyx
@@ -117,10 +124,6 @@ CLEARANCE_AGREE_M = 2e-6
 TORQUE_RTOL = 1e-9
 #: the capability block's forces and torques: the conic solver's accuracy, relative to the load or the effort
 CAPABILITY_RTOL = 1e-6
-#: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad] (stage 2's)
-NORMAL_TOL_RAD = 1e-6
-#: how far a normal may differ from the surface's (the stage-1 check's)
-NORMAL_TOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -709,6 +712,7 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
     if mismatch is not None:
         return [mismatch]
     from ..checks.posture import FINGERTIP_TOL_M, check_posture
+    from ..hands.gripper import NORMAL_TOL_RAD
 
     c, problem = result.contacts, result.problem
     assert c is not None

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from .. import console
 from ..checks.posture import EFFORT_RTOL, check_posture
-from ..hands.gripper import Gripper
+from ..hands.gripper import NORMAL_TOL_RAD, Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
 from ..multistart import de_population, select_distinct
@@ -74,8 +74,6 @@ KEPT_ASSIGNMENTS = 3
 MANY_FINGER_STARTS = 1
 #: assignments whose best fitted seed's penalty exceeds this times the best one's are not tried
 ASSIGNMENT_COST_RATIO = 3.0
-#: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
-NORMAL_TOL_RAD = 1e-6
 #: postures that came closest kept per assignment, and in all, for the coupled fallback
 SEEDS_PER_ASSIGNMENT = 2
 SEEDS_KEPT = 4
