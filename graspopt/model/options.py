@@ -190,6 +190,7 @@ SOLVE_KEYS: dict[str, tuple[str, str]] = {
     "wrench_margin": ("stage1", "wrench_margin"),
     "posture": ("solve", "posture"),
     "simulate": ("solve", "simulate"),
+    "grasps": ("solve", "grasps"),
     "posture_objective": ("stage2", "objective"),
     "posture_starts": ("stage2", "starts"),
     "postures": ("stage2", "max_postures"),
@@ -210,16 +211,20 @@ class SolveOptions:
         posture: run stage 2 (needs N equal to the number of fingertips).
         simulate: simulate the best posture in MuJoCo under the task (``graspopt[sim]``;
             the result's ``simulation``).
+        grasps: verified grasps wanted that differ in contacts and hand pose (the result's ``grasps``,
+            best first; the top-level fields are the first's).
     """
 
     stage1: Stage1Options = field(default_factory=Stage1Options)
     stage2: PostureOptions = field(default_factory=PostureOptions)
     posture: bool = True
     simulate: bool = False
+    grasps: int = 1
 
     def __post_init__(self) -> None:
         boolean("solve.posture", self.posture)
         boolean("solve.simulate", self.simulate)
+        ranged("solve.grasps", self.grasps)
 
     @property
     def seed(self) -> int:

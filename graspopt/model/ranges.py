@@ -139,6 +139,7 @@ RANGES: dict[str, Range] = {
     "solve.candidates": Range(1, 100, integer=True),
     "solve.posture_starts": COUNT,
     "solve.postures": Range(1, 100, integer=True),
+    "solve.grasps": Range(1, 64, integer=True),
     "solve.min_contact_distance": Range(0.0, 10.0, "m"),
     "solve.clearance": Range(0.0, 10.0, "m"),
     "solve.min_normal_force": Range(0.0, 1e7, "N", also='"auto"'),

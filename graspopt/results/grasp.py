@@ -32,7 +32,17 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["FORMAT", "REASON_CODES", "STATUSES", "GraspResult", "Timing", "read_json", "to_jsonable"]
+__all__ = [
+    "FORMAT",
+    "GRASP_SOURCES",
+    "REASON_CODES",
+    "STATUSES",
+    "Grasp",
+    "GraspResult",
+    "Timing",
+    "read_json",
+    "to_jsonable",
+]
 
 FORMAT = "graspopt.result/1"
 STATUSES = ("success", "infeasible", "unreachable", "failed")
@@ -87,6 +97,33 @@ class Timing:
         return {"total_s": self.total_s, "stage1_s": self.stage1_s, "stage2_s": self.stage2_s, "build_s": self.build_s}
 
 
+#: how a grasp was found: stage 1's contacts reached by stage 2 (the paper's method), contacts from the hand
+#: (antipodal pairs, palm poses with the fingers closed), or contacts, forces and posture solved together
+GRASP_SOURCES = ("two-stage", "hand-first", "coupled")
+
+
+@dataclass
+class Grasp:
+    """One verified grasp: a contact set with its forces and the postures that reach it.
+
+    Attributes:
+        contacts: the contact set (points, normals, forces; its stage-1 figures are computed from them).
+        postures: verified postures for it, best first (fingertip ``i`` on contact ``assignment[i]``).
+        source: how it was found, one of :data:`GRASP_SOURCES`.
+        simulation: its MuJoCo check (the report's mapping), None when not simulated.
+    """
+
+    contacts: ContactSet
+    postures: list[PostureResult]
+    source: str = "two-stage"
+    simulation: dict[str, Any] | None = None
+
+    @property
+    def objective(self) -> float:
+        """Stage 1's objective of its forces [N^2]: the grasps are ranked by it."""
+        return float(self.contacts.objective)
+
+
 def _version() -> str:
     from .. import __version__
 
@@ -115,6 +152,8 @@ class GraspResult:
             :meth:`graspopt.sim.SimReport.to_dict`), None when not asked for.
         verification: for a result read back by :meth:`from_json`, every claim of its file recomputed
             (unverified ones included); None for a result solved here or read with ``verify=False``.
+        grasps: the verified grasps (``[solve] grasps``), best first; on success the first is
+            ``contacts``, ``postures`` and ``simulation``.
     """
 
     status: str
@@ -130,6 +169,7 @@ class GraspResult:
     timing: Timing = field(default_factory=Timing)
     simulation: dict[str, Any] | None = None
     verification: Verification | None = field(default=None, repr=False, compare=False)
+    grasps: list[Grasp] = field(default_factory=list)
 
     @property
     def found(self) -> bool:
