@@ -32,8 +32,9 @@ from .model.presets import hands_table
 from .model.problem import GripperSpec, Problem, load_problem
 from .model.task import Task
 from .results.capability import Capability
-from .results.grasp import GraspResult, to_jsonable
+from .results.grasp import Grasp, GraspResult, to_jsonable
 from .results.posture import PostureResult
+from .results.spread import grasp_spread
 from .results.verify import ResultRefused, Verification
 
 if TYPE_CHECKING:
@@ -76,13 +77,15 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("result", help="result file written by graspopt solve --json")
     v.add_argument("--html", metavar="OUT.html", help="write a standalone Meshcat page of the grasp")
     v.add_argument("--live", dest="view", action="store_true", help="open a live Meshcat viewer")
+    v.add_argument("--grasp", type=int, default=0, metavar="K", help="which of its grasps (default 0, the best)")
     v.add_argument("-q", "--quiet", action="store_true", help="no table on stdout")
     c = sub.add_parser("verify", help="recompute every claim of a saved result JSON", parents=[common])
     c.add_argument("result", help="result file written by graspopt solve --json")
     c.add_argument("-q", "--quiet", action="store_true", help="no claims on stdout: the exit status only")
     m = sub.add_parser("simulate", help="does a saved grasp hold in MuJoCo? (graspopt[sim])", parents=[common])
     m.add_argument("result", help="result file written by graspopt solve --json")
-    m.add_argument("--posture", type=int, default=0, metavar="K", help="which posture (default 0, the best)")
+    m.add_argument("--grasp", type=int, default=0, metavar="K", help="which grasp (default 0, the best)")
+    m.add_argument("--posture", type=int, default=0, metavar="K", help="which posture of it (default 0, the best)")
     m.add_argument("--protocol", choices=("task", "shake"), default="task", help="the task's load, or shaken")
     m.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the simulation report ('-': stdout)")
     m.add_argument("--plot", metavar="OUT.png", help="plot the object's displacement over time (graspopt[viz])")
@@ -152,6 +155,10 @@ def format_table(result: GraspResult, title: str = "") -> str:
         )
         lines.append(_per_joint("joints", p.joints, p, 0, 4))
         lines.append(_per_joint("torques", p.torques, p, 1, 5))
+    grasps = result.listed_grasps()
+    if len(grasps) >= 2:
+        lines += [_grasp_line(k, g) for k, g in enumerate(grasps)]
+        lines.append(_spread_line(grasp_spread(grasps)))
     if result.capability is not None:
         lines.append(_capability_line(result.capability))
     tm = result.timing
@@ -160,6 +167,44 @@ def format_table(result: GraspResult, title: str = "") -> str:
         f"stage 2 {tm.stage2_s * 1e3:.1f})"
     )
     return "\n".join(lines)
+
+
+def _grasp_line(k: int, g: Grasp) -> str:
+    """The table's line of grasp ``k``: its source, objective, best posture's base and largest effort share."""
+    line = f"grasp {k} ({g.source}): objective {g.objective:.6g} N^2"
+    if not g.postures:
+        return line + ", no posture"
+    p = g.postures[0]
+    use = p.effort_use
+    j = int(np.argmax(use)) if len(use) else 0
+    share = f"{100 * float(np.max(use, initial=0.0)):.1f} % of the effort of {p.joint_names[j]}" if len(use) else ""
+    return line + f", base at {_fmt(p.base_position_m)} m, {_largest_torques(p)}" + (f" ({share})" if share else "")
+
+
+def _spread_line(spread: dict[str, Any]) -> str:
+    """The table's spread line (:func:`graspopt.results.spread.grasp_spread`)."""
+
+    def shown(key: str, fmt: str, unit: str) -> str:
+        v = spread[key]
+        return "-" if v is None else f"{v:{fmt}} {unit}"
+
+    return (
+        f"spread of {spread['count']} grasps: median distance {shown('median_distance_mm', '.1f', 'mm')}, "
+        f"median rotation {shown('median_rotation_deg', '.1f', 'deg')}, "
+        f"mean joint std {shown('mean_joint_std', '.4f', spread['joint_unit'])}"
+    )
+
+
+def _picked(res: GraspResult, k: int, name: str) -> tuple[GraspResult, str]:
+    """Grasp ``k`` of a result read back (``--grasp``), and the title naming it; 0: the result as it is.
+
+    Raises:
+        ProblemError: ``k`` is not one of its grasps (exit 2).
+    """
+    if k == 0:
+        return res, name
+    n = len(res.listed_grasps())
+    return res.grasp(k), f"{name} (grasp {k} of {n})"
 
 
 def _capability_line(cap: Capability) -> str:
@@ -265,16 +310,17 @@ def _view(args: argparse.Namespace) -> int:
         res = GraspResult.from_json(args.result)  # verified: a file that does not hold up is refused (exit 2)
     log.info("read %s: %s, %d posture(s)", args.result, res.status, len(res.postures))
     _warn_unverified(args.result, res.verification)
+    res, title = _picked(res, args.grasp, Path(args.result).name)
     _check_outputs(args)
     if not args.quiet:
-        print(format_table(res, Path(args.result).name))
+        print(format_table(res, title))
 
     def gripper(spec: GripperSpec) -> Gripper:
         from .hands.gripper import Gripper
 
         return Gripper.from_spec(spec)
 
-    _show(gripper, res, args, Path(args.result).name)
+    _show(gripper, res, args, title)
     return 0
 
 
@@ -344,6 +390,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
     with _quiet(args):
         res = GraspResult.from_json(args.result)
+    res, title = _picked(res, args.grasp, Path(args.result).name)
     for flag, given in (("--plot", args.plot), ("--html", args.html), ("--view", args.view)):
         if given:
             _check_viz(flag)
@@ -360,7 +407,7 @@ def _simulate(args: argparse.Namespace) -> int:
         ph.outcome = "held" if report.held else "fell"
     d = report.to_dict()
     if not args.quiet:
-        print(simulation_table(d))
+        print((f"== {title}\n" if args.grasp else "") + simulation_table(d))
     if args.json_out:
         text = json.dumps(to_jsonable(d), indent=2)
         if args.json_out == "-":
@@ -372,16 +419,17 @@ def _simulate(args: argparse.Namespace) -> int:
 
         plot_displacement(report, args.plot)
     if args.html or args.view:
-        _show_simulation(res, report, gripper, args)
+        _show_simulation(res, report, gripper, args, title)
     return 0  # a grasp that falls is an answer, as an unreachable one is
 
 
-def _show_simulation(res: GraspResult, report: Any, gripper: Gripper | None, args: argparse.Namespace) -> None:
+def _show_simulation(
+    res: GraspResult, report: Any, gripper: Gripper | None, args: argparse.Namespace, title: str
+) -> None:
     """The page and the live viewer of the first trial's motion."""
     from .viz import animate_trial, build_scene, simulation_html
     from .viz.scene import meshcat_module
 
-    title = Path(args.result).name
     if args.html:
         Path(args.html).write_text(simulation_html(res, report, gripper, title=title), encoding="utf-8")
     if args.view:

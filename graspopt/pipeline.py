@@ -15,10 +15,12 @@ from . import console
 from .capability.coupled import CapabilitySynthesizer
 from .capability.fixed import CapabilitySolver
 from .errors import ProblemError
+from .grasps.search import HandFirst, distinct_from
 from .hands.gripper import Gripper
 from .model.problem import GripperSpec, Problem
+from .objects.mesh import MeshShape
 from .results.capability import Capability
-from .results.grasp import GraspResult, Timing
+from .results.grasp import Grasp, GraspResult, Timing
 from .stage1.synthesizer import ContactSynthesizer, Stage1Result
 from .stage2.posture import ALL_ASSIGNMENTS_UP_TO, PostureSeed, PostureSolver
 from .stage2.reach import CoupledReach
@@ -30,6 +32,9 @@ log = logging.getLogger(__name__)
 #: stage-1 candidates a hand with more than ALL_ASSIGNMENTS_UP_TO fingertips tries in two stages before the coupled
 #: fallback (each costs several assignments' searches; the fallback moves the contacts to where the hand reaches)
 MANY_FINGER_CANDIDATES = 1
+#: stage-1 candidates a mesh tries in two stages before the hand-first search (on a mesh most least-force
+#: contact sets lie where no posture reaches; the hand-first candidates start where the hand touches)
+MESH_CANDIDATES = 1
 
 
 class GraspSolver:
@@ -41,6 +46,7 @@ class GraspSolver:
         self.capability = CapabilitySolver()
         self.synthesis = CapabilitySynthesizer(self.capability)
         self.reach = CoupledReach()
+        self.hand_first = HandFirst(self.postures, self.reach)
         self._grippers: dict[GripperSpec, Gripper] = {}
 
     def gripper(self, spec: GripperSpec) -> Gripper:
@@ -115,23 +121,79 @@ class GraspSolver:
             with console.phase(log, "simulation (MuJoCo, the task's load)", short="simulation") as ph:
                 result.simulation = simulate(result, gripper=gripper).to_dict()
                 ph.outcome = "held" if result.simulation["held"] else "fell"
+            if result.grasps:
+                result.grasps[0].simulation = result.simulation
         result.timing.total_s = time.perf_counter() - t0
         return result
 
     def _postures(self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any) -> None:
-        """Stage 2 over the candidates, best first; the first that a posture reaches is the answer.
+        """Stage 2 over the candidates, then the hand-first search, then the coupled fallback.
 
-        When it reaches none, contacts, forces and posture are solved together
-        (:mod:`graspopt.stage2.reach`) before the answer is ``unreachable``. A
-        hand with more than three fingertips tries only the first
-        :data:`MANY_FINGER_CANDIDATES` candidates in two stages.
+        The two-stage path (the paper's) tries stage 1's candidates best first; each it
+        reaches is a grasp. When it has fewer than ``[solve] grasps``, the hand-first search
+        (:mod:`graspopt.grasps`) adds grasps from where the hand touches (on a mesh it runs first:
+        most of stage 1's sets lie out of reach there); when neither found
+        one, contacts, forces and posture are solved together from the two-stage attempts
+        (:mod:`graspopt.stage2.reach`) before the answer is ``unreachable``. The grasps rank
+        by stage 1's objective. A hand with more than three fingertips tries only the first
+        :data:`MANY_FINGER_CANDIDATES` candidates in two stages, a mesh the first
+        :data:`MESH_CANDIDATES`.
         """
+        problem, wanted = result.problem, result.problem.solve.grasps
+        mesh = isinstance(problem.object, MeshShape)
+        grasps: list[Grasp] = []
+        reasons: list[tuple[str, str]] = []
+        attempts: list[tuple[Any, list[PostureSeed]]] = []
+        note = ""
+        for path in ("hand-first", "two-stage") if mesh else ("two-stage", "hand-first"):
+            if len(grasps) >= wanted:
+                break
+            if path == "two-stage":
+                grasps, reasons, attempts = self._two_stage(result, gripper, s1, warm_p, wanted, grasps)
+                continue
+            t0 = time.perf_counter()
+            hf = self.hand_first.solve(problem, gripper, wanted - len(grasps), grasps)
+            result.timing.stage2_s += time.perf_counter() - t0
+            grasps += hf.grasps
+            note = hf.summary()
+        if not grasps:
+            code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0] if reasons else ("", ""))
+            tried = (
+                f"{len(reasons)} of {len(s1.candidates)}" if len(reasons) < len(s1.candidates) else str(len(reasons))
+            )
+            two_stage = f"no posture of {gripper.name} reaches any of the {tried} stage-1 contact set(s) tried: {why}"
+            two_stage += f"; {note}" if note else ""
+            if self._coupled(result, gripper, attempts, two_stage):
+                result.grasps = [Grasp(result.contacts, result.postures, "coupled")]  # type: ignore[arg-type]
+                return
+            result.status, result.reason_code = "unreachable", code or "no_posture"
+            result.message = f"{two_stage}; {result.message}" if result.message else two_stage
+            return
+        grasps.sort(key=lambda g: g.objective)
+        best = grasps[0]
+        result.grasps, result.contacts, result.postures = grasps, best.contacts, best.postures
+        result.status, result.reason_code = "success", ""
+        if not any(best.contacts is c for c in result.candidates):
+            result.candidates = [best.contacts, *result.candidates]
+        if best.source != "two-stage":
+            tried = f"the best {len(reasons)} stage-1 contact set(s) are unreachable; " if reasons else ""
+            result.message = f"{tried}{note}: this grasp is {best.source}" + (f"; {s1.message}" if s1.message else "")
+
+    def _two_stage(
+        self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any, wanted: int, found: list[Grasp]
+    ) -> tuple[list[Grasp], list[tuple[str, str]], list[tuple[Any, list[PostureSeed]]]]:
+        """Stage 2 over stage 1's candidates: ``found`` and the grasps it reaches, why the others failed, attempts."""
         problem, timing = result.problem, result.timing
         reasons: list[tuple[str, str]] = []
         attempts: list[tuple[Any, list[PostureSeed]]] = []
+        grasps = list(found)
         many = len(gripper.tip_ids) > ALL_ASSIGNMENTS_UP_TO
-        pool = s1.candidates[:MANY_FINGER_CANDIDATES] if many else s1.candidates
+        keep = MANY_FINGER_CANDIDATES if many else MESH_CANDIDATES if isinstance(problem.object, MeshShape) else None
+        pool = s1.candidates[:keep] if keep is not None else s1.candidates
+        L = problem.object.characteristic_length
         for k, cand in enumerate(pool):
+            if len(grasps) >= wanted:
+                break
             what = f"stage 2: candidate {k + 1} of {len(pool)}"
             with console.phase(log, what, short=f"stage 2 candidate {k + 1}/{len(pool)}") as ph:
                 s2 = self.postures.solve(
@@ -146,23 +208,18 @@ class GraspSolver:
             timing.stage2_s += s2.solve_time - s2.build_time
             timing.build_s += s2.build_time
             if s2.postures:
-                result.contacts, result.postures = cand, s2.postures
-                if k > 0:
+                grasp = Grasp(cand, s2.postures, "two-stage")
+                if distinct_from(grasp, grasps, L):
+                    grasps.append(grasp)
+                if k > 0 and len(grasps) == 1 and not found:
                     result.message = (
                         f"the best {k} stage-1 contact set(s) are unreachable; this is candidate {k + 1}"
                         + (f"; {s1.message}" if s1.message else "")
                     )
-                return
+                continue
             reasons.append((s2.reason_code, s2.message))
             attempts.append((cand, s2.seeds))
-        # the most telling reason: a posture exists but needs more torque, else the first candidate's
-        code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0])
-        tried = f"{len(reasons)} of {len(s1.candidates)}" if len(reasons) < len(s1.candidates) else str(len(reasons))
-        two_stage = f"no posture of {gripper.name} reaches any of the {tried} stage-1 contact set(s) tried: {why}"
-        if self._coupled(result, gripper, attempts, two_stage):
-            return
-        result.status, result.reason_code = "unreachable", code
-        result.message = f"{two_stage}; {result.message}" if result.message else two_stage
+        return grasps, reasons, attempts
 
     def _coupled(self, result: GraspResult, gripper: Gripper, attempts: list[Any], two_stage: str) -> bool:
         """The coupled fallback; True when it found a grasp (then ``result`` holds it), else its note in the message."""
@@ -179,18 +236,10 @@ class GraspSolver:
             result.message = fb.message
             return False
         # the least-torque posture at the new contacts, started from the coupled one
-        s2 = self.postures.solve(
-            gripper,
-            problem.object,
-            fb.contacts,
-            problem.solve.stage2,
-            warm_start=fb.posture,
-            warm_only=True,
-            environment=problem.environment,
-        )
-        timing.stage2_s += s2.solve_time - s2.build_time
+        postures, elapsed = self.postures.least_torque_from(gripper, problem, fb.contacts, fb.posture)
+        timing.stage2_s += elapsed
         result.status, result.reason_code = "success", ""
-        result.contacts, result.postures = fb.contacts, s2.postures or [fb.posture]
+        result.contacts, result.postures = fb.contacts, postures
         result.candidates = [fb.contacts, *result.candidates]
         result.message = (
             f"{two_stage}; contacts, forces and posture solved together found this grasp ({fb.starts} coupled start(s))"

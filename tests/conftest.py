@@ -107,3 +107,20 @@ def case_results():
 def least_force_options(*args, **kwargs) -> Stage1Options:
     """Stage-1 options without the squeeze margin: the least forces, which the references here compute."""
     return Stage1Options(*args, min_normal_force=0.0, **kwargs)
+
+
+@pytest.fixture(scope="session")
+def case1_grasps(case_results):
+    """Case 1's result listing three grasps, and its JSON: its own, then its contacts at its second posture
+    (then its first) and at its third ("hand-first"): distinct base poses, no new solve."""
+    import json
+    from dataclasses import replace
+
+    from graspopt.results.grasp import Grasp
+
+    res = case_results["case1_force_and_weight"][0]
+    c, p = res.contacts, res.postures
+    assert len(p) >= 3, "case 1 has three distinct postures"
+    grasps = [res.listed_grasps()[0], Grasp(c, [p[1], p[0]]), Grasp(c, [p[2]], "hand-first")]
+    many = replace(res, grasps=grasps)
+    return many, json.loads(many.to_json())

@@ -23,6 +23,7 @@ LAYERS = [
     {"stage1"},
     {"stage2"},
     {"capability", "sim"},  # sim: MuJoCo scenes of returned grasps (results, the gripper)
+    {"grasps"},  # grasps that start from the hand: antipodal pairs, hand placements (stage 2's solvers)
     {"pipeline"},
     {"viz", "batch"},
     {"cli", "__main__"},  # __main__: python -m graspopt

@@ -13,6 +13,7 @@ import pytest
 from conftest import strip_times
 
 import graspopt
+from graspopt import GraspResult
 from graspopt.cli import format_table, main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -244,6 +245,80 @@ def test_view_page_without_the_viz_extra_names_it(saved, tmp_path):
     assert "Traceback" not in r.stderr and not page.exists()
     table = run("view", str(path), env=without_viz(tmp_path))  # the table needs no viewer
     assert table.returncode == 0 and "status: success" in table.stdout, table.stderr
+
+
+# -- many grasps: the table lists them, --grasp picks one ------------------------------------------
+@pytest.fixture
+def saved_grasps(case1_grasps, tmp_path):
+    """Case 1's result listing three grasps (conftest), as a file."""
+    many, data = case1_grasps
+    path = tmp_path / "grasps.json"
+    path.write_text(json.dumps(data))
+    return many, path
+
+
+def _wrapped(monkeypatch, module, name):
+    """Record the result each call of ``module.name`` is given, and call it."""
+    seen = []
+    real = getattr(module, name)
+
+    def spy(res, *args, **kwargs):
+        seen.append(res)
+        return real(res, *args, **kwargs)
+
+    monkeypatch.setattr(module, name, spy)
+    return seen
+
+
+def test_the_table_lists_every_grasp_and_their_spread(saved_grasps, capsys):
+    many, path = saved_grasps
+    lines = format_table(many).splitlines()
+    rows = [line for line in lines if line.startswith("grasp ")]
+    assert [r.split(":")[0] for r in rows] == ["grasp 0 (two-stage)", "grasp 1 (two-stage)", "grasp 2 (hand-first)"]
+    base = "[" + ", ".join(f"{x: .4f}" for x in many.grasps[1].postures[0].base_position_m) + "]"
+    assert "objective 69.4908 N^2" in rows[1] and f"base at {base} m" in rows[1] and "% of the effort of" in rows[1]
+    (spread,) = [line for line in lines if line.startswith("spread of 3 grasps: ")]
+    mm = many.to_dict()["grasp_spread"]["median_distance_mm"]
+    assert f"median distance {mm:.1f} mm" in spread and "median rotation" in spread and " rad" in spread
+    assert main(["view", str(path)]) == 0
+    assert capsys.readouterr().out.strip() == format_table(GraspResult.from_json(path), path.name)
+
+
+def test_view_grasp_picks_a_grasp_and_out_of_range_is_bad_input(saved_grasps, tmp_path, capsys, monkeypatch):
+    import graspopt.viz
+
+    many, path = saved_grasps
+    drawn = _wrapped(monkeypatch, graspopt.viz, "write_html")
+    page = tmp_path / "grasp1.html"
+    assert main(["view", str(path), "--grasp", "1", "--html", str(page)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"== {path.name} (grasp 1 of 3)") and "grasp 0 (" not in out
+    want = many.grasps[1].postures
+    assert [p.base_position_m.tolist() for p in drawn[0].postures] == [p.base_position_m.tolist() for p in want]
+    assert [p.q.tolist() for p in drawn[0].postures] == [p.q.tolist() for p in want]
+    assert page.stat().st_size > 0
+    assert main(["view", str(path), "--html", str(page), "-q"]) == 0  # default: grasp 0, the top level
+    assert drawn[1].postures[0].q.tolist() == many.postures[0].q.tolist()
+    for k in ("3", "-1"):
+        assert main(["view", str(path), "--grasp", k]) == 2
+        captured = capsys.readouterr()
+        lines = captured.err.strip().splitlines()
+        assert captured.out == "" and len(lines) == 1 and "--grasp" in lines[0] and "3 grasp(s)" in lines[0], lines
+
+
+def test_simulate_grasp_simulates_that_grasp(saved_grasps, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("mujoco")
+    import graspopt.sim
+
+    many, path = saved_grasps
+    simulated = _wrapped(monkeypatch, graspopt.sim, "simulate")
+    report = tmp_path / "sim.json"
+    assert main(["simulate", str(path), "--grasp", "2", "--json", str(report), "-q"]) == 0
+    assert simulated[0].postures[0].q.tolist() == many.grasps[2].postures[0].q.tolist()
+    assert json.loads(report.read_text())["posture"] == 0
+    assert main(["simulate", str(path), "--grasp", "3", "--json", str(tmp_path / "no.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--grasp" in err[0] and len(simulated) == 1 and not (tmp_path / "no.json").exists()
 
 
 # -- the table says when stage 2 was skipped, and why ---------------------------------------------

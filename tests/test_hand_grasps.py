@@ -305,7 +305,8 @@ def test_panda_fallback_puts_the_jaw_on_faces_it_opens_around(solved):
     js = solved["panda_tall_box"]
     if js["status"] != "success" and not solved.touch_zones("panda_tall_box"):
         pytest.xfail("the gripper's collision model has no fingertip touch zones yet (hands/collision, gripper.py)")
-    assert "solved together" in js["message"]
+    assert "hand-first" in js["message"] or "solved together" in js["message"]  # stage 1's sets are out of reach
+    assert js["grasps"][0]["source"] in ("hand-first", "coupled")
     P = np.array([c["point"] for c in js["contacts"]])
     assert np.linalg.norm(P[0] - P[1]) <= 0.08 + 0.001  # the 50 or 60 mm faces, within the jaw's opening
 

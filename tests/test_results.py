@@ -299,6 +299,108 @@ def test_bad_field_in_the_problem_names_it(case_results):
     assert err.value.field == "object.radius"
 
 
+# -- many grasps (issue 21): the file's `grasps`, read back, picked, and their spread ---------------------------
+def test_many_grasps_round_trip_exactly_and_verify(case1_grasps):
+    many, data = case1_grasps
+    d = many.to_dict()
+    assert d == data and len(d["grasps"]) == 3 and [g["source"] for g in d["grasps"]][1:] == ["two-stage", "hand-first"]
+    back = GraspResult.from_json(d)
+    assert back.to_dict() == d
+    assert GraspResult.from_json(json.loads(back.to_json())).to_dict() == d  # through the text
+    assert back.grasps[0].contacts is back.contacts and back.grasps[0].postures is back.postures
+    g1 = d["grasps"][1]
+    assert g1["contacts"] == d["contacts"] and g1["postures"][0] == d["postures"][1]
+    top = {k: v for k, v in d["stage1"].items() if k not in ("candidates", "time_s", "epsilon_linf")}
+    assert g1["stage1"] == top  # the same contacts: the same stage-1 figures, computed from them
+    v = back.verification
+    assert v is not None and v.verified, [c.line() for c in v.failed + v.unverified]
+    names = {c.name for c in v.claims}
+    for want in ("grasps[0].top_level", "grasps[1].stage1.equilibrium", "grasps[1].stage1.force_closure",
+                 "grasps[2].postures[0].clearance", "grasps[1].postures[1].torques", "grasps[2].postures[0].effort_use",
+                 "grasps.distinct", "grasp_spread"):  # fmt: skip
+        assert want in names, want
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_success_lists_its_grasps_and_no_other_answer_does(variants, name):
+    """A success written by any code path lists at least one grasp, the first the top-level one; others none."""
+    res = variants[name]
+    d = res.to_dict()
+    if res.status != "success":
+        assert d["grasps"] == [] and "grasp_spread" not in d
+        return
+    first = d["grasps"][0]
+    assert first["contacts"] == d["contacts"] and first["postures"] == d["postures"]
+    assert first["stage1"]["objective"] == d["stage1"]["objective"]
+    assert first["stage1"]["least_normal_force"] == d["stage1"]["least_normal_force"]
+    want = "coupled" if name == "maximize_force" else "two-stage"
+    assert first["source"] == want and first.get("simulation") == d.get("simulation")
+
+
+def test_a_file_without_grasps_reads_as_its_top_level_grasp(case_results):
+    """An older version's file (no `grasps`) reads and verifies; its one grasp is the top-level one."""
+    _, _, data = case_results["case2_weight_only"]
+    old = copy.deepcopy(data)
+    del old["grasps"]
+    res = GraspResult.from_json(old)
+    assert res.verification.verified and res.grasps == []
+    (only,) = res.listed_grasps()
+    assert only.contacts is res.contacts and only.postures is res.postures
+    assert res.to_dict() == data  # written again, it lists that grasp
+    assert res.grasp(0).postures[0].q.tolist() == old["postures"][0]["q"]
+
+
+def test_grasp_k_is_a_copy_with_grasp_k_on_top(case1_grasps):
+    from graspopt.errors import ProblemError
+
+    _, data = case1_grasps
+    res = GraspResult.from_json(data)
+    second = res.grasp(1)
+    assert second.postures[0].base_position_m.tolist() == data["postures"][1]["base_position"]
+    assert [p.q.tolist() for p in second.postures] == [data["postures"][k]["q"] for k in (1, 0)]
+    assert second.contacts is res.grasps[1].contacts and len(second.grasps) == 1
+    assert res.postures[0].q.tolist() == data["postures"][0]["q"]  # the result itself unchanged
+    d = second.to_dict()
+    assert d["postures"] == data["grasps"][1]["postures"] and d["grasps"] == [data["grasps"][1]]
+    assert GraspResult.from_json(d).verification.verified  # a grasp alone is a result file of its own
+    for k in (3, -1):
+        with pytest.raises(ProblemError, match=r"--grasp.*3 grasp") as err:
+            res.grasp(k)
+        assert err.value.field == "--grasp" and len(str(err.value).splitlines()) == 1
+
+
+def test_grasp_spread_against_a_hand_computation(case_results):
+    """Two poses 30 mm and 90 degrees apart (about a tilted axis), joints 0.2 rad apart in one of two joints."""
+    from graspopt.results.grasp import Grasp
+    from graspopt.results.spread import grasp_spread
+
+    res = case_results["case1_force_and_weight"][0]
+    base = res.postures[0]
+    Ra = Rotation.from_euler("ZYX", [0.3, -0.4, 1.1]).as_matrix()
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    Rb = Ra @ Rotation.from_rotvec(np.pi / 2 * axis).as_matrix()
+    offset = np.array([0.018, 0.0, -0.024])  # 30 mm
+    poses = [(Ra, np.array([0.1, 0.2, 0.3])), (Rb, np.array([0.1, 0.2, 0.3]) + offset)]
+    posts = []
+    for k, (R, t) in enumerate(poses):
+        q = base.q.copy()
+        q[0] += 0.2 * k
+        posts.append(replace(base, base_position_m=t, base_zyx_rad=Rotation.from_matrix(R).as_euler("ZYX"), q=q))
+    grasps = [Grasp(res.contacts, [p]) for p in posts]
+    s = grasp_spread(grasps)
+    n = len(base.q)
+    assert s["count"] == 2 and s["joint_unit"] == "rad"
+    assert s["median_distance_mm"] == pytest.approx(30.0, abs=1e-9)
+    assert s["median_rotation_deg"] == pytest.approx(90.0, abs=1e-7)
+    assert s["mean_joint_std"] == pytest.approx(0.1 / n, abs=1e-12)  # population std 0.1 in one joint of n
+    third = replace(posts[0], base_position_m=posts[0].base_position_m + np.array([0.0, 0.0, 0.1]))  # 100 mm, 0 deg
+    s3 = grasp_spread([*grasps, Grasp(res.contacts, [third])])
+    d_bc = float(np.linalg.norm(offset - [0.0, 0.0, 0.1])) * 1e3
+    assert s3["count"] == 3
+    assert s3["median_distance_mm"] == pytest.approx(float(np.median([30.0, 100.0, d_bc])), abs=1e-9)
+    assert s3["median_rotation_deg"] == pytest.approx(90.0, abs=1e-7)  # pairs at 90, 0 and 90 degrees
+
+
 # -- INTERFACE.md keeps up with the file -------------------------------------------------------
 def _documented(key: str) -> bool:
     return re.search(rf"`{re.escape(key)}`", INTERFACE) is not None
@@ -325,6 +427,14 @@ def test_interface_md_names_every_key_of_the_result_file(variants):
     for name in NAMES:
         for block, mapping in _blocks(variants[name].to_dict()):
             missing |= {f"{block}: {key}" for key in mapping if not _documented(key)}
+    assert not missing, f"keys of the result JSON missing from docs/INTERFACE.md: {sorted(missing)}"
+
+
+def test_interface_md_names_every_key_of_the_grasps(case1_grasps):
+    _, d = case1_grasps
+    blocks = [("grasps[]", d["grasps"][0]), ("grasps[].stage1", d["grasps"][0]["stage1"])]
+    blocks.append(("grasp_spread", d["grasp_spread"]))
+    missing = {f"{block}: {key}" for block, mapping in blocks for key in mapping if not _documented(key)}
     assert not missing, f"keys of the result JSON missing from docs/INTERFACE.md: {sorted(missing)}"
 
 

@@ -162,6 +162,50 @@ def test_from_json_without_verification_checks_the_structure_only(tampered, case
         GraspResult.from_json(short, verify=False)
 
 
+#: files of three grasps tampered with: what was done -> (the edit, the claim or field the refusal names)
+TAMPERED_GRASPS = {
+    "a force of grasps[1]": (lambda d: d["grasps"][1]["contacts"][0]["force"].__setitem__(1, 1.0 + d["grasps"][1][
+        "contacts"][0]["force"][1]), "grasps[1].stage1.equilibrium"),
+    "the q of grasps[1]'s posture": (lambda d: d["grasps"][1]["postures"][0]["q"].__setitem__(
+        1, d["grasps"][1]["postures"][0]["q"][1] + 0.05), "grasps[1].postures[0].fingertip_error"),
+    "a torque of grasps[2]'s posture": (lambda d: _set(d, ("grasps", 2, "postures", 0, "torques", "finger_1_joint_1"),
+        0.01), "grasps[2].postures[0].torques"),
+    "grasps[0] not the top-level grasp": (lambda d: d["grasps"].__setitem__(0, copy.deepcopy(d["grasps"][1])),
+        "grasps[0].top_level"),
+    "a grasp twice": (lambda d: d["grasps"].__setitem__(2, copy.deepcopy(d["grasps"][1])), "grasps.distinct"),
+    "the spread": (lambda d: d["grasp_spread"].update(median_distance_mm=1.0), "grasp_spread"),
+    "no spread": (lambda d: d.pop("grasp_spread"), "grasp_spread"),
+    "a success with no grasp": (lambda d: d.update(grasps=[]), "grasps"),
+    "grasps of an unreachable answer": (lambda d: d.update(status="unreachable", reason_code="no_posture"), "grasps"),
+    "a made-up source": (lambda d: d["grasps"][1].update(source="luck"), "grasps[1].source"),
+    "a short contact": (lambda d: d["grasps"][2]["contacts"][0].update(point=[0.0]), "grasps[2].contacts[0].point"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(TAMPERED_GRASPS))
+def test_a_tampered_grasp_refuses_the_file_naming_it(case1_grasps, tmp_path, capsys, name):
+    d = copy.deepcopy(case1_grasps[1])
+    edit, word = TAMPERED_GRASPS[name]
+    edit(d)
+    path = tmp_path / "grasps.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(ResultError) as err:
+        GraspResult.from_json(path)
+    message = str(err.value)
+    assert f" {word}: " in message and len(message.splitlines()) == 1, message
+    assert main(["verify", str(path)]) == 2
+    out = capsys.readouterr()
+    assert "verified: all" not in out.out and word in out.err and len(out.err.strip().splitlines()) == 1, out.err
+
+
+def test_a_grasp_without_its_hand_is_unverified_never_verified(case1_grasps, tmp_path):
+    d = copy.deepcopy(case1_grasps[1])
+    d["problem"]["gripper"]["urdf"] = str(tmp_path / "elsewhere" / "two_finger.urdf")
+    v = GraspResult.from_json(d).verification
+    assert v.ok and not v.verified
+    assert {"grasps[1].postures[0]", "grasps[1].postures[1]", "grasps[2].postures[0]"} <= {c.name for c in v.unverified}
+
+
 CASE1 = """
 [object]
 shape = "sphere"

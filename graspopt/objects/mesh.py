@@ -325,6 +325,41 @@ class MeshShape(Shape):
         n = np.einsum("mk,mkd->md", b, corners)
         return np.asarray(n / np.linalg.norm(n, axis=1, keepdims=True))
 
+    def points_with_normal(self, normal: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Every point of the mesh whose smoothed normal (:meth:`normals`) is ``normal``, one per face at most.
+
+        On a face with corner normals ``C = [c1 c2 c3]`` the smoothed normal at barycentric
+        coordinates ``b`` is ``C b / |C b|``: it equals the unit ``normal`` where
+        ``b = C^-1 normal / sum(C^-1 normal)`` with that sum positive and ``b >= 0``. A flat face
+        (its corners all the face's normal, ``C`` singular) has it everywhere when its normal is
+        ``normal`` (to 1e-12); it is left out (its points are not isolated). Not for meshes searched
+        on a simplified surface (none returned).
+
+        Returns:
+            ``(points (M, 3) [m], patches (M,))``.
+        """
+        if self._index is not None:
+            return np.zeros((0, 3)), np.zeros(0, np.int64)
+        inv, ok = self._corner_inverses
+        b = np.einsum("fij,j->fi", inv, np.asarray(normal, float))
+        total = b.sum(axis=1)
+        good = ok & (total > 1e-12)
+        b = b / np.where(good, total, 1.0)[:, None]
+        good &= np.all(b >= -1e-12, axis=1)
+        faces = np.flatnonzero(good).astype(np.int64)
+        bc = np.clip(b[faces], 0.0, None)
+        bc /= bc.sum(axis=1, keepdims=True)
+        return np.einsum("mk,mkd->md", bc, self.vertices_m[self.faces[faces]]), faces
+
+    @functools.cached_property
+    def _corner_inverses(self) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Each face's inverse of its corner-normal matrix (zero where it is singular) and which are regular."""
+        C = self.corner_normals.transpose(0, 2, 1)  # (F, 3 coordinates, 3 corners)
+        ok = np.abs(np.linalg.det(C)) > 1e-9
+        inv = np.zeros_like(C)
+        inv[ok] = np.linalg.inv(C[ok])
+        return inv, ok
+
     def project(self, points: FloatArray, patches: IntArray) -> FloatArray:
         tri = self.vertices_m[self.faces[np.asarray(patches, np.int64)]]
         return closest_on_triangles(np.atleast_2d(np.asarray(points, float)), tri)

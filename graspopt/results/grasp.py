@@ -7,6 +7,11 @@ residuals and quality figures recomputed from them, so
 ``GraspResult.from_json(r.to_dict()).to_dict() == r.to_dict()``; and it is
 verified (:mod:`graspopt.results.verify`): a file whose numbers do not hold
 up what its status claims, or that is malformed, is refused.
+
+A result lists its grasps (``grasps``, best first; the top-level contacts,
+postures and simulation are the first's) and their spread
+(:func:`graspopt.results.spread.grasp_spread`); :meth:`GraspResult.grasp`
+picks one.
 """
 
 from __future__ import annotations
@@ -20,12 +25,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import FileMissing, GraspoptError, ResultError, ResultUnverifiable
+from ..errors import FileMissing, GraspoptError, ProblemError, ResultError, ResultUnverifiable
 from ..model.problem import BUNDLED_GRIPPERS, GripperSpec, Problem
 from ..objects.shapes import Shape, SmoothShape
 from .capability import Capability
 from .contact_set import ContactSet
 from .posture import PostureResult
+from .spread import grasp_spread
 
 if TYPE_CHECKING:
     from .verify import Verification
@@ -181,21 +187,57 @@ class GraspResult:
         """``[F + m g ; M]``: the task's total external wrench (at the COM) about the object frame's origin."""
         return self.problem.external_wrench()
 
+    # -- many grasps -----------------------------------------------------------------------
+    def listed_grasps(self) -> list[Grasp]:
+        """The grasps the result file lists (``grasps``), best first.
+
+        :attr:`grasps` when there are any; a success without them (solved by a code path that does not
+        fill them, or read from a file of an older version): its top-level grasp alone; any other
+        status: none.
+        """
+        if not self.found:
+            return []
+        if self.grasps:
+            return self.grasps
+        if self.contacts is None:
+            return []
+        coupled = self.capability is not None and self.capability.synthesis == "coupled"
+        return [Grasp(self.contacts, self.postures, "coupled" if coupled else "two-stage", self.simulation)]
+
+    def grasp(self, k: int) -> GraspResult:
+        """A copy of this result whose top-level grasp is grasp ``k`` (of :meth:`listed_grasps`), alone.
+
+        Its ``contacts``, ``postures`` and ``simulation`` are grasp ``k``'s and its ``grasps`` that one
+        grasp; the capability block (computed at the first grasp's best posture) is kept for ``k = 0``
+        only.
+
+        Raises:
+            ProblemError: ``k`` is not the number of one of the grasps (field ``--grasp``).
+        """
+        grasps = self.listed_grasps()
+        if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < len(grasps):
+            n = len(grasps)
+            which = f"0 to {n - 1}" if n else "none: a result with no grasp"
+            raise ProblemError("--grasp", f"{k!r} is not one of the result's {n} grasp(s) ({which})", value=k)
+        g = grasps[k]
+        return replace(
+            self,
+            contacts=g.contacts,
+            postures=list(g.postures),
+            simulation=g.simulation,
+            grasps=[g],
+            capability=self.capability if k == 0 else None,
+        )
+
     # -- the result file -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """The result file as a JSON-ready mapping (INTERFACE.md)."""
         shape, chart = self.problem.object, self.problem.solve.stage1.chart
         c = self.contacts
+        linf = c.epsilon_linf if c and self.problem.solve.stage1.epsilon_linf else None
         stage1: dict[str, Any] = {
-            "objective": c.objective if c else None,
-            "equilibrium_residual": c.equilibrium_residual if c else None,
-            "held_wrench": c.held_wrench.tolist() if c else None,
-            "force_closure": c.force_closure if c else False,
-            "epsilon": c.epsilon if c else None,
-            "epsilon_linf": c.epsilon_linf if c and self.problem.solve.stage1.epsilon_linf else None,
-            "sigma_min": c.sigma_min if c else None,
-            "min_normal_force": c.normal_floor_N if c else None,
-            "least_normal_force": c.least_normal_force_N if c else None,
+            **_stage1_figures(c),
+            "epsilon_linf": linf,
             "candidates": [
                 {
                     "objective": k.objective,
@@ -229,6 +271,10 @@ class GraspResult:
             out["world"] = self._world()
         if self.simulation is not None:
             out["simulation"] = self.simulation
+        grasps = self.listed_grasps()
+        out["grasps"] = [_grasp_to_json(g, shape, chart) for g in grasps]
+        if len(grasps) >= 2:
+            out["grasp_spread"] = grasp_spread(grasps)
         return to_jsonable(out)
 
     def _world(self) -> dict[str, Any]:
@@ -354,7 +400,39 @@ def _contacts_to_json(cs: ContactSet, shape: Shape, chart: str) -> list[dict[str
     return out
 
 
-def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, held: Any) -> ContactSet:
+def _stage1_figures(c: ContactSet | None) -> dict[str, Any]:
+    """A contact set's stage-1 figures, computed from it (``null`` figures without one)."""
+    return {
+        "objective": c.objective if c else None,
+        "equilibrium_residual": c.equilibrium_residual if c else None,
+        "held_wrench": c.held_wrench.tolist() if c else None,
+        "force_closure": c.force_closure if c else False,
+        "epsilon": c.epsilon if c else None,
+        "sigma_min": c.sigma_min if c else None,
+        "min_normal_force": c.normal_floor_N if c else None,
+        "least_normal_force": c.least_normal_force_N if c else None,
+    }
+
+
+def _grasp_to_json(g: Grasp, shape: Shape, chart: str) -> dict[str, Any]:
+    """One entry of the result file's ``grasps``."""
+    out: dict[str, Any] = {
+        "source": g.source,
+        "contacts": _contacts_to_json(g.contacts, shape, chart),
+        "stage1": _stage1_figures(g.contacts),
+        "postures": [p.to_dict() for p in g.postures],
+    }
+    if g.simulation is not None:
+        out["simulation"] = g.simulation
+    return out
+
+
+def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, s1: dict[str, Any]) -> ContactSet:
+    """A contact set from a ``contacts`` list and the ``stage1`` block (or a candidate) it goes with.
+
+    The squeeze margin is the top-level or the grasp's ``stage1.min_normal_force`` (a candidate's
+    block has none: the caller sets the top-level one).
+    """
     return ContactSet(
         points_m=np.array([c["point"] for c in items], float).reshape(-1, 3),
         normals=np.array([c["normal"] for c in items], float).reshape(-1, 3),
@@ -362,10 +440,36 @@ def _contacts_from_json(items: list[dict[str, Any]], problem: Problem, held: Any
         torsions_Nm=np.array([c["torsion"] for c in items], float),
         patches=np.array([c["coords"]["patch_index"] for c in items], dtype=np.int64),
         model=problem.contact,
-        held_wrench=np.array(held, float),
+        held_wrench=np.array(s1["held_wrench"], float),
         length_m=problem.object.characteristic_length,
         com_m=problem.object.com_m,
+        normal_floor_N=float(s1.get("min_normal_force") or 0.0),  # the squeeze margin the forces were solved with
     )
+
+
+def _same_contacts(a: ContactSet, b: ContactSet) -> bool:
+    """The same numbers: points, normals, forces, torsions, patches, held wrench and squeeze margin."""
+    arrays = ("points_m", "normals", "forces_N", "torsions_Nm", "patches", "held_wrench")
+    return a.normal_floor_N == b.normal_floor_N and all(np.array_equal(getattr(a, n), getattr(b, n)) for n in arrays)
+
+
+def _grasps_from_json(
+    items: list[dict[str, Any]], d: dict[str, Any], problem: Problem, known: list[ContactSet], postures: list[Any]
+) -> list[Grasp]:
+    """The ``grasps`` list (``[]`` for a file of an older version).
+
+    A grasp's contacts, postures or simulation the same as the top-level ones (contacts: or a candidate's)
+    are those objects: the first grasp is the top-level grasp itself.
+    """
+    out = []
+    for g in items:
+        cs = _contacts_from_json(g["contacts"], problem, g["stage1"])
+        cs = next((k for k in known if _same_contacts(k, cs)), cs)
+        same = g["postures"] == d["postures"]
+        posts = postures if same else [PostureResult.from_dict(p) for p in g["postures"]]
+        sim = g.get("simulation")
+        out.append(Grasp(cs, posts, g["source"], d.get("simulation") if sim == d.get("simulation") else sim))
+    return out
 
 
 def _bundled_name(urdf: Any) -> Any:
@@ -394,15 +498,17 @@ def _from_dict(d: dict[str, Any]) -> GraspResult:
     s1 = d["stage1"]
     floor = float(s1.get("min_normal_force") or 0.0)  # the squeeze margin the forces were solved with
     candidates = [
-        replace(_contacts_from_json(k["contacts"], problem, k["held_wrench"]), normal_floor_N=floor)
-        for k in s1["candidates"]
+        replace(_contacts_from_json(k["contacts"], problem, k), normal_floor_N=floor) for k in s1["candidates"]
     ]
     contacts = None
     if d["contacts"]:
-        contacts = replace(_contacts_from_json(d["contacts"], problem, s1["held_wrench"]), normal_floor_N=floor)
+        contacts = _contacts_from_json(d["contacts"], problem, s1)
         for k in candidates:  # the chosen set is one of the candidates: share it
             if np.array_equal(k.points_m, contacts.points_m) and np.array_equal(k.forces_N, contacts.forces_N):
                 contacts = k
+    postures = [PostureResult.from_dict(p) for p in d["postures"]]
+    known = ([contacts] if contacts is not None else []) + candidates
+    grasps = _grasps_from_json(d.get("grasps", []), d, problem, known, postures)  # older files: none listed
     t = d["timing"]
     return GraspResult(
         status=d["status"],
@@ -411,10 +517,11 @@ def _from_dict(d: dict[str, Any]) -> GraspResult:
         reason_code=d.get("reason_code", ""),
         contacts=contacts,
         candidates=candidates,
-        postures=[PostureResult.from_dict(p) for p in d["postures"]],
+        postures=postures,
         capability=Capability.from_dict(d["capability"]) if d.get("capability") else None,
         stage2_note=d.get("stage2_note", ""),
         proof=d.get("proof", ""),
         timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"]),
         simulation=d.get("simulation"),
+        grasps=grasps,
     )

@@ -36,6 +36,12 @@ about itself. Two steps:
      the torques ``tau = sum_i J_i(p_i)^T w_i`` agree with the stored ones and
      are within the efforts when torque limits were on, the joint limits, the
      table and approach cone;
+   * ``grasps`` (absent in older files: their grasp is the top-level one):
+     each grasp's contact set and postures as the top-level ones above (claims
+     ``grasps[k].stage1.equilibrium``, ``grasps[k].postures[j].clearance``,
+     ...), ``grasps[0]`` the top-level grasp (``grasps[0].top_level``), no two
+     grasps the same contacts and base pose (``grasps.distinct``),
+     ``grasp_spread`` theirs, at least one grasp on success and none otherwise;
    * ``figures``: every figure the file repeats (objective, residual, epsilon,
      friction margins, effort use, the 4x4, the ``world`` block, ...) agrees
      with its recomputation from the file's own numbers.
@@ -50,9 +56,10 @@ process (loading a URDF can take seconds).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
@@ -70,8 +77,9 @@ from ..errors import GripperError, ResultError
 from ..model.problem import GripperSpec, Problem
 from ..rotations import pose_from_zyx
 from .contact_set import ContactSet
-from .grasp import REASON_CODES, STATUSES, GraspResult
+from .grasp import GRASP_SOURCES, REASON_CODES, STATUSES, Grasp, GraspResult, to_jsonable
 from .posture import PostureResult
+from .spread import grasp_spread
 
 if TYPE_CHECKING:
     from ..hands.gripper import Gripper
@@ -124,6 +132,12 @@ CLEARANCE_AGREE_M = 2e-6
 TORQUE_RTOL = 1e-9
 #: the capability block's forces and torques: the conic solver's accuracy, relative to the load or the effort
 CAPABILITY_RTOL = 1e-6
+#: ``grasps[0]``'s numbers (points, normals, forces, torsions, each posture's 4x4 and ``q``) are the top-level
+#: grasp's within this times ``max(1, |value|)``
+SAME_GRASP_RTOL = 1e-9
+#: two grasps are the same grasp when their contact points (in any order) and their best postures' 4x4 base
+#: transforms agree within this [m; the rotation's entries alike]
+SAME_GRASP_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -354,9 +368,39 @@ def check_structure(data: Mapping[str, Any], where: str, path: str = "") -> None
     timing = f.table(data, "timing", "timing")
     for key in ("total_s", "stage1_s", "stage2_s", "build_s"):
         f.number(f.get(timing, key, f"timing.{key}"), f"timing.{key}")
-    for key in ("simulation", "world"):
+    for key in ("simulation", "world", "grasp_spread"):
         if data.get(key) is not None:
             f.table(data, key, key)
+    _grasps_structure(f, data)
+
+
+def _grasps_structure(f: _Fields, data: Mapping[str, Any]) -> None:
+    """The ``grasps`` list (absent in older files): each a source, contacts, stage-1 figures and postures."""
+    if "grasps" not in data:
+        return
+    grasps = data["grasps"]
+    if not isinstance(grasps, list):
+        f.bad("grasps", f"expected a list of grasps, got {_shown(grasps)}")
+    for k, g in enumerate(grasps):
+        field = f"grasps[{k}]"
+        if not isinstance(g, Mapping):
+            f.bad(field, f"expected a table, got {_shown(g)}")
+        f.text(f.get(g, "source", f"{field}.source"), f"{field}.source", GRASP_SOURCES)
+        contacts = f.get(g, "contacts", f"{field}.contacts")
+        if not isinstance(contacts, list) or not contacts:
+            f.bad(f"{field}.contacts", f"expected a list of contacts, got {_shown(contacts)}")
+        for i, c in enumerate(contacts):
+            _contact_structure(f, c, f"{field}.contacts[{i}]")
+        _stage1_figures_structure(f, f.table(g, "stage1", f"{field}.stage1"), len(contacts), f"{field}.stage1")
+        postures = f.get(g, "postures", f"{field}.postures")
+        if not isinstance(postures, list):
+            f.bad(f"{field}.postures", f"expected a list of postures, got {_shown(postures)}")
+        for j, p in enumerate(postures):
+            if not isinstance(p, Mapping):
+                f.bad(f"{field}.postures[{j}]", f"expected a table, got {_shown(p)}")
+            _posture_structure(f, p, f"{field}.postures[{j}]", len(contacts))
+        if g.get("simulation") is not None:
+            f.table(g, "simulation", f"{field}.simulation")
 
 
 def _contact_structure(f: _Fields, c: Any, field: str) -> None:
@@ -380,19 +424,24 @@ def _contact_structure(f: _Fields, c: Any, field: str) -> None:
         f.numbers(coords["values"], f"{field}.coords.values")
 
 
-def _stage1_structure(f: _Fields, s1: Mapping[str, Any], n: int) -> None:
-    """The ``stage1`` block: its figures numbers when there are contacts (``null`` allowed without)."""
+def _stage1_figures_structure(f: _Fields, s1: Mapping[str, Any], n: int, prefix: str) -> None:
+    """A ``stage1`` block's figures (the top-level's or a grasp's): numbers with contacts (``null`` allowed without)."""
     none = n == 0
     if not none:
-        f.numbers(f.get(s1, "held_wrench", "stage1.held_wrench"), "stage1.held_wrench", 6)
+        f.numbers(f.get(s1, "held_wrench", f"{prefix}.held_wrench"), f"{prefix}.held_wrench", 6)
     for key in ("objective", "equilibrium_residual", "epsilon", "sigma_min", "least_normal_force"):
         if key in s1:
-            f.number(s1[key], f"stage1.{key}", null=none)
+            f.number(s1[key], f"{prefix}.{key}", null=none)
     for key in ("epsilon_linf", "min_normal_force"):
         if key in s1:
-            f.number(s1[key], f"stage1.{key}", null=True)
+            f.number(s1[key], f"{prefix}.{key}", null=True)
     if "force_closure" in s1:
-        f.flag(s1["force_closure"], "stage1.force_closure")
+        f.flag(s1["force_closure"], f"{prefix}.force_closure")
+
+
+def _stage1_structure(f: _Fields, s1: Mapping[str, Any], n: int) -> None:
+    """The ``stage1`` block: its figures, its time and its candidates."""
+    _stage1_figures_structure(f, s1, n, "stage1")
     if "time_s" in s1:
         f.number(s1["time_s"], "stage1.time_s")
     cands = f.get(s1, "candidates", "stage1.candidates")
@@ -493,6 +542,7 @@ def check_patches(result: GraspResult, where: str, path: str = "") -> None:
     shape = result.problem.object
     sets = [("contacts", result.contacts)] if result.contacts is not None else []
     sets += [(f"stage1.candidates[{k}].contacts", cs) for k, cs in enumerate(result.candidates)]
+    sets += [(f"grasps[{k}].contacts", g.contacts) for k, g in enumerate(result.grasps)]
     for prefix, cs in sets:
         for i, (point, patch) in enumerate(zip(cs.points_m, cs.patches, strict=True)):
             try:
@@ -522,6 +572,7 @@ def verify_result(result: GraspResult, data: Mapping[str, Any]) -> Verification:
             claims.append(_merged(f"stage1.candidates[{k}]", _contact_claims("", cand, held, result.problem)))
     claims += _capability_claims(result)
     claims += _posture_claims(result)
+    claims += _grasp_claims(result, data)
     claims.append(_figures(result, data))
     return Verification(tuple(claims))
 
@@ -571,11 +622,14 @@ def _agrees(a: FloatArray, b: FloatArray, rtol: float) -> tuple[bool, float]:
 
 
 def _contact_claims(
-    prefix: str, cs: ContactSet, held: FloatArray, problem: Problem, *, floor: bool = False
+    prefix: str, cs: ContactSet, held: FloatArray, problem: Problem, *, floor: bool = False, field: str = ""
 ) -> list[Claim]:
-    """A contact set's claims: held wrench, equilibrium about the COM, cones, surface, normals, distance, closure."""
+    """A contact set's claims: held wrench, equilibrium about the COM, cones, surface, normals, distance, closure.
+
+    ``field`` is the file's field named in a refusal (default: ``contacts`` for ``stage1``, else ``prefix``).
+    """
     shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
-    field = "contacts" if prefix == "stage1" else prefix
+    field = field or ("contacts" if prefix == "stage1" else prefix)
 
     def claim(what: str, holds: bool, figure: float | None, limit: str, detail: str = "") -> Claim:
         return Claim(f"{prefix}.{what}" if prefix else what, holds, figure, limit, detail, field)
@@ -606,7 +660,9 @@ def _contact_claims(
     if floor:
         least = cs.least_normal_force_N
         margin = cs.normal_floor_N - CONE_TOL * scale
-        out.append(claim("squeeze", least >= margin, least, f">= {cs.normal_floor_N:.6g} N (stage1.min_normal_force)"))
+        out.append(
+            claim("squeeze", least >= margin, least, f">= {cs.normal_floor_N:.6g} N ({prefix}.min_normal_force)")
+        )
     return out
 
 
@@ -673,23 +729,27 @@ def _hand(spec: GripperSpec) -> tuple[Gripper | None, str]:
     return gripper, ""
 
 
-def _posture_claims(result: GraspResult) -> list[Claim]:
-    """Every posture's claims and the capability's torques, by Pinocchio and coal; unverified without the hand."""
+def _posture_claims(result: GraspResult, prefix: str = "", *, capability: bool = True) -> list[Claim]:
+    """Every posture's claims and the capability's torques, by Pinocchio and coal; unverified without the hand.
+
+    Args:
+        result: the postures and the contacts they reach (a grasp's: a copy with its contacts and postures).
+        prefix: before each claim's name (``grasps[1].``).
+        capability: also the capability block's torques (the top-level grasp's).
+    """
     if not result.postures or result.contacts is None:
         return []
     gripper, why = _hand(result.problem.gripper)
+    names = [f"{prefix}postures[{k}]" for k in range(len(result.postures))]
     if gripper is None:
-        out = [
-            Claim(f"postures[{k}]", None, detail=f"fingertips, clearance, torques: {why}", field=f"postures[{k}]")
-            for k in range(len(result.postures))
-        ]
-        if result.capability is not None and result.capability.status == "success":
+        out = [Claim(name, None, detail=f"fingertips, clearance, torques: {why}", field=name) for name in names]
+        if capability and result.capability is not None and result.capability.status == "success":
             out.append(Claim("capability.torques", None, detail=why, field="capability.torques"))
         return out
     out = []
-    for k, post in enumerate(result.postures):
-        out += _one_posture(f"postures[{k}]", post, result, gripper)
-    return out + _capability_torques(result, gripper)
+    for name, post in zip(names, result.postures, strict=True):
+        out += _one_posture(name, post, result, gripper)
+    return out + (_capability_torques(result, gripper) if capability else [])
 
 
 def _not_the_hands(name: str, post: PostureResult, gripper: Gripper) -> Claim | None:
@@ -861,6 +921,112 @@ def _capability_torques(result: GraspResult, gripper: Gripper) -> list[Claim]:
     ok = gap <= limit and use <= 1 + CAPABILITY_RTOL
     detail = f"effort use {use:.6g} (<= 1)"
     return [Claim("capability.torques", ok, gap, f"<= {limit:.3g} N m from J^T w", detail, "capability.torques")]
+
+
+# -- many grasps ---------------------------------------------------------------------------------------------
+def _grasp_claims(result: GraspResult, data: Mapping[str, Any]) -> list[Claim]:
+    """The file's ``grasps``: each grasp's claims, the first the top-level grasp, no two the same, their spread.
+
+    Each grasp's claims are the top-level ones' (stage 1 of its contacts, stage 2 of each of its postures),
+    named ``grasps[k].stage1.equilibrium``, ``grasps[k].postures[j].clearance``, ...; a file without
+    ``grasps`` (an older version) has none to check: its grasp is the top-level one.
+    """
+    if "grasps" not in data:
+        return []
+    grasps = result.grasps
+    n = len(grasps)
+    if not result.found:
+        return [Claim("grasps", n == 0, float(n), f"== 0 for a {result.status} answer", field="grasps")]
+    out = [Claim("grasps", n >= 1, float(n), ">= 1 (the top-level grasp at least)", field="grasps")]
+    if not grasps:
+        return out
+    out.append(_first_grasp_claim(result, grasps[0]))
+    held = _held_wrench(result)
+    for k, g in enumerate(grasps):
+        if k == 0 and g.contacts is result.contacts and g.postures is result.postures:
+            continue  # the file's top-level grasp itself (the same numbers): its claims are the top-level ones
+        out += _one_grasp(f"grasps[{k}]", g, result, held)
+    return [*out, _distinct_claim(grasps), _spread_claim(grasps, data)]
+
+
+def _one_grasp(name: str, g: Grasp, result: GraspResult, held: FloatArray) -> list[Claim]:
+    """One grasp's claims, as the top-level grasp's: its contacts' (stage 1) and each posture's (stage 2)."""
+    problem = result.problem
+    n, got = problem.solve.stage1.n_contacts, g.contacts.n_contacts
+    out = [Claim(f"{name}.contacts", got == n, float(got), f"== {n} ([solve] contacts)", field=f"{name}.contacts")]
+    out += _contact_claims(f"{name}.stage1", g.contacts, held, problem, floor=True, field=f"{name}.contacts")
+    k = len(g.postures)
+    if result.stage2_note:
+        out.append(Claim(f"{name}.postures", k == 0, float(k), "== 0 (stage 2 did not run)", field=f"{name}.postures"))
+    else:
+        out.append(Claim(f"{name}.postures", k > 0, float(k), ">= 1 (stage 2 ran)", field=f"{name}.postures"))
+    own = replace(result, contacts=g.contacts, postures=g.postures)
+    return out + _posture_claims(own, f"{name}.", capability=False)
+
+
+def _first_grasp_claim(result: GraspResult, g: Grasp) -> Claim:
+    """``grasps[0]`` is the top-level grasp: its contacts, postures and simulation (within SAME_GRASP_RTOL)."""
+    problems = []
+    c = result.contacts
+    labels = {"points_m": "points", "normals": "normals", "forces_N": "forces", "torsions_Nm": "torsions"}
+    for attr, label in labels.items():
+        mine, top = getattr(g.contacts, attr), None if c is None else getattr(c, attr)
+        if top is None or mine.shape != top.shape or not _agrees(mine, top, SAME_GRASP_RTOL)[0]:
+            problems.append(f"its contact {label} are not the top-level ones")
+    if len(g.postures) != len(result.postures):
+        problems.append(f"{len(g.postures)} postures, the top level has {len(result.postures)}")
+    for j, (a, b) in enumerate(zip(g.postures, result.postures, strict=False)):  # the lengths compared above
+        same_q = a.q.shape == b.q.shape and _agrees(a.q, b.q, SAME_GRASP_RTOL)[0]
+        same_base = _agrees(a.base_transform, b.base_transform, SAME_GRASP_RTOL)[0]
+        if list(a.assignment) != list(b.assignment) or not (same_q and same_base):
+            problems.append(f"its postures[{j}] is not the top-level postures[{j}]")
+    if g.simulation != result.simulation:
+        problems.append("its simulation is not the top-level one")
+    limit = "the top-level contacts, postures and simulation"
+    return Claim("grasps[0].top_level", not problems, None, limit, "; ".join(problems[:3]), "grasps[0]")
+
+
+def _same_grasp(a: Grasp, b: Grasp) -> bool:
+    """The same contact points (in any order) and the same best base pose (or no posture), within SAME_GRASP_TOL."""
+    pa, pb = a.contacts.points_m, b.contacts.points_m
+    if pa.shape != pb.shape:
+        return False
+    gaps = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
+    if gaps.min(axis=1).max(initial=0.0) > SAME_GRASP_TOL or gaps.min(axis=0).max(initial=0.0) > SAME_GRASP_TOL:
+        return False
+    if not a.postures or not b.postures:
+        return not a.postures and not b.postures
+    gap = np.abs(a.postures[0].base_transform - b.postures[0].base_transform).max()
+    return bool(gap <= SAME_GRASP_TOL)
+
+
+def _distinct_claim(grasps: Sequence[Grasp]) -> Claim:
+    """No two grasps the same (contacts and base pose)."""
+    pairs = itertools.combinations(range(len(grasps)), 2)
+    same = [f"grasps[{a}] and grasps[{b}]" for a, b in pairs if _same_grasp(grasps[a], grasps[b])]
+    limit = f"== 0 pairs with the same contacts and base pose (within {SAME_GRASP_TOL:g} m)"
+    detail = "; ".join(f"{w} are the same grasp" for w in same[:3])
+    return Claim("grasps.distinct", not same, float(len(same)), limit, detail, "grasps")
+
+
+def _spread_claim(grasps: Sequence[Grasp], data: Mapping[str, Any]) -> Claim:
+    """``grasp_spread`` is there with two grasps or more, and is their spread recomputed."""
+    stated = data.get("grasp_spread")
+    if len(grasps) < 2:
+        detail = "" if stated is None else "given for a single grasp"
+        return Claim("grasp_spread", stated is None, None, "absent with one grasp", detail, "grasp_spread")
+    if not isinstance(stated, Mapping):
+        return Claim("grasp_spread", False, None, "", f"missing with {len(grasps)} grasps", "grasp_spread")
+    again = to_jsonable(grasp_spread(grasps))
+    gaps: list[tuple[float, str]] = []
+    _compare(dict(stated), again, "grasp_spread", gaps.append)
+    missing = [k for k in again if k not in stated]
+    first = next((w for g, w in gaps if g > 0), "")
+    if not first and missing:
+        first = f"grasp_spread: {', '.join(missing)} missing"
+    worst = max((g for g, _ in gaps), default=0.0)
+    limit = f"<= {FIGURE_RTOL:g} relative from the grasps' best postures"
+    return Claim("grasp_spread", not first, worst, limit, first, "grasp_spread")
 
 
 # -- the figures the file repeats ------------------------------------------------------------------------

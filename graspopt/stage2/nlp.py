@@ -192,7 +192,7 @@ def reach_constraints(
         tip_err,
         ca.vertcat(*align),
         ca.vertcat(*facing),
-        _clearance_rows(gripper, shape_cls, S, sp, L, clearance),
+        _clearance_rows(gripper, shape_cls, S, sp, L, clearance, _contact_planes(gripper, targets, normals)),
         touch_rows(gripper, kin.tip_rotations(T, q), normals) if normals is not None else ca.SX(0, 1),
         finger_rows(gripper, S),
         kin.manipulability(T, q),
@@ -232,7 +232,23 @@ def _per_link(gripper: Gripper, d: ca.SX) -> ca.SX:
     return ca.vertcat(*rows)
 
 
-def _clearance_rows(gripper: Gripper, shape_cls: type[Shape], S: ca.SX, sp: ca.SX, L: ca.SX, clearance: ca.SX) -> ca.SX:
+def _contact_planes(gripper: Gripper, targets: ca.SX, normals: ca.SX | None) -> tuple[ca.SX, ca.SX] | None:
+    """Each contact's point ``p = target - r n`` and outward normal (3, N): its tangent plane; None without normals."""
+    if normals is None:
+        return None
+    radii = ca.DM(np.asarray(gripper.tip_radii, float)).T
+    return targets - ca.repmat(radii, 3, 1) * normals, normals
+
+
+def _clearance_rows(
+    gripper: Gripper,
+    shape_cls: type[Shape],
+    S: ca.SX,
+    sp: ca.SX,
+    L: ca.SX,
+    clearance: ca.SX,
+    planes: tuple[ca.SX, ca.SX] | None = None,
+) -> ca.SX:
     """The collision spheres' margins ``(sd - r - clearance) / G``: one row per sphere, or per link (soft-min).
 
     A hand with more than :data:`PER_LINK_ABOVE` spheres gets one row per link:
@@ -240,13 +256,30 @@ def _clearance_rows(gripper: Gripper, shape_cls: type[Shape], S: ca.SX, sp: ca.S
     spheres' margins ``d_k`` (``m`` their minimum, ``1 / beta`` =
     :data:`SOFTMIN_M`), never above the least margin, so that the rows are
     conservative; they are far fewer, which is what IPOPT's iterations cost.
+
+    With ``planes`` (each contact's point and outward normal), a sphere carried by
+    grasping finger ``i`` reads the larger of the object model's distance and its
+    height above contact ``i``'s tangent plane. Both are lower bounds on the true
+    distance of a convex object, so the row stays conservative there, and near its
+    own contact the finger sees the surface itself rather than a mesh's sphere model,
+    which stands out of the surface by millimetres (a flat pad could never touch).
+    On a non-convex object the plane may hide another part of it: the re-check by
+    coal on the real geometry still rejects any posture that enters it.
     """
     kin, G = gripper.kinematics, gripper.size_m
     ns = S.size2()
     if not ns:
         return ca.SX(0, 1)
     sdf = symbolic(shape_cls).signed_distance
-    d = ca.vertcat(*[L * sdf(S[:, k] / L, sp) for k in range(ns)]) - ca.DM(kin.sample_radii) - clearance
+    dist = []
+    for k in range(ns):
+        d = L * sdf(S[:, k] / L, sp)
+        finger = gripper.samples[k].finger
+        if planes is not None and finger is not None:
+            P, nrm = planes
+            d = ca.fmax(d, ca.dot(nrm[:, finger], S[:, k] - P[:, finger]))
+        dist.append(d)
+    d = ca.vertcat(*dist) - ca.DM(kin.sample_radii) - clearance
     return _per_link(gripper, d) / G
 
 

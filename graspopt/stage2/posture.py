@@ -42,6 +42,7 @@ from ..checks.posture import EFFORT_RTOL, check_posture
 from ..hands.gripper import NORMAL_TOL_RAD, Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
+from ..model.problem import Problem
 from ..multistart import de_population, select_distinct
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
@@ -77,6 +78,9 @@ ASSIGNMENT_COST_RATIO = 3.0
 #: postures that came closest kept per assignment, and in all, for the coupled fallback
 SEEDS_PER_ASSIGNMENT = 2
 SEEDS_KEPT = 4
+#: random postures fitted to the contacts by :meth:`PostureSolver.from_seeds` (each turned 8 times about a
+#: two-fingertip segment): a hand-first candidate comes with the hand near it, so fewer than DE's
+FROM_SEEDS_FITTED = 24
 
 
 @dataclass(frozen=True)
@@ -393,6 +397,104 @@ class PostureSolver:
         code, msg, postures = self._why_none(attempt)
         seeds = attempt.best_seeds() if not postures else []
         return Stage2Result(postures, msg, time.perf_counter() - t0, build, code, attempt.outcomes, seeds)
+
+    def from_seeds(
+        self,
+        gripper: Gripper,
+        shape: Shape,
+        contacts: ContactSet,
+        options: PostureOptions,
+        seeds: FloatArray,
+        n_starts: int,
+        environment: Environment | None = None,
+    ) -> Stage2Result:
+        """Stage 2 with fingertip ``i`` on contact ``i``, from given postures and those fitted to the contacts.
+
+        No DE: the given ``seeds`` and the fitted ones (:func:`~graspopt.stage2.seeding.aligned_seeds`) are ranked
+        by the penalty surrogate, and IPOPT runs from the ``n_starts`` best distinct ones until one verifies
+        (a hand-first candidate: the hand already lies near its contacts).
+
+        Args:
+            gripper: the gripper.
+            shape: the object.
+            contacts: the contact set, in fingertip order.
+            options: how to pose and solve.
+            seeds: (M, 6 + nq) postures ``[t / G, yaw, pitch, roll, q]`` (M may be 0).
+            n_starts: IPOPT starts at most.
+            environment: a table and an approach cone the postures respect.
+
+        Returns:
+            The verified postures (at most one search's), or none with the closest seeds.
+        """
+        t0 = time.perf_counter()
+        nlp, build = self.problem(gripper, shape, options.objective)
+        attempt = _Attempt(gripper, shape, contacts, options, nlp, environment)
+        order = list(range(len(gripper.tip_ids)))
+        p = attempt.parameters(order)
+        members, _ = self._seeds_ranked(attempt, p, seeds)
+        ranked = list(members)
+        for k in select_distinct(ranked, lambda a, b: float(np.abs(a - b).max()), 0.3, n_starts):
+            if attempt.start(ranked[k], p, order) is not None:
+                break
+        postures = attempt.distinct()
+        elapsed = time.perf_counter() - t0
+        if postures:
+            return Stage2Result(postures, "", elapsed, build, outcomes=attempt.outcomes)
+        tried = ", ".join(sorted(set(attempt.outcomes))) or "not run"
+        msg = f"no posture from {len(attempt.outcomes)} start(s) near the hand's own (IPOPT: {tried})"
+        return Stage2Result([], msg, elapsed, build, "no_posture", attempt.outcomes, attempt.best_seeds())
+
+    def least_torque_from(
+        self, gripper: Gripper, problem: Problem, contacts: ContactSet, posture: PostureResult
+    ) -> tuple[list[PostureResult], float]:
+        """The least-torque postures at ``contacts`` started from a verified ``posture`` (a coupled answer's).
+
+        Returns:
+            The postures (``[posture]`` when the warm start does not verify) and stage 2's time less builds [s].
+        """
+        s2 = self.solve(
+            gripper,
+            problem.object,
+            contacts,
+            problem.solve.stage2,
+            warm_start=posture,
+            warm_only=True,
+            environment=problem.environment,
+        )
+        return s2.postures or [posture], s2.solve_time - s2.build_time
+
+    def seed_cost(
+        self,
+        gripper: Gripper,
+        shape: Shape,
+        contacts: ContactSet,
+        options: PostureOptions,
+        seeds: FloatArray,
+        environment: Environment | None = None,
+    ) -> float:
+        """The least penalty surrogate over ``seeds`` and the postures fitted to ``contacts``.
+
+        How near the hand comes to a posture that reaches the contacts (fingertip ``i`` on
+        contact ``i``) without solving: :meth:`from_seeds` starts from the same members.
+        """
+        nlp, _ = self.problem(gripper, shape, options.objective)
+        attempt = _Attempt(gripper, shape, contacts, options, nlp, environment)
+        _, cost = self._seeds_ranked(attempt, attempt.parameters(list(range(len(gripper.tip_ids)))), seeds)
+        return float(cost[0])
+
+    @staticmethod
+    def _seeds_ranked(attempt: _Attempt, p: FloatArray, seeds: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The given seeds and the fitted ones (fingertip ``i`` on contact ``i``), least surrogate first."""
+        lo, hi = attempt.bounds()
+        g, options = attempt.gripper, attempt.options
+        fitted = aligned_seeds(
+            g, attempt.targets(list(range(len(g.tip_ids)))), attempt.nlp.G, options.seed, n_keep=FROM_SEEDS_FITTED
+        )
+        given = np.clip(np.asarray(seeds, float).reshape(-1, len(lo)), lo, hi)
+        members = np.concatenate([given, np.clip(fitted, lo, hi)])
+        cost = attempt.nlp.surrogate(members, p)
+        k = np.argsort(cost, kind="stable")
+        return members[k], cost[k]
 
     @staticmethod
     def _fitted_seeds(attempt: _Attempt) -> list[PostureSeed]:

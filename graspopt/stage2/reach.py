@@ -311,6 +311,30 @@ class CoupledReach:
             )
         return res
 
+    def from_starts(
+        self, problem: Problem, gripper: Gripper, starts: list[tuple[ContactSet, FloatArray]]
+    ) -> CoupledReachResult:
+        """The coupled NLP from given starts, in order, until one verifies (the hand-first search's step 3).
+
+        Args:
+            problem: the grasp problem.
+            gripper: the hand.
+            starts: each a contact set (fingertip ``i`` on contact ``i``) with a posture
+                ``[t / G, yaw, pitch, roll, q]`` near it.
+        """
+        t0 = time.perf_counter()
+        nlp, build = self.problem(gripper, problem)
+        res = CoupledReachResult(None, None, "", build_time=build)
+        for cs, x in starts:
+            found = self._run(nlp, problem, gripper, _Start(cs, np.asarray(x, float), 0.0, "hand-first"), res)
+            if found is not None:
+                res.contacts, res.posture = found
+                break
+        res.solve_time = time.perf_counter() - t0
+        if res.contacts is None:
+            res.message = f"no grasp from {res.starts} coupled start(s) (IPOPT: {', '.join(sorted(set(res.outcomes)))})"
+        return res
+
     def _hand_first(self, problem: Problem, gripper: Gripper, stage2: PostureProblem) -> list[_Start]:
         """Hand-first starts: postures placed around the object, their fingertips projected on its surface."""
         shape, s2 = problem.object, problem.solve.stage2

@@ -1,0 +1,298 @@
+"""Contact sets that start from the hand: antipodal pairs for two fingertips, hand placements for more.
+
+Stage 1 chooses the contacts that need the least force without knowing the hand;
+on a mesh most of those lie where no posture reaches. The field's synthesisers
+start from the hand instead (Dex-Net, GPD and Contact-GraspNet sample antipodal
+pairs for parallel jaws; DexGraspNet, BODex and FRoGGeR place the palm around the
+object and close the fingers). This module makes those starts, each a contact set
+on the object's surface with postures that put the fingertips near it:
+
+* **two fingertips** (parallel jaws, the paper's hand): :func:`antipodal_candidates`
+  pairs surface samples whose line lies within both friction cones (the angle
+  between the line and each inward normal at most ``atan(mu)``), as far apart as
+  the fingertips' contacts can be (:func:`tip_gap_range_m`), and ranks them by
+  that angle and the line's distance from the centre of mass (the weight's moment);
+  the hand's pose follows from the pair up to its turn about the line, which
+  :func:`graspopt.stage2.seeding.aligned_seeds` samples.
+* **more fingertips** (dexterous hands): :func:`closing_candidates` places the palm
+  facing a sampled surface point (the direction from the palm to the fingertips
+  turned onto its inward normal, several turns about it) and closes every finger
+  along a closing motion until its fingertip touches the surface: the contacts are
+  where the fingers first touch, the posture where they stop.
+
+Every candidate is only a start: :mod:`graspopt.grasps.search` solves its forces,
+checks them and poses the hand, and only what verifies is an answer.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..hands.gripper import Gripper
+from ..objects.shapes import Shape
+from ..rotations import rotation_about, rotation_between, zyx_from_matrix
+from ..stage2.seeding import base_frame_tips, random_postures
+from ..stage2.span import fingertip_spans
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = [
+    "SURFACE_SAMPLES",
+    "Candidate",
+    "antipodal_candidates",
+    "closing_candidates",
+    "closing_path",
+    "pad_candidates",
+    "tip_gap_range_m",
+]
+
+#: surface points sampled (by area) for the antipodal pairs and the approach directions
+SURFACE_SAMPLES = 700
+#: approach directions (surface points' inward normals) and turns about each
+APPROACHES, TURNS = 40, 6
+#: steps of the closing motion of :func:`closing_candidates`
+CLOSING_STEPS = 16
+#: a flat pad's pair: the second contact lies beside the line through the first by at most this share of
+#: the smaller pad's side (both on their pads, which face each other)
+PAD_OVERLAP = 0.8
+#: a pair's gap stays this far inside the fingertips' range (a jaw neither fully open nor closed)
+GAP_MARGIN = 0.05
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A contact set from the hand (fingertip ``i`` on contact ``i``) with postures near it.
+
+    Attributes:
+        points_m: (N, 3) the contacts, on the object's surface [m].
+        normals: (N, 3) their outward normals.
+        patches: (N,) their patches.
+        seeds: (M, 6 + nq) postures ``[t / G, yaw, pitch, roll, q]`` near it (empty: stage 2 fits them).
+        cost: its rank (lower first): the antipodal angle over the friction angle plus the line's
+            distance from the COM over L, or the contacts' centroid's distance from the COM over L.
+        kind: ``antipodal`` or ``closing``.
+    """
+
+    points_m: FloatArray
+    normals: FloatArray
+    patches: IntArray
+    seeds: FloatArray
+    cost: float
+    kind: str
+
+
+@functools.lru_cache(maxsize=16)
+def tip_gap_range_m(gripper: Gripper) -> tuple[float, float]:
+    """The least and largest distance between two fingertips' contacts over the joint limits [m].
+
+    The largest is :func:`~graspopt.stage2.span.fingertip_spans`'; the least the smallest
+    over the hand's random postures (:func:`~graspopt.stage2.seeding.random_postures`) of the
+    fingertips' distance less their radii (a jaw's closed gap). Two-fingertip hands only.
+    """
+    _, _, dist = random_postures(gripper, 0, 2000)
+    lo = float(np.maximum(dist[:, 0] - gripper.tip_radii[0] - gripper.tip_radii[1], 0.0).min())
+    return lo, float(fingertip_spans(gripper)[0, 1])
+
+
+def _surface_samples(shape: Shape, seed: int, n: int) -> tuple[FloatArray, FloatArray, IntArray]:
+    """``n`` surface points (by the shape's sampler), their outward normals and patches."""
+    u = np.random.default_rng(seed).uniform(size=(n, shape.coord_dim))
+    pts, patches = shape.sample(u)
+    return pts, shape.normals(pts, patches), patches
+
+
+def antipodal_candidates(
+    shape: Shape, gripper: Gripper, mu: float, seed: int, min_distance_m: float, k: int
+) -> list[Candidate]:
+    """Up to ``k`` distinct antipodal pairs within the fingertips' gap (see the module docstring).
+
+    Args:
+        shape: the object.
+        gripper: a hand with two fingertips.
+        mu: the friction coefficient the cones use (the contact model's effective one).
+        seed: the sampler's seed.
+        min_distance_m: the least distance between the two contacts [m].
+        k: pairs returned at most, best first, their endpoints a quarter of L apart from every other's.
+    """
+    pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
+    lo, hi = tip_gap_range_m(gripper)
+    lo, hi = max(lo + GAP_MARGIN * (hi - lo), min_distance_m), hi - GAP_MARGIN * (hi - lo)
+    d = pts[None, :, :] - pts[:, None, :]  # d[i, j] = p_j - p_i
+    dist = np.linalg.norm(d, axis=2)
+    u = d / np.maximum(dist, 1e-12)[:, :, None]
+    cos_i = -np.einsum("ijk,ik->ij", u, nrm)  # the line from i to j against i's inward normal
+    cos_j = np.einsum("ijk,jk->ij", u, nrm)  # and from j to i against j's
+    cos_min = math.cos(math.atan(mu))
+    angle = np.arccos(np.clip(np.minimum(cos_i, cos_j), -1.0, 1.0))
+    ok = (dist >= lo) & (dist <= hi) & (cos_i >= cos_min) & (cos_j >= cos_min) & np.triu(np.ones_like(dist, bool), 1)
+    ii, jj = np.nonzero(ok)
+    if not len(ii):
+        return []
+    L, com = shape.characteristic_length, shape.com_m
+    off = np.cross(com - pts[ii], u[ii, jj])  # the COM's distance from the line
+    cost = angle[ii, jj] / math.atan(mu) + np.linalg.norm(off, axis=1) / L
+    out: list[Candidate] = []
+    for m in np.argsort(cost, kind="stable"):
+        P = pts[[ii[m], jj[m]]]
+        if all(_apart(P, c.points_m, 0.25 * L) for c in out):
+            sl = [ii[m], jj[m]]
+            out.append(Candidate(P, nrm[sl], patches[sl], np.zeros((0, 6 + gripper.nq)), float(cost[m]), "antipodal"))
+            if len(out) == k:
+                break
+    return out
+
+
+def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: float, k: int) -> list[Candidate]:
+    """Up to ``k`` distinct pairs for two flat pads: surface points with exactly opposite normals, face to face.
+
+    A flat pad touches where the surface normal is its own, so both contacts of a
+    parallel jaw need opposite normals. For each sampled point ``p1`` (normal ``n1``),
+    the mesh's points whose smoothed normal is exactly ``-n1``
+    (:meth:`~graspopt.objects.mesh.MeshShape.points_with_normal`), and the other samples
+    with a normal opposite to 1e-9 (flat parallel faces), are its partners when they lie
+    across the object along ``n1`` within the jaw's gap (:func:`tip_gap_range_m`) and
+    beside the line through ``p1`` by less than :data:`PAD_OVERLAP` of the smaller pad's
+    side (both contacts on their pads). Pairs rank by that sideways offset over the pad
+    and the line's distance from the COM over L. Other shapes: :func:`antipodal_candidates`'s
+    samples with opposite normals only.
+    """
+    pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
+    lo, hi = tip_gap_range_m(gripper)
+    lo, hi = max(lo + GAP_MARGIN * (hi - lo), min_distance_m), hi - GAP_MARGIN * (hi - lo)
+    side = PAD_OVERLAP * float(np.min(gripper.tip_sizes))
+    L, com = shape.characteristic_length, shape.com_m
+    found: list[tuple[float, int, FloatArray, int]] = []  # (cost, sample, partner point, partner patch)
+    for i in range(len(pts)):
+        cand_p, cand_k = _opposite_points(shape, pts, nrm, patches, i)
+        d = cand_p - pts[i]
+        gap = -d @ nrm[i]
+        lateral = np.linalg.norm(d + gap[:, None] * nrm[i], axis=1)
+        ok = (gap >= lo) & (gap <= hi) & (lateral <= side)
+        for m in np.flatnonzero(ok):
+            mid = 0.5 * (pts[i] + cand_p[m])
+            off = float(np.linalg.norm(np.cross(com - mid, nrm[i])))
+            found.append((float(lateral[m]) / max(side, 1e-12) + off / L, i, cand_p[m], int(cand_k[m])))
+    found.sort(key=lambda f: f[0])
+    out: list[Candidate] = []
+    for cost, i, p2, k2 in found:
+        P = np.stack([pts[i], p2])
+        if all(_apart(P, c.points_m, 0.25 * L) for c in out):
+            patch = np.array([patches[i], k2], np.int64)
+            N = shape.normals(P, patch)
+            out.append(Candidate(P, N, patch, np.zeros((0, 6 + gripper.nq)), cost, "antipodal"))
+            if len(out) == k:
+                break
+    return out
+
+
+def _opposite_points(
+    shape: Shape, pts: FloatArray, nrm: FloatArray, patches: IntArray, i: int
+) -> tuple[FloatArray, IntArray]:
+    """Surface points whose normal is exactly opposite sample ``i``'s: the mesh's own and the other samples'."""
+    exact = np.abs(nrm @ nrm[i] + 1.0) <= 1e-9
+    P, K = pts[exact], patches[exact]
+    with_normal = getattr(shape, "points_with_normal", None)
+    if with_normal is not None:
+        P2, K2 = with_normal(-nrm[i])
+        P, K = np.concatenate([P, P2]), np.concatenate([K, K2])
+    return P, K
+
+
+def _apart(a: FloatArray, b: FloatArray, tol_m: float) -> bool:
+    """Whether two contact sets differ by more than ``tol_m`` at some contact, in either order of a pair."""
+    same = float(np.linalg.norm(a - b, axis=1).max()) <= tol_m
+    if len(a) == 2:
+        same = same or float(np.linalg.norm(a - b[::-1], axis=1).max()) <= tol_m
+    return not same
+
+
+def _approach_rotations(normals: FloatArray, palm_dirs: FloatArray, turns: int) -> FloatArray:
+    """(A, M, T, 3, 3) rotations taking each posture's palm direction to each inward normal, turned about it."""
+    out = []
+    for n_out in normals:
+        a = -n_out
+        R0 = rotation_between(palm_dirs, a)  # (M, 3, 3)
+        Ts = [rotation_about(a, math.cos(t), math.sin(t)) for t in np.linspace(0, 2 * math.pi, turns, endpoint=False)]
+        out.append(np.stack([np.einsum("ij,mjk->mik", T, R0) for T in Ts], axis=1))
+    return np.asarray(out)
+
+
+def closing_path(gripper: Gripper, steps: int = CLOSING_STEPS) -> FloatArray:
+    """(steps, nq) a closing motion: each joint from near its lower limit to near its upper limit.
+
+    A joint whose range is centred on zero (an abduction or a wrist-like joint, ``|lower + upper|``
+    under a fifth of its span) stays at its middle; the others sweep 5 % to 95 % of their range.
+    """
+    lo, hi = np.asarray(gripper.lower, float), np.asarray(gripper.upper, float)
+    span, mid = hi - lo, 0.5 * (lo + hi)
+    centred = np.abs(lo + hi) < 0.2 * span
+    q_open = np.where(centred, mid, lo + 0.05 * span)
+    q_closed = np.where(centred, mid, lo + 0.95 * span)
+    return q_open + np.linspace(0.0, 1.0, steps)[:, None] * (q_closed - q_open)
+
+
+def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: float, k: int) -> list[Candidate]:
+    """Up to ``k`` distinct contact sets where the fingers, closing, first touch the object.
+
+    The palm faces a sampled surface point (the direction from the palm to the fingertips
+    halfway along :func:`closing_path` turned onto its inward normal, :data:`TURNS` turns
+    about it), the fingertips' centroid halfway along the path at the object's centre (and
+    a third of its radius nearer or farther). Every finger then closes along the path until
+    its fingertip touches (the first step where its distance from the surface falls below
+    its radius, refined linearly between the steps); a placement where a finger starts inside,
+    never touches, or the palm's origin lies inside is dropped. The contact is the touching
+    tip's nearest surface point; the posture (each finger's joints at its own touch) is the
+    candidate's seed. Placements rank by the contacts' centroid's distance from the COM over L
+    (a grasp around the centre of mass).
+    """
+    Q = closing_path(gripper)
+    B = base_frame_tips(gripper, Q)  # (S, N, 3)
+    centre, L, com = 0.5 * np.add(*shape.bounds_m()), shape.characteristic_length, shape.com_m
+    spts, snrm, _ = _surface_samples(shape, seed + 1, SURFACE_SAMPLES)
+    radius = float(np.median(np.linalg.norm(spts - centre, axis=1)))
+    half = B[len(B) // 2].mean(axis=0)
+    palm = half / max(float(np.linalg.norm(half)), 1e-12)
+    step = max(1, len(spts) // APPROACHES)
+    Rs = _approach_rotations(snrm[::step][:APPROACHES], palm[None, :], TURNS)[:, 0].reshape(-1, 3, 3)  # (A T, 3, 3)
+    shifts = [d * radius * snrm[::step][:APPROACHES] for d in (-1 / 3, 0.0, 1 / 3)]  # along each outward normal
+    Rs = np.concatenate([Rs] * len(shifts))
+    t = np.concatenate([np.repeat(centre + sh, TURNS, axis=0) for sh in shifts]) - Rs @ half
+    n = B.shape[1]
+    W = np.einsum("pij,snj->psni", Rs, B) + t[:, None, None, :]  # (P, S, N, 3)
+    sd = shape.signed_distance(W.reshape(-1, 3)).reshape(W.shape[:3]) - gripper.tip_radii
+    touch = sd <= 0.0
+    first = np.argmax(touch, axis=1)  # (P, N) the first touching step
+    ok = touch.any(axis=1).all(axis=1) & (first > 0).all(axis=1) & (shape.signed_distance(t) > 0.0)
+    out: list[Candidate] = []
+    scored: list[tuple[float, int, FloatArray, IntArray, FloatArray]] = []
+    for c in np.flatnonzero(ok):
+        s_i = first[c]
+        frac = sd[c, s_i - 1, range(n)] / np.maximum(sd[c, s_i - 1, range(n)] - sd[c, s_i, range(n)], 1e-12)
+        tips = W[c, s_i - 1, range(n)] + frac[:, None] * (W[c, s_i, range(n)] - W[c, s_i - 1, range(n)])
+        patches = shape.patch_of(tips)
+        P = shape.project(tips, patches)
+        q = Q[0].copy()
+        for i, joints in enumerate(gripper.finger_joints):
+            q[joints] = (Q[s_i[i] - 1] + frac[i] * (Q[s_i[i]] - Q[s_i[i] - 1]))[joints]
+        scored.append((float(np.linalg.norm(P.mean(axis=0) - com)) / L, int(c), P, patches, q))
+    scored.sort(key=lambda v: (v[0], v[1]))
+    for cost, m, P, patches, q in scored:
+        if len(out) == k:
+            break
+        if _crowded(P, min_distance_m) or not all(_apart(P, o.points_m, 0.25 * L) for o in out):
+            continue
+        x = np.concatenate([t[m] / gripper.size_m, zyx_from_matrix(Rs[m]), q])
+        out.append(Candidate(P, shape.normals(P, patches), patches, x[None, :], cost, "closing"))
+    return out
+
+
+def _crowded(points_m: FloatArray, d_min_m: float) -> bool:
+    """Whether two of the points lie closer than ``d_min_m`` (or coincide)."""
+    d = np.linalg.norm(points_m[:, None] - points_m[None, :], axis=2)
+    return bool(np.any(d[np.triu_indices(len(points_m), 1)] < max(d_min_m, 1e-9)))

@@ -1,0 +1,271 @@
+"""Grasps that start from the hand: candidates (:mod:`graspopt.grasps.candidates`) made into verified grasps.
+
+For each candidate, best first:
+
+1. **forces** at its contacts: the least forces that hold the task with the squeeze
+   margin (:func:`graspopt.stage1.forces.least_forces`, Clarabel), checked as
+   every stage-1 answer is (:func:`graspopt.checks.contacts.check_contact_set`:
+   equilibrium, cones, surface, force closure); a candidate whose contacts cannot
+   hold the task is dropped here, before any posture is solved;
+2. **posture** with the fingertips on those contacts: stage 2's NLP from the
+   candidate's own postures and those fitted to its contacts
+   (:meth:`graspopt.stage2.posture.PostureSolver.from_seeds`, no DE), verified by
+   Pinocchio and coal;
+3. where no posture reaches them exactly (a flat pad needs the surface normal
+   opposite its own), **contacts, forces and posture together** from there
+   (:meth:`graspopt.stage2.reach.CoupledReach.from_starts`), which moves the
+   contacts to where the hand touches.
+
+What verifies is a :class:`~graspopt.results.grasp.Grasp` (``source = "hand-first"``
+from step 2, ``"coupled"`` from step 3). Grasps are distinct when some contact
+lies :data:`DISTINCT_L` of the object's size from the other's (in any order of the
+fingertips) or the hand's base lies :data:`DISTINCT_BASE_M` or
+:data:`DISTINCT_ROT_DEG` away. The search stops once it has the grasps asked for,
+or has tried :data:`MAX_CANDIDATES` candidates in step 2 and :data:`MAX_COUPLED`
+in step 3 (:data:`MANY_CANDIDATES` and :data:`MANY_COUPLED` with more than three
+fingertips); no wall-clock limit, so the same problem and seed give the same grasps
+on any machine.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import console
+from ..checks.contacts import check_contact_set
+from ..hands.gripper import Gripper
+from ..model.problem import Problem
+from ..results.contact_set import ContactSet
+from ..results.grasp import Grasp
+from ..results.posture import PostureResult
+from ..stage1.forces import least_forces
+from ..stage2.posture import PostureSolver
+from ..stage2.reach import CoupledReach
+from .candidates import Candidate, antipodal_candidates, closing_candidates, pad_candidates
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["DISTINCT_BASE_M", "DISTINCT_L", "DISTINCT_ROT_DEG", "HandFirst", "HandFirstResult", "distinct_from"]
+
+log = logging.getLogger(__name__)
+
+#: candidates sampled, and tried in step 2 at most
+POOL, MAX_CANDIDATES = 32, 6
+#: candidates tried in step 3 (contacts, forces and posture together) at most
+MAX_COUPLED = 3
+#: the same two limits for a hand with more than three fingertips (each start costs several times more)
+MANY_CANDIDATES, MANY_COUPLED = 3, 1
+#: candidates whose forces hold that are ranked by stage 2's surrogate (in the sampler's order)
+RANKED = 12
+#: stage-2 IPOPT starts per candidate
+STARTS_PER_CANDIDATE = 2
+#: grasps differ when a contact moved this share of L, or the base this far [m] or this much [deg]
+DISTINCT_L, DISTINCT_BASE_M, DISTINCT_ROT_DEG = 0.15, 0.01, 15.0
+
+
+@dataclass
+class HandFirstResult:
+    """What the hand-first search found.
+
+    Attributes:
+        grasps: verified grasps, best (least stage-1 objective) first.
+        tried: candidates whose forces held (posed in step 2).
+        sampled: candidates sampled.
+        coupled: candidates tried in step 3.
+        notes: why candidates were dropped, counted.
+    """
+
+    grasps: list[Grasp] = field(default_factory=list)
+    tried: int = 0
+    sampled: int = 0
+    coupled: int = 0
+    notes: dict[str, int] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """One line: what was sampled, tried and found."""
+        why = ", ".join(f"{v} {k}" for k, v in sorted(self.notes.items()))
+        return (
+            f"{self.sampled} hand-first candidate(s), {self.tried} posed, {self.coupled} solved with their contacts "
+            f"free: {len(self.grasps)} grasp(s)" + (f" ({why})" if why else "")
+        )
+
+
+def distinct_from(grasp: Grasp, others: list[Grasp], length_m: float) -> bool:
+    """Whether ``grasp`` differs from every one of ``others`` (see the module docstring)."""
+    return all(_differ(grasp, o, length_m) for o in others)
+
+
+def _differ(a: Grasp, b: Grasp, length_m: float) -> bool:
+    pa, pb = a.contacts.points_m, b.contacts.points_m
+    if len(pa) != len(pb):
+        return True
+    order = np.argmin(np.linalg.norm(pa[:, None] - pb[None], axis=2), axis=1)
+    if float(np.linalg.norm(pa - pb[order], axis=1).max()) > DISTINCT_L * length_m:
+        return True
+    if not a.postures or not b.postures:
+        return False
+    Ta, Tb = a.postures[0].base_transform, b.postures[0].base_transform
+    cos = (np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1.0) / 2.0
+    angle = math.degrees(math.acos(float(np.clip(cos, -1.0, 1.0))))
+    return bool(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) > DISTINCT_BASE_M or angle > DISTINCT_ROT_DEG)
+
+
+class HandFirst:
+    """The hand-first search (module docstring), on the pipeline's stage-2 solvers (their NLPs shared)."""
+
+    def __init__(self, postures: PostureSolver, reach: CoupledReach) -> None:
+        self.postures, self.reach = postures, reach
+
+    def candidates(self, problem: Problem, gripper: Gripper) -> list[Candidate]:
+        """The candidates of ``problem`` for ``gripper``, best first (antipodal pairs for two fingertips)."""
+        shape, s1 = problem.object, problem.solve.stage1
+        if len(gripper.tip_ids) == 2 and all(t.kind == "pad" for t in gripper.fingertips):
+            return pad_candidates(shape, gripper, s1.seed, s1.min_contact_distance_m, POOL)
+        if len(gripper.tip_ids) == 2:
+            mu = problem.contact.mu_eff if problem.contact.effective_kind != "frictionless" else 0.0
+            return antipodal_candidates(shape, gripper, mu, s1.seed, s1.min_contact_distance_m, POOL)
+        return closing_candidates(shape, gripper, s1.seed, s1.min_contact_distance_m, POOL)
+
+    def solve(self, problem: Problem, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
+        """Up to ``wanted`` verified grasps distinct from ``found`` and from each other.
+
+        Args:
+            problem: the problem (its object, task, contact model and options).
+            gripper: its hand.
+            wanted: grasps asked for.
+            found: grasps already found (by the two-stage path): the new ones differ from them.
+        """
+        res = HandFirstResult()
+        cands = self.candidates(problem, gripper)
+        res.sampled = len(cands)
+        ranked = self._reachable_first(problem, gripper, cands, res)
+        many = len(gripper.tip_ids) > 3
+        posed: list[tuple[ContactSet, Candidate, list[FloatArray]]] = []
+        with console.phase(log, "hand-first: posing the candidates", unit="candidates", short="hand-first") as ph:
+            for cs, cand in ranked[: MANY_CANDIDATES if many else MAX_CANDIDATES]:
+                if len(res.grasps) >= wanted:
+                    break
+                res.tried += 1
+                console.step()
+                post, seeds = self._pose(problem, gripper, cs, cand)
+                if post is not None:
+                    self._keep(Grasp(cs, post, "hand-first"), found, res, problem)
+                else:
+                    posed.append((cs, cand, seeds))
+            ph.outcome = res.summary()
+        if len(res.grasps) < wanted and posed:
+            self._coupled(problem, gripper, posed[: MANY_COUPLED if many else MAX_COUPLED], wanted, found, res)
+        res.grasps.sort(key=lambda g: g.objective)
+        return res
+
+    def _reachable_first(
+        self, problem: Problem, gripper: Gripper, cands: list[Candidate], res: HandFirstResult
+    ) -> list[tuple[ContactSet, Candidate]]:
+        """The candidates whose contacts hold the task, the nearest to a reaching posture first.
+
+        Ranked by stage 2's penalty surrogate at the best of the candidate's own and fitted postures
+        (:meth:`~graspopt.stage2.posture.PostureSolver.seed_cost`: the fingertips' distance from the
+        contacts, collisions, torques), the sampler's own rank breaking ties.
+        """
+        scored: list[tuple[float, int, ContactSet, Candidate]] = []
+        for rank, cand in enumerate(cands):
+            if len(scored) >= RANKED:
+                break
+            cs = self._forces(problem, cand, res)
+            if cs is not None:
+                cost = self.postures.seed_cost(
+                    gripper, problem.object, cs, problem.solve.stage2, cand.seeds, problem.environment
+                )
+                scored.append((cost, rank, cs, cand))
+        scored.sort(key=lambda s: (s[0], s[1]))
+        return [(cs, cand) for _, _, cs, cand in scored]
+
+    def _forces(self, problem: Problem, cand: Candidate, res: HandFirstResult) -> ContactSet | None:
+        """The candidate's contact set with the least forces that hold the task, checked; None when none do."""
+        shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
+        w_ext = problem.external_wrench()
+        floor = s1.normal_floor_N(w_ext)
+        opt = least_forces(model, cand.points_m, cand.normals, w_ext, shape.characteristic_length, floor)
+        if not opt.optimal:
+            res.notes["cannot hold the task"] = res.notes.get("cannot hold the task", 0) + 1
+            return None
+        cs = ContactSet(
+            cand.points_m.copy(),
+            cand.normals.copy(),
+            opt.forces_N,
+            opt.torsions_Nm,
+            cand.patches.copy(),
+            model,
+            np.asarray(w_ext, float),
+            shape.characteristic_length,
+            force_status="optimal",
+            equilibrium_multiplier=opt.multiplier,
+            normal_floor_N=floor,
+            com_m=shape.com_m,
+        )
+        chk = check_contact_set(
+            shape,
+            model,
+            w_ext,
+            cs,
+            min_distance_m=s1.min_contact_distance_m,
+            require_force_closure=s1.stability == "force_closure",
+            min_normal_N=floor,
+        )
+        if not chk.ok:
+            res.notes["failed the contact checks"] = res.notes.get("failed the contact checks", 0) + 1
+            log.info("hand-first candidate rejected: %s", "; ".join(chk.problems))
+            return None
+        return cs
+
+    def _pose(
+        self, problem: Problem, gripper: Gripper, cs: ContactSet, cand: Candidate
+    ) -> tuple[list[PostureResult] | None, list[FloatArray]]:
+        """Stage 2 at the candidate's contacts from its own and fitted postures; the postures (None) and seeds."""
+        s2 = self.postures.from_seeds(
+            gripper,
+            problem.object,
+            cs,
+            problem.solve.stage2,
+            cand.seeds,
+            STARTS_PER_CANDIDATE,
+            environment=problem.environment,
+        )
+        return (s2.postures or None), [s.x for s in s2.seeds]
+
+    def _coupled(
+        self,
+        problem: Problem,
+        gripper: Gripper,
+        posed: list[tuple[ContactSet, Candidate, list[FloatArray]]],
+        wanted: int,
+        found: list[Grasp],
+        res: HandFirstResult,
+    ) -> None:
+        """Step 3 from the candidates stage 2 came closest on (their best seed each)."""
+        starts = [(cs, seeds[0]) for cs, _, seeds in posed if seeds]
+        what = "hand-first: contacts, forces and posture together"
+        with console.phase(log, what, unit="IPOPT starts", short="hand-first coupled") as ph:
+            for cs, x in starts:
+                if len(res.grasps) >= wanted:
+                    break
+                res.coupled += 1
+                out = self.reach.from_starts(problem, gripper, [(cs, x)])
+                if out.contacts is not None and out.posture is not None:
+                    postures, _ = self.postures.least_torque_from(gripper, problem, out.contacts, out.posture)
+                    self._keep(Grasp(out.contacts, postures, "coupled"), found, res, problem)
+            ph.outcome = f"{res.coupled} start(s), {len(res.grasps)} grasp(s) in all"
+
+    @staticmethod
+    def _keep(grasp: Grasp, found: list[Grasp], res: HandFirstResult, problem: Problem) -> None:
+        """Add ``grasp`` unless it repeats one already found."""
+        L = problem.object.characteristic_length
+        if distinct_from(grasp, found + res.grasps, L):
+            res.grasps.append(grasp)
+        else:
+            res.notes["repeated a grasp"] = res.notes.get("repeated a grasp", 0) + 1

@@ -1,0 +1,97 @@
+"""Grasps that start from the hand (graspopt.grasps): antipodal pairs on meshes, many grasps, any seed.
+
+Every grasp is re-verified from its own result file (GraspResult.from_json recomputes each claim), and the
+geometry is checked here against numbers the solver did not make: trimesh's box faces and the jaw's opening
+from the URDF's joint limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from graspopt import GraspSolver, Problem
+from graspopt.grasps import antipodal_candidates, pad_candidates
+from graspopt.results.grasp import GraspResult
+
+BOX_MM = (31.0, 60.0, 80.0)
+
+
+@pytest.fixture(scope="module")
+def box_stl(tmp_path_factory):
+    path = tmp_path_factory.mktemp("box") / "box.stl"
+    trimesh.creation.box(extents=np.array(BOX_MM) / 1000).export(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return GraspSolver()
+
+
+def _problem(path, hand: str, seed: int = 0, grasps: int = 1, **solve) -> Problem:
+    return Problem.from_dict(
+        {
+            "object": {"shape": "mesh", "file": str(path), "mass": 0.2},
+            "contact": {"model": "soft", "mu": 0.6, "torsion": 0.005},
+            "gripper": {"preset": hand},
+            "solve": {"seed": seed, "grasps": grasps, **solve},
+        }
+    )
+
+
+def test_pad_pairs_on_a_box_mesh_face_each_other_within_the_jaw(box_stl, solver):
+    problem = _problem(box_stl, "panda_hand")
+    gripper = solver.gripper(problem.gripper)
+    cands = pad_candidates(problem.object, gripper, 0, 0.01, 8)
+    assert cands
+    for c in cands:
+        assert np.allclose(c.normals[0], -c.normals[1], atol=1e-9)  # flat pads: exactly opposite normals
+        gap = float(-(c.points_m[1] - c.points_m[0]) @ c.normals[0])
+        assert 0.0 < gap <= 0.080  # the Panda's jaw opens 80 mm
+        # the 31 mm or the 60 mm faces (the 80 mm ones are beyond the jaw's margin); an STL holds float32
+        assert min(abs(gap - 0.031), abs(gap - 0.060)) < 1e-6
+
+
+def test_antipodal_pairs_lie_in_both_friction_cones(box_stl, solver):
+    problem = _problem(box_stl, "two_finger")
+    gripper = solver.gripper(problem.gripper)
+    cands = antipodal_candidates(problem.object, gripper, 0.6, 0, 0.01, 8)
+    assert cands
+    for c in cands:
+        u = (c.points_m[1] - c.points_m[0]) / np.linalg.norm(c.points_m[1] - c.points_m[0])
+        assert -u @ c.normals[0] >= np.cos(np.arctan(0.6)) - 1e-12
+        assert u @ c.normals[1] >= np.cos(np.arctan(0.6)) - 1e-12
+
+
+def test_panda_grasps_a_box_mesh_on_two_parallel_faces_for_every_seed(box_stl, solver):
+    """Stage 1's least-force contacts lie out of the jaw's reach; the pads' pairs reach, for seeds 0-4."""
+    for seed in range(5):
+        res = solver.solve(_problem(box_stl, "panda_hand", seed, posture_starts=1))
+        assert res.status == "success", (seed, res.message)
+        back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
+        assert back.status == "success"
+        P, N = res.contacts.points_m, res.contacts.normals
+        assert np.allclose(N[0], -N[1], atol=1e-9)
+        gap = float(np.abs((P[1] - P[0]) @ N[0]))
+        assert gap <= 0.080 + 1e-9  # within the jaw's opening
+        assert np.allclose(np.abs(P @ np.abs(N[0])), np.abs(N[0]) @ np.array(BOX_MM) / 2000, atol=1e-6)  # on faces
+
+
+def test_k_distinct_grasps_of_the_paper_hand_each_verify(box_stl, solver):
+    res = solver.solve(_problem(box_stl, "two_finger", grasps=3))
+    assert res.status == "success", res.message
+    assert 2 <= len(res.grasps) <= 3
+    d = res.to_dict()
+    assert len(d["grasps"]) == len(res.grasps) and d["grasp_spread"]["count"] == len(res.grasps)
+    objectives = [g.objective for g in res.grasps]
+    assert objectives == sorted(objectives)
+    back = GraspResult.from_json(d)  # each grasp's equilibrium, cones, posture and clearance recomputed
+    assert len(back.grasps) == len(res.grasps)
+    for a in range(len(res.grasps)):
+        for b in range(a + 1, len(res.grasps)):
+            pa, pb = res.grasps[a].contacts.points_m, res.grasps[b].contacts.points_m
+            moved = min(np.linalg.norm(pa - pb, axis=1).max(), np.linalg.norm(pa - pb[::-1], axis=1).max())
+            Ta, Tb = res.grasps[a].postures[0].base_transform, res.grasps[b].postures[0].base_transform
+            assert moved > 1e-3 or np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) > 1e-3
