@@ -144,7 +144,7 @@ class GraspSolver:
         grasps: list[Grasp] = []
         reasons: list[tuple[str, str]] = []
         attempts: list[tuple[Any, list[PostureSeed]]] = []
-        note = ""
+        note, hf_coupled = "", False
         for path in ("hand-first", "two-stage") if mesh else ("two-stage", "hand-first"):
             if len(grasps) >= wanted:
                 break
@@ -153,9 +153,10 @@ class GraspSolver:
                 continue
             t0 = time.perf_counter()
             hf = self.hand_first.solve(problem, gripper, wanted - len(grasps), grasps)
-            result.timing.stage2_s += time.perf_counter() - t0
+            result.timing.stage2_s += time.perf_counter() - t0 - hf.build_s
+            result.timing.build_s += hf.build_s
             grasps += hf.grasps
-            note = hf.summary()
+            note, hf_coupled = hf.summary(), hf.coupled > 0
         if not grasps:
             code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0] if reasons else ("", ""))
             tried = (
@@ -163,7 +164,7 @@ class GraspSolver:
             )
             two_stage = f"no posture of {gripper.name} reaches any of the {tried} stage-1 contact set(s) tried: {why}"
             two_stage += f"; {note}" if note else ""
-            if self._coupled(result, gripper, attempts, two_stage):
+            if self._coupled(result, gripper, attempts, two_stage, hand_first=not hf_coupled):
                 result.grasps = [Grasp(result.contacts, result.postures, "coupled")]  # type: ignore[arg-type]
                 return
             result.status, result.reason_code = "unreachable", code or "no_posture"
@@ -221,14 +222,16 @@ class GraspSolver:
             attempts.append((cand, s2.seeds))
         return grasps, reasons, attempts
 
-    def _coupled(self, result: GraspResult, gripper: Gripper, attempts: list[Any], two_stage: str) -> bool:
+    def _coupled(
+        self, result: GraspResult, gripper: Gripper, attempts: list[Any], two_stage: str, hand_first: bool = True
+    ) -> bool:
         """The coupled fallback; True when it found a grasp (then ``result`` holds it), else its note in the message."""
         problem, timing = result.problem, result.timing
         stage2, build = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
         timing.build_s += build
         what = "coupled fallback: contacts, forces and posture together"
         with console.phase(log, what, unit="IPOPT starts", short="coupled fallback") as ph:
-            fb = self.reach.solve(problem, gripper, stage2, attempts)
+            fb = self.reach.solve(problem, gripper, stage2, attempts, hand_first=hand_first)
             ph.outcome = f"{'a grasp' if fb.contacts is not None else 'none'} from {fb.starts} start(s)"
         timing.build_s += fb.build_time
         timing.stage2_s += fb.solve_time - fb.build_time

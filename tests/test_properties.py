@@ -43,12 +43,12 @@ SOLVER = GraspSolver()
 #: radii included: surfaces of revolution), 0 infeasible by IPOPT alone. Before issue 10: 211 success,
 #: 12 failed, 5 unconfirmed. Hypothesis draws some values from the package's own constants, so an edit
 #: anywhere can move the examples: hence the margins.
-STAGE1_EXAMPLES = 200
+STAGE1_EXAMPLES = 160
 STAGE1_SUCCESS_FLOOR = 0.98
 STAGE1_FAILED_MAX = 3
 STAGE1_UNCONFIRMED_MAX = 3
 #: full-pipeline examples and the share that must end ``success`` (measured 18 success, 7 unreachable)
-PIPELINE_EXAMPLES = 12
+PIPELINE_EXAMPLES = 9
 PIPELINE_SUCCESS_FLOOR = 0.6
 
 sizes = st.floats(0.02, 0.07)

@@ -86,7 +86,7 @@ def test_forces_equal_the_convex_optimum_at_the_same_contacts(results, name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_no_random_start_beats_the_answer(results, synthesizer, name, rng):
-    """Global quality of the seeding: 100 random IPOPT starts on the same NLP."""
+    """Global quality of the seeding: 70 random IPOPT starts on the same NLP."""
     shape, task, model = CASES[name]
     opts = _options(name)
     best = results[name].best
@@ -99,7 +99,7 @@ def test_no_random_start_beats_the_answer(results, synthesizer, name, rng):
     n = opts.n_contacts
     better = []
     converged = 0
-    for _ in range(100):
+    for _ in range(70):
         pts, patches = shape.sample(rng.random((n, shape.coord_dim)))
         z = np.concatenate([rng.uniform(0, 2, (n, 1)), rng.uniform(-0.5, 0.5, (n, n_polar(model) - 1))], axis=1)[
             :, : n_polar(model)

@@ -56,6 +56,9 @@ __all__ = [
 SURFACE_SAMPLES = 700
 #: approach directions (surface points' inward normals) and turns about each
 APPROACHES, TURNS = 40, 6
+#: weight of a pair's line's distance from the COM in its rank (the weight's moment; a pair at the centre of a
+#: large object is out of the fingers' depth, which stage 2's surrogate ranks next)
+COM_WEIGHT = 0.25
 #: steps of the closing motion of :func:`closing_candidates`
 CLOSING_STEPS = 16
 #: a flat pad's pair: the second contact lies beside the line through the first by at most this share of
@@ -136,7 +139,7 @@ def antipodal_candidates(
         return []
     L, com = shape.characteristic_length, shape.com_m
     off = np.cross(com - pts[ii], u[ii, jj])  # the COM's distance from the line
-    cost = angle[ii, jj] / math.atan(mu) + np.linalg.norm(off, axis=1) / L
+    cost = angle[ii, jj] / math.atan(mu) + COM_WEIGHT * np.linalg.norm(off, axis=1) / L
     out: list[Candidate] = []
     for m in np.argsort(cost, kind="stable"):
         P = pts[[ii[m], jj[m]]]
@@ -177,7 +180,7 @@ def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: fl
         for m in np.flatnonzero(ok):
             mid = 0.5 * (pts[i] + cand_p[m])
             off = float(np.linalg.norm(np.cross(com - mid, nrm[i])))
-            found.append((float(lateral[m]) / max(side, 1e-12) + off / L, i, cand_p[m], int(cand_k[m])))
+            found.append((float(lateral[m]) / max(side, 1e-12) + COM_WEIGHT * off / L, i, cand_p[m], int(cand_k[m])))
     found.sort(key=lambda f: f[0])
     out: list[Candidate] = []
     for cost, i, p2, k2 in found:

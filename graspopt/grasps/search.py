@@ -61,7 +61,7 @@ MAX_COUPLED = 3
 #: the same two limits for a hand with more than three fingertips (each start costs several times more)
 MANY_CANDIDATES, MANY_COUPLED = 3, 1
 #: candidates whose forces hold that are ranked by stage 2's surrogate (in the sampler's order)
-RANKED = 12
+RANKED = 24
 #: stage-2 IPOPT starts per candidate
 STARTS_PER_CANDIDATE = 2
 #: grasps differ when a contact moved this share of L, or the base this far [m] or this much [deg]
@@ -77,10 +77,12 @@ class HandFirstResult:
         tried: candidates whose forces held (posed in step 2).
         sampled: candidates sampled.
         coupled: candidates tried in step 3.
+        build_s: time spent building CasADi problems [s].
         notes: why candidates were dropped, counted.
     """
 
     grasps: list[Grasp] = field(default_factory=list)
+    build_s: float = 0.0
     tried: int = 0
     sampled: int = 0
     coupled: int = 0
@@ -152,7 +154,7 @@ class HandFirst:
                     break
                 res.tried += 1
                 console.step()
-                post, seeds = self._pose(problem, gripper, cs, cand)
+                post, seeds = self._pose(problem, gripper, cs, cand, res)
                 if post is not None:
                     self._keep(Grasp(cs, post, "hand-first"), found, res, problem)
                 else:
@@ -224,7 +226,7 @@ class HandFirst:
         return cs
 
     def _pose(
-        self, problem: Problem, gripper: Gripper, cs: ContactSet, cand: Candidate
+        self, problem: Problem, gripper: Gripper, cs: ContactSet, cand: Candidate, res: HandFirstResult
     ) -> tuple[list[PostureResult] | None, list[FloatArray]]:
         """Stage 2 at the candidate's contacts from its own and fitted postures; the postures (None) and seeds."""
         s2 = self.postures.from_seeds(
@@ -236,6 +238,7 @@ class HandFirst:
             STARTS_PER_CANDIDATE,
             environment=problem.environment,
         )
+        res.build_s += s2.build_time
         return (s2.postures or None), [s.x for s in s2.seeds]
 
     def _coupled(
@@ -256,6 +259,7 @@ class HandFirst:
                     break
                 res.coupled += 1
                 out = self.reach.from_starts(problem, gripper, [(cs, x)])
+                res.build_s += out.build_time
                 if out.contacts is not None and out.posture is not None:
                     postures, _ = self.postures.least_torque_from(gripper, problem, out.contacts, out.posture)
                     self._keep(Grasp(out.contacts, postures, "coupled"), found, res, problem)

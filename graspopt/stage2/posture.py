@@ -78,9 +78,15 @@ ASSIGNMENT_COST_RATIO = 3.0
 #: postures that came closest kept per assignment, and in all, for the coupled fallback
 SEEDS_PER_ASSIGNMENT = 2
 SEEDS_KEPT = 4
-#: random postures fitted to the contacts by :meth:`PostureSolver.from_seeds` (each turned 8 times about a
-#: two-fingertip segment): a hand-first candidate comes with the hand near it, so fewer than DE's
-FROM_SEEDS_FITTED = 24
+#: random postures fitted to the contacts by :meth:`PostureSolver.from_seeds` (a hand-first candidate comes
+#: with the hand near it, so fewer than DE's); a jaw (every joint prismatic) needs few: its fingers only open
+FROM_SEEDS_FITTED, FROM_SEEDS_FITTED_JAW = 24, 4
+
+
+def fitted_postures(gripper: Gripper) -> int:
+    """How many random postures :meth:`PostureSolver.from_seeds` fits (each turned 8 times with two fingertips)."""
+    jaw = all(name in gripper.prismatic_joints for name in gripper.joint_names)
+    return FROM_SEEDS_FITTED_JAW if jaw else FROM_SEEDS_FITTED
 
 
 @dataclass(frozen=True)
@@ -488,7 +494,7 @@ class PostureSolver:
         lo, hi = attempt.bounds()
         g, options = attempt.gripper, attempt.options
         fitted = aligned_seeds(
-            g, attempt.targets(list(range(len(g.tip_ids)))), attempt.nlp.G, options.seed, n_keep=FROM_SEEDS_FITTED
+            g, attempt.targets(list(range(len(g.tip_ids)))), attempt.nlp.G, options.seed, n_keep=fitted_postures(g)
         )
         given = np.clip(np.asarray(seeds, float).reshape(-1, len(lo)), lo, hi)
         members = np.concatenate([given, np.clip(fitted, lo, hi)])

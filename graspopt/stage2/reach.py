@@ -275,6 +275,7 @@ class CoupledReach:
         gripper: Gripper,
         stage2: PostureProblem,
         attempts: list[tuple[ContactSet, list[PostureSeed]]],
+        hand_first: bool = True,
     ) -> CoupledReachResult:
         """Contacts, forces and a posture for ``problem`` together, from the two-stage attempts and hand-first starts.
 
@@ -283,6 +284,7 @@ class CoupledReach:
             gripper: the hand.
             stage2: stage 2's NLP of this hand and object (its penalty ranks the starts).
             attempts: each stage-1 contact set with the postures stage 2 came closest with.
+            hand_first: add the hand-first starts (not when :mod:`graspopt.grasps` has searched from the hand).
         """
         t0 = time.perf_counter()
         nlp, build = self.problem(gripper, problem)
@@ -291,7 +293,8 @@ class CoupledReach:
             for cs, seeds in attempts
             for seed in seeds
         ]
-        starts += self._hand_first(problem, gripper, stage2)
+        if hand_first:
+            starts += self._hand_first(problem, gripper, stage2)
         starts.sort(key=lambda s: s.cost)
         chosen = _interleaved(starts, MAX_STARTS)
         res = CoupledReachResult(None, None, "", build_time=build)
