@@ -64,6 +64,8 @@ CLOSING_STEPS = 16
 #: a flat pad's pair: the second contact lies beside the line through the first by at most this share of
 #: the smaller pad's side (both on their pads, which face each other)
 PAD_OVERLAP = 0.8
+#: a pad's footprint is tested this far off the contact's tangent plane [m]
+PAD_LIFT_M = 5e-4
 #: a pair's gap stays this far inside the fingertips' range (a jaw neither fully open nor closed)
 GAP_MARGIN = 0.05
 
@@ -161,9 +163,10 @@ def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: fl
     with a normal opposite to 1e-9 (flat parallel faces), are its partners when they lie
     across the object along ``n1`` within the jaw's gap (:func:`tip_gap_range_m`) and
     beside the line through ``p1`` by less than :data:`PAD_OVERLAP` of the smaller pad's
-    side (both contacts on their pads). Pairs rank by that sideways offset over the pad
-    and the line's distance from the COM over L. Other shapes: :func:`antipodal_candidates`'s
-    samples with opposite normals only.
+    side (both contacts on their pads), and where a disc of half that about each contact in
+    its tangent plane stays outside the object (:func:`_pad_fits`: not in a pocket). Pairs
+    rank by that sideways offset over the pad and the line's distance from the COM over L.
+    Other shapes: the samples with opposite normals only.
     """
     pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
     lo, hi = tip_gap_range_m(gripper)
@@ -188,10 +191,28 @@ def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: fl
         if all(_apart(P, c.points_m, 0.25 * L) for c in out):
             patch = np.array([patches[i], k2], np.int64)
             N = shape.normals(P, patch)
+            if not _pad_fits(shape, P, N, 0.5 * side):
+                continue
             out.append(Candidate(P, N, patch, np.zeros((0, 6 + gripper.nq)), cost, "antipodal"))
             if len(out) == k:
                 break
     return out
+
+
+def _pad_fits(shape: Shape, points_m: FloatArray, normals: FloatArray, radius_m: float) -> bool:
+    """Whether a flat pad's disc of ``radius_m`` about each contact, in its tangent plane, lies outside the object.
+
+    Eight points of the circle, lifted :data:`PAD_LIFT_M` off the plane: in a concave pocket or on a ledge
+    the object rises around the contact and the pad would enter it.
+    """
+    ring = []
+    for p, n in zip(points_m, normals, strict=True):
+        u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        a = np.linspace(0.0, 2 * math.pi, 8, endpoint=False)
+        ring.append(p + radius_m * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v) + PAD_LIFT_M * n)
+    return bool(np.all(shape.signed_distance(np.concatenate(ring)) > 0.0))
 
 
 def _opposite_points(

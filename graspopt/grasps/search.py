@@ -23,15 +23,16 @@ fingertips) or the hand's base lies :data:`DISTINCT_BASE_M` or
 :data:`DISTINCT_ROT_DEG` away. The search stops once it has the grasps asked for,
 or has tried :data:`MAX_CANDIDATES` candidates in step 2 and :data:`MAX_COUPLED`
 in step 3 (:data:`MANY_CANDIDATES` and :data:`MANY_COUPLED` with more than three
-fingertips); no wall-clock limit, so the same problem and seed give the same grasps
-on any machine.
+fingertips); no wall-clock limit, so the same problem gives the same grasps on any
+machine, and it draws its samples with its own seed (:data:`SEARCH_SEED`), so its
+answer is the same for every ``[solve] seed``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +40,7 @@ from numpy.typing import NDArray
 from .. import console
 from ..checks.contacts import check_contact_set
 from ..hands.gripper import Gripper
+from ..model.options import PostureOptions
 from ..model.problem import Problem
 from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
@@ -54,6 +56,9 @@ __all__ = ["DISTINCT_BASE_M", "DISTINCT_L", "DISTINCT_ROT_DEG", "HandFirst", "Ha
 
 log = logging.getLogger(__name__)
 
+#: the seed of the search's samples and fitted postures, whatever ``[solve] seed`` is: an object the search
+#: grasps gets a grasp for every seed (the same one; ``[solve] grasps`` asks for more)
+SEARCH_SEED = 0
 #: candidates sampled, and tried in step 2 at most
 POOL, MAX_CANDIDATES = 32, 6
 #: candidates tried in step 3 (contacts, forces and posture together) at most
@@ -97,6 +102,11 @@ class HandFirstResult:
         )
 
 
+def _unseeded(problem: Problem) -> PostureOptions:
+    """Stage 2's options with the search's own seed (the search does not depend on ``[solve] seed``)."""
+    return replace(problem.solve.stage2, seed=SEARCH_SEED)
+
+
 def distinct_from(grasp: Grasp, others: list[Grasp], length_m: float) -> bool:
     """Whether ``grasp`` differs from every one of ``others`` (see the module docstring)."""
     return all(_differ(grasp, o, length_m) for o in others)
@@ -127,11 +137,11 @@ class HandFirst:
         """The candidates of ``problem`` for ``gripper``, best first (antipodal pairs for two fingertips)."""
         shape, s1 = problem.object, problem.solve.stage1
         if len(gripper.tip_ids) == 2 and all(t.kind == "pad" for t in gripper.fingertips):
-            return pad_candidates(shape, gripper, s1.seed, s1.min_contact_distance_m, POOL)
+            return pad_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, POOL)
         if len(gripper.tip_ids) == 2:
             mu = problem.contact.mu_eff if problem.contact.effective_kind != "frictionless" else 0.0
-            return antipodal_candidates(shape, gripper, mu, s1.seed, s1.min_contact_distance_m, POOL)
-        return closing_candidates(shape, gripper, s1.seed, s1.min_contact_distance_m, POOL)
+            return antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, POOL)
+        return closing_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, POOL)
 
     def solve(self, problem: Problem, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
         """Up to ``wanted`` verified grasps distinct from ``found`` and from each other.
@@ -181,7 +191,7 @@ class HandFirst:
             cs = self._forces(problem, cand, res)
             if cs is not None:
                 cost = self.postures.seed_cost(
-                    gripper, problem.object, cs, problem.solve.stage2, cand.seeds, problem.environment
+                    gripper, problem.object, cs, _unseeded(problem), cand.seeds, problem.environment
                 )
                 scored.append((cost, rank, cs, cand))
         scored.sort(key=lambda s: (s[0], s[1]))
@@ -233,7 +243,7 @@ class HandFirst:
             gripper,
             problem.object,
             cs,
-            problem.solve.stage2,
+            _unseeded(problem),
             cand.seeds,
             STARTS_PER_CANDIDATE,
             environment=problem.environment,

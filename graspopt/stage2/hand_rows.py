@@ -15,8 +15,12 @@
   collision sphere nearest the slice's middle (so its centre costs nothing to
   compute); pairs of such spheres on different fingers keep
   ``|c_a - c_b| >= r_a + r_b``, one soft-min row per pair of links. Pairs that stay :data:`PAIR_MARGIN_M` apart over
-  the hand's cached random postures, and pairs that overlap at the mid-range
-  posture (the hand's construction, e.g. a parallel jaw's guides), give no row.
+  the hand's cached random postures, pairs that overlap at the mid-range
+  posture (the hand's construction, e.g. a parallel jaw's guides), and pairs of
+  links that only prismatic joints move (a parallel jaw's fingers: its joint limits
+  keep them from crossing, and their enclosing spheres overlap long before the
+  fingers touch a thin object) give no row. The re-check tests the fingers'
+  real geometry against each other (coal) in every case.
 """
 
 from __future__ import annotations
@@ -37,7 +41,14 @@ from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["COARSE_PER_LINK", "FINGER_SOFTMIN_M", "MIN_CONE_DEG", "PAIR_MARGIN_M", "finger_rows", "touch_rows"]
+__all__ = [
+    "COARSE_PER_LINK",
+    "FINGER_SOFTMIN_M",
+    "MIN_CONE_DEG",
+    "PAIR_MARGIN_M",
+    "finger_rows",
+    "touch_rows",
+]
 
 log = logging.getLogger(__name__)
 
@@ -119,6 +130,12 @@ def _coarse_spheres(gripper: Gripper) -> list[_Coarse]:
     return out
 
 
+def _slides(gripper: Gripper, joint: int) -> bool:
+    """Whether only prismatic joints move ``joint``'s link (a parallel jaw's finger: its limits keep fingers apart)."""
+    chain = [gripper.model.names[int(j)] for j in gripper.model.supports[int(joint)] if int(j) > 0]
+    return bool(chain) and all(name in gripper.prismatic_joints for name in chain)
+
+
 @functools.lru_cache(maxsize=16)
 def _pairs(gripper: Gripper) -> tuple[tuple[_Coarse, _Coarse], ...]:
     """The pairs of enclosing spheres on different fingers that may come close (see the module docstring)."""
@@ -132,9 +149,10 @@ def _pairs(gripper: Gripper) -> tuple[tuple[_Coarse, _Coarse], ...]:
     S = S.reshape(3, m, -1)  # (3, posture, sample)
     C = S[:, :, [c.centre for c in coarse]]  # (3, posture, coarse)
     out = []
+    sliding = {c.joint: _slides(gripper, c.joint) for c in coarse}
     for a, b in itertools.combinations(range(len(coarse)), 2):
         ca_, cb = coarse[a], coarse[b]
-        if ca_.branch == cb.branch:
+        if ca_.branch == cb.branch or (sliding[ca_.joint] and sliding[cb.joint]):
             continue
         gap = np.linalg.norm(C[:, :, a] - C[:, :, b], axis=0) - ca_.radius_m - cb.radius_m
         if gap[0] >= 0 and gap.min() < PAIR_MARGIN_M:
