@@ -115,6 +115,8 @@ class GraspSolver:
         elif s1.found:
             warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
             self._postures(result, gripper, s1, warm_p)
+        elif s1.status == "failed":  # no proof against a grasp: the hand may still find one
+            self._hand_first_only(result, gripper)
         if problem.solve.simulate and gripper is not None and result.found and result.postures:
             from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
 
@@ -179,6 +181,22 @@ class GraspSolver:
         if best.source != "two-stage":
             tried = f"the best {len(reasons)} stage-1 contact set(s) are unreachable; " if reasons else ""
             result.message = f"{tried}{note}: this grasp is {best.source}" + (f"; {s1.message}" if s1.message else "")
+
+    def _hand_first_only(self, result: GraspResult, gripper: Gripper) -> None:
+        """When stage 1 found no contact set (without a proof), the hand-first search alone; else ``failed`` stays."""
+        problem = result.problem
+        t0 = time.perf_counter()
+        hf = self.hand_first.solve(problem, gripper, problem.solve.grasps, [])
+        result.timing.stage2_s += time.perf_counter() - t0 - hf.build_s
+        result.timing.build_s += hf.build_s
+        if not hf.grasps:
+            result.message = f"{result.message}; {hf.summary()}" if result.message else hf.summary()
+            return
+        best = hf.grasps[0]
+        result.grasps, result.contacts, result.postures = hf.grasps, best.contacts, best.postures
+        result.status, result.reason_code, result.proof = "success", "", ""
+        result.candidates = [best.contacts, *result.candidates]
+        result.message = f"stage 1 found no contact set ({result.message}); {hf.summary()}: this grasp is {best.source}"
 
     def _two_stage(
         self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any, wanted: int, found: list[Grasp]
