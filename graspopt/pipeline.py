@@ -15,7 +15,7 @@ from . import console
 from .capability.coupled import CapabilitySynthesizer
 from .capability.fixed import CapabilitySolver
 from .errors import ProblemError
-from .grasps.search import HandFirst, distinct_from
+from .grasps.search import HandFirst, HandFirstResult, distinct_from
 from .hands.gripper import Gripper
 from .model.problem import GripperSpec, Problem
 from .objects.mesh import MeshShape
@@ -153,10 +153,7 @@ class GraspSolver:
             if path == "two-stage":
                 grasps, reasons, attempts = self._two_stage(result, gripper, s1, warm_p, wanted, grasps)
                 continue
-            t0 = time.perf_counter()
-            hf = self.hand_first.solve(problem, gripper, wanted - len(grasps), grasps)
-            result.timing.stage2_s += time.perf_counter() - t0 - hf.build_s
-            result.timing.build_s += hf.build_s
+            hf = self._hand_first(result, gripper, wanted - len(grasps), grasps)
             grasps += hf.grasps
             note, hf_coupled = hf.summary(), hf.coupled > 0
         if not grasps:
@@ -182,13 +179,17 @@ class GraspSolver:
             tried = f"the best {len(reasons)} stage-1 contact set(s) are unreachable; " if reasons else ""
             result.message = f"{tried}{note}: this grasp is {best.source}" + (f"; {s1.message}" if s1.message else "")
 
-    def _hand_first_only(self, result: GraspResult, gripper: Gripper) -> None:
-        """When stage 1 found no contact set (without a proof), the hand-first search alone; else ``failed`` stays."""
-        problem = result.problem
+    def _hand_first(self, result: GraspResult, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
+        """The hand-first search for ``wanted`` more grasps than ``found``, its time in ``result.timing``."""
         t0 = time.perf_counter()
-        hf = self.hand_first.solve(problem, gripper, problem.solve.grasps, [])
+        hf = self.hand_first.solve(result.problem, gripper, wanted, found)
         result.timing.stage2_s += time.perf_counter() - t0 - hf.build_s
         result.timing.build_s += hf.build_s
+        return hf
+
+    def _hand_first_only(self, result: GraspResult, gripper: Gripper) -> None:
+        """When stage 1 found no contact set (without a proof), the hand-first search alone; else ``failed`` stays."""
+        hf = self._hand_first(result, gripper, result.problem.solve.grasps, [])
         if not hf.grasps:
             result.message = f"{result.message}; {hf.summary()}" if result.message else hf.summary()
             return
