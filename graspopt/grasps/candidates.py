@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from ..hands.gripper import Gripper
 from ..objects.shapes import Shape
 from ..rotations import rotation_about, rotation_between, zyx_from_matrix
+from ..stage2.reach import crowded
 from ..stage2.seeding import base_frame_tips, random_postures
 from ..stage2.span import fingertip_spans
 
@@ -105,6 +106,12 @@ def tip_gap_range_m(gripper: Gripper) -> tuple[float, float]:
     return lo, float(fingertip_spans(gripper)[0, 1])
 
 
+def _usable_gap_m(gripper: Gripper, min_distance_m: float) -> tuple[float, float]:
+    """The fingertips' gap (:func:`tip_gap_range_m`) less :data:`GAP_MARGIN` at both ends, >= ``min_distance_m``."""
+    lo, hi = tip_gap_range_m(gripper)
+    return max(lo + GAP_MARGIN * (hi - lo), min_distance_m), hi - GAP_MARGIN * (hi - lo)
+
+
 def _surface_samples(shape: Shape, seed: int, n: int) -> tuple[FloatArray, FloatArray, IntArray]:
     """``n`` surface points (by the shape's sampler), their outward normals and patches."""
     u = np.random.default_rng(seed).uniform(size=(n, shape.coord_dim))
@@ -126,8 +133,7 @@ def antipodal_candidates(
         k: pairs returned at most, best first, their endpoints a quarter of L apart from every other's.
     """
     pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
-    lo, hi = tip_gap_range_m(gripper)
-    lo, hi = max(lo + GAP_MARGIN * (hi - lo), min_distance_m), hi - GAP_MARGIN * (hi - lo)
+    lo, hi = _usable_gap_m(gripper, min_distance_m)
     d = pts[None, :, :] - pts[:, None, :]  # d[i, j] = p_j - p_i
     dist = np.linalg.norm(d, axis=2)
     u = d / np.maximum(dist, 1e-12)[:, :, None]
@@ -169,8 +175,7 @@ def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: fl
     Other shapes: the samples with opposite normals only.
     """
     pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
-    lo, hi = tip_gap_range_m(gripper)
-    lo, hi = max(lo + GAP_MARGIN * (hi - lo), min_distance_m), hi - GAP_MARGIN * (hi - lo)
+    lo, hi = _usable_gap_m(gripper, min_distance_m)
     side = PAD_OVERLAP * float(np.min(gripper.tip_sizes))
     L, com = shape.characteristic_length, shape.com_m
     found: list[tuple[float, int, FloatArray, int]] = []  # (cost, sample, partner point, partner patch)
@@ -309,14 +314,8 @@ def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m
     for cost, m, P, patches, q in scored:
         if len(out) == k:
             break
-        if _crowded(P, min_distance_m) or not all(_apart(P, o.points_m, 0.25 * L) for o in out):
+        if crowded(P, min_distance_m) or not all(_apart(P, o.points_m, 0.25 * L) for o in out):
             continue
         x = np.concatenate([t[m] / gripper.size_m, zyx_from_matrix(Rs[m]), q])
         out.append(Candidate(P, shape.normals(P, patches), patches, x[None, :], cost, "closing"))
     return out
-
-
-def _crowded(points_m: FloatArray, d_min_m: float) -> bool:
-    """Whether two of the points lie closer than ``d_min_m`` (or coincide)."""
-    d = np.linalg.norm(points_m[:, None] - points_m[None, :], axis=2)
-    return bool(np.any(d[np.triu_indices(len(points_m), 1)] < max(d_min_m, 1e-9)))

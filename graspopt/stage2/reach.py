@@ -70,6 +70,7 @@ __all__ = [
     "CoupledReach",
     "CoupledReachProblem",
     "CoupledReachResult",
+    "crowded",
     "verified_coupled_answer",
 ]
 
@@ -361,7 +362,7 @@ class CoupledReach:
             key = tuple(int(v) for v in patches[k * n : (k + 1) * n])
             mine = best.setdefault(key, [])
             far = all(float(np.linalg.norm(P - pts[m * n : (m + 1) * n], axis=1).max()) > 0.25 * L for m in mine)
-            if far and len(mine) < HAND_FIRST_KEPT and not _crowded(P, d_min):
+            if far and len(mine) < HAND_FIRST_KEPT and not crowded(P, d_min):
                 mine.append(int(k))
                 kept += 1
             if kept >= 4 * HAND_FIRST_KEPT:
@@ -469,7 +470,7 @@ def verified_coupled_answer(
     return None if post is None else (found, post)
 
 
-def _crowded(points_m: FloatArray, d_min_m: float) -> bool:
+def crowded(points_m: FloatArray, d_min_m: float) -> bool:
     """Whether two of the points lie closer than the minimum contact distance."""
     d = np.linalg.norm(points_m[:, None] - points_m[None, :], axis=2)
     return bool(np.any(d[np.triu_indices(len(points_m), 1)] < max(d_min_m, 1e-9)))
