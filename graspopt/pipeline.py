@@ -90,6 +90,12 @@ class GraspSolver:
         """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`)."""
         t0 = time.perf_counter()
         gripper = self.gripper(problem.gripper) if problem.solve.posture else None
+        early = self._mesh_hand_first(problem, gripper) if warm_start is None else None
+        if early is not None and len(early[0].grasps) >= problem.solve.grasps:
+            result = self._hand_first_answer(problem, *early)
+            self._simulate(result, gripper)
+            result.timing.total_s = time.perf_counter() - t0
+            return result
         warm_c = warm_start.contacts if warm_start is not None else None
         s1_options, kind = problem.solve.stage1, problem.contact.effective_kind
         what = f"stage 1: {s1_options.n_contacts} {kind} contacts on the {problem.object.kind}"
@@ -108,27 +114,78 @@ class GraspSolver:
             candidates=list(s1.candidates),
             timing=Timing(stage1_s=s1.solve_time, build_s=s1.build_time),
         )
+        hf = None
+        if early is not None:
+            hf = early[0]
+            self._charge(result, early)
         if gripper is None:
             n, tips = problem.solve.stage1.n_contacts, len(problem.gripper.fingertips)
             why = f"{n} contacts, the gripper has {tips} fingertips" if n != tips else "[solve] posture = false"
             result.stage2_note = f"stage 2 skipped: {why}"
         elif s1.found:
             warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
-            self._postures(result, gripper, s1, warm_p)
-        elif s1.status == "failed":  # no proof against a grasp: the hand may still find one
-            self._hand_first_only(result, gripper)
-        if problem.solve.simulate and gripper is not None and result.found and result.postures:
-            from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
-
-            with console.phase(log, "simulation (MuJoCo, the task's load)", short="simulation") as ph:
-                result.simulation = simulate(result, gripper=gripper).to_dict()
-                ph.outcome = "held" if result.simulation["held"] else "fell"
-            if result.grasps:
-                result.grasps[0].simulation = result.simulation
+            self._postures(result, gripper, s1, warm_p, hf)
+        elif s1.status == "failed" or (hf is not None and hf.grasps):  # no proof against a grasp: the hand may find one
+            if s1.status != "failed":
+                log.warning("stage 1 says %s, yet the hand-first search verified a grasp: the grasp stands", s1.status)
+            self._hand_first_only(result, gripper, hf)
+        self._simulate(result, gripper)
         result.timing.total_s = time.perf_counter() - t0
         return result
 
-    def _postures(self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any) -> None:
+    def _simulate(self, result: GraspResult, gripper: Gripper | None) -> None:
+        """MuJoCo's check of the best grasp when ``[solve] simulate`` asks for it."""
+        if not (result.problem.solve.simulate and gripper is not None and result.found and result.postures):
+            return
+        from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
+
+        with console.phase(log, "simulation (MuJoCo, the task's load)", short="simulation") as ph:
+            result.simulation = simulate(result, gripper=gripper).to_dict()
+            ph.outcome = "held" if result.simulation["held"] else "fell"
+        if result.grasps:
+            result.grasps[0].simulation = result.simulation
+
+    def _mesh_hand_first(self, problem: Problem, gripper: Gripper | None) -> tuple[HandFirstResult, float] | None:
+        """On a mesh, the hand-first search before stage 1 (and its wall time [s]); None elsewhere.
+
+        Most of stage 1's least-force contact sets on a mesh lie out of the hand's reach, so
+        the search from where the hand touches runs first; when it finds the grasps asked
+        for, stage 1 is not needed (a verified grasp also means no proof against one exists).
+        """
+        if gripper is None or not isinstance(problem.object, MeshShape):
+            return None
+        if problem.solve.stage1.n_contacts != len(problem.gripper.fingertips):
+            return None
+        t0 = time.perf_counter()
+        hf = self.hand_first.solve(problem, gripper, problem.solve.grasps, [])
+        return hf, time.perf_counter() - t0
+
+    @staticmethod
+    def _charge(result: GraspResult, early: tuple[HandFirstResult, float]) -> None:
+        """Add the hand-first search's time (``early``: its result and wall time) to ``result.timing``."""
+        hf, elapsed = early
+        result.timing.stage2_s += elapsed - hf.build_s
+        result.timing.build_s += hf.build_s
+
+    def _hand_first_answer(self, problem: Problem, hf: HandFirstResult, elapsed: float) -> GraspResult:
+        """The answer when the hand-first search alone found the grasps asked for (stage 1 not run)."""
+        best = hf.grasps[0]
+        why = "stage 1 not run: the search found the grasps asked for"
+        result = GraspResult(
+            status="success",
+            message=f"{hf.summary()}: this grasp is {best.source}; {why}",
+            problem=problem,
+            contacts=best.contacts,
+            candidates=[g.contacts for g in hf.grasps],
+            postures=best.postures,
+            grasps=hf.grasps,
+        )
+        self._charge(result, (hf, elapsed))
+        return result
+
+    def _postures(
+        self, result: GraspResult, gripper: Gripper, s1: Stage1Result, warm_p: Any, early: HandFirstResult | None
+    ) -> None:
         """Stage 2 over the candidates, then the hand-first search, then the coupled fallback.
 
         The two-stage path (the paper's) tries stage 1's candidates best first; each it
@@ -153,8 +210,8 @@ class GraspSolver:
             if path == "two-stage":
                 grasps, reasons, attempts = self._two_stage(result, gripper, s1, warm_p, wanted, grasps)
                 continue
-            hf = self._hand_first(result, gripper, wanted - len(grasps), grasps)
-            grasps += hf.grasps
+            hf = early if early is not None else self._hand_first(result, gripper, wanted - len(grasps), grasps)
+            grasps += [g for g in hf.grasps if distinct_from(g, grasps, problem.object.characteristic_length)]
             note, hf_coupled = hf.summary(), hf.coupled > 0
         if not grasps:
             code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0] if reasons else ("", ""))
@@ -187,9 +244,12 @@ class GraspSolver:
         result.timing.build_s += hf.build_s
         return hf
 
-    def _hand_first_only(self, result: GraspResult, gripper: Gripper) -> None:
-        """When stage 1 found no contact set (without a proof), the hand-first search alone; else ``failed`` stays."""
-        hf = self._hand_first(result, gripper, result.problem.solve.grasps, [])
+    def _hand_first_only(self, result: GraspResult, gripper: Gripper, early: HandFirstResult | None) -> None:
+        """When stage 1 found no contact set (without a proof), the hand-first search alone; else ``failed`` stays.
+
+        ``early``: the search's result when it already ran (on a mesh, before stage 1).
+        """
+        hf = early if early is not None else self._hand_first(result, gripper, result.problem.solve.grasps, [])
         if not hf.grasps:
             result.message = f"{result.message}; {hf.summary()}" if result.message else hf.summary()
             return

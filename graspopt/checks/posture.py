@@ -275,9 +275,10 @@ def _least_over_triangles(shape: Shape, tri: FloatArray, tol: float = MESH_TOL_M
     """
     if not len(tri):
         return math.inf, np.zeros(3)
-    vals = shape.signed_distance(tri.reshape(-1, 3))
+    corners = np.unique(tri.reshape(-1, 3), axis=0)  # a mesh's triangles share their corners
+    vals = shape.signed_distance(corners)
     k = int(np.argmin(vals))
-    best, where = float(vals[k]), tri.reshape(-1, 3)[k]
+    best, where = float(vals[k]), corners[k]
     live = tri
     for _ in range(60):
         cen = live.mean(axis=1)

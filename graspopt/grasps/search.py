@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +44,7 @@ from ..checks.contacts import check_contact_set
 from ..hands.gripper import Gripper
 from ..model.options import PostureOptions
 from ..model.problem import Problem
+from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
 from ..results.posture import PostureResult
@@ -67,6 +70,8 @@ MAX_COUPLED = 3
 MANY_CANDIDATES, MANY_COUPLED = 3, 1
 #: candidates whose forces hold that are ranked by stage 2's surrogate (in the sampler's order)
 RANKED = 24
+#: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
+SAMPLED_KEPT = 4
 #: stage-2 IPOPT starts per candidate
 STARTS_PER_CANDIDATE = 2
 #: grasps differ when a contact moved this share of L, or the base this far [m] or this much [deg]
@@ -132,9 +137,28 @@ class HandFirst:
 
     def __init__(self, postures: PostureSolver, reach: CoupledReach) -> None:
         self.postures, self.reach = postures, reach
+        self._sampled: OrderedDict[tuple[Any, ...], tuple[Shape, list[Candidate]]] = OrderedDict()
 
     def candidates(self, problem: Problem, gripper: Gripper) -> list[Candidate]:
-        """The candidates of ``problem`` for ``gripper``, best first (antipodal pairs for two fingertips)."""
+        """The candidates of ``problem`` for ``gripper``, best first (antipodal pairs for two fingertips).
+
+        They depend on the object, the hand and the contact model only, not on the task: the
+        last :data:`SAMPLED_KEPT` objects' candidates are kept, so a planning loop that solves
+        new tasks on the same object samples once.
+        """
+        shape, s1, model = problem.object, problem.solve.stage1, problem.contact
+        key = (id(shape), id(gripper), model.effective_kind, model.mu_eff, s1.min_contact_distance_m)
+        kept = self._sampled.get(key)
+        if kept is not None and kept[0] is shape:
+            self._sampled.move_to_end(key)
+            return kept[1]
+        cands = self._sample(problem, gripper)
+        self._sampled[key] = (shape, cands)
+        while len(self._sampled) > SAMPLED_KEPT:
+            self._sampled.popitem(last=False)
+        return cands
+
+    def _sample(self, problem: Problem, gripper: Gripper) -> list[Candidate]:
         shape, s1 = problem.object, problem.solve.stage1
         if len(gripper.tip_ids) == 2 and all(t.kind == "pad" for t in gripper.fingertips):
             return pad_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, POOL)
