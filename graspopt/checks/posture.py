@@ -82,6 +82,7 @@ __all__ = [
     "geometry_clearances",
     "geometry_distances",
     "hand_clearance",
+    "least_signed_distance",
     "object_geometry",
     "touch_depths",
 ]
@@ -295,6 +296,34 @@ def _least_over_triangles(shape: Shape, tri: FloatArray, tol: float = MESH_TOL_M
 
 
 # -- distances to the object -----------------------------------------------------------------------------
+def least_signed_distance(shape: Shape, pts: FloatArray) -> tuple[float, FloatArray]:
+    """The least signed distance of the object over ``pts`` (world) and the point where, as over all of them.
+
+    On a mesh the convex hull's plane distances bound the signed distance from below
+    (:attr:`~graspopt.objects.mesh.MeshShape.hull_planes`), so points whose bound cannot
+    beat the least value found are not queried: the answer is that of every point.
+    """
+    if not len(pts):
+        return math.inf, np.zeros(3)
+    if not isinstance(shape, MeshShape):
+        sd = shape.signed_distance(pts)
+        k = int(np.argmin(sd))
+        return float(sd[k]), pts[k]
+    planes = shape.hull_planes
+    bound = (pts @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+    order = np.argsort(bound, kind="stable")
+    best, where, done = math.inf, pts[order[0]], 0
+    while done < len(order) and bound[order[done]] < best:
+        end = done + 256 if best == math.inf else int(np.searchsorted(bound[order], best, side="left"))
+        batch = order[done : max(done + 1, end)]
+        sd = shape.signed_distance(pts[batch])
+        k = int(np.argmin(sd))
+        if sd[k] < best:
+            best, where = float(sd[k]), pts[batch[k]]
+        done += len(batch)
+    return best, where
+
+
 def _request() -> Any:
     """The coal distance request: signed, GJK and EPA to :data:`COAL_TOL_M` (their defaults stop at 1e-6)."""
     req = coal.DistanceRequest()
@@ -360,14 +389,11 @@ def _distance(g: Any, M: pin.SE3, shape: Shape, spacing: float) -> GeometryDista
         if _is_mesh(g):
             d, p = _least_over_triangles(shape, _triangles(g) @ M.rotation.T + M.translation)
         else:
-            pts = _geometry_points(g, M, spacing)
-            sd = shape.signed_distance(pts)
-            d, p = float(sd.min()), pts[int(np.argmin(sd))]
+            d, p = least_signed_distance(shape, _geometry_points(g, M, spacing))
     elif mesh_object:  # apart from the mesh's surface: wholly outside it, or wholly inside (coal cannot tell)
         pts = _geometry_points(g, M, spacing)
         if len(pts) and float(shape.signed_distance(pts[:1])[0]) < 0.0:
-            sd = shape.signed_distance(pts)
-            d, p = float(sd.min()), pts[int(np.argmin(sd))]
+            d, p = least_signed_distance(shape, pts)
     if _object_inside(g, M, shape):
         centre = float(shape.signed_distance(_object_point(shape)[None, :])[0])
         return GeometryDistance("", 0, min(d, centre), M.translation.copy(), inside=True)
@@ -428,7 +454,7 @@ def _outside_zone(g: Any, M: pin.SE3, centre: FloatArray, radius: float, shape: 
     pts = np.concatenate([surf[np.linalg.norm(surf - local, axis=1) >= radius], cut[_inside(g, cut)]])
     if not len(pts):
         return math.inf
-    return float(shape.signed_distance(pts @ M.rotation.T + M.translation).min())
+    return least_signed_distance(shape, pts @ M.rotation.T + M.translation)[0]
 
 
 @dataclass(frozen=True)

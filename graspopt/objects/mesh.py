@@ -213,6 +213,25 @@ class MeshShape(Shape):
     def bounds_m(self) -> tuple[FloatArray, FloatArray]:
         return self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)
 
+    @functools.cached_property
+    def hull_planes(self) -> FloatArray:
+        """(H, 4) the convex hull's facets ``[n, d]``, ``n`` outward and unit, inside where ``n . x + d <= 0``.
+
+        The object lies in its hull, so ``max(n . x + d)`` over the facets is a lower
+        bound of its signed distance at every point ``x`` (inside the object too).
+        Falls back to the bounding box's six planes when the hull is degenerate.
+        """
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            eq = np.asarray(ConvexHull(self.vertices_m).equations, float)
+        except (QhullError, ValueError):
+            lo, hi = self.bounds_m()
+            eye = np.eye(3)
+            eq = np.concatenate([np.column_stack([eye, -hi]), np.column_stack([-eye, lo])])
+        eq.setflags(write=False)
+        return eq
+
     def coal_geometry(self) -> Any:
         """The mesh as a coal BVH model (object frame); a big mesh builds it on the first call."""
         if self._bvh is None:
