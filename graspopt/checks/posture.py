@@ -172,31 +172,47 @@ def _side(r: float, zs: FloatArray, spacing: float) -> FloatArray:
 
 
 def _surface_points(g: Any, spacing: float) -> FloatArray:
-    """Points on the surface of a coal primitive in its own frame (meshes: their vertices)."""
+    """Points on the surface of a coal primitive in its own frame (meshes: their vertices; read-only)."""
     if isinstance(g, coal.Sphere):
         return _sphere_points(float(g.radius), spacing)
     if isinstance(g, (coal.Cylinder, coal.Capsule)):
-        r, hl = float(g.radius), float(g.halfLength)
-        side = _side(r, np.linspace(-hl, hl, max(2, math.ceil(2 * hl / spacing) + 1)), spacing)
-        if isinstance(g, coal.Cylinder):
-            return np.concatenate([side, _disc(r, -hl, spacing), _disc(r, hl, spacing)])
+        return _round_points(float(g.radius), float(g.halfLength), isinstance(g, coal.Capsule), spacing)
+    if isinstance(g, coal.Box):
+        return _box_points(*(float(h) for h in g.halfSide), spacing)
+    return np.asarray(g.vertices(), float) if hasattr(g, "vertices") else np.zeros((0, 3))
+
+
+@functools.lru_cache(maxsize=256)
+def _round_points(r: float, hl: float, capsule: bool, spacing: float) -> FloatArray:
+    """Points on a cylinder's or a capsule's surface about its axis z (read-only, cached: hands reuse them)."""
+    side = _side(r, np.linspace(-hl, hl, max(2, math.ceil(2 * hl / spacing) + 1)), spacing)
+    if not capsule:
+        out = np.concatenate([side, _disc(r, -hl, spacing), _disc(r, hl, spacing)])
+    else:
         ball = _sphere_points(r, spacing)
         up = np.array([0.0, 0.0, hl])
-        return np.concatenate([side, ball[ball[:, 2] >= 0] + up, ball[ball[:, 2] <= 0] - up])
-    if isinstance(g, coal.Box):
-        half = np.asarray(g.halfSide, float)
-        pts = []
-        for k in range(3):
-            i1, i2 = (k + 1) % 3, (k + 2) % 3
-            u = np.linspace(-half[i1], half[i1], max(2, math.ceil(2 * half[i1] / spacing) + 1))
-            v = np.linspace(-half[i2], half[i2], max(2, math.ceil(2 * half[i2] / spacing) + 1))
-            U, V = np.meshgrid(u, v)
-            for sign in (-1.0, 1.0):
-                P = np.zeros((U.size, 3))
-                P[:, k], P[:, i1], P[:, i2] = sign * half[k], U.ravel(), V.ravel()
-                pts.append(P)
-        return np.concatenate(pts)
-    return np.asarray(g.vertices(), float) if hasattr(g, "vertices") else np.zeros((0, 3))
+        out = np.concatenate([side, ball[ball[:, 2] >= 0] + up, ball[ball[:, 2] <= 0] - up])
+    out.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _box_points(hx: float, hy: float, hz: float, spacing: float) -> FloatArray:
+    """Points on a box's faces about its centre (read-only, cached: hands reuse them)."""
+    half = np.array([hx, hy, hz])
+    pts = []
+    for k in range(3):
+        i1, i2 = (k + 1) % 3, (k + 2) % 3
+        u = np.linspace(-half[i1], half[i1], max(2, math.ceil(2 * half[i1] / spacing) + 1))
+        v = np.linspace(-half[i2], half[i2], max(2, math.ceil(2 * half[i2] / spacing) + 1))
+        U, V = np.meshgrid(u, v)
+        for sign in (-1.0, 1.0):
+            P = np.zeros((U.size, 3))
+            P[:, k], P[:, i1], P[:, i2] = sign * half[k], U.ravel(), V.ravel()
+            pts.append(P)
+    out = np.concatenate(pts)
+    out.setflags(write=False)
+    return out
 
 
 def _inside(g: Any, pts: FloatArray) -> NDArray[np.bool_]:

@@ -80,7 +80,7 @@ SEEDS_PER_ASSIGNMENT = 2
 SEEDS_KEPT = 4
 #: random postures fitted to the contacts by :meth:`PostureSolver.from_seeds` (a hand-first candidate comes
 #: with the hand near it, so fewer than DE's); a jaw (every joint prismatic) needs few: its fingers only open
-FROM_SEEDS_FITTED, FROM_SEEDS_FITTED_JAW = 24, 4
+FROM_SEEDS_FITTED, FROM_SEEDS_FITTED_JAW = 24, 2
 
 
 def fitted_postures(gripper: Gripper) -> int:
