@@ -7,8 +7,10 @@ own shape:
 * a sphere is itself;
 * a cylinder or capsule is spheres along its axis, spaced by about its radius
   ``r`` and of radius ``hypot(r, spacing / 2)``;
-* a box is a grid of spheres over its mid-plane (spacing ``spacing_m``) of
-  radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h`` its smallest half extent;
+* a box is a grid of spheres over its mid-plane (spacing ``spacing_m``, or
+  coarser on a thick box while no sphere stands out of it by more than
+  :data:`BOX_STANDOUT_M`) of radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h``
+  its smallest half extent;
 * a mesh (the triangles Pinocchio loaded into coal) is a **surface cover**
   (:func:`mesh_cover`): its triangles are split until no edge is longer than
   the target radius (``spacing_m``), grouped by a k-means (Lloyd) clustering of
@@ -64,6 +66,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 __all__ = [
+    "BOX_STANDOUT_M",
     "MAX_MESH_SPHERES",
     "CollisionSample",
     "TouchCone",
@@ -80,6 +83,8 @@ log = logging.getLogger(__name__)
 
 #: largest number of spheres covering one mesh
 MAX_MESH_SPHERES = 48
+#: how far a box's spheres may stand out of its faces when the box is thick enough for a coarser grid [m]
+BOX_STANDOUT_M = 0.002
 #: mesh covers by (mesh content, spacing, count): a hand's fingers often share one mesh
 _COVERS: dict[tuple[str, float, int], tuple[FloatArray, FloatArray]] = {}
 
@@ -132,7 +137,15 @@ class TouchCone:
 
 # -- covers of the primitives -----------------------------------------------------------------------
 def _box_cover(half: FloatArray, centre: FloatArray, spacing: float) -> tuple[FloatArray, FloatArray]:
+    """A grid of spheres over the box's mid-plane: ``spacing`` apart, or farther on a thick box.
+
+    A sphere of the grid stands out of the box's faces by ``r - h`` (``h``: the smallest
+    half extent); the grid is as coarse as keeps that within :data:`BOX_STANDOUT_M`
+    (a thick palm needs far fewer spheres than a thin pad for the same fit).
+    """
     k = int(np.argmin(half))
+    h = float(half[k])
+    spacing = max(spacing, 2.0 * math.sqrt(((h + BOX_STANDOUT_M) ** 2 - h**2) / 2.0))
     axes = [i for i in range(3) if i != k]
     counts = [max(2, math.ceil(2 * half[i] / spacing) + 1) for i in axes]
     grids = [np.linspace(-half[i], half[i], c) for i, c in zip(axes, counts, strict=True)]
