@@ -150,7 +150,8 @@ class IpoptSolver:
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
         self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
-        self._g_fun = ca.Function(f"{name}_g", [x, p], [g, f], {"cse": True})
+        self._expressions: tuple[ca.SX, ...] | None = (x, p, g, f)  # for violation(), built when first asked
+        self._g_fun: ca.Function | None = None
         self.build_time = time.perf_counter() - t0
 
     def solve(self, x0: FloatArray, p: FloatArray, lbx: FloatArray, ubx: FloatArray) -> IpoptOutcome:
@@ -171,5 +172,9 @@ class IpoptSolver:
 
     def violation(self, x: FloatArray, p: FloatArray) -> float:
         """Largest bound violation of ``g`` at ``x`` (0 when feasible)."""
+        if self._g_fun is None:  # a big NLP's g costs seconds to build: only the problems that ask pay for it
+            assert self._expressions is not None
+            xs, ps, gs, fs = self._expressions
+            self._g_fun, self._expressions = ca.Function(f"{self.name}_g", [xs, ps], [gs, fs], {"cse": True}), None
         g = np.asarray(self._g_fun(x, p)[0], float).ravel()
         return float(max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))

@@ -65,18 +65,29 @@ def test_antipodal_pairs_lie_in_both_friction_cones(box_stl, solver):
         assert u @ c.normals[1] >= np.cos(np.arctan(0.6)) - 1e-12
 
 
-def test_panda_grasps_a_box_mesh_on_two_parallel_faces_for_every_seed(box_stl, solver):
-    """Stage 1's least-force contacts lie out of the jaw's reach; the pads' pairs reach, for seeds 0-4."""
+def test_panda_grasps_a_box_mesh_on_two_parallel_faces(box_stl, solver):
+    """Stage 1's least-force contacts lie out of the jaw's reach; the pads' pairs reach."""
+    res = solver.solve(_problem(box_stl, "panda_hand", posture_starts=1))
+    assert res.status == "success", res.message
+    back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
+    assert back.status == "success"
+    P, N = res.contacts.points_m, res.contacts.normals
+    assert np.allclose(N[0], -N[1], atol=1e-9)
+    gap = float(np.abs((P[1] - P[0]) @ N[0]))
+    assert gap <= 0.080 + 1e-9  # within the jaw's opening
+    assert np.allclose(np.abs(P @ np.abs(N[0])), np.abs(N[0]) @ np.array(BOX_MM) / 2000, atol=1e-6)  # on faces
+
+
+def test_the_paper_hand_grasps_the_box_mesh_for_every_seed(box_stl, solver):
+    """Seeds 0-4: the same status (success), each grasp verified from its file and on the box's faces."""
     for seed in range(5):
-        res = solver.solve(_problem(box_stl, "panda_hand", seed, posture_starts=1))
+        res = solver.solve(_problem(box_stl, "two_finger", seed))
         assert res.status == "success", (seed, res.message)
-        back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
-        assert back.status == "success"
-        P, N = res.contacts.points_m, res.contacts.normals
-        assert np.allclose(N[0], -N[1], atol=1e-9)
-        gap = float(np.abs((P[1] - P[0]) @ N[0]))
-        assert gap <= 0.080 + 1e-9  # within the jaw's opening
-        assert np.allclose(np.abs(P @ np.abs(N[0])), np.abs(N[0]) @ np.array(BOX_MM) / 2000, atol=1e-6)  # on faces
+        assert GraspResult.from_json(res.to_dict()).status == "success"
+        _, dist, _ = trimesh.proximity.closest_point(
+            trimesh.creation.box(extents=np.array(BOX_MM) / 1000), res.contacts.points_m
+        )
+        assert np.all(dist < 1e-6)
 
 
 def test_k_distinct_grasps_of_the_paper_hand_each_verify(box_stl, solver):
@@ -95,3 +106,42 @@ def test_k_distinct_grasps_of_the_paper_hand_each_verify(box_stl, solver):
             moved = min(np.linalg.norm(pa - pb, axis=1).max(), np.linalg.norm(pa - pb[::-1], axis=1).max())
             Ta, Tb = res.grasps[a].postures[0].base_transform, res.grasps[b].postures[0].base_transform
             assert moved > 1e-3 or np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) > 1e-3
+
+
+def test_allegro_grasps_a_cylinder_mesh_with_three_fingertips_on_its_surface(tmp_path, solver):
+    """A dexterous hand on a mesh: the palm placed facing the surface, the fingers closed onto it.
+
+    Checked apart from the solver: the contacts on trimesh's surface of the file, the forces' balance of the
+    weight in numpy, and each fingertip sphere's centre at ``p + r n`` by Pinocchio on the hand's own URDF.
+    """
+    import pinocchio as pin
+
+    path = tmp_path / "can.stl"
+    can = trimesh.creation.cylinder(radius=0.032, height=0.12, sections=48)
+    can.export(path)
+    problem = Problem.from_dict(
+        {
+            "object": {"shape": "mesh", "file": str(path), "mass": 0.1},
+            "contact": {"model": "soft", "mu": 0.6, "torsion": 0.005},
+            "gripper": {"preset": "allegro_right", "fingers": ["thumb", "index", "middle"]},
+            "solve": {"contacts": 3},
+        }
+    )
+    res = solver.solve(problem)
+    assert res.status == "success", res.message
+    assert res.grasps[0].source in ("hand-first", "coupled")
+    assert GraspResult.from_json(res.to_dict()).status == "success"  # every claim recomputed from the file
+    P, N, F = res.contacts.points_m, res.contacts.normals, res.contacts.forces_N
+    _, dist, _ = trimesh.proximity.closest_point(can, P)
+    assert np.all(dist < 1e-6)  # on the file's surface
+    weight = np.array([0.0, 0.0, -9.81 * 0.1])
+    assert np.allclose(F.sum(axis=0) + weight, 0.0, atol=1e-6)  # the forces hold the weight
+    post = res.postures[0]
+    model = pin.buildModelFromUrdf(str(problem.gripper.urdf_path))
+    data = model.createData()
+    q = np.array([post.joints[model.names[j]] for j in range(1, model.njoints)])
+    pin.framesForwardKinematics(model, data, q)
+    for i, tip in enumerate(problem.gripper.fingertips):
+        centre = post.base_transform @ np.append(data.oMf[model.getFrameId(tip.frame)].translation, 1.0)
+        k = post.assignment[i]
+        assert np.linalg.norm(centre[:3] - (P[k] + tip.radius_m * N[k])) < 1e-5

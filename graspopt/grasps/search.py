@@ -177,6 +177,7 @@ class HandFirst:
             found: grasps already found (by the two-stage path): the new ones differ from them.
         """
         res = HandFirstResult()
+        _, res.build_s = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
         cands = self.candidates(problem, gripper)
         res.sampled = len(cands)
         ranked = self._reachable_first(problem, gripper, cands, res)

@@ -372,7 +372,7 @@ class PostureProblem:
         if self.n_pad:
             pen = ca.substitute(pen, pad, ca.DM.zeros(self.n_pad))
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
-        self._surrogate = ca.Function("stage2_surrogate", [xb, q, p], [pen], {"cse": True})
+        self._surrogate = ca.Function("stage2_surrogate", [xb, q, p], [pen])
         self._surrogate_maps: dict[int, ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
         self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])

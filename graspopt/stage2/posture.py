@@ -81,6 +81,8 @@ SEEDS_KEPT = 4
 #: random postures fitted to the contacts by :meth:`PostureSolver.from_seeds` (a hand-first candidate comes
 #: with the hand near it, so fewer than DE's); a jaw (every joint prismatic) needs few: its fingers only open
 FROM_SEEDS_FITTED, FROM_SEEDS_FITTED_JAW = 24, 2
+#: postures fitted when :meth:`PostureSolver.seed_cost` only ranks a contact set (no IPOPT start follows)
+SEED_COST_FITTED = 4
 
 
 def fitted_postures(gripper: Gripper) -> int:
@@ -481,20 +483,29 @@ class PostureSolver:
         """The least penalty surrogate over ``seeds`` and the postures fitted to ``contacts``.
 
         How near the hand comes to a posture that reaches the contacts (fingertip ``i`` on
-        contact ``i``) without solving: :meth:`from_seeds` starts from the same members.
+        contact ``i``) without solving: over the :data:`SEED_COST_FITTED` best-matching of
+        the postures :meth:`from_seeds` fits (a subset of its starts: ranking needs fewer).
         """
         nlp, _ = self.problem(gripper, shape, options.objective)
         attempt = _Attempt(gripper, shape, contacts, options, nlp, environment)
-        _, cost = self._seeds_ranked(attempt, attempt.parameters(list(range(len(gripper.tip_ids)))), seeds)
+        p = attempt.parameters(list(range(len(gripper.tip_ids))))
+        _, cost = self._seeds_ranked(attempt, p, seeds, min(SEED_COST_FITTED, fitted_postures(gripper)))
         return float(cost[0])
 
     @staticmethod
-    def _seeds_ranked(attempt: _Attempt, p: FloatArray, seeds: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The given seeds and the fitted ones (fingertip ``i`` on contact ``i``), least surrogate first."""
+    def _seeds_ranked(
+        attempt: _Attempt, p: FloatArray, seeds: FloatArray, n_fitted: int | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """The given seeds and ``n_fitted`` fitted ones (fingertip ``i`` on contact ``i``), least surrogate first.
+
+        ``n_fitted`` random postures are fitted (:func:`fitted_postures` when None), each turned 8 times with two
+        fingertips.
+        """
         lo, hi = attempt.bounds()
         g, options = attempt.gripper, attempt.options
+        n_keep = fitted_postures(g) if n_fitted is None else n_fitted
         fitted = aligned_seeds(
-            g, attempt.targets(list(range(len(g.tip_ids)))), attempt.nlp.G, options.seed, n_keep=fitted_postures(g)
+            g, attempt.targets(list(range(len(g.tip_ids)))), attempt.nlp.G, options.seed, n_keep=n_keep
         )
         given = np.clip(np.asarray(seeds, float).reshape(-1, len(lo)), lo, hi)
         members = np.concatenate([given, np.clip(fitted, lo, hi)])
