@@ -23,9 +23,11 @@ fingertips) or the hand's base lies :data:`DISTINCT_BASE_M` or
 :data:`DISTINCT_ROT_DEG` away. The search stops once it has the grasps asked for,
 or has tried :data:`MAX_CANDIDATES` candidates in step 2 and :data:`MAX_COUPLED`
 in step 3 (:data:`MANY_CANDIDATES` and :data:`MANY_COUPLED` with more than three
-fingertips); no wall-clock limit, so the same problem gives the same grasps on any
-machine, and it draws its samples with its own seed (:data:`SEARCH_SEED`), so its
-answer is the same for every ``[solve] seed``.
+fingertips; each grasp asked for beyond the first adds :data:`PER_EXTRA_GRASP` to
+the candidates sampled, ranked and posed, and one to those coupled); no wall-clock
+limit, so the same problem gives the same grasps on any machine, and it draws its
+samples with its own seed (:data:`SEARCH_SEED`), so its answer is the same for every
+``[solve] seed``.
 """
 
 from __future__ import annotations
@@ -70,6 +72,8 @@ MAX_COUPLED = 3
 MANY_CANDIDATES, MANY_COUPLED = 3, 1
 #: candidates whose forces hold that are ranked by stage 2's surrogate (in the sampler's order)
 RANKED = 24
+#: for each grasp asked for beyond the first: this many more candidates sampled, ranked and posed (one more coupled)
+PER_EXTRA_GRASP = 2
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4
 #: stage-2 IPOPT starts per candidate
@@ -147,25 +151,27 @@ class HandFirst:
         new tasks on the same object samples once.
         """
         shape, s1, model = problem.object, problem.solve.stage1, problem.contact
-        key = (id(shape), id(gripper), model.effective_kind, model.mu_eff, s1.min_contact_distance_m)
+        pool = POOL + PER_EXTRA_GRASP * (problem.solve.grasps - 1)
+        key = (id(shape), id(gripper), model.effective_kind, model.mu_eff, s1.min_contact_distance_m, pool)
         kept = self._sampled.get(key)
         if kept is not None and kept[0] is shape:
             self._sampled.move_to_end(key)
             return kept[1]
-        cands = self._sample(problem, gripper)
+        cands = self._sample(problem, gripper, pool)
         self._sampled[key] = (shape, cands)
         while len(self._sampled) > SAMPLED_KEPT:
             self._sampled.popitem(last=False)
         return cands
 
-    def _sample(self, problem: Problem, gripper: Gripper) -> list[Candidate]:
+    @staticmethod
+    def _sample(problem: Problem, gripper: Gripper, pool: int) -> list[Candidate]:
         shape, s1 = problem.object, problem.solve.stage1
         if len(gripper.tip_ids) == 2 and all(t.kind == "pad" for t in gripper.fingertips):
-            return pad_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, POOL)
+            return pad_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, pool)
         if len(gripper.tip_ids) == 2:
             mu = problem.contact.mu_eff if problem.contact.effective_kind != "frictionless" else 0.0
-            return antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, POOL)
-        return closing_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, POOL)
+            return antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, pool)
+        return closing_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, pool)
 
     def solve(self, problem: Problem, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
         """Up to ``wanted`` verified grasps distinct from ``found`` and from each other.
@@ -180,11 +186,12 @@ class HandFirst:
         _, res.build_s = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
         cands = self.candidates(problem, gripper)
         res.sampled = len(cands)
-        ranked = self._reachable_first(problem, gripper, cands, res)
+        extra = PER_EXTRA_GRASP * (wanted - 1)  # more grasps asked for: more candidates ranked, posed and coupled
+        ranked = self._reachable_first(problem, gripper, cands, res, RANKED + extra)
         many = len(gripper.tip_ids) > 3
         posed: list[tuple[ContactSet, Candidate, list[FloatArray]]] = []
         with console.phase(log, "hand-first: posing the candidates", unit="candidates", short="hand-first") as ph:
-            for cs, cand in ranked[: MANY_CANDIDATES if many else MAX_CANDIDATES]:
+            for cs, cand in ranked[: (MANY_CANDIDATES if many else MAX_CANDIDATES) + extra]:
                 if len(res.grasps) >= wanted:
                     break
                 res.tried += 1
@@ -196,14 +203,15 @@ class HandFirst:
                     posed.append((cs, cand, seeds))
             ph.outcome = res.summary()
         if len(res.grasps) < wanted and posed:
-            self._coupled(problem, gripper, posed[: MANY_COUPLED if many else MAX_COUPLED], wanted, found, res)
+            n_coupled = (MANY_COUPLED if many else MAX_COUPLED) + extra // PER_EXTRA_GRASP
+            self._coupled(problem, gripper, posed[:n_coupled], wanted, found, res)
         res.grasps.sort(key=lambda g: g.objective)
         return res
 
     def _reachable_first(
-        self, problem: Problem, gripper: Gripper, cands: list[Candidate], res: HandFirstResult
+        self, problem: Problem, gripper: Gripper, cands: list[Candidate], res: HandFirstResult, n_ranked: int
     ) -> list[tuple[ContactSet, Candidate]]:
-        """The candidates whose contacts hold the task, the nearest to a reaching posture first.
+        """The first ``n_ranked`` candidates whose contacts hold the task, the nearest to a reaching posture first.
 
         Ranked by stage 2's penalty surrogate at the best of the candidate's own and fitted postures
         (:meth:`~graspopt.stage2.posture.PostureSolver.seed_cost`: the fingertips' distance from the
@@ -211,7 +219,7 @@ class HandFirst:
         """
         scored: list[tuple[float, int, ContactSet, Candidate]] = []
         for rank, cand in enumerate(cands):
-            if len(scored) >= RANKED:
+            if len(scored) >= n_ranked:
                 break
             cs = self._forces(problem, cand, res)
             if cs is not None:
