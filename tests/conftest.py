@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspopt import ContactModel, ContactSynthesizer, Sphere, Stage1Options, Task
+from graspopt import ContactModel, ContactSynthesizer, GraspResult, Problem, Sphere, Stage1Options, Task
 
 PAPER_MASS_KG = 5.0 / 9.81
 
@@ -86,6 +86,62 @@ def strip_times(value):
     if isinstance(value, list):
         return [strip_times(v) for v in value]
     return value
+
+
+@pytest.fixture(scope="session")
+def case1_pushed_500N():
+    """Case 1 pulled with 500 N along +Y, solved once: ``(with the torque limits, with them as a report only)``.
+
+    With the limits no posture holds it (``unreachable``, ``over_effort``); as a report only the same
+    contacts get a posture over the effort limits.
+    """
+    from dataclasses import replace
+
+    from graspopt import GraspSolver
+    from graspopt.model.cases import case_study
+
+    limited = case_study("case1_force_and_weight").with_task(Task(force_N=[0.0, 500.0, 0.0]))
+    stage2 = replace(limited.solve.stage2, torque_limits=False)
+    report_only = replace(limited, solve=replace(limited.solve, stage2=stage2))
+    solver = GraspSolver()
+    return solver.solve(limited), solver.solve(report_only)
+
+
+@pytest.fixture(scope="session")
+def case2_maximizing_y():
+    """`graspopt demo`'s capability-optimal grasp, solved once: case 2 maximising the force along +Y."""
+    from graspopt import GraspSolver
+    from graspopt.model.cases import case_study
+
+    return GraspSolver().solve(case_study("case2_weight_only").with_task(Task(maximize_force=[0.0, 1.0, 0.0])))
+
+
+class SolvedOnce:
+    """Problems solved by one GraspSolver on first use, each once for the session (keyed by its table).
+
+    The solver keeps the hands' CasADi problems between calls, so a hand is built once for every file
+    that solves with it (tests/test_hand_grasps.py and tests/test_sim.py pose the same preset-hand problems).
+    """
+
+    def __init__(self) -> None:
+        from graspopt import GraspSolver
+
+        self.solver = GraspSolver()
+        self._results: dict[str, GraspResult] = {}
+
+    def __call__(self, problem: Problem) -> GraspResult:
+        """The answer to ``problem`` (solved now if no test asked for it before)."""
+        import json
+
+        key = json.dumps(problem.to_dict(), sort_keys=True)
+        if key not in self._results:
+            self._results[key] = self.solver.solve(problem)
+        return self._results[key]
+
+
+@pytest.fixture(scope="session")
+def solved_once() -> SolvedOnce:
+    return SolvedOnce()
 
 
 @pytest.fixture(scope="session")

@@ -196,9 +196,10 @@ def _tables(item: BatchItem) -> dict:
 
 
 def test_a_problem_past_the_timeout_is_failed_and_its_worker_replaced():
-    items = [BatchItem(f"s2-{k}", ITEMS[3].problem.with_seed(k)) for k in range(3)]
+    # one worker, stopped at each timeout (no grace): the second problem runs on its replacement
+    items = [BatchItem(f"s2-{k}", ITEMS[3].problem.with_seed(k)) for k in range(2)]
     records = list(LocalEngine(workers=1, timeout_s=0.01, grace_s=0.0).run(items))
-    assert sorted(r.id for r in records) == ["s2-0", "s2-1", "s2-2"]
+    assert sorted(r.id for r in records) == ["s2-0", "s2-1"]
     assert all((r.status, r.reason_code) == ("failed", "timeout") for r in records)
     assert all("(timeout 0.01 s)" in r.message for r in records)
     # within the grace period, a problem that returns late (IPOPT's max_wall_time cut its calls short) is failed too

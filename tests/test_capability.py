@@ -165,28 +165,29 @@ def test_capability_near_the_effort_limits_matches_the_reference(near_limit, sol
             assert cap.alpha == pytest.approx(reference_capability(js, post, d).alpha, rel=1e-6, abs=1e-7)
 
 
-def test_over_effort_posture_has_negative_capability_in_report_only_mode(solver):
+def test_over_effort_posture_has_negative_capability_in_report_only_mode(case1_pushed_500N, solver):
     """The finding's numbers: with torque limits only reported, case 1 with 500 N returns a posture over the
-    limits, whose capability along +Y is negative (the reference agrees); with limits on it is unreachable."""
-    base = case_study("case1_force_and_weight").with_task(Task(force_N=[0.0, 500.0, 0.0]))
-    report_only = replace(base, solve=replace(base.solve, stage2=replace(base.solve.stage2, torque_limits=False)))
-    res = solver.solve(report_only)
+    limits, whose capability along +Y is negative (the reference agrees); with limits on it is unreachable.
+    Both solves are the session's (tests/conftest.py)."""
+    limited, res = case1_pushed_500N
+    assert res.problem.solve.stage2.torque_limits is False and limited.problem.solve.stage2.torque_limits
+    np.testing.assert_allclose(res.external_wrench[:3], [0.0, 500.0, -5.0], atol=1e-9)
     assert res.status == "success" and res.postures[0].max_abs_torque > 0.5
     js = json.loads(res.to_json())
     cap = solver.capability_of(res, [0, 1, 0])
     ref = reference_capability(js, js["postures"][0], unit6([0, 1, 0]))
     assert cap.alpha == pytest.approx(ref.alpha, rel=1e-6) and cap.alpha < -100
-    assert solver.solve(base).status == "unreachable"
+    assert limited.status == "unreachable"
 
 
 # -- capability synthesis (task.maximize_force) --------------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
-def coupled(solver):
-    """`graspopt demo`'s capability-optimal grasp: case 2 maximising the force along +Y."""
-    problem = case_study("case2_weight_only").with_task(Task(maximize_force=np.array([0.0, 1.0, 0.0])))
-    res = solver.solve(problem)
+def coupled(case2_maximizing_y):
+    """`graspopt demo`'s capability-optimal grasp: case 2 maximising the force along +Y (the session's)."""
+    res = case2_maximizing_y
+    np.testing.assert_allclose(res.problem.task.maximize_force, [0.0, 1.0, 0.0])
     assert res.status == "success", res.message
     return res, json.loads(res.to_json())
 

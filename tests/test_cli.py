@@ -118,10 +118,13 @@ def test_solve_writes_the_result_json(tmp_path):
     assert res["problem"]["object"]["mass"] == pytest.approx(5 / 9.81)
 
 
-def test_json_to_stdout_and_determinism(tmp_path):
+def test_json_to_stdout_and_determinism(tmp_path, capsys):
+    """The same file and seed give the same JSON on stdout: from the command, and from ``main`` in this
+    process (another process, another hash seed, and a process that has solved before)."""
     (tmp_path / "case1.toml").write_text(CASE1)
     a = json.loads(run("solve", "case1.toml", "--json", "-", "-q", "--seed", "3", cwd=tmp_path).stdout)
-    b = json.loads(run("solve", "case1.toml", "--json", "-", "-q", "--seed", "3", cwd=tmp_path).stdout)
+    assert main(["solve", str(tmp_path / "case1.toml"), "--json", "-", "-q", "--seed", "3"]) == 0
+    b = json.loads(capsys.readouterr().out)
     assert strip_times(a) == strip_times(b)
 
 

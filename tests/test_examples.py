@@ -63,8 +63,12 @@ def test_the_hiding_works(tmp_path):
     assert r.stdout.strip() == "hidden None", r.stderr
 
 
-@pytest.mark.parametrize("hide_viz", [False, True], ids=["viz", "no-viz"])
-@pytest.mark.parametrize("script", sorted(EXPECT))
+#: (script, hide_viz): the examples that draw a page run with the viewer and without it; the others draw
+#: nothing, so they run once, without the viewer: they need none and still say what they should
+RUNS = [(script, hide) for script in sorted(EXPECT) for hide in ((False, True) if script in PAGES else (True,))]
+
+
+@pytest.mark.parametrize(("script", "hide_viz"), RUNS, ids=[f"{s}-{'no-viz' if h else 'viz'}" for s, h in RUNS])
 def test_example_runs(script, hide_viz, tmp_path):
     r = run(script, tmp_path, hide_viz)
     assert r.returncode == 0, r.stderr

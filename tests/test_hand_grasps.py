@@ -6,7 +6,8 @@ link), the ``<mimic>`` couplings read from the XML here, the fingertips' surface
 (sphere centres, pads' rectangles and normals) from the problem's own fingertip
 tables, the torques ``J(p)^T w`` of Pinocchio's Jacobians at the contact points,
 coal's distances on the URDF's collision geometry, and equilibrium and friction
-in numpy. Each case is solved once per module.
+in numpy. Each case is solved once for the session, by the session's solver (tests/conftest.py: test_sim.py
+simulates two of these answers).
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from scipy.optimize import minimize
 
 from graspopt import GraspResult, Problem
 from graspopt.model.hand import example_robot_data_dir
-from graspopt.pipeline import GraspSolver
 from graspopt.stage2.span import fingertip_spans
 
 ROBOTS = example_robot_data_dir()
@@ -35,9 +35,11 @@ CONTACT = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
 SPHERE45 = {"shape": "sphere", "radius": 0.045, "weight": 3.0}
 SPHERE30 = {"shape": "sphere", "radius": 0.03, "weight": 3.0}
 
-#: name -> (object, gripper table, contacts)
+#: the Allegro's thumb and index (their span is checked below)
+ALLEGRO_PINCH = {"preset": "allegro_right", "fingers": ["thumb", "index"]}
+#: name -> (object, gripper table, contacts). The Allegro grasps with three and four fingers (no two-finger
+#: pinch: two fingertips are the Panda's, Baxter's and Dex3's thumb-index grasps)
 CASES = {
-    "allegro_2": (SPHERE45, {"preset": "allegro_right", "fingers": ["thumb", "index"]}, 2),
     "allegro_3": (SPHERE45, {"preset": "allegro_right", "fingers": ["thumb", "index", "middle"]}, 3),
     "allegro_4": (SPHERE45, {"preset": "allegro_right"}, 4),
     "panda_box": ({"shape": "box", "size": [0.05, 0.06, 0.07], "weight": 3.0}, {"preset": "panda_hand"}, 2),
@@ -65,14 +67,14 @@ def problem(name: str) -> Problem:
 
 
 class Solved:
-    """Each case solved once, on first use, by one solver."""
+    """Each case solved once, on first use, by the session's solver (``solved_once`` in tests/conftest.py)."""
 
-    def __init__(self) -> None:
-        self.solver = GraspSolver()
+    def __init__(self, once) -> None:
+        self.once, self.solver = once, once.solver
 
     @functools.cache  # noqa: B019 - one instance per module
     def __getitem__(self, name: str) -> dict:
-        return json.loads(self.solver.solve(problem(name)).to_json())
+        return json.loads(self.once(problem(name)).to_json())
 
     def touch_zones(self, name: str) -> bool:
         """Whether the hand's collision model has the fingertips' touch zones (tagged by finger)."""
@@ -81,8 +83,8 @@ class Solved:
 
 
 @pytest.fixture(scope="module")
-def solved() -> Solved:
-    return Solved()
+def solved(solved_once) -> Solved:
+    return Solved(solved_once)
 
 
 # -- the independent reference ----------------------------------------------------------------------------
@@ -343,7 +345,8 @@ def test_too_big_for_the_panda_is_unreachable_and_a_dense_search_agrees(solved):
 
 def test_spans_match_a_denser_search_with_pinocchio(solved):
     """Allegro thumb-index: the span NLP against 20000 random postures refined by L-BFGS-B on Pinocchio's FK."""
-    gripper = solved.solver.gripper(problem("allegro_2").gripper)
+    pinch = Problem.from_dict({"object": SPHERE45, "gripper": ALLEGRO_PINCH, "solve": {"contacts": 2}})
+    gripper = solved.solver.gripper(pinch.gripper)
     span = fingertip_spans(gripper)[0, 1]
     model, _, _ = robot(str(gripper.urdf_path))
     data = model.createData()
@@ -386,5 +389,5 @@ def test_prismatic_joints_report_forces_in_newtons(solved):
     torque_lines = [ln for ln in table.splitlines() if ln.strip().startswith("torques")]
     assert torque_lines and all("N m" not in ln and ln.rstrip().endswith(" N") for ln in torque_lines)
     assert "max |f|" in table and "max |tau|" not in table
-    revolute = solved["allegro_2"]["postures"][0]
+    revolute = solved["allegro_3"]["postures"][0]
     assert "prismatic" not in revolute

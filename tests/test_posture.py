@@ -50,11 +50,9 @@ def results(case_results, solver):
 
 
 @pytest.fixture(scope="module")
-def push_500(solver):
-    """Case 1 with 500 N along +Y: with the torque limits, and with them as a report only."""
-    task = {"force": [0.0, 500.0, 0.0]}
-    limited = solver.solve(Problem.from_dict({**PAPER, "task": task}))
-    free = solver.solve(Problem.from_dict({**PAPER, "task": task, "solve": {"torque_limits": False}}))
+def push_500(case1_pushed_500N):
+    """Case 1 with 500 N along +Y: with the torque limits, and with them as a report only (the session's)."""
+    limited, free = case1_pushed_500N
     return limited, json.loads(free.to_json())
 
 
@@ -322,6 +320,11 @@ def _random_starts(urdf, tips, obj, targets, G, rng, m, clear_m):
     return out
 
 
+#: random stage-2 starts per assignment of fingertips to contacts (measured with 30: 45 and 51 of 60 verified,
+#: none better than the answer)
+POSTURE_STARTS = 20
+
+
 @pytest.mark.parametrize("name", [CASE1, CASE2])
 def test_no_random_posture_start_beats_the_answer(case_results, name):
     """Global quality of stage 2: starts drawn here, not by graspopt's seeding, straight into IPOPT."""
@@ -338,7 +341,7 @@ def test_no_random_posture_start_beats_the_answer(case_results, name):
         radii = np.array([0.0 if isinstance(t, str) else t.get("radius", 0.0) for t in hand["fingertips"]])
         centres = c.points_m[order] + radii[:, None] * c.normals[order]  # where the tip spheres' centres go
         p = nlp.parameters(problem.object, centres, c.wrenches[order], options, c.points_m[order])
-        for x0 in _random_starts(hand["urdf"], hand["fingertips"], obj, centres, nlp.G, rng, 30, 0.01):
+        for x0 in _random_starts(hand["urdf"], hand["fingertips"], obj, centres, nlp.G, rng, POSTURE_STARTS, 0.01):
             out = nlp.solver.solve(nlp.start_vector(x0, p), p, nlp.lbx, nlp.ubx)
             if not out.converged:
                 continue

@@ -38,15 +38,15 @@ from graspopt.results import REASON_CODES
 SYN = ContactSynthesizer()
 SOLVER = GraspSolver()
 
-#: stage-1 examples and the floors measured on them (issue 10): about 250 success, 0 failed, the rest
+#: stage-1 examples and the floors measured on them (issue 10): 80 success, 0 failed, the rest (20)
 #: infeasible with the reason mechanics confirms (frictionless cylinders and ellipsoids with two equal
-#: radii included: surfaces of revolution), 0 infeasible by IPOPT alone. Before issue 10: 211 success,
-#: 12 failed, 5 unconfirmed. Hypothesis draws some values from the package's own constants, so an edit
-#: anywhere can move the examples: hence the margins.
-STAGE1_EXAMPLES = 160
+#: radii included: surfaces of revolution), 0 infeasible by IPOPT alone (of 160 examples: 132 success,
+#: 28 infeasible). Before issue 10, of 300: 211 success, 12 failed, 5 unconfirmed. Hypothesis draws some
+#: values from the package's own constants, so an edit anywhere can move the examples: hence the margins.
+STAGE1_EXAMPLES = 100
 STAGE1_SUCCESS_FLOOR = 0.98
-STAGE1_FAILED_MAX = 3
-STAGE1_UNCONFIRMED_MAX = 3
+STAGE1_FAILED_MAX = 2
+STAGE1_UNCONFIRMED_MAX = 2
 #: full-pipeline examples and the share that must end ``success`` (measured 18 success, 7 unreachable)
 PIPELINE_EXAMPLES = 9
 PIPELINE_SUCCESS_FLOOR = 0.6

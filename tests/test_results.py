@@ -19,7 +19,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import graspopt
-from graspopt import ContactModel, GraspResult, ResultError, Task
+from graspopt import ContactModel, GraspResult, ResultError
 from graspopt.model.cases import case_study
 from graspopt.results import FORMAT, REASON_CODES, STATUSES
 
@@ -38,8 +38,9 @@ def solver():
 
 
 @pytest.fixture(scope="module")
-def variants(solver, case_results):
-    """Results of every kind, by name: the case studies with and without capability, and the other answers."""
+def variants(solver, case_results, case1_pushed_500N, case2_maximizing_y):
+    """Results of every kind, by name: the case studies with and without capability, and the other answers
+    (case 1 with 500 N, unreachable, and case 2 maximising the force along +Y are the session's)."""
     case1 = case_study("case1_force_and_weight")
     out = {name: res for name, (res, _, _) in case_results.items()}
     for name, res in case_results.items():
@@ -53,10 +54,8 @@ def variants(solver, case_results):
         )
     )
     out["infeasible"] = solver.solve(replace(case1, contact=ContactModel("hard", mu=0.9)))
-    out["unreachable"] = solver.solve(case1.with_task(Task(force_N=[0.0, 500.0, 0.0])))
-    out["maximize_force"] = solver.solve(
-        case_study("case2_weight_only").with_task(Task(maximize_force=[0.0, 1.0, 0.0]))
-    )
+    out["unreachable"] = case1_pushed_500N[0]
+    out["maximize_force"] = case2_maximizing_y
     return out
 
 

@@ -4,7 +4,8 @@ The scene is built by graspopt (:mod:`graspopt.sim.scene`); the verdicts are
 checked against the physics the plan does not contain: halved torques, a
 posture moved 10 mm, friction below what the plan needs, no friction at all,
 and a halved time step (no verdict may change). The case studies come from
-the session's fixture; the preset hands are solved once here.
+the session's fixture; the preset hands' answers are the session's too (``solved_once``: the problems of
+tests/test_hand_grasps.py, solved once for both files).
 """
 
 from __future__ import annotations
@@ -97,6 +98,7 @@ def test_halving_the_time_step_changes_no_verdict(case_results, name):
         assert a.held == b.held
 
 
+#: tests/test_hand_grasps.py's allegro_3 and panda_box
 HANDS = {
     "allegro": (
         {"shape": "sphere", "radius": 0.045, "weight": 3.0},
@@ -109,11 +111,11 @@ HANDS = {
 
 @pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data (graspopt[hands]) is not installed")
 @pytest.mark.parametrize("name", list(HANDS))
-def test_preset_hands_hold_under_their_task(name):
+def test_preset_hands_hold_under_their_task(solved_once, name):
     obj, gripper, n = HANDS[name]
     contact = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
     problem = Problem.from_dict({"object": obj, "contact": contact, "gripper": gripper, "solve": {"contacts": n}})
-    res = GraspSolver().solve(problem)
+    res = solved_once(problem)
     assert res.status == "success", res.message
     report = simulate(res)
     assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]

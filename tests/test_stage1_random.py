@@ -5,9 +5,10 @@ The distribution is benchmarks/stage1_random.py's (sphere or ellipsoid, 20-80 mm
 1.05-2; 2-4 contacts, 7 frictionless; force closure). Asserted: at most 1 %
 ``failed``; every ``success`` verified here (equilibrium, cones, surface,
 distance, force closure by a linear program over inscribed cones), its forces
-the optimum at its own contacts to 1e-6 by SCS (graspopt uses Clarabel) and by
-the KKT conditions evaluated in numpy; every ``infeasible`` backed by what it
-says (mechanics confirmed here for ``analytic``).
+the optimum at its own contacts by the KKT conditions evaluated in numpy (every
+contact set) and to 1e-6 by SCS (graspopt uses Clarabel; the best contact set
+of each answer); every ``infeasible`` backed by what it says (mechanics
+confirmed here for ``analytic``).
 """
 
 from __future__ import annotations
@@ -27,7 +28,9 @@ from graspopt.results import REASON_CODES
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from stage1_random import problems
 
-N_PROBLEMS = 150
+#: the benchmark's first problems of the seed (measured: 73 success with 157 contact sets, 27 infeasible,
+#: 0 failed); tests/test_properties.py draws 100 more, over five shapes
+N_PROBLEMS = 100
 SEED = 2026
 
 
@@ -53,17 +56,20 @@ def test_every_success_passes_the_independent_checks(answers):
 
 
 def test_forces_are_the_optimum_at_their_own_contacts(answers):
-    """SCS's optimum of the fixed-contact SOCP, and the KKT conditions in numpy with the multiplier graspopt reports."""
+    """The KKT conditions in numpy with the multiplier graspopt reports (sufficient for the convex problem: every
+    contact set), and SCS's optimum of the fixed-contact SOCP (the best set of each answer: a check of the check)."""
     worst = {"objective": 0.0, "kkt": 0.0}
     for (shape, task, model, _), r in answers:
         w, L = task.external_wrench(shape.mass_kg), shape.characteristic_length
         for c in r.candidates:
             assert c.force_status == "optimal"
-            _, _, obj_ref = convex_forces(c.points_m, c.normals, model, w, L)
-            worst["objective"] = max(worst["objective"], abs(c.objective - obj_ref) / obj_ref)
             kkt = kkt_residuals(c.points_m, c.normals, c.forces_N, c.torsions_Nm, model, w, L, c.equilibrium_multiplier)
             worst["kkt"] = max(worst["kkt"], kkt.worst())
             assert kkt.worst() <= 1e-7, kkt
+        if r.found:
+            c = r.best
+            _, _, obj_ref = convex_forces(c.points_m, c.normals, model, w, L)
+            worst["objective"] = max(worst["objective"], abs(c.objective - obj_ref) / obj_ref)
             assert c.objective == pytest.approx(obj_ref, rel=1e-6)
     print("worst relative objective gap to SCS, worst KKT residual:", worst)
 

@@ -77,17 +77,23 @@ def _strong_fraction(png) -> float:
     return float(np.mean(sat > 0.25))
 
 
-@pytest.mark.parametrize("name", ["case1_force_and_weight", "case2_weight_only"])
-def test_page_renders_in_headless_chromium(solved, tmp_path, name):
+@pytest.fixture(scope="module")
+def blank_fraction(tmp_path_factory) -> float:
+    """The coloured share of the empty scene's screenshot (taken once: the same page for every case)."""
     if viz.find_chromium() is None:
         pytest.skip("Chromium is not installed (Debian: apt-get install chromium); .ci/run installs it")
+    folder = tmp_path_factory.mktemp("empty")
+    empty = folder / "empty.html"
+    empty.write_text(viz.empty_scene_html())
+    return _strong_fraction(viz.screenshot(empty, folder / "empty.png"))
+
+
+@pytest.mark.parametrize("name", ["case1_force_and_weight", "case2_weight_only"])
+def test_page_renders_in_headless_chromium(solved, blank_fraction, tmp_path, name):
     res, gripper = solved[name]
     page = viz.write_html(res, tmp_path / f"{name}.html", gripper, title=name)
-    empty = tmp_path / "empty.html"
-    empty.write_text(viz.empty_scene_html())
     shot = viz.screenshot(page, tmp_path / f"{name}.png")
-    blank = viz.screenshot(empty, tmp_path / "empty.png")
-    full, none = _strong_fraction(shot), _strong_fraction(blank)
+    full, none = _strong_fraction(shot), blank_fraction
     assert none < 0.01
     assert full > 0.05, f"only {full:.3f} of the pixels are coloured"
     assert full > 10 * none + 0.02

@@ -8,8 +8,8 @@ own shape:
 * a cylinder or capsule is spheres along its axis, spaced by about its radius
   ``r`` and of radius ``hypot(r, spacing / 2)``;
 * a box is a grid of spheres over its mid-plane (spacing ``spacing_m``, or
-  coarser on a thick box while no sphere stands out of it by more than
-  :data:`BOX_STANDOUT_M`) of radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h``
+  coarser on a box at least 18 mm thick while no sphere stands out of it by
+  more than :data:`BOX_STANDOUT_M`) of radius ``sqrt(h^2 + (s1/2)^2 + (s2/2)^2)``, ``h``
   its smallest half extent;
 * a mesh (the triangles Pinocchio loaded into coal) is a **surface cover**
   (:func:`mesh_cover`): its triangles are split until no edge is longer than
@@ -68,6 +68,7 @@ IntArray = NDArray[np.int64]
 __all__ = [
     "BOX_STANDOUT_M",
     "MAX_MESH_SPHERES",
+    "THICK_BOX_HALF_M",
     "CollisionSample",
     "TouchCone",
     "collision_samples",
@@ -83,8 +84,10 @@ log = logging.getLogger(__name__)
 
 #: largest number of spheres covering one mesh
 MAX_MESH_SPHERES = 48
-#: how far a box's spheres may stand out of its faces when the box is thick enough for a coarser grid [m]
+#: how far a thick box's spheres may stand out of its faces (a coarser grid than ``spacing_m``) [m]
 BOX_STANDOUT_M = 0.002
+#: a box is thick when its smallest half extent is at least this [m]
+THICK_BOX_HALF_M = 0.009
 #: mesh covers by (mesh content, spacing, count): a hand's fingers often share one mesh
 _COVERS: dict[tuple[str, float, int], tuple[FloatArray, FloatArray]] = {}
 
@@ -140,12 +143,14 @@ def _box_cover(half: FloatArray, centre: FloatArray, spacing: float) -> tuple[Fl
     """A grid of spheres over the box's mid-plane: ``spacing`` apart, or farther on a thick box.
 
     A sphere of the grid stands out of the box's faces by ``r - h`` (``h``: the smallest
-    half extent); the grid is as coarse as keeps that within :data:`BOX_STANDOUT_M`
-    (a thick palm needs far fewer spheres than a thin pad for the same fit).
+    half extent); on a thick box (``h`` at least :data:`THICK_BOX_HALF_M`: a palm, a
+    phalanx) the grid is as coarse as keeps that within :data:`BOX_STANDOUT_M`, which
+    needs far fewer spheres; a thin box (a pad, a finger plate) keeps ``spacing``.
     """
     k = int(np.argmin(half))
     h = float(half[k])
-    spacing = max(spacing, 2.0 * math.sqrt(((h + BOX_STANDOUT_M) ** 2 - h**2) / 2.0))
+    if h >= THICK_BOX_HALF_M:
+        spacing = max(spacing, 2.0 * math.sqrt(((h + BOX_STANDOUT_M) ** 2 - h**2) / 2.0))
     axes = [i for i in range(3) if i != k]
     counts = [max(2, math.ceil(2 * half[i] / spacing) + 1) for i in axes]
     grids = [np.linspace(-half[i], half[i], c) for i, c in zip(axes, counts, strict=True)]
