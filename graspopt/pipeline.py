@@ -91,8 +91,8 @@ class GraspSolver:
         t0 = time.perf_counter()
         gripper = self.gripper(problem.gripper) if problem.solve.posture else None
         early = self._mesh_hand_first(problem, gripper) if warm_start is None else None
-        if early is not None and len(early[0].grasps) >= problem.solve.grasps:
-            result = self._hand_first_answer(problem, *early)
+        if early is not None and len(early.grasps) >= problem.solve.grasps:
+            result = self._hand_first_answer(problem, early)
             self._simulate(result, gripper)
             result.timing.total_s = time.perf_counter() - t0
             return result
@@ -114,10 +114,9 @@ class GraspSolver:
             candidates=list(s1.candidates),
             timing=Timing(stage1_s=s1.solve_time, build_s=s1.build_time),
         )
-        hf = None
-        if early is not None:
-            hf = early[0]
-            self._charge(result, early)
+        hf = early
+        if hf is not None:
+            self._charge(result, hf)
         if gripper is None:
             n, tips = problem.solve.stage1.n_contacts, len(problem.gripper.fingertips)
             why = f"{n} contacts, the gripper has {tips} fingertips" if n != tips else "[solve] posture = false"
@@ -145,8 +144,8 @@ class GraspSolver:
         if result.grasps:
             result.grasps[0].simulation = result.simulation
 
-    def _mesh_hand_first(self, problem: Problem, gripper: Gripper | None) -> tuple[HandFirstResult, float] | None:
-        """On a mesh, the hand-first search before stage 1 (and its wall time [s]); None elsewhere.
+    def _mesh_hand_first(self, problem: Problem, gripper: Gripper | None) -> HandFirstResult | None:
+        """On a mesh, the hand-first search before stage 1; None elsewhere.
 
         Most of stage 1's least-force contact sets on a mesh lie out of the hand's reach, so
         the search from where the hand touches runs first; when it finds the grasps asked
@@ -156,18 +155,15 @@ class GraspSolver:
             return None
         if problem.solve.stage1.n_contacts != len(problem.gripper.fingertips):
             return None
-        t0 = time.perf_counter()
-        hf = self.hand_first.solve(problem, gripper, problem.solve.grasps, [])
-        return hf, time.perf_counter() - t0
+        return self.hand_first.solve(problem, gripper, problem.solve.grasps, [])
 
     @staticmethod
-    def _charge(result: GraspResult, early: tuple[HandFirstResult, float]) -> None:
-        """Add the hand-first search's time (``early``: its result and wall time) to ``result.timing``."""
-        hf, elapsed = early
-        result.timing.stage2_s += elapsed - hf.build_s
+    def _charge(result: GraspResult, hf: HandFirstResult) -> None:
+        """Add the hand-first search's time to ``result.timing`` (its builds apart)."""
+        result.timing.stage2_s += hf.elapsed_s - hf.build_s
         result.timing.build_s += hf.build_s
 
-    def _hand_first_answer(self, problem: Problem, hf: HandFirstResult, elapsed: float) -> GraspResult:
+    def _hand_first_answer(self, problem: Problem, hf: HandFirstResult) -> GraspResult:
         """The answer when the hand-first search alone found the grasps asked for (stage 1 not run)."""
         best = hf.grasps[0]
         why = "stage 1 not run: the search found the grasps asked for"
@@ -180,7 +176,7 @@ class GraspSolver:
             postures=best.postures,
             grasps=hf.grasps,
         )
-        self._charge(result, (hf, elapsed))
+        self._charge(result, hf)
         return result
 
     def _postures(
@@ -238,10 +234,8 @@ class GraspSolver:
 
     def _hand_first(self, result: GraspResult, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
         """The hand-first search for ``wanted`` more grasps than ``found``, its time in ``result.timing``."""
-        t0 = time.perf_counter()
         hf = self.hand_first.solve(result.problem, gripper, wanted, found)
-        result.timing.stage2_s += time.perf_counter() - t0 - hf.build_s
-        result.timing.build_s += hf.build_s
+        self._charge(result, hf)
         return hf
 
     def _hand_first_only(self, result: GraspResult, gripper: Gripper, early: HandFirstResult | None) -> None:

@@ -328,9 +328,10 @@ def least_signed_distance(shape: Shape, pts: FloatArray) -> tuple[float, FloatAr
     planes = shape.hull_planes
     bound = (pts @ planes[:, :3].T + planes[:, 3]).max(axis=1)
     order = np.argsort(bound, kind="stable")
+    ascending = bound[order]
     best, where, done = math.inf, pts[order[0]], 0
-    while done < len(order) and bound[order[done]] < best:
-        end = done + 256 if best == math.inf else int(np.searchsorted(bound[order], best, side="left"))
+    while done < len(order) and ascending[done] < best:
+        end = done + 256 if best == math.inf else int(np.searchsorted(ascending, best, side="left"))
         batch = order[done : max(done + 1, end)]
         sd = shape.signed_distance(pts[batch])
         k = int(np.argmin(sd))

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -92,11 +93,13 @@ class HandFirstResult:
         sampled: candidates sampled.
         coupled: candidates tried in step 3.
         build_s: time spent building CasADi problems [s].
+        elapsed_s: the search's wall time, builds included [s].
         notes: why candidates were dropped, counted.
     """
 
     grasps: list[Grasp] = field(default_factory=list)
     build_s: float = 0.0
+    elapsed_s: float = 0.0
     tried: int = 0
     sampled: int = 0
     coupled: int = 0
@@ -182,6 +185,7 @@ class HandFirst:
             wanted: grasps asked for.
             found: grasps already found (by the two-stage path): the new ones differ from them.
         """
+        t0 = time.perf_counter()
         res = HandFirstResult()
         _, res.build_s = self.postures.problem(gripper, problem.object, problem.solve.stage2.objective)
         cands = self.candidates(problem, gripper)
@@ -203,9 +207,10 @@ class HandFirst:
                     posed.append((cs, cand, seeds))
             ph.outcome = res.summary()
         if len(res.grasps) < wanted and posed:
-            n_coupled = (MANY_COUPLED if many else MAX_COUPLED) + extra // PER_EXTRA_GRASP
+            n_coupled = (MANY_COUPLED if many else MAX_COUPLED) + (wanted - 1)
             self._coupled(problem, gripper, posed[:n_coupled], wanted, found, res)
         res.grasps.sort(key=lambda g: g.objective)
+        res.elapsed_s = time.perf_counter() - t0
         return res
 
     def _reachable_first(
