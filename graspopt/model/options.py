@@ -20,6 +20,7 @@ from .validate import boolean, choice, integer, number, ranged
 
 __all__ = [
     "CHARTS",
+    "HOLDS",
     "POSTURE_OBJECTIVES",
     "SOLVE_KEYS",
     "STABILITIES",
@@ -35,6 +36,8 @@ FloatArray = NDArray[np.float64]
 AUTO_SQUEEZE = 0.2
 CHARTS = ("cartesian", "spherical")
 POSTURE_OBJECTIVES = ("max_torque", "sum_squares")
+#: how a hand holds a disturbance set: one setpoint for all loads, or each load its own command
+HOLDS = ("passive", "reactive")
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,7 @@ SOLVE_KEYS: dict[str, tuple[str, str]] = {
     "posture": ("solve", "posture"),
     "simulate": ("solve", "simulate"),
     "grasps": ("solve", "grasps"),
+    "hold": ("solve", "hold"),
     "posture_objective": ("stage2", "objective"),
     "posture_starts": ("stage2", "starts"),
     "postures": ("stage2", "max_postures"),
@@ -213,6 +217,9 @@ class SolveOptions:
             the result's ``simulation``).
         grasps: verified grasps wanted that differ in contacts and hand pose (the result's ``grasps``,
             best first; the top-level fields are the first's).
+        hold: how the hand holds a disturbance set (``[task] disturbances``; else unused):
+            ``passive`` (one joint setpoint of a position-controlled hand for every load, the default)
+            or ``reactive`` (each load its own forces and torque command).
     """
 
     stage1: Stage1Options = field(default_factory=Stage1Options)
@@ -220,11 +227,13 @@ class SolveOptions:
     posture: bool = True
     simulate: bool = False
     grasps: int = 1
+    hold: str = "passive"
 
     def __post_init__(self) -> None:
         boolean("solve.posture", self.posture)
         boolean("solve.simulate", self.simulate)
         ranged("solve.grasps", self.grasps)
+        choice("solve.hold", self.hold, HOLDS)
 
     @property
     def seed(self) -> int:

@@ -42,7 +42,7 @@ __all__ = ["BUNDLED_GRIPPERS", "GripperSpec", "Problem", "load_problem"]
 BUNDLED_GRIPPERS: dict[str, tuple[FingertipSpec, ...]] = {"two_finger": TWO_FINGER_TIPS}
 
 _SECTIONS = ("object", "task", "contact", "gripper", "solve", "environment")
-_TASK_KEYS = ("force", "moment", "gravity", "maximize_force")
+_TASK_KEYS = ("force", "moment", "gravity", "maximize_force", "disturbances", "disturbance_scale", "disturbance_force")
 _CONTACT_KEYS = ("model", "mu", "torsion", "safety", "limit_surface")
 _GRIPPER_KEYS = (
     "preset",
@@ -395,6 +395,9 @@ def _task(t: Any) -> Task:
         moment_Nm=t.get("moment", [0.0, 0.0, 0.0]),
         gravity_mps2=t.get("gravity", [0.0, 0.0, -9.81]),
         maximize_force=t.get("maximize_force"),
+        disturbances=t.get("disturbances"),
+        disturbance_scale=t.get("disturbance_scale", 1.0),
+        disturbance_force_N=t.get("disturbance_force"),
     )
 
 

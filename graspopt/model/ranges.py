@@ -122,6 +122,8 @@ RANGES: dict[str, Range] = {
     "task.moment": Range(0.0, 1e8, "N m", per="magnitude"),
     "task.gravity": Range(0.0, 100.0, "m/s^2", per="magnitude"),
     "task.maximize_force": Range(1e-6, 1e7, per="magnitude"),
+    "task.disturbance_scale": Range(1e-6, 1e3),
+    "task.disturbance_force": Range(1e-6, 1e7, "N"),
     # [contact]
     "contact.mu": Range(0.01, 10.0, zero=True),
     "contact.torsion": Range(1e-4, 10.0, "m", zero=True),

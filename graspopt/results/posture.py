@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from ..model.hand import MimicJoint
 from ..rotations import pose_from_zyx, zyx_from_matrix
+from .hold import HoldReport
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +52,8 @@ class PostureResult:
             for a torque-controlled hand; gives :attr:`setpoints`.
         prismatic: the hand's prismatic joints (coupled ones included): their coordinate is
             in [m], their "torque" and effort are forces in [N] (a stiffness in [N/m]).
+        hold: how the posture holds the task's disturbance set (None without one); a passive
+            hold's setpoints are :attr:`setpoints`.
     """
 
     joint_names: tuple[str, ...]
@@ -69,6 +72,7 @@ class PostureResult:
     mimic_tau_Nm: FloatArray = field(default_factory=lambda: np.zeros(0))
     stiffness_Nm_per_rad: FloatArray | None = None
     prismatic: tuple[str, ...] = ()
+    hold: HoldReport | None = None
 
     def unit(self, joint: str) -> tuple[str, str]:
         """``(coordinate unit, torque unit)`` of a joint: ``("m", "N")`` prismatic, ``("rad", "N m")`` revolute."""
@@ -124,7 +128,13 @@ class PostureResult:
 
     @property
     def setpoints(self) -> dict[str, float] | None:
-        """Position setpoints ``q + tau / K`` of a position-controlled hand, by actuator (None without stiffness)."""
+        """Position setpoints of a position-controlled hand, by actuator (None without stiffness).
+
+        A passive hold's own (:attr:`HoldReport.setpoints`, chosen for every load of the set);
+        else ``q + tau / K``.
+        """
+        if self.hold is not None and self.hold.setpoints is not None:
+            return {n: float(v) for n, v in zip(self.joint_names, self.hold.setpoints, strict=True)}
         if self.stiffness_Nm_per_rad is None:
             return None
         sp = self.q + self.tau_Nm / self.stiffness_Nm_per_rad
@@ -179,6 +189,9 @@ class PostureResult:
             out["setpoints"] = self.setpoints
         if self.prismatic:
             out["prismatic"] = list(self.prismatic)
+        if self.hold is not None:
+            out["hold"] = self.hold.to_dict(self.joint_names)
+            out["disturbances"] = [load.to_dict(self.joint_names) for load in self.hold.loads]
         return out
 
     @classmethod
@@ -211,6 +224,7 @@ class PostureResult:
             mimic_tau_Nm=np.array([float(d["torques"][mj.name]) for mj in mimic]),
             stiffness_Nm_per_rad=stiffness,
             prismatic=tuple(str(n) for n in d.get("prismatic", ())),
+            hold=None if "hold" not in d else HoldReport.from_dict(d["hold"], d.get("disturbances", []), names),
         )
 
 
