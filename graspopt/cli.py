@@ -86,7 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("result", help="result file written by graspopt solve --json")
     m.add_argument("--grasp", type=int, default=0, metavar="K", help="which grasp (default 0, the best)")
     m.add_argument("--posture", type=int, default=0, metavar="K", help="which posture of it (default 0, the best)")
-    m.add_argument("--protocol", choices=("task", "shake"), default="task", help="the task's load, or shaken")
+    m.add_argument(
+        "--protocol",
+        choices=("task", "shake", "disturbances", "benchmark"),
+        help="the task's load; the weight along +-x, +-y, +-z; the result's disturbance set with its hold; the "
+        "grasp-dataset benchmark (default: disturbances when the posture holds a set, else task)",
+    )
     m.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the simulation report ('-': stdout)")
     m.add_argument("--plot", metavar="OUT.png", help="plot the object's displacement over time (graspopt[viz])")
     m.add_argument("--html", metavar="OUT.html", help="a standalone Meshcat page of the object moving (first trial)")
@@ -377,16 +382,17 @@ def simulation_table(report: dict[str, Any]) -> str:
             f"  {t['name']:<9} {verdict}: moved {1e3 * t['max_displacement']:.3f} mm, "
             f"turned {t['max_rotation_deg']:.3f} deg"
         )
+        own = np.asarray(t.get("planned_forces", planned), float)  # the trial's own load's plan, when it has one
         for i, (f_sim, off) in enumerate(zip(t["sim_forces"], t["contact_offsets"], strict=True)):
             where = "no contact" if off is None else f"contact {1e3 * off:.2f} mm from the plan"
-            lines.append(f"    fingertip {i}: force {_fmt(f_sim, 3)} N (planned {_fmt(planned[i], 3)}), {where}")
+            lines.append(f"    fingertip {i}: force {_fmt(f_sim, 3)} N (planned {_fmt(own[i], 3)}), {where}")
     lines += [f"  note: {n}" for n in report["notes"]]
     return "\n".join(lines)
 
 
 def _simulate(args: argparse.Namespace) -> int:
     from .hands.gripper import Gripper
-    from .sim import simulate
+    from .sim import default_protocol, simulate
 
     with _quiet(args):
         res = GraspResult.from_json(args.result)
@@ -401,9 +407,10 @@ def _simulate(args: argparse.Namespace) -> int:
     ):
         if out:
             check_output(out, flag)  # before the simulation, not after it
-    with _quiet(args), console.phase(log, f"simulation: MuJoCo, {args.protocol} protocol") as ph:
+    protocol = args.protocol or default_protocol(res, args.posture)
+    with _quiet(args), console.phase(log, f"simulation: MuJoCo, {protocol} protocol") as ph:
         gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
-        report = simulate(res, posture=args.posture, protocol=args.protocol, gripper=gripper)
+        report = simulate(res, posture=args.posture, protocol=protocol, gripper=gripper)
         ph.outcome = "held" if report.held else "fell"
     d = report.to_dict()
     if not args.quiet:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import replace
 from typing import Any
 
 from . import console
@@ -22,6 +23,7 @@ from .objects.mesh import MeshShape
 from .results.capability import Capability
 from .results.grasp import Grasp, GraspResult, Timing
 from .stage1.synthesizer import ContactSynthesizer, Stage1Result
+from .stage2.hold import hold_posture, unheld_at_contacts
 from .stage2.posture import ALL_ASSIGNMENTS_UP_TO, PostureSeed, PostureSolver
 from .stage2.reach import CoupledReach
 
@@ -83,8 +85,40 @@ class GraspSolver:
             return res
         with console.phase(log, f"solve ({problem.object.kind})", short="solve") as ph:
             res = self._solve(problem, warm_start)
+            if problem.solve.stage2.hold is not None and res.status in ("unreachable", "failed"):
+                self._blame_the_set(res)
             ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
         return res
+
+    def _blame_the_set(self, result: GraspResult) -> None:
+        """When no grasp holds the set: whether the task alone has one, and which load that grasp cannot hold.
+
+        Then the answer is ``unreachable`` with ``reason_code = "disturbance"`` naming the load and why
+        (a joint's effort, the friction cones): the set, not the task, is what no grasp found holds.
+        """
+        if result.reason_code == "disturbance":
+            return
+        problem = result.problem
+        plain = replace(
+            problem, task=replace(problem.task, disturbances=None), solve=replace(problem.solve, simulate=False)
+        )
+        with console.phase(log, "the task without its disturbance set (which load is too much?)", short="diagnosis"):
+            alone = self._solve(plain, None)
+        result.timing.stage2_s += alone.timing.total_s
+        if not (alone.found and alone.postures and alone.contacts is not None):
+            return
+        post, gripper = alone.postures[0], self.gripper(problem.gripper)
+        report = hold_posture(
+            gripper, post.base_transform, post.q, post.assignment, alone.contacts, problem.solve.stage2
+        )
+        miss = report.first_unheld()
+        if miss is None:  # that grasp holds the set after all: no load to blame
+            return
+        result.status, result.reason_code = "unreachable", "disturbance"
+        result.message = (
+            f"no grasp found holds the disturbance set; the task alone has a grasp, but at it {miss.name} "
+            f"({', '.join(f'{x:.3g}' for x in miss.wrench)} N, N m) is not held: {miss.reason}; {result.message}"
+        )
 
     def _solve(self, problem: Problem, warm_start: GraspResult | None) -> GraspResult:
         """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`)."""
@@ -138,7 +172,8 @@ class GraspSolver:
             return
         from .sim import simulate  # MuJoCo only when asked for (graspopt[sim])
 
-        with console.phase(log, "simulation (MuJoCo, the task's load)", short="simulation") as ph:
+        held = "the disturbance set" if result.postures[0].hold is not None else "the task's load"
+        with console.phase(log, f"simulation (MuJoCo, {held})", short="simulation") as ph:
             result.simulation = simulate(result, gripper=gripper).to_dict()
             ph.outcome = "held" if result.simulation["held"] else "fell"
         if result.grasps:
@@ -200,6 +235,7 @@ class GraspSolver:
         reasons: list[tuple[str, str]] = []
         attempts: list[tuple[Any, list[PostureSeed]]] = []
         note, hf_coupled = "", False
+        hf_reasons: list[tuple[str, str]] = []
         for path in ("hand-first", "two-stage") if mesh else ("two-stage", "hand-first"):
             if len(grasps) >= wanted:
                 break
@@ -209,8 +245,9 @@ class GraspSolver:
             hf = early if early is not None else self._hand_first(result, gripper, wanted - len(grasps), grasps)
             grasps += [g for g in hf.grasps if distinct_from(g, grasps, problem.object.characteristic_length)]
             note, hf_coupled = hf.summary(), hf.coupled > 0
+            hf_reasons = [("disturbance", f"hand-first: {u}") for u in hf.unheld[:1]]
         if not grasps:
-            code, why = next((r for r in reasons if r[0] == "over_effort"), reasons[0] if reasons else ("", ""))
+            code, why = _main_reason(reasons + hf_reasons)
             tried = (
                 f"{len(reasons)} of {len(s1.candidates)}" if len(reasons) < len(s1.candidates) else str(len(reasons))
             )
@@ -265,9 +302,14 @@ class GraspSolver:
         keep = MANY_FINGER_CANDIDATES if many else MESH_CANDIDATES if isinstance(problem.object, MeshShape) else None
         pool = s1.candidates[:keep] if keep is not None else s1.candidates
         L = problem.object.characteristic_length
+        spec = problem.solve.stage2.hold
         for k, cand in enumerate(pool):
             if len(grasps) >= wanted:
                 break
+            miss = "" if spec is None else unheld_at_contacts(problem.object, cand, spec)
+            if miss:  # stage 1 chose these contacts for the task's own load; the set needs more
+                reasons.append(("disturbance", f"stage-1 contact set {k + 1} cannot hold a load of the set: {miss}"))
+                continue
             what = f"stage 2: candidate {k + 1} of {len(pool)}"
             with console.phase(log, what, short=f"stage 2 candidate {k + 1}/{len(pool)}") as ph:
                 s2 = self.postures.solve(
@@ -336,6 +378,15 @@ class GraspSolver:
         gripper = self.gripper(result.problem.gripper)
         post, com = result.postures[posture], result.problem.object.com_m  # a force direction acts at the COM
         return self.capability.at_posture(gripper, result.contacts, post, result.external_wrench, direction, com)
+
+
+def _main_reason(reasons: list[tuple[str, str]]) -> tuple[str, str]:
+    """The ``(reason_code, message)`` of an ``unreachable`` answer: the set's or the effort's first, else the first."""
+    for code in ("disturbance", "over_effort"):
+        hit = next((r for r in reasons if r[0] == code), None)
+        if hit is not None:
+            return hit
+    return reasons[0] if reasons else ("", "")
 
 
 _DEFAULT: GraspSolver | None = None

@@ -18,7 +18,7 @@ LAYERS = [
     {"hands"},  # the hand: URDF through Pinocchio, its kinematics and collision model
     {"conic"},
     {"checks"},
-    {"results"},
+    {"results", "holds"},  # holds: a posture's hold of a disturbance set (the stiffness model the verifier reuses)
     {"multistart"},
     {"stage1"},
     {"stage2"},

@@ -280,6 +280,8 @@ def _with(key: str, v: float) -> tuple[dict, str]:
         d["object"] = _cube(0.01 / v, mass=1.0, scale=v)
     elif key == "object.file":
         d["object"], field = _cube(v, mass=1e-3), "object.file"
+    elif key in ("task.disturbance_scale", "task.disturbance_force"):
+        d["task"] = {"disturbances": "shake", name: v}
     elif section == "task":
         d["task"] = {name: [v, 0.0, 0.0], "gravity": [0.0, 0.0, 0.0]}
         if name == "gravity":

@@ -52,6 +52,7 @@ from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
 from ..results.posture import PostureResult
 from ..stage1.forces import least_forces
+from ..stage2.hold import set_forces
 from ..stage2.posture import PostureSolver
 from ..stage2.reach import CoupledReach
 from .candidates import Candidate, antipodal_candidates, closing_candidates, pad_candidates
@@ -75,6 +76,9 @@ MANY_CANDIDATES, MANY_COUPLED = 3, 1
 RANKED = 24
 #: for each grasp asked for beyond the first: this many more candidates sampled, ranked and posed (one more coupled)
 PER_EXTRA_GRASP = 2
+#: with a disturbance set, candidates whose surrogate is within this factor of the best rank by their worst load's
+#: least forces (a grasp that holds every load with little force also has the margin a passive hold needs)
+SET_COST_BAND = 10.0
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4
 #: stage-2 IPOPT starts per candidate
@@ -95,6 +99,8 @@ class HandFirstResult:
         build_s: time spent building CasADi problems [s].
         elapsed_s: the search's wall time, builds included [s].
         notes: why candidates were dropped, counted.
+        unheld: with a disturbance set, why candidates failed it: the load their contacts' cones
+            cannot hold, or that no posture reaching them held.
     """
 
     grasps: list[Grasp] = field(default_factory=list)
@@ -104,6 +110,7 @@ class HandFirstResult:
     sampled: int = 0
     coupled: int = 0
     notes: dict[str, int] = field(default_factory=dict)
+    unheld: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
         """One line: what was sampled, tried and found."""
@@ -223,19 +230,26 @@ class HandFirst:
         contacts, collisions, torques), the sampler's own rank breaking ties.
         """
         scored: list[tuple[float, int, ContactSet, Candidate]] = []
+        worst: list[float] = []
         for rank, cand in enumerate(cands):
             if len(scored) >= n_ranked:
                 break
-            cs = self._forces(problem, cand, res)
+            cs = self._forces(problem, cand, res, worst)
             if cs is not None:
                 cost = self.postures.seed_cost(
                     gripper, problem.object, cs, _unseeded(problem), cand.seeds, problem.environment
                 )
                 scored.append((cost, rank, cs, cand))
+        if worst:  # a disturbance set: among those the hand nearly reaches, the least worst-load forces first
+            band = SET_COST_BAND * max(min(s[0] for s in scored), 1e-12)
+            order = sorted(range(len(scored)), key=lambda k: (scored[k][0] > band, worst[k], scored[k][0], k))
+            return [(scored[k][2], scored[k][3]) for k in order]
         scored.sort(key=lambda s: (s[0], s[1]))
         return [(cs, cand) for _, _, cs, cand in scored]
 
-    def _forces(self, problem: Problem, cand: Candidate, res: HandFirstResult) -> ContactSet | None:
+    def _forces(
+        self, problem: Problem, cand: Candidate, res: HandFirstResult, worst: list[float] | None = None
+    ) -> ContactSet | None:
         """The candidate's contact set with the least forces that hold the task, checked; None when none do."""
         shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
         w_ext = problem.external_wrench()
@@ -271,6 +285,16 @@ class HandFirst:
             res.notes["failed the contact checks"] = res.notes.get("failed the contact checks", 0) + 1
             log.info("hand-first candidate rejected: %s", "; ".join(chk.problems))
             return None
+        spec = problem.solve.stage2.hold
+        if spec is None:
+            return cs
+        miss, most = set_forces(shape, cs, spec)
+        if miss:
+            res.notes["cannot hold a load of the set"] = res.notes.get("cannot hold a load of the set", 0) + 1
+            res.unheld.append(miss)
+            return None
+        if worst is not None:
+            worst.append(most)
         return cs
 
     def _pose(
@@ -287,6 +311,8 @@ class HandFirst:
             environment=problem.environment,
         )
         res.build_s += s2.build_time
+        if s2.reason_code == "disturbance":
+            res.unheld.append(s2.message)
         return (s2.postures or None), [s.x for s in s2.seeds]
 
     def _coupled(

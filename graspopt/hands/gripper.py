@@ -54,11 +54,12 @@ from .collision import CollisionSample, hand_samples, touch_extents_m
 from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 
 if TYPE_CHECKING:
+    from ..model.options import PostureOptions
     from ..model.problem import GripperSpec
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["NORMAL_TOL_RAD", "Gripper", "mesh_vertices"]
+__all__ = ["NORMAL_TOL_RAD", "Gripper", "mesh_vertices", "torque_limits_Nm"]
 
 #: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
 #: (what :meth:`Gripper.contact_targets` measures; stage 2 and the result verification both hold to it)
@@ -582,3 +583,14 @@ class Gripper:
             A = Jv @ Jv.T if len(fj) >= 3 else Jv.T @ Jv
             out.append(math.sqrt(max(np.linalg.det(A), 0.0)) / self.reach_m[i] ** min(len(fj), 3))
         return out
+
+
+def torque_limits_Nm(gripper: Gripper, options: PostureOptions) -> FloatArray:
+    """``effort_fraction * effort_j`` per joint [N m]; inf where there is no limit to enforce.
+
+    A joint without a usable effort (0 or inf in the URDF), or every joint with
+    ``torque_limits = false``, is unlimited.
+    """
+    effort = np.asarray(gripper.effort, float) * options.effort_fraction
+    usable = np.isfinite(effort) & (effort > 0) & options.torque_limits
+    return np.where(usable, effort, np.inf)

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ProblemError
+from .disturbances import HoldSpec
 from .validate import boolean, choice, integer, number, ranged
 
 __all__ = [
@@ -152,6 +153,9 @@ class PostureOptions:
         de: differential-evolution settings.
         agree: per assignment, stop starting IPOPT once this many verified
             postures reached the best objective (0: run all ``starts``).
+        hold: the disturbance set every posture must hold, and how (set by
+            :class:`~graspopt.model.problem.Problem` from ``[task] disturbances`` and
+            ``[solve] hold``; None without a set). Not a ``[solve]`` key of its own.
     """
 
     objective: str = "max_torque"
@@ -164,6 +168,7 @@ class PostureOptions:
     seed: int = 0
     de: DESettings = field(default_factory=lambda: DESettings(popsize=6, maxiter=10))
     agree: int = 2
+    hold: HoldSpec | None = None
 
     def __post_init__(self) -> None:
         choice("solve.posture_objective", self.objective, POSTURE_OBJECTIVES)

@@ -21,6 +21,7 @@ from ..errors import FileMissing, ProblemError
 from ..objects.placed import place
 from ..objects.shapes import SIZE_FIELDS, Cylinder, Ellipsoid, Shape, Sphere, make_shape
 from .contact import ContactModel
+from .disturbances import HoldSpec
 from .environment import Environment, environment_from_dict
 from .hand import FingertipSpec, as_fingertip
 from .options import SOLVE_KEYS, SolveOptions
@@ -320,6 +321,13 @@ class Problem:
     gripper: GripperSpec = field(default_factory=GripperSpec)
     solve: SolveOptions = field(default_factory=SolveOptions)
     environment: Environment = field(default_factory=Environment)
+
+    def __post_init__(self) -> None:
+        # stage 2 checks every posture against the disturbance set: it travels in the posture options
+        spec = HoldSpec.of(self.object_task(), self.object.mass_kg, self.solve.hold)
+        if spec != self.solve.stage2.hold:
+            stage2 = replace(self.solve.stage2, hold=spec)
+            object.__setattr__(self, "solve", replace(self.solve, stage2=stage2))
 
     def object_task(self) -> Task:
         """The task in the object frame (the ``[task]`` vectors are the world's: :mod:`~graspopt.model.environment`)."""

@@ -85,7 +85,7 @@ class Task:
         if self.disturbance_force_N is not None and self.disturbances != "shake":
             raise ProblemError(
                 "task.disturbance_force",
-                "disturbance_force sets the magnitude of disturbances = \"shake\"; listed loads carry their own",
+                'disturbance_force sets the magnitude of disturbances = "shake"; listed loads carry their own',
                 value=self.disturbance_force_N,
             )
 

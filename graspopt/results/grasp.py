@@ -62,6 +62,7 @@ REASON_CODES: dict[str, str] = {
     "stage1_failed": "no stage-1 start converged to a verified contact set",
     "too_far_apart": "the contacts lie farther apart than the fingertips can span",
     "over_effort": "a posture reaches the contacts but needs more joint torque than the effort limits give",
+    "disturbance": "no grasp found holds every load of the task's disturbance set (the message names the load)",
     "no_posture": "no posture reaches the contacts within joint limits, clearance and manipulability floor",
     "no_capability": "no posture of the two-stage grasps holds any extra force along the direction",
     "frictionless_axisymmetric": "frictionless forces on a surface of revolution all meet its axis, so they can "

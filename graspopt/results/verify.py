@@ -78,6 +78,7 @@ from ..model.problem import GripperSpec, Problem
 from ..rotations import pose_from_zyx
 from .contact_set import ContactSet
 from .grasp import GRASP_SOURCES, REASON_CODES, STATUSES, Grasp, GraspResult, to_jsonable
+from .hold import HOLD_MODES
 from .posture import PostureResult
 from .spread import grasp_spread
 
@@ -497,6 +498,41 @@ def _posture_structure(f: _Fields, p: Mapping[str, Any], field: str, n: int) -> 
     f.numbers(f.get(p, "manipulability", f"{field}.manipulability"), f"{field}.manipulability", len(order))
     for key in ("objective", "time_s", "max_abs_torque", "max_effort_use"):
         f.number(f.get(p, key, f"{field}.{key}"), f"{field}.{key}")
+    if "hold" in p or "disturbances" in p:
+        _hold_structure(f, p, field, n, actuated)
+
+
+def _hold_structure(f: _Fields, p: Mapping[str, Any], field: str, n: int, actuated: list[str]) -> None:
+    """A posture's ``hold`` (mode, setpoints, stiffness) and its ``disturbances``, one entry per load."""
+    hold = f.table(p, "hold", f"{field}.hold")
+    f.text(f.get(hold, "mode", f"{field}.hold.mode"), f"{field}.hold.mode", HOLD_MODES)
+    f.flag(f.get(hold, "held", f"{field}.hold.held"), f"{field}.hold.held")
+    f.number(f.get(hold, "max_effort_use", f"{field}.hold.max_effort_use"), f"{field}.hold.max_effort_use", null=True)
+    for key in ("setpoints", "stiffness"):
+        if key in hold:
+            f.by_name(hold[key], f"{field}.hold.{key}", actuated)
+    if "contact_stiffness" in hold:
+        cs = f.table(hold, "contact_stiffness", f"{field}.hold.contact_stiffness")
+        for key in ("normal", "tangential", "torsional"):
+            f.number(f.get(cs, key, f"{field}.hold.contact_stiffness.{key}"), f"{field}.hold.contact_stiffness.{key}")
+    loads = f.get(p, "disturbances", f"{field}.disturbances")
+    if not isinstance(loads, list):
+        f.bad(f"{field}.disturbances", f"expected a list of loads, got {_shown(loads)}")
+    for k, d in enumerate(loads):
+        at = f"{field}.disturbances[{k}]"
+        if not isinstance(d, Mapping):
+            f.bad(at, f"expected a table, got {_shown(d)}")
+        f.text(f.get(d, "name", f"{at}.name"), f"{at}.name")
+        f.text(d.get("reason", ""), f"{at}.reason")
+        f.numbers(f.get(d, "wrench", f"{at}.wrench"), f"{at}.wrench", 6)
+        f.rows(f.get(d, "forces", f"{at}.forces"), f"{at}.forces", n, 3)
+        f.numbers(f.get(d, "torsions", f"{at}.torsions"), f"{at}.torsions", n)
+        f.by_name(f.get(d, "torques", f"{at}.torques"), f"{at}.torques", actuated)
+        f.number(f.get(d, "max_effort_use", f"{at}.max_effort_use"), f"{at}.max_effort_use", null=True)
+        for key in ("displacement", "rotation_deg"):
+            f.number(f.get(d, key, f"{at}.{key}"), f"{at}.{key}")
+        f.numbers(f.get(d, "twist", f"{at}.twist"), f"{at}.twist", 6)
+        f.flag(f.get(d, "held", f"{at}.held"), f"{at}.held")
 
 
 def _base_structure(f: _Fields, p: Mapping[str, Any], field: str) -> None:
@@ -802,6 +838,9 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
         problems.append(f"stored {post.manipulability}, recomputed {chk.manipulability}")
     limit = f">= {floor:g} ([solve] manipulability_floor)"
     out.append(_checked(f"{name}.manipulability", least, limit, problems, min(post.manipulability, default=math.inf)))
+    from .hold_claims import hold_claims
+
+    out += hold_claims(name, post, result, gripper)
     env = problem.environment
     if env.table is not None or env.approach is not None:
         from ..checks.posture import environment_problems

@@ -12,7 +12,10 @@ __all__ = ["plot_displacement"]
 
 
 def plot_displacement(report: SimReport, path: str | Path, title: str = "") -> Path:
-    """One line per trial: the centre of mass's displacement [mm] against time [s], the 5 mm bound dashed."""
+    """One line per trial: the centre of mass's displacement [mm] against time [s], its bound dashed.
+
+    The bound is 5 mm, or 5 cm under the ``benchmark`` protocol.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -22,7 +25,8 @@ def plot_displacement(report: SimReport, path: str | Path, title: str = "") -> P
     ax = fig.add_subplot()
     for t in report.trials:
         ax.plot(t.times_s, 1e3 * t.displacement_m, label=f"{t.name} ({'holds' if t.held else 'falls'})")
-    ax.axhline(1e3 * HOLD_DISPLACEMENT_M, color="k", linestyle="--", linewidth=0.8, label="5 mm")
+    bound = max((t.bound_displacement_m for t in report.trials), default=HOLD_DISPLACEMENT_M)
+    ax.axhline(1e3 * bound, color="k", linestyle="--", linewidth=0.8, label=f"{1e3 * bound:g} mm")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("displacement [mm]")
     ax.set_yscale("symlog", linthresh=0.1)

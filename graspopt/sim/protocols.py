@@ -1,30 +1,37 @@
-"""Does the grasp hold? The returned torques, a weak posture servo, the load, in MuJoCo.
+"""Does the grasp hold? The hand's actuators, the load, in MuJoCo.
 
-**Actuation.** Each actuated joint's motor commands the returned torque
-``tau_j`` (``tau = J^T F`` at the contacts) plus a posture-holding PD,
-``kp (q0 - q) - kd qdot``, capped on every joint at :data:`ServoOptions.share`
-(a quarter) of the largest returned torque ``max_k |tau_k|``, so that the servo
-cannot carry the load by itself (halved torques must fall); ``kp`` saturates the cap at
-:data:`ServoOptions.saturation_rad` of error, ``kd = kp * damping_s``; the total
-is clipped to the joint's effort. The hand's own weight is not simulated (the
-scene has no gravity: its hand controller would compensate it).
+**Two actuation models** (the scene's, :mod:`graspopt.sim.scene`):
 
-**Loads.** The object's weight ``m g`` and the task's force and moment act at
-its centre of mass (``xfrc_applied``), in the object frame; load and
-feedforward torques ramp up together over ``ramp_s`` (the planned forces
-balance the full load only). Protocols:
+* *torque* (:class:`TorqueDrive`; a reactive hold, or a result without a hold):
+  each actuated joint's motor commands the planned torque ``tau_j`` (``tau = J^T
+  F`` at the contacts; per load for a reactive hold) fed forward, plus a
+  posture-holding PD ``kp (q0 - q) - kd qdot``, capped on every joint at
+  :data:`ServoOptions.share` (a quarter) of the largest planned torque ``max_k
+  |tau_k|``, so that the servo cannot carry the load by itself (halved torques
+  must fall); ``kp`` saturates the cap at :data:`ServoOptions.saturation_rad` of
+  error, ``kd = kp * damping_s``; the total is clipped to the joint's effort.
+* *position* (:class:`PositionDrive`; a passive hold, and the benchmark):
+  MuJoCo position actuators, ``kp`` the joint stiffness, critically damped
+  ``kv``, the force within ``+-effort``, the control the joint setpoints (the
+  squeeze pose), constant; no feed-forward torque and no servo besides.
 
-* ``task``: the task's own load for ``duration_s``;
-* ``shake``: as BODex's benchmark, the weight along each of ``+-x, +-y,
-  +-z`` in turn (one trial each from the returned state), with the returned
-  torques.
+The hand's own weight is not simulated (the scene has no gravity: its hand
+controller would compensate it).
+
+**Loads.** A wrench ``[F; M]`` at the object's centre of mass
+(``xfrc_applied``), in the object frame, ramping up over ``ramp_s`` (with the
+feed-forward torques of the torque model: the planned forces balance the full
+load only). The protocols (:mod:`graspopt.sim.simulate`) choose the loads;
+each trial starts from the returned state.
 
 A trial **holds** when the object's centre of mass moves less than
 :data:`HOLD_DISPLACEMENT_M` (5 mm) and it turns less than
-:data:`HOLD_ROTATION_DEG` (5 deg) at every step. Reported: the largest
-displacement and rotation, the trace, and per fingertip the contact force
-the simulation settles on (mean over the last 0.1 s) next to the planned one,
-and how far its contact point settled from the planned one.
+:data:`HOLD_ROTATION_DEG` (5 deg) at every step; the benchmark's bounds are
+:data:`BENCHMARK_DISPLACEMENT_M` (5 cm) and :data:`BENCHMARK_ROTATION_DEG`
+(15 deg) over :data:`BENCHMARK_DURATION_S` (2 s) (:data:`BENCHMARK`). Reported:
+the largest displacement and rotation, the trace, and per fingertip the contact
+force the simulation settles on (mean over the last 0.1 s) next to the planned
+one, and how far its contact point settled from the planned one.
 """
 
 from __future__ import annotations
@@ -36,27 +43,51 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import SimulationError
 from .scene import SimScene, mujoco_module
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["HOLD_DISPLACEMENT_M", "HOLD_ROTATION_DEG", "Load", "ServoOptions", "Trial", "run_trial", "shake_loads"]
+__all__ = [
+    "BENCHMARK",
+    "BENCHMARK_DISPLACEMENT_M",
+    "BENCHMARK_DURATION_S",
+    "BENCHMARK_ROTATION_DEG",
+    "HOLD_DISPLACEMENT_M",
+    "HOLD_ROTATION_DEG",
+    "Drive",
+    "Load",
+    "PositionDrive",
+    "ServoOptions",
+    "TorqueDrive",
+    "Trial",
+    "TrialOptions",
+    "axis_loads",
+    "run_trial",
+    "shake_loads",
+]
 
 #: a trial holds when the object moves less than this [m] ...
 HOLD_DISPLACEMENT_M = 5e-3
 #: ... and turns less than this [deg]
 HOLD_ROTATION_DEG = 5.0
+#: the grasp-dataset benchmark (DexGraspBench, BODex): a trial fails when the object moves more than this [m] ...
+BENCHMARK_DISPLACEMENT_M = 0.05
+#: ... or turns more than this [deg] ...
+BENCHMARK_ROTATION_DEG = 15.0
+#: ... within this long under its force [s]
+BENCHMARK_DURATION_S = 2.0
 
 
 @dataclass(frozen=True)
 class ServoOptions:
-    """The posture-holding PD (module docstring).
+    """The torque model's posture-holding PD (module docstring).
 
     Attributes:
         share: the servo's cap on every joint, as a share of the largest planned torque.
         saturation_rad: joint error [rad] (or [m]) at which the servo reaches its cap.
         damping_s: ``kd / kp`` [s].
-        torque_scale: multiplies the returned torques (0.5: halved; a test that the torques carry the load).
+        torque_scale: multiplies the planned torques (0.5: halved; a test that the torques carry the load).
     """
 
     share: float = 0.25
@@ -66,11 +97,40 @@ class ServoOptions:
 
 
 @dataclass(frozen=True)
+class TrialOptions:
+    """How long a trial lasts and when it holds.
+
+    Attributes:
+        duration_s: the trial's length [s].
+        ramp_s: the load (and the torque model's feed-forward torques) ramps up over this long [s].
+        max_displacement_m: the trial holds while the centre of mass moves less than this [m] ...
+        max_rotation_deg: ... and the object turns less than this [deg].
+    """
+
+    duration_s: float = 1.0
+    ramp_s: float = 0.1
+    max_displacement_m: float = HOLD_DISPLACEMENT_M
+    max_rotation_deg: float = HOLD_ROTATION_DEG
+
+
+#: the benchmark's trials: 2 s each, failed past 5 cm or 15 deg
+BENCHMARK = TrialOptions(BENCHMARK_DURATION_S, 0.1, BENCHMARK_DISPLACEMENT_M, BENCHMARK_ROTATION_DEG)
+
+
+@dataclass(frozen=True)
 class Load:
-    """A load on the object at its centre of mass, object frame: ``[F; M]`` [N, N m], and its name."""
+    """A load on the object at its centre of mass, object frame: ``[F; M]`` [N, N m], and its name.
+
+    Attributes:
+        name: the trial's name (``task``, ``shake +x`` ...).
+        wrench: (6,) ``[F; M]`` [N, N m].
+        planned_forces_N: (N, 3) the forces the plan has the fingertips apply on the object under this load
+            [N] (fingertip order), or None when the plan does not answer this load.
+    """
 
     name: str
     wrench: FloatArray
+    planned_forces_N: FloatArray | None = None
 
 
 @dataclass
@@ -79,7 +139,7 @@ class Trial:
 
     Attributes:
         name: the load's name (``task``, ``shake +x`` ...).
-        held: moved less than 5 mm and 5 deg throughout.
+        held: moved less than ``bound_displacement_m`` and ``bound_rotation_deg`` throughout.
         max_displacement_m: the largest displacement of the centre of mass [m].
         max_rotation_deg: the largest rotation [deg].
         times_s: the trace's times [s].
@@ -87,6 +147,10 @@ class Trial:
         sim_forces_N: per fingertip, the force it applies on the object at the end (mean of the last 0.1 s).
         contact_offsets_m: per fingertip, how far its contact settled from the planned point (nan: no contact).
         poses: (len(times_s), 7) the object body's pose at those times, ``[x, y, z, qw, qx, qy, qz]`` (object frame).
+        planned_forces_N: (N, 3) the load's planned forces per fingertip [N] (empty: the plan does not answer
+            this load; the report's ``planned_forces_N`` are the task's).
+        bound_displacement_m: the displacement it had to stay under [m].
+        bound_rotation_deg: the rotation it had to stay under [deg].
     """
 
     name: str
@@ -98,28 +162,94 @@ class Trial:
     sim_forces_N: FloatArray
     contact_offsets_m: FloatArray = field(default_factory=lambda: np.zeros(0))
     poses: FloatArray = field(default_factory=lambda: np.zeros((0, 7)))
+    planned_forces_N: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    bound_displacement_m: float = HOLD_DISPLACEMENT_M
+    bound_rotation_deg: float = HOLD_ROTATION_DEG
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "name": self.name,
             "held": self.held,
             "max_displacement": self.max_displacement_m,
             "max_rotation_deg": self.max_rotation_deg,
             "sim_forces": self.sim_forces_N.tolist(),
             "contact_offsets": [None if not math.isfinite(x) else x for x in self.contact_offsets_m.tolist()],
+            "bounds": {"displacement": self.bound_displacement_m, "rotation_deg": self.bound_rotation_deg},
             "trace": {"t": self.times_s.tolist(), "displacement": self.displacement_m.tolist()},
         }
+        if len(self.planned_forces_N):
+            out["planned_forces"] = self.planned_forces_N.tolist()
+        return out
 
 
-def shake_loads(weight_N: float) -> list[Load]:
-    """The weight along each of ``+-x, +-y, +-z`` in turn (BODex's protocol)."""
+def axis_loads(size_N: float, prefix: str) -> list[Load]:
+    """A force of ``size_N`` [N] along each of ``+x, -x, +y, -y, +z, -z`` of the object frame in turn."""
     out = []
     for k, axis in enumerate("xyz"):
         for sign, s in ((1.0, "+"), (-1.0, "-")):
             w = np.zeros(6)
-            w[k] = sign * weight_N
-            out.append(Load(f"shake {s}{axis}", w))
+            w[k] = sign * size_N
+            out.append(Load(f"{prefix} {s}{axis}", w))
     return out
+
+
+def shake_loads(weight_N: float) -> list[Load]:
+    """The weight along each of ``+-x, +-y, +-z`` in turn (BODex's protocol)."""
+    return axis_loads(weight_N, "shake")
+
+
+@dataclass
+class TorqueDrive:
+    """The torque model: feed-forward torques and the capped posture PD (module docstring).
+
+    Attributes:
+        tau: (nq,) the feed-forward torques at the full load [N m] ([N] prismatic).
+        kp: (nq,) the PD's stiffness [N m/rad].
+        kd: (nq,) its damping [N m s/rad].
+        cap: (nq,) the PD's cap [N m].
+        effort: (nq,) the joints' effort limits [N m].
+    """
+
+    tau: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    cap: FloatArray
+    effort: FloatArray
+    actuation = "torque"
+
+    @classmethod
+    def of(cls, tau_Nm: FloatArray, effort_Nm: FloatArray, options: ServoOptions | None = None) -> TorqueDrive:
+        """The drive feeding ``tau_Nm`` forward, its servo capped at a share of ``max |tau_Nm|``."""
+        options = options or ServoOptions()
+        tau = np.asarray(tau_Nm, float) * options.torque_scale
+        cap = np.full(len(tau), options.share * float(np.abs(tau_Nm).max()))
+        kp = cap / options.saturation_rad
+        return cls(tau, kp, kp * options.damping_s, cap, np.asarray(effort_Nm, float))
+
+    def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """The motors' torques [N m] at ramp ``s`` in [0, 1], posture ``q0``, joints ``q`` [rad], ``qd`` [rad/s]."""
+        pd = np.clip(self.kp * (q0 - q) - self.kd * qd, -self.cap, self.cap)
+        return np.asarray(np.clip(s * self.tau + pd, -self.effort, self.effort))
+
+
+@dataclass
+class PositionDrive:
+    """The position model: constant joint setpoints (the scene's actuators hold them, module docstring).
+
+    Attributes:
+        setpoints: (nq,) the joint setpoints [rad] ([m] prismatic).
+    """
+
+    setpoints: FloatArray
+    actuation = "position"
+
+    def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """The setpoints, whatever the ramp and the state."""
+        return np.asarray(self.setpoints, float)
+
+
+#: a trial's actuators' command
+Drive = TorqueDrive | PositionDrive
 
 
 def _rotation_deg(q0: FloatArray, q: FloatArray) -> float:
@@ -152,74 +282,91 @@ def _tip_forces(mj: Any, scene: SimScene) -> tuple[FloatArray, FloatArray]:
     return forces, points
 
 
-@dataclass
-class _Servo:
-    """The per-joint feedforward torques, PD gains and caps (module docstring)."""
+class _Record:
+    """What a trial keeps of the object's motion: the worst case, a trace of ~200 samples, the last 0.1 s."""
 
-    tau: FloatArray
-    kp: FloatArray
-    kd: FloatArray
-    cap: FloatArray
-    effort: FloatArray
+    def __init__(self, scene: SimScene, steps: int) -> None:
+        d, b, n = scene.data, scene.object_body, len(scene.tip_bodies)
+        self.com0, self.quat0 = d.xipos[b].copy(), d.xquat[b].copy()
+        self.steps, self.every = steps, max(1, steps // 200)
+        self.tail = min(steps, max(1, round(0.1 / scene.model.opt.timestep)))
+        self.worst_d = self.worst_r = 0.0
+        self.times: list[float] = []
+        self.disp: list[float] = []
+        self.poses: list[FloatArray] = []
+        self.f_sum, self.p_sum, self.p_n = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
 
-    @classmethod
-    def of(cls, tau_Nm: FloatArray, effort_Nm: FloatArray, options: ServoOptions) -> _Servo:
-        tau = np.asarray(tau_Nm, float) * options.torque_scale
-        cap = np.full(len(tau), options.share * float(np.abs(tau_Nm).max()))
-        kp = cap / options.saturation_rad
-        return cls(tau, kp, kp * options.damping_s, cap, np.asarray(effort_Nm, float))
+    def add(self, mj: Any, scene: SimScene, k: int) -> None:
+        """After step ``k`` (0-based)."""
+        d, b = scene.data, scene.object_body
+        dx = float(np.linalg.norm(d.xipos[b] - self.com0))
+        self.worst_d, self.worst_r = max(self.worst_d, dx), max(self.worst_r, _rotation_deg(self.quat0, d.xquat[b]))
+        if k % self.every == 0 or k == self.steps - 1:
+            self.times.append((k + 1) * scene.model.opt.timestep)
+            self.disp.append(dx)
+            self.poses.append(np.concatenate([d.xpos[b], d.xquat[b]]))
+        if k >= self.steps - self.tail:
+            f, p = _tip_forces(mj, scene)
+            self.f_sum += f
+            ok = np.isfinite(p[:, 0])
+            self.p_sum[ok] += p[ok]
+            self.p_n[ok] += 1
 
-    def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
-        pd = np.clip(self.kp * (q0 - q) - self.kd * qd, -self.cap, self.cap)
-        return np.asarray(np.clip(s * self.tau + pd, -self.effort, self.effort))
+    def trial(self, load: Load, planned_points_m: FloatArray, options: TrialOptions) -> Trial:
+        """The trial's report."""
+        points = np.where(self.p_n[:, None] > 0, self.p_sum / np.maximum(self.p_n, 1)[:, None], np.nan)
+        offsets = np.linalg.norm(points - planned_points_m, axis=1)
+        held = self.worst_d < options.max_displacement_m and self.worst_r < options.max_rotation_deg
+        trace = np.array(self.times), np.array(self.disp)
+        planned = np.zeros((0, 3)) if load.planned_forces_N is None else np.asarray(load.planned_forces_N, float)
+        return Trial(
+            load.name,
+            held,
+            self.worst_d,
+            self.worst_r,
+            *trace,
+            self.f_sum / self.tail,
+            offsets,
+            np.array(self.poses),
+            planned,
+            options.max_displacement_m,
+            options.max_rotation_deg,
+        )
 
 
 def run_trial(
-    scene: SimScene,
-    load: Load,
-    tau_Nm: FloatArray,
-    effort_Nm: FloatArray,
-    planned_points_m: FloatArray,
-    servo: ServoOptions | None = None,
-    duration_s: float = 1.0,
-    ramp_s: float = 0.1,
+    scene: SimScene, load: Load, drive: Drive, planned_points_m: FloatArray, options: TrialOptions | None = None
 ) -> Trial:
-    """Simulate one load from the scene's initial state (the scene's data is reset first)."""
+    """Simulate one load from the scene's initial state (the scene's data is reset first).
+
+    Args:
+        scene: the posture's scene; its actuators must be the drive's (``torque`` or ``position``).
+        load: the load at the centre of mass, object frame [N, N m].
+        drive: the actuators' command.
+        planned_points_m: (N, 3) the planned contact points (fingertip order, object frame) [m].
+        options: the trial's length and bounds (default: 1 s, 5 mm, 5 deg).
+
+    Raises:
+        SimulationError: the drive does not fit the scene's actuators.
+    """
+    if drive.actuation != scene.actuation:
+        raise SimulationError(
+            f"simulation: a {drive.actuation} drive on a scene with {scene.actuation} actuators", what="actuation"
+        )
+    options = options or TrialOptions()
     mj = mujoco_module()
     m, d = scene.model, scene.data
     mj.mj_resetData(m, d)
     d.qpos[:] = scene.initial_qpos
     mj.mj_forward(m, d)
-    ctl = _Servo.of(tau_Nm, effort_Nm, servo or ServoOptions())
     q0 = d.qpos[scene.joint_qpos].copy()
-    com0 = d.xipos[scene.object_body].copy()
-    quat0 = d.xquat[scene.object_body].copy()
-    steps = round(duration_s / m.opt.timestep)
-    every = max(1, steps // 200)
-    times, disp, poses = [], [], []
-    worst_d, worst_r = 0.0, 0.0
-    tail = max(1, round(0.1 / m.opt.timestep))
-    f_sum = np.zeros((len(scene.tip_bodies), 3))
-    p_sum, p_n = np.zeros((len(scene.tip_bodies), 3)), np.zeros(len(scene.tip_bodies))
+    steps = round(options.duration_s / m.opt.timestep)
+    record = _Record(scene, steps)
+    wrench = np.asarray(load.wrench, float)
     for k in range(steps):
-        s = min(1.0, (k + 1) * m.opt.timestep / ramp_s)
-        d.ctrl[scene.actuators] = ctl.command(s, q0, d.qpos[scene.joint_qpos], d.qvel[scene.joint_dof])
-        d.xfrc_applied[scene.object_body] = s * np.asarray(load.wrench, float)
+        s = min(1.0, (k + 1) * m.opt.timestep / options.ramp_s)
+        d.ctrl[scene.actuators] = drive.command(s, q0, d.qpos[scene.joint_qpos], d.qvel[scene.joint_dof])
+        d.xfrc_applied[scene.object_body] = s * wrench
         mj.mj_step(m, d)
-        dx = float(np.linalg.norm(d.xipos[scene.object_body] - com0))
-        worst_d, worst_r = max(worst_d, dx), max(worst_r, _rotation_deg(quat0, d.xquat[scene.object_body]))
-        if k % every == 0 or k == steps - 1:
-            times.append((k + 1) * m.opt.timestep)
-            disp.append(dx)
-            poses.append(np.concatenate([d.xpos[scene.object_body], d.xquat[scene.object_body]]))
-        if k >= steps - tail:
-            f, p = _tip_forces(mj, scene)
-            f_sum += f
-            ok = np.isfinite(p[:, 0])
-            p_sum[ok] += p[ok]
-            p_n[ok] += 1
-    points = np.where(p_n[:, None] > 0, p_sum / np.maximum(p_n, 1)[:, None], np.nan)
-    offsets = np.linalg.norm(points - planned_points_m, axis=1)
-    held = worst_d < HOLD_DISPLACEMENT_M and worst_r < HOLD_ROTATION_DEG
-    trace = np.array(times), np.array(disp)
-    return Trial(load.name, held, worst_d, worst_r, *trace, f_sum / tail, offsets, np.array(poses))
+        record.add(mj, scene, k)
+    return record.trial(load, planned_points_m, options)

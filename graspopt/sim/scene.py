@@ -11,9 +11,18 @@ already loaded:
   meshes as MuJoCo meshes, which MuJoCo collides as their convex hulls). The
   hand's root body is fixed to the world at the returned base pose (the base
   held). A mimic joint is an equality constraint ``q_j = multiplier q_m +
-  offset``. Each actuated joint has a torque motor limited to its effort.
-  The hand's parts do not collide with each other (the plan already keeps
-  fingers apart), only with the object.
+  offset``. The hand's parts do not collide with each other (the plan already
+  keeps fingers apart), only with the object.
+* **The actuators**, one per actuated joint, either *torque* motors limited to
+  the joint's effort (the protocols command torques), or, given a stiffness,
+  *position* actuators (a passive hold, the benchmark): ``kp`` the joint's
+  stiffness [N m/rad] ([N/m] prismatic), ``kv = 2 zeta sqrt(kp M_jj)`` with
+  ``M_jj`` the joint's own inertia at the posture (the diagonal of MuJoCo's
+  joint-space mass matrix, armature included) and ``zeta`` =
+  :data:`POSITION_DAMPING_RATIO` (critically damped for the joint alone), the
+  force limited to ``+-effort``, the control the setpoint [rad] ([m]); such a
+  scene integrates with MuJoCo's ``implicitfast`` (the actuator's damping
+  implicit, stable for any ``kv``).
 * **The object**: a free body with the problem's mass, centre of mass and
   inertia (of the solid, uniform density). Primitives are MuJoCo primitives
   (a placed one at its pose); a mesh is its convex pieces (CoACD, when
@@ -51,11 +60,15 @@ from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SimOptions", "SimScene", "build_scene", "mujoco_module"]
+__all__ = ["ACTUATIONS", "POSITION_DAMPING_RATIO", "SimOptions", "SimScene", "build_scene", "mujoco_module"]
 
 log = logging.getLogger(__name__)
 
 _HAND_BITS, _OBJECT_BITS = 1, 2
+#: the scene's actuator models: torque motors, or position actuators (module docstring)
+ACTUATIONS = ("torque", "position")
+#: a position actuator's damping ratio with respect to its joint's own inertia (1: critical)
+POSITION_DAMPING_RATIO = 1.0
 #: CoACD's pieces by cache key, in memory (a mesh is simulated once per protocol; the cache folder keeps them too)
 _PIECES: dict[str, list[tuple[FloatArray, NDArray[np.int64]]]] = {}
 
@@ -101,13 +114,17 @@ class SimScene:
         data: ``mujoco.MjData`` at the returned posture, the object at rest.
         joint_qpos: per actuated coordinate (``gripper.joint_names`` order), the qpos address of its joint.
         joint_dof: the same, dof addresses.
-        actuators: per actuated coordinate, its motor's index.
+        actuators: per actuated coordinate, its actuator's index.
         object_body: the object's body id.
         object_qpos: the address of the object's free joint in qpos (position then quaternion).
         hand_bodies: body ids of the hand (the root first).
         tip_bodies: per fingertip, the body id of its link.
         initial_qpos: the state every trial starts from.
         notes: what the scene had to approximate (e.g. a non-convex mesh as its hull).
+        actuation: ``torque`` (motors: the control is a torque [N m]) or ``position`` (the control is a
+            setpoint [rad] or [m]), :data:`ACTUATIONS`.
+        kp: (nq,) position actuators: the stiffness [N m/rad] ([N/m] prismatic); empty for motors.
+        kv: (nq,) position actuators: the damping [N m s/rad] ([N s/m]); empty for motors.
     """
 
     model: Any
@@ -121,6 +138,9 @@ class SimScene:
     tip_bodies: list[int]
     initial_qpos: FloatArray
     notes: list[str] = field(default_factory=list)
+    actuation: str = "torque"
+    kp: FloatArray = field(default_factory=lambda: np.zeros(0))
+    kv: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 def _quat(R: FloatArray) -> list[float]:
@@ -317,13 +337,26 @@ def build_scene(
     base_T: FloatArray,
     q: FloatArray,
     options: SimOptions | None = None,
+    stiffness: FloatArray | None = None,
 ) -> SimScene:
     """The scene of one posture (see the module docstring); ``base_T`` is ``object_T_base``.
 
+    Args:
+        gripper: the hand.
+        shape: the object (object frame).
+        contact: the contact model (its true friction).
+        base_T: 4x4 ``object_T_base`` of the hand's root [m].
+        q: (nq,) the posture's joint coordinates [rad] ([m] prismatic).
+        options: the solver's settings.
+        stiffness: (nq,) per actuated joint, a position actuator's ``kp`` [N m/rad] ([N/m] prismatic);
+            None: torque motors.
+
     Raises:
-        SimulationError: MuJoCo is missing or cannot compile the scene (the message names why).
+        SimulationError: MuJoCo is missing, the stiffness is not positive and finite per joint, or MuJoCo
+            cannot compile the scene (the message names why).
     """
     mj, options = mujoco_module(), options or SimOptions()
+    kp = None if stiffness is None else _checked_stiffness(stiffness, gripper)
     spec = mj.MjSpec()
     spec.option.timestep, spec.option.iterations = options.timestep_s, options.iterations
     spec.option.gravity = [0.0, 0.0, 0.0]
@@ -332,6 +365,8 @@ def build_scene(
     spec.option.tolerance = 1e-10
     spec.option.impratio = options.impratio
     spec.option.noslip_iterations = options.noslip_iterations
+    if kp is not None:  # the actuators' damping implicit (module docstring)
+        spec.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
     spec.compiler.degree = False  # ranges in radians
     spec.compiler.balanceinertia = True
     spec.compiler.boundmass, spec.compiler.boundinertia = 1e-4, 1e-9
@@ -342,12 +377,55 @@ def build_scene(
         coef[0], coef[1] = mm.offset, mm.multiplier
         eq.data = coef.tolist()
         eq.solref = [options.solref_s, 1.0]  # as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open)
+    _actuators(mj, spec, gripper, kp)
+    notes = _object(mj, spec, shape, options)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise SimulationError(f"simulation: MuJoCo cannot compile the scene ({exc})", what="scene") from None
+    object_body = model.body("object").id
+    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
+    _contact_parameters(model, contact, options, object_geoms)
+    scene = _scene(mj, model, gripper, q, object_body, notes)
+    if kp is not None:
+        _position_damping(mj, scene, kp)
+    return scene
+
+
+def _checked_stiffness(stiffness: FloatArray, gripper: Gripper) -> FloatArray:
+    """The position actuators' ``kp``, one positive finite value per actuated joint.
+
+    Raises:
+        SimulationError: the wrong length, or a value not positive and finite.
+    """
+    kp = np.asarray(stiffness, float).ravel()
+    if kp.shape != (gripper.nq,) or not np.all(np.isfinite(kp) & (kp > 0.0)):
+        raise SimulationError(
+            f"simulation: position actuators need a positive, finite stiffness per actuated joint "
+            f"({gripper.nq}), got {kp.tolist()}",
+            what="stiffness",
+        )
+    return kp
+
+
+def _actuators(mj: Any, spec: Any, gripper: Gripper, kp: FloatArray | None) -> None:
+    """One actuator per actuated joint: a torque motor (``kp`` None) or a position actuator, within its effort."""
     for c, name in enumerate(gripper.joint_names):
         act = spec.add_actuator(name=f"motor_{name}", target=name, trntype=mj.mjtTrn.mjTRN_JOINT)
-        act.set_to_motor()
         effort = float(gripper.effort[c])
-        act.ctrllimited = mj.mjtLimited.mjLIMITED_TRUE
-        act.ctrlrange = [-effort, effort]
+        if kp is None:
+            act.set_to_motor()
+            act.ctrllimited = mj.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-effort, effort]
+            continue
+        act.set_to_position(kp=float(kp[c]), kv=0.0)  # kv once the posture's inertia is known
+        act.ctrllimited = mj.mjtLimited.mjLIMITED_FALSE
+        act.forcelimited = mj.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-effort, effort]
+
+
+def _object(mj: Any, spec: Any, shape: Shape, options: SimOptions) -> list[str]:
+    """The object's free body: the problem's mass and centre of mass, the solid's inertia, its geoms (notes)."""
     obj = spec.worldbody.add_body(name="object")
     obj.add_freejoint(name="object_free")
     centroid, I_c = _solid_inertia(shape)
@@ -356,15 +434,22 @@ def build_scene(
     obj.explicitinertial = True
     obj.mass, obj.ipos = shape.mass_kg, shape.com_m.tolist()
     obj.fullinertia = [J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]]
-    notes = _object_geoms(mj, spec, obj, shape, options)
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise SimulationError(f"simulation: MuJoCo cannot compile the scene ({exc})", what="scene") from None
-    object_body = model.body("object").id
-    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
-    _contact_parameters(model, contact, options, object_geoms)
-    return _scene(mj, model, gripper, q, object_body, notes)
+    return _object_geoms(mj, spec, obj, shape, options)
+
+
+def _position_damping(mj: Any, scene: SimScene, kp: FloatArray) -> None:
+    """The position actuators' ``kv = 2 zeta sqrt(kp M_jj)`` at the posture (module docstring), set in the model."""
+    m, d = scene.model, scene.data
+    inertia = np.zeros(len(kp))
+    e, col = np.zeros(m.nv), np.zeros(m.nv)
+    for c, dof in enumerate(scene.joint_dof):  # M e_j: the same call in every MuJoCo >= 3.3
+        e[:] = 0.0
+        e[dof] = 1.0
+        mj.mj_mulM(m, d, col, e)
+        inertia[c] = col[dof]
+    kv = 2.0 * POSITION_DAMPING_RATIO * np.sqrt(kp * inertia)
+    m.actuator_biasprm[scene.actuators, 2] = -kv
+    scene.actuation, scene.kp, scene.kv = "position", kp.copy(), kv
 
 
 def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: int, notes: list[str]) -> SimScene:

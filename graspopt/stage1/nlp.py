@@ -37,7 +37,7 @@ size and the minimum contact distance, so a new task re-solves without rebuildin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -62,6 +62,8 @@ POLAR_REG = 1e-10
 CLOSURE_MIN_NORMAL = 0.05
 #: weight of the least-norm term of the frictionless span coefficients (their rows solve G Y = I)
 SPAN_REG = 1e-8
+#: with a disturbance set, the weight of the loads' mean objective next to the worst one's
+SET_MEAN_WEIGHT = 1e-3
 
 
 def closure_rows(model: ContactModel) -> int:
@@ -88,6 +90,11 @@ class ContactBlock:
     ``mu_fc``, ``gam_fc`` (the closure cone's coefficients).
     ``g``, ``lb``, ``ub``: the constraints; ``pts``, ``nrms``, ``forces``,
     ``torsions``: per-contact expressions; ``obj``: the least-force objective.
+
+    With a disturbance set of ``K`` loads (:func:`contact_block`'s ``extra_loads``): ``Zx``
+    (n_polar x N K) each load's polar forces, ``ws`` (6 x K) their scaled wrenches, ``epi`` the
+    epigraph variable of the worst load's objective, which is then ``obj``; ``load_forces`` and
+    ``load_torsions`` per load and contact.
     """
 
     C: ca.SX
@@ -109,6 +116,16 @@ class ContactBlock:
     forces: list[ca.SX]
     torsions: list[ca.SX]
     obj: ca.SX
+    Zx: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    ws: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    epi: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    load_forces: list[list[ca.SX]] = field(default_factory=list)
+    load_torsions: list[list[ca.SX]] = field(default_factory=list)
+
+    @property
+    def extra_x(self) -> ca.SX:
+        """The variables of the disturbance set, after every other: its loads' polar forces, then the epigraph."""
+        return ca.vertcat(ca.vec(self.Zx), self.epi)
 
     def coordinate_bounds(self, chart: str) -> tuple[list[float], list[float]]:
         """Bounds of one contact's coordinates."""
@@ -135,11 +152,15 @@ def contact_block(
     model: ContactModel,
     stability: str,
     chart: str,
+    extra_loads: int = 0,
 ) -> ContactBlock:
     """Build the stage-1 constraints of N contacts (see :class:`ContactBlock`).
 
     The internal forces' cones take their own parameters ``mu_fc``, ``gam_fc``
-    (give them :func:`~graspopt.stage1.cones.closure_coefficients`).
+    (give them :func:`~graspopt.stage1.cones.closure_coefficients`). With ``extra_loads``
+    (a disturbance set of that many loads) every load gets its own forces at the same
+    contacts, in the same cones and in equilibrium with it, and the objective becomes
+    the worst load's (the task's own included) through an epigraph variable.
     """
     if chart == "spherical" and not issubclass(shape_cls, SmoothShape):
         raise ProblemError("solve.coordinates", f"spherical coordinates need a smooth shape, not a {shape_cls.kind}")
@@ -219,7 +240,49 @@ def contact_block(
     for i in range(n):
         for j in range(i + 1, n):
             add(ca.sumsqr(pts[i] - pts[j]) - dmin * dmin, 0.0, ca.inf)
-    return ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, mu_fc, gam_fc, g, lb, ub, pts, nrms, forces, torsions, obj)
+    b = ContactBlock(C, X, Lam, w, mu, gam, dmin, sp, pp, mu_fc, gam_fc, g, lb, ub, pts, nrms, forces, torsions, obj)
+    if extra_loads:
+        _add_loads(b, model, extra_loads, shape_cls.normals_through_centre)
+    return b
+
+
+def _add_loads(b: ContactBlock, model: ContactModel, k: int, central: bool) -> None:
+    """A disturbance set's ``k`` loads on the block: forces per load, equilibrium, cones, worst-load objective."""
+    n = len(b.pts)
+    b.Zx, b.ws, b.epi = ca.SX.sym("zx", n_polar(model), n * k), ca.SX.sym("ws", 6, k), ca.SX.sym("epi")
+    costs = [b.obj]
+    for load in range(k):
+        fsum, msum, cost = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX(0)
+        forces, torsions = [], []
+        for i in range(n):
+            z = b.Zx[:, load * n + i]
+            f, t, cons = casadi_polar(model, z, b.nrms[i], b.mu, b.gam)
+            for expr, lo, hi in cons:
+                b.g.append(expr)
+                b.lb.extend([lo] * expr.numel())
+                b.ub.extend([hi] * expr.numel())
+            forces.append(f)
+            torsions.append(t)
+            fsum += f
+            msum += ca.cross(b.pts[i], f) + t * b.nrms[i]
+            cost += (z[0] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
+            cost += POLAR_REG * ca.sumsqr(z[1:])
+        rows = [fsum + b.ws[0:3, load]] + (
+            [] if central and model.effective_kind == "frictionless" else [msum + b.ws[3:6, load]]
+        )
+        for r in rows:
+            b.g.append(r)
+            b.lb.extend([0.0] * 3)
+            b.ub.extend([0.0] * 3)
+        b.load_forces.append(forces)
+        b.load_torsions.append(torsions)
+        costs.append(cost)
+    for cost in costs:  # epi >= every load's objective (the task's own included)
+        b.g.append(cost - b.epi)
+        b.lb.append(-ca.inf)
+        b.ub.append(0.0)
+    # the worst load's objective; a small share of their mean makes the loads whose row is slack determined
+    b.obj = b.epi + SET_MEAN_WEIGHT * sum(costs[1:], costs[0]) / len(costs)
 
 
 class Stage1Problem:
@@ -233,18 +296,26 @@ class Stage1Problem:
     """
 
     def __init__(
-        self, shape_cls: type[Shape], n_shape_par: int, n: int, model: ContactModel, stability: str, chart: str
+        self,
+        shape_cls: type[Shape],
+        n_shape_par: int,
+        n: int,
+        model: ContactModel,
+        stability: str,
+        chart: str,
+        extra_loads: int = 0,
     ) -> None:
         self.shape_cls, self.n, self.model, self.stability, self.chart = shape_cls, n, model, stability, chart
-        b = contact_block(shape_cls, n_shape_par, n, model, stability, chart)
+        self.extra_loads = extra_loads
+        b = contact_block(shape_cls, n_shape_par, n, model, stability, chart, extra_loads)
         self.cdim = b.C.size1()
         self.nv, self.nz, self.nl = model.n_vars, n_polar(model), closure_rows(model)
-        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam))
-        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), b.mu_fc, b.gam_fc)
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), b.extra_x)
+        p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), b.mu_fc, b.gam_fc, ca.vec(b.ws))
         self.n_params = p.numel()
         self.nx = x.numel()
         self.solver = IpoptSolver(
-            f"stage1_{shape_cls.kind}_{n}_{model.effective_kind}",
+            f"stage1_{shape_cls.kind}_{n}_{model.effective_kind}" + (f"_set{extra_loads}" if extra_loads else ""),
             x,
             p,
             b.obj,
@@ -265,12 +336,19 @@ class Stage1Problem:
 
     # -- parameters and layout ----------------------------------------------------
     def parameters(
-        self, shape: Shape, w_hat: FloatArray, model: ContactModel, d_min_m: float, patches: IntArray
+        self,
+        shape: Shape,
+        w_hat: FloatArray,
+        model: ContactModel,
+        d_min_m: float,
+        patches: IntArray,
+        loads_hat: FloatArray | None = None,
     ) -> FloatArray:
-        """The parameter vector for a concrete problem (unit coordinates)."""
+        """The parameter vector for a concrete problem (unit coordinates; ``loads_hat`` (K, 6): the set's, scaled)."""
         L = shape.characteristic_length
         pp = [shape.patch_params(int(k)) for k in patches]
         mu_fc, gam_fc_m = closure_coefficients(model)
+        extra = np.zeros(6 * self.extra_loads) if loads_hat is None else np.asarray(loads_hat, float).ravel()
         return np.concatenate(
             [
                 w_hat,
@@ -278,6 +356,7 @@ class Stage1Problem:
                 shape.unit_params(),
                 *pp,
                 [mu_fc, gam_fc_m / L],
+                extra,
             ]
         ).astype(float)
 
@@ -286,7 +365,15 @@ class Stage1Problem:
         parts = [coords.ravel(), Z.ravel()]
         if self.stability == "force_closure":
             parts.append((Lam if Lam is not None else np.ones((self.n, self.nl))).ravel())
+        if self.extra_loads:  # each load starts from the task's forces; the epigraph above their objective
+            parts += [np.tile(Z.ravel(), self.extra_loads), np.array([1.0 + float(np.sum(Z**2))])]
         return np.concatenate(parts)
+
+    @property
+    def lam_slice(self) -> slice:
+        """Where the internal forces lie in the variables."""
+        start = (self.cdim + self.nz) * self.n
+        return slice(start, start + (self.nl * self.n if self.stability == "force_closure" else 0))
 
     def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Unit points (N, 3), normals (N, 3), unit forces (N, 3), unit torsions (N,)."""

@@ -181,6 +181,9 @@ class _Run:
     hops: int = 0  # IPOPT runs again after a contact stopped on a mesh face's edge (:meth:`hop`)
     hopped: list[IntArray] = field(default_factory=list)  # the sets of faces hopped to
     original: MeshShape | None = None  # a big mesh, when ``shape`` is its simplified surface (:meth:`_accept`)
+    loads: FloatArray | None = (
+        None  # (K, 6) a disturbance set's loads about the origin [N, N m] (the NLP holds them too)
+    )
 
     @property
     def F_s(self) -> float:
@@ -190,6 +193,14 @@ class _Run:
     def w_hat(self) -> FloatArray:
         L, F_s = self.shape.characteristic_length, self.F_s
         return np.concatenate([self.w_ext[:3] / F_s, self.w_ext[3:] / (F_s * L)])
+
+    @property
+    def loads_hat(self) -> FloatArray | None:
+        """The set's loads in the NLP's units (as :attr:`w_hat`), or None without a set."""
+        if self.loads is None:
+            return None
+        L, F_s = self.shape.characteristic_length, self.F_s
+        return np.concatenate([self.loads[:, :3] / F_s, self.loads[:, 3:] / (F_s * L)], axis=1)
 
     def _internal_start(self, lam0: FloatArray | None, P0: FloatArray, nrm0: FloatArray) -> FloatArray:
         """A force-closure start the NLP's rows accept (see :func:`~graspopt.stage1.nlp.closure_rows`).
@@ -225,7 +236,7 @@ class _Run:
         nrm0 = shape.normals(P0 * L, patches)
         z0 = to_polar(model, X0, nrm0, model.mu_eff, model.torsion_eff_m / L)
         lam = self._internal_start(lam0, P0, nrm0) if options.stability == "force_closure" else None
-        p = nlp.parameters(shape, self.w_hat, model, options.min_contact_distance_m, patches)
+        p = nlp.parameters(shape, self.w_hat, model, options.min_contact_distance_m, patches, self.loads_hat)
         out = nlp.solve_from(nlp.pack(coords0, z0, lam), p, shape)
         self.timings["ipopt_s"] += out.solve_time
         self.outcomes.append(out.status)
@@ -247,9 +258,7 @@ class _Run:
         P = shape.project(P_hat * L, stall.patches) / L
         X = self.model.to_contact_variables(F_hat, T_hat, shape.normals(P * L, stall.patches))
         n = self.options.n_contacts
-        lam = (
-            stall.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
-        )
+        lam = stall.x[nlp.lam_slice].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
         self.start(P, stall.patches, X, lam)
         return True
 
@@ -273,7 +282,7 @@ class _Run:
         self.hops += 1
         self.hopped.append(new)
         X = self.model.to_contact_variables(F_hat, T_hat, shape.normals(P_hat * L, new))
-        lam = x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
+        lam = x[nlp.lam_slice].reshape(n, nlp.nl) if self.options.stability == "force_closure" else None
         self.start(P_hat, new, X, lam, chain + 1)
         return True
 
@@ -300,9 +309,7 @@ class _Run:
                 opt.solver_status,
             )
             return
-        internal = (
-            out.x[(nlp.cdim + nlp.nz) * n :].reshape(n, nlp.nl).copy() if nlp.stability == "force_closure" else None
-        )
+        internal = out.x[nlp.lam_slice].reshape(n, nlp.nl).copy() if nlp.stability == "force_closure" else None
         cs = ContactSet(
             pts,
             nrm,
@@ -452,8 +459,10 @@ class ContactSynthesizer:
     def __init__(self) -> None:
         self._problems: dict[tuple[Any, ...], Stage1Problem] = {}
 
-    def problem(self, shape: Shape, model: ContactModel, options: Stage1Options) -> tuple[Stage1Problem, float]:
-        """The (cached) NLP for this structure and the time spent building it now."""
+    def problem(
+        self, shape: Shape, model: ContactModel, options: Stage1Options, extra_loads: int = 0
+    ) -> tuple[Stage1Problem, float]:
+        """The (cached) NLP for this structure (``extra_loads``: a disturbance set's size) and its build time now."""
         key = (
             type(shape),
             options.n_contacts,
@@ -461,11 +470,18 @@ class ContactSynthesizer:
             model.limit_surface,
             options.stability,
             options.chart,
+            extra_loads,
         )
         if key not in self._problems:
             with console.phase(log, "stage 1: building its CasADi problem"):
                 self._problems[key] = Stage1Problem(
-                    type(shape), len(shape.unit_params()), options.n_contacts, model, options.stability, options.chart
+                    type(shape),
+                    len(shape.unit_params()),
+                    options.n_contacts,
+                    model,
+                    options.stability,
+                    options.chart,
+                    extra_loads,
                 )
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
@@ -501,13 +517,15 @@ class ContactSynthesizer:
             elapsed = time.perf_counter() - t0
             return Stage1Result("infeasible", known[1], [], w_ext, elapsed, reason_code=known[0], proof="analytic")
         search = shape.search_surface() if isinstance(shape, MeshShape) else None  # a big mesh's, else None
-        nlp, build = self.problem(shape if search is None else search, model, options)
+        loads = [shape.wrench_about_origin(w) for _, w in task.disturbance_loads(shape.mass_kg)]
+        nlp, build = self.problem(shape if search is None else search, model, options, len(loads))
         t_solve = time.perf_counter()
         g = task.gravity_mps2
         up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
         timings = {"de_s": 0.0, "ipopt_s": 0.0, "checks_s": 0.0}
-        sym = symmetry(shape, task, w_ext)
+        sym = None if loads else symmetry(shape, task, w_ext)  # a set breaks the task's symmetry about its load
         run = _Run(nlp, shape if search is None else search, model, options, w_ext, sym, up, timings)
+        run.loads = np.array(loads) if loads else None
         if search is not None and isinstance(shape, MeshShape):
             run.original = shape
         if warm_start is not None and warm_start.n_contacts == options.n_contacts:

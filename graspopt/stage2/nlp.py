@@ -23,6 +23,11 @@ A point's or pad's normal ``n_t`` opposes the contact's outward normal ``n``
 through ``u . n = v . n = 0`` (its in-plane axes) and ``n_t . n <= 0``: two
 equations, not three, so that the constraint Jacobian keeps full rank.
 
+On a mesh IPOPT takes a limited-memory (L-BFGS) Hessian: the exact one, over
+every pair of the hand's spheres and the mesh's cover spheres, took 80 % of each
+iteration and most of the build, while the quasi-Newton iterations reach the same
+verified postures in about as many iterations (``benchmarks/wild.py``).
+
 A hand with more than :data:`PER_LINK_ABOVE` collision spheres gets one
 clearance row per link, the soft minimum of its spheres' margins (never above
 the least one): IPOPT's iterations cost what its rows do.
@@ -46,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
-from ..hands.gripper import Gripper
+from ..hands.gripper import Gripper, torque_limits_Nm
 from ..hands.kinematics import zyx_pose
 from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
@@ -73,12 +78,23 @@ __all__ = [
 TIE_BREAK = 1e-3
 #: IPOPT iterations of one stage-2 start (good seeds converge in 10-40)
 MAX_ITER = 60
+#: IPOPT iterations of one start on a mesh, whose NLP takes a quasi-Newton (L-BFGS) Hessian: its exact one,
+#: over the hand's spheres and the mesh's cover spheres, cost 80 % of each iteration and most of the build
+MESH_MAX_ITER = 100
 #: bound of the base translation in gripper sizes (the object is at the origin)
 TRANSLATION_BOUND = 20.0
 #: hands with more collision spheres than this get one (soft-min) clearance row per link
 PER_LINK_ABOVE = 150
 #: the soft minimum's length scale 1 / beta [m]
 SOFTMIN_M = 2e-4
+
+
+def _ipopt_options(shape_cls: type[Shape]) -> dict[str, object]:
+    """IPOPT's options of stage 2: exact Hessians on primitives, L-BFGS on meshes (:data:`MESH_MAX_ITER`)."""
+    out: dict[str, object] = {"ipopt.max_iter": MAX_ITER, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-10}
+    if shape_cls.kind == "mesh":
+        out.update({"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": MESH_MAX_ITER})
+    return out
 
 
 def pad_tips(gripper: Gripper) -> list[int]:
@@ -298,17 +314,6 @@ def pad_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX
     return ca.fmin(ca.fmax(ca.vertcat(*out), -1.0), 1.0)
 
 
-def torque_limits_Nm(gripper: Gripper, options: PostureOptions) -> FloatArray:
-    """``effort_fraction * effort_j`` per joint [N m]; inf where there is no limit to enforce.
-
-    A joint without a usable effort (0 or inf in the URDF), or every joint with
-    ``torque_limits = false``, is unlimited.
-    """
-    effort = np.asarray(gripper.effort, float) * options.effort_fraction
-    usable = np.isfinite(effort) & (effort > 0) & options.torque_limits
-    return np.where(usable, effort, np.inf)
-
-
 def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
     """``1 / torque_limits_Nm`` per joint [1/(N m)], the NLP's parameter: 0 where there is no limit to enforce."""
     return 1.0 / torque_limits_Nm(gripper, options)
@@ -365,7 +370,7 @@ class PostureProblem:
             ca.vertcat(*g),
             np.concatenate(lb),
             np.concatenate(ub),
-            {"ipopt.max_iter": MAX_ITER, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-10},
+            _ipopt_options(shape_cls),
         )
         # the penalty surrogate for DE, on the same functions (the contact at the pad's centre)
         pen = reach.penalty(floor)

@@ -48,6 +48,7 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
+from .hold import hold_posture
 from .nlp import PostureProblem, torque_limits_Nm
 from .seeding import aligned_seeds, rigid_fit_cost
 from .span import assignment_fits, fingertip_spans
@@ -113,7 +114,8 @@ class Stage2Result:
     Attributes:
         postures: verified postures, best first.
         message: why there are none, when there are none.
-        reason_code: ``too_far_apart``, ``over_effort`` or ``no_posture`` when there are none.
+        reason_code: ``too_far_apart``, ``over_effort``, ``disturbance`` (postures reached the contacts but
+            none held every load of the disturbance set) or ``no_posture`` when there are none.
         solve_time: wall time [s].
         build_time: time spent building CasADi problems in this call [s].
         outcomes: IPOPT statuses.
@@ -154,11 +156,14 @@ def verify_posture(
     contacts: ContactSet,
     options: PostureOptions,
     environment: Environment | None = None,
+    unheld: list[str] | None = None,
 ) -> PostureResult | None:
     """Re-check a posture with Pinocchio and coal only; the posture, or None if it fails.
 
     ``base`` is ``[x, y, z, yaw, pitch, roll]``; fingertip ``i`` touches contact ``order[i]``;
-    ``environment`` adds its table and approach cone to the checks.
+    ``environment`` adds its table and approach cone to the checks. With a disturbance set
+    (``options.hold``) the posture must also hold every load of it (:func:`~graspopt.stage2.hold.hold_posture`,
+    its report in :attr:`PostureResult.hold`); the first load one does not hold is appended to ``unheld``.
     """
     q = np.clip(q_raw, gripper.lower, gripper.upper)
     T = pose_from_zyx(base[:3], base[3:6])
@@ -183,8 +188,20 @@ def verify_posture(
     if problems:
         log.info("stage 2 posture rejected: %s", "; ".join(problems))
         return None
+    report = None
+    if options.hold is not None:
+        report = hold_posture(gripper, T, q, order, contacts, options)
+        miss = report.first_unheld()
+        if miss is not None:
+            log.info("stage 2 posture rejected: it does not hold %s: %s", miss.name, miss.reason)
+            if unheld is not None:
+                unheld.append(f"{miss.name}: {miss.reason}")
+            return None
     tau = chk.tau_Nm
     obj = float(np.abs(tau).max()) if options.objective == "max_torque" else float(np.sum(tau**2))
+    details = gripper.posture_details(T, q, contacts.wrenches[order], points)
+    if report is not None and report.stiffness_Nm_per_rad is not None:
+        details["stiffness_Nm_per_rad"] = report.stiffness_Nm_per_rad
     return PostureResult(
         joint_names=tuple(gripper.joint_names),
         q=q,
@@ -197,7 +214,8 @@ def verify_posture(
         clearance_m=chk.clearance_m,
         manipulability=chk.manipulability,
         objective=obj,
-        **gripper.posture_details(T, q, contacts.wrenches[order], points),
+        hold=report,
+        **details,
     )
 
 
@@ -213,6 +231,7 @@ class _Attempt:
     environment: Environment | None = None
     found: list[PostureResult] = field(default_factory=list)
     outcomes: list[str] = field(default_factory=list)
+    unheld: list[str] = field(default_factory=list)
     seeds: list[PostureSeed] = field(default_factory=list)
     _fitted: dict[tuple[int, ...], tuple[FloatArray, FloatArray]] = field(default_factory=dict)
 
@@ -242,7 +261,15 @@ class _Attempt:
         if out.converged:
             base = np.concatenate([out.x[0:3] * nlp.G, out.x[3:6]])
             post = verify_posture(
-                self.gripper, self.shape, base, out.x[6:k], order, self.contacts, self.options, self.environment
+                self.gripper,
+                self.shape,
+                base,
+                out.x[6:k],
+                order,
+                self.contacts,
+                self.options,
+                self.environment,
+                self.unheld,
             )
         if post is not None:
             post.time_s = out.solve_time
@@ -450,7 +477,10 @@ class PostureSolver:
             return Stage2Result(postures, "", elapsed, build, outcomes=attempt.outcomes)
         tried = ", ".join(sorted(set(attempt.outcomes))) or "not run"
         msg = f"no posture from {len(attempt.outcomes)} start(s) near the hand's own (IPOPT: {tried})"
-        return Stage2Result([], msg, elapsed, build, "no_posture", attempt.outcomes, attempt.best_seeds())
+        code = "no_posture"
+        if attempt.unheld:
+            code, msg = "disturbance", _unheld_message(attempt.unheld)
+        return Stage2Result([], msg, elapsed, build, code, attempt.outcomes, attempt.best_seeds())
 
     def least_torque_from(
         self, gripper: Gripper, problem: Problem, contacts: ContactSet, posture: PostureResult
@@ -559,6 +589,8 @@ class PostureSolver:
         Postures it finds within the limits (IPOPT missed them with the limits
         on) are the answer: ``("", "", postures)``.
         """
+        if attempt.unheld:  # postures reached the contacts: the set is why none verified
+            return "disturbance", _unheld_message(attempt.unheld), []
         options, gripper = attempt.options, attempt.gripper
         limit = torque_limits_Nm(gripper, options)
         if options.torque_limits and np.any(_torque_bound_Nm(gripper, attempt.contacts) > limit):
@@ -623,6 +655,17 @@ def _over_effort_message(postures: list[PostureResult], limit_Nm: FloatArray) ->
     return (
         "no posture holds the contact forces within the joint effort limits: at the least-overloaded posture "
         f"found without them, {needs}"
+    )
+
+
+def _unheld_message(unheld: list[str]) -> str:
+    """Why the postures that reached the contacts failed the disturbance set: the load most of them dropped."""
+    names = [u.split(":", 1)[0] for u in unheld]
+    worst = max(set(names), key=lambda n: (names.count(n), -names.index(n)))
+    why = next(u for u in unheld if u.startswith(worst + ":"))
+    return (
+        f"{len(unheld)} posture(s) reached the contacts, but none holds every load of the disturbance set; "
+        f"the load they fail most: {why}"
     )
 
 

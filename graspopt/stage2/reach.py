@@ -122,11 +122,17 @@ class CoupledReachProblem:
     """
 
     def __init__(
-        self, gripper: Gripper, shape_cls: type[Shape], n_shape_par: int, model: ContactModel, stability: str
+        self,
+        gripper: Gripper,
+        shape_cls: type[Shape],
+        n_shape_par: int,
+        model: ContactModel,
+        stability: str,
+        extra_loads: int = 0,
     ) -> None:
         n, nq, G = len(gripper.tip_ids), gripper.nq, gripper.size_m
-        self.n, self.nq, self.gripper, self.model = n, nq, gripper, model
-        b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian")
+        self.n, self.nq, self.gripper, self.model, self.extra_loads = n, nq, gripper, model, extra_loads
+        b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian", extra_loads)
         self.nz, self.n_lam = n_polar(model), b.Lam.numel()
         xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", 2 * len(pad_tips(gripper)))
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
@@ -140,16 +146,21 @@ class CoupledReachProblem:
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
         )
-        use = gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) * inv_lim
+        uses = [gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) * inv_lim]
+        for fs, ts in zip(b.load_forces, b.load_torsions, strict=True):  # a set: every load within the efforts
+            W_l = ca.vertcat(
+                F_s * ca.horzcat(*fs), F_s * L * ca.horzcat(*[t * nn for t, nn in zip(ts, b.nrms, strict=True)])
+            )
+            uses.append(gripper.kinematics.torques_at(zyx_pose(base), q, W_l, contacts_m) * inv_lim)
         g_r, lb_r, ub_r = reach.constraints(floor)
-        g = ca.vertcat(*b.g, g_r, use)
-        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq)])
-        ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
-        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad)
+        g = ca.vertcat(*b.g, g_r, *uses)
+        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq * len(uses))])
+        ubg = np.concatenate([b.ub, ub_r, np.ones(nq * len(uses))])
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad, b.extra_x)
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, inv_lim)
-        p = ca.vertcat(p, b.mu_fc, b.gam_fc, env)
+        p = ca.vertcat(p, b.mu_fc, b.gam_fc, env, ca.vec(b.ws))
         self.solver = IpoptSolver(
-            f"coupled_reach_{gripper.name}_{shape_cls.kind}",
+            f"coupled_reach_{gripper.name}_{shape_cls.kind}" + (f"_set{extra_loads}" if extra_loads else ""),
             x,
             p,
             b.obj,
@@ -169,8 +180,9 @@ class CoupledReachProblem:
         self.contacts_end = 3 * n + self.nz * n + self.n_lam
         lo, hi = posture_bounds(gripper)
         nc = self.contacts_end
-        self.lbx = np.concatenate([[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), lo])
-        self.ubx = np.concatenate([[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), hi])
+        n_extra = b.extra_x.numel()
+        self.lbx = np.concatenate([[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), lo, np.full(n_extra, -np.inf)])
+        self.ubx = np.concatenate([[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), hi, np.full(n_extra, np.inf)])
         self.build_time = self.solver.build_time
 
     def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -193,17 +205,20 @@ class CoupledReachProblem:
             parts.append((lam if lam is not None else _internal_start(model, contacts)).ravel())
         xb, q = x_posture[:6], x_posture[6 : 6 + self.nq]
         pad = np.asarray(self._pad(xb, q, contacts.points_m.T)).ravel()
-        return np.concatenate([*parts, xb, q, pad])
+        extra = [np.tile(z0.ravel(), self.extra_loads), [1.0 + float(np.sum(z0**2))]] if self.extra_loads else []
+        return np.concatenate([*parts, xb, q, pad, *extra])
 
     def bounds(self, shape: Shape) -> tuple[FloatArray, FloatArray]:
         """``(lbx, ubx)`` with the contacts' unit coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
         return contact_bounds(shape, self.n, self.lbx, self.ubx)
 
     def parameters(self, problem: Problem, patches: IntArray, w_hat: FloatArray, F_s: float) -> FloatArray:
-        """The parameter vector (``w_hat``: the task wrench over ``F_s`` and ``F_s L``)."""
+        """The parameter vector (``w_hat``: the task wrench over ``F_s`` and ``F_s L``; the set's loads alike)."""
         shape, model, s1, s2 = problem.object, problem.contact, problem.solve.stage1, problem.solve.stage2
         L = shape.characteristic_length
         mu_fc, gam_fc_m = closure_coefficients(model)
+        loads = [] if s2.hold is None else [shape.wrench_about_origin(w) for _, w in s2.hold.wrenches()]
+        extra = [np.concatenate([w[:3] / F_s, w[3:] / (F_s * L)]) for w in loads]
         return np.concatenate(
             [
                 w_hat,
@@ -214,6 +229,7 @@ class CoupledReachProblem:
                 inverse_limits(self.gripper, s2),
                 [mu_fc, gam_fc_m / L],
                 problem.environment.parameters(L),
+                *extra,
             ]
         ).astype(float)
 
@@ -261,11 +277,13 @@ class CoupledReach:
     def problem(self, gripper: Gripper, problem: Problem) -> tuple[CoupledReachProblem, float]:
         """The (cached) coupled NLP and the time spent building it now."""
         shape, model, stability = problem.object, problem.contact, problem.solve.stage1.stability
-        key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability)
+        hold = problem.solve.stage2.hold
+        extra = 0 if hold is None else len(hold.names)
+        key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability, extra)
         if key not in self._problems:
             with console.phase(log, "coupled fallback: building its CasADi problem"):
                 self._problems[key] = CoupledReachProblem(
-                    gripper, type(shape), len(shape.unit_params()), model, stability
+                    gripper, type(shape), len(shape.unit_params()), model, stability, extra
                 )
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
