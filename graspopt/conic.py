@@ -25,7 +25,7 @@ from .model.contact import ContactModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ConeRows", "ConicProgram", "cone_rows", "solve_conic", "tangent_basis"]
+__all__ = ["ConeRows", "ConicProgram", "cone_rows", "floor_rows", "solve_conic", "tangent_basis"]
 
 
 def tangent_basis(n: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -172,3 +172,15 @@ def solve_conic(prog: ConicProgram, tol: float = 1e-9, max_iter: int = 200) -> C
         return first
     second = _clarabel(prog, 100 * tol, max_iter)
     return second if second.status == "Solved" or not first.solved else first
+
+
+def floor_rows(model: ContactModel, normals: FloatArray) -> FloatArray:
+    """``F`` (N x m): ``F x = -f_n`` per contact (the squeeze margin is ``-F x >= min_normal``)."""
+    n, nv = len(normals), model.n_vars
+    F = np.zeros((n, n * nv))
+    for i, nrm in enumerate(normals):
+        if model.effective_kind == "frictionless":  # the variable is f_n itself
+            F[i, i * nv] = -1.0
+        else:
+            F[i, i * nv : i * nv + 3] = nrm
+    return F

@@ -105,6 +105,7 @@ class GraspSolver:
         with console.phase(log, "the task without its disturbance set (which load is too much?)", short="diagnosis"):
             alone = self._solve(plain, None)
         result.timing.stage2_s += alone.timing.total_s
+        result.timing.total_s += alone.timing.total_s
         if not (alone.found and alone.postures and alone.contacts is not None):
             return
         post, gripper = alone.postures[0], self.gripper(problem.gripper)
@@ -112,13 +113,28 @@ class GraspSolver:
             gripper, post.base_transform, post.q, post.assignment, alone.contacts, problem.solve.stage2
         )
         miss = report.first_unheld()
-        if miss is None:  # that grasp holds the set after all: no load to blame
+        if miss is None:  # that grasp holds the set after all: it is the answer
+            self._adopt(result, alone, post, report)
             return
         result.status, result.reason_code = "unreachable", "disturbance"
         result.message = (
             f"no grasp found holds the disturbance set; the task alone has a grasp, but at it {miss.name} "
             f"({', '.join(f'{x:.3g}' for x in miss.wrench)} N, N m) is not held: {miss.reason}; {result.message}"
         )
+
+    @staticmethod
+    def _adopt(result: GraspResult, alone: GraspResult, post: Any, report: Any) -> None:
+        """The task-only grasp ``alone`` (its first posture), which holds every load of the set, as the answer."""
+        post.hold = report
+        if report.stiffness_Nm_per_rad is not None:
+            post.stiffness_Nm_per_rad = report.stiffness_Nm_per_rad
+        assert alone.contacts is not None
+        source = alone.grasps[0].source if alone.grasps else "two-stage"
+        result.status, result.reason_code, result.proof = "success", "", ""
+        result.contacts, result.postures = alone.contacts, [post]
+        result.grasps = [Grasp(alone.contacts, [post], source)]
+        result.candidates = [alone.contacts, *result.candidates]
+        result.message = "the search with the set found no grasp; the task's own grasp holds every load of it"
 
     def _solve(self, problem: Problem, warm_start: GraspResult | None) -> GraspResult:
         """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`)."""
@@ -155,6 +171,7 @@ class GraspSolver:
             n, tips = problem.solve.stage1.n_contacts, len(problem.gripper.fingertips)
             why = f"{n} contacts, the gripper has {tips} fingertips" if n != tips else "[solve] posture = false"
             result.stage2_note = f"stage 2 skipped: {why}"
+            self._contacts_hold_the_set(result)
         elif s1.found:
             warm_p = warm_start.postures[0] if warm_start is not None and warm_start.postures else None
             self._postures(result, gripper, s1, warm_p, hf)
@@ -165,6 +182,20 @@ class GraspSolver:
         self._simulate(result, gripper)
         result.timing.total_s = time.perf_counter() - t0
         return result
+
+    @staticmethod
+    def _contacts_hold_the_set(result: GraspResult) -> None:
+        """Without stage 2: only the contact sets whose cones hold every load of the set stay (Clarabel per load)."""
+        spec, problem = result.problem.solve.stage2.hold, result.problem
+        if spec is None or not result.found:
+            return
+        misses = [unheld_at_contacts(problem.object, c, spec) for c in result.candidates]
+        keep = [c for c, miss in zip(result.candidates, misses, strict=True) if not miss]
+        if keep:
+            result.candidates, result.contacts = keep, keep[0]
+            return
+        result.status, result.reason_code, result.contacts, result.candidates = "failed", "disturbance", None, []
+        result.message = f"no contact set stage 1 found holds every load of the set: {misses[0]}"
 
     def _simulate(self, result: GraspResult, gripper: Gripper | None) -> None:
         """MuJoCo's check of the best grasp when ``[solve] simulate`` asks for it."""

@@ -137,3 +137,42 @@ def test_a_load_beyond_the_efforts_is_an_honest_answer(solver: GraspSolver) -> N
     res = solver.solve(sphere_problem("reactive", disturbance_force=50.0))
     assert res.status == "unreachable" and res.reason_code == "disturbance", res.message
     assert "shake" in res.message and not res.postures
+
+
+def test_a_passive_file_with_another_stiffness_is_refused(shaken: GraspResult) -> None:
+    if shaken.problem.solve.hold != "passive":
+        pytest.skip("a passive hold's stiffness")
+    data = copy.deepcopy(shaken.to_dict())
+    post = data["postures"][0]
+    hold, q = post["hold"], dict(zip(post["joints"], post["q"], strict=False))
+    for name in hold["stiffness"]:  # twice as stiff, half the offsets: the same model forces, half the squeeze
+        hold["stiffness"][name] *= 2.0
+        hold["setpoints"][name] = q[name] + 0.5 * (hold["setpoints"][name] - q[name])
+    with pytest.raises(GraspoptError, match="stiffness"):
+        GraspResult.from_json(data)
+
+
+def test_a_rigid_joint_round_trips_in_the_hold() -> None:
+    from graspopt.results.hold import ContactStiffness, HoldReport, LoadHold
+
+    names = ("a", "b")
+    load = LoadHold("shake +x", np.zeros(6), np.zeros((2, 3)), np.zeros(2), np.zeros(2), 0.5, True)
+    report = HoldReport("passive", [load], np.array([0.1, 0.2]), np.array([3.0, np.inf]), ContactStiffness(1, 2, 3))
+    d = report.to_dict(names)
+    assert d["stiffness"] == {"a": 3.0}  # JSON has no infinity: a rigid joint is left out
+    back = HoldReport.from_dict(d, [load.to_dict(names)], names)
+    assert back.stiffness_Nm_per_rad is not None and back.stiffness_Nm_per_rad[1] == np.inf
+
+
+def test_without_stage_2_only_contact_sets_that_hold_the_set_stay(solver: GraspSolver) -> None:
+    base = {
+        "object": {"shape": "sphere", "radius": 0.04, "mass": 0.3},
+        "contact": {"model": "frictionless"},
+        "solve": {"contacts": 7, "stability": "equilibrium", "posture": False, "min_normal_force": 0.0},
+    }
+    moment = solver.solve(Problem.from_dict({**base, "task": {"disturbances": [[0, 0, 0, 0, 0, 0.01]]}}))
+    assert moment.status == "failed" and moment.reason_code == "disturbance", moment.message
+    assert "load 1" in moment.message  # frictionless forces on a sphere never resist a moment
+    force = solver.solve(Problem.from_dict({**base, "task": {"disturbances": [[0.5, 0, 0, 0, 0, 0]]}}))
+    assert force.status == "success", force.message
+    assert GraspResult.from_json(force.to_dict()).verification.ok  # its contacts hold the load (recomputed)

@@ -76,9 +76,10 @@ MANY_CANDIDATES, MANY_COUPLED = 3, 1
 RANKED = 24
 #: for each grasp asked for beyond the first: this many more candidates sampled, ranked and posed (one more coupled)
 PER_EXTRA_GRASP = 2
-#: with a disturbance set, candidates whose surrogate is within this factor of the best rank by their worst load's
-#: least forces (a grasp that holds every load with little force also has the margin a passive hold needs)
-SET_COST_BAND = 10.0
+#: with a disturbance set, candidates whose surrogate is within this factor of the best (or below
+#: SET_COST_FLOOR) come first, each group ranked by its worst load's least forces (a grasp that holds every
+#: load with little force also has the margin a passive hold needs)
+SET_COST_BAND, SET_COST_FLOOR = 10.0, 1e-3
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4
 #: stage-2 IPOPT starts per candidate
@@ -241,7 +242,7 @@ class HandFirst:
                 )
                 scored.append((cost, rank, cs, cand))
         if worst:  # a disturbance set: among those the hand nearly reaches, the least worst-load forces first
-            band = SET_COST_BAND * max(min(s[0] for s in scored), 1e-12)
+            band = max(SET_COST_BAND * min(s[0] for s in scored), SET_COST_FLOOR)
             order = sorted(range(len(scored)), key=lambda k: (scored[k][0] > band, worst[k], scored[k][0], k))
             return [(scored[k][2], scored[k][3]) for k in order]
         scored.sort(key=lambda s: (s[0], s[1]))

@@ -35,14 +35,13 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conic import ConicSolution, cone_rows
+from ..conic import ConicSolution, cone_rows, floor_rows
 from ..results.hold import ContactStiffness, HoldReport, LoadHold
 from .reactive import (
     HELD_TOL,
     cones_hold,
     effort_reason,
     effort_use,
-    floor_rows,
     force_unit,
     least_effort,
     unheld_load,

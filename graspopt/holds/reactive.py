@@ -34,7 +34,7 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conic import ConicProgram, ConicSolution, cone_rows, solve_conic
+from ..conic import ConicProgram, ConicSolution, cone_rows, floor_rows, solve_conic
 from ..model.contact import ContactModel
 from ..results.hold import HoldReport, LoadHold
 from .stiffness import HoldInputs, hand_jacobian
@@ -50,7 +50,6 @@ __all__ = [
     "effort_reason",
     "effort_rows",
     "effort_use",
-    "floor_rows",
     "force_unit",
     "least_effort",
     "reactive_hold",
@@ -96,18 +95,6 @@ def variable_units(model: ContactModel, n: int, F_s: float, length_m: float) -> 
     if model.effective_kind == "soft":
         unit[3] = F_s * length_m
     return np.tile(unit, n)
-
-
-def floor_rows(model: ContactModel, normals: FloatArray) -> FloatArray:
-    """``F`` (N x m): ``F x = -f_n`` per contact (the squeeze margin is ``-F x >= min_normal``)."""
-    n, nv = len(normals), model.n_vars
-    F = np.zeros((n, n * nv))
-    for i, nrm in enumerate(normals):
-        if model.effective_kind == "frictionless":  # the variable is f_n itself
-            F[i, i * nv] = -1.0
-        else:
-            F[i, i * nv : i * nv + 3] = nrm
-    return F
 
 
 def effort_rows(T: FloatArray, t0: FloatArray, limits: FloatArray) -> tuple[FloatArray, FloatArray, float]:

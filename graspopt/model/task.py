@@ -50,7 +50,8 @@ class Task:
             synthesis) and ``force_N`` is the force acting besides it.
         disturbances: ``"shake"``, a tuple of 6-vectors (object frame, about the COM, each added
             to the task's own load), or None (module docstring).
-        disturbance_scale: multiplies the shake's magnitude (or the listed vectors).
+        disturbance_scale: multiplies the shake's magnitude, the weight (or the listed vectors); a
+            ``disturbance_force_N`` is used as given.
         disturbance_force_N: the shake's magnitude [N] instead of the weight's (None: the weight).
     """
 

@@ -136,7 +136,8 @@ class HoldReport:
         loads: one per load of the set, in the set's order.
         setpoints: (nq,) passive: the joint setpoints ``q + delta`` of the position controller
             (None for reactive holds).
-        stiffness_Nm_per_rad: (nq,) passive: the joint stiffness the model used (None for reactive).
+        stiffness_Nm_per_rad: (nq,) passive: the joint stiffness the model used (inf: a rigid joint, left out
+            of the file's ``stiffness``; None for reactive).
         contact_stiffness: passive: the contacts' stiffness the model used.
         stiffness_source: passive: where the joint stiffness came from (``[gripper] stiffness``, or the
             default ``effort / 0.1 rad``).
@@ -172,8 +173,9 @@ class HoldReport:
         }
         if self.setpoints is not None:
             out["setpoints"] = dict(zip(joint_names, self.setpoints.tolist(), strict=True))
-        if self.stiffness_Nm_per_rad is not None:
-            out["stiffness"] = dict(zip(joint_names, self.stiffness_Nm_per_rad.tolist(), strict=True))
+        if self.stiffness_Nm_per_rad is not None:  # a rigid joint (infinite stiffness) is left out
+            k = self.stiffness_Nm_per_rad
+            out["stiffness"] = {n: float(v) for n, v in zip(joint_names, k, strict=True) if math.isfinite(v)}
             out["stiffness_source"] = self.stiffness_source
         if self.contact_stiffness is not None:
             out["contact_stiffness"] = self.contact_stiffness.to_dict()
@@ -183,15 +185,15 @@ class HoldReport:
     def from_dict(cls, d: dict[str, Any], loads: list[dict[str, Any]], joint_names: tuple[str, ...]) -> HoldReport:
         """The inverse of :meth:`to_dict`, with the posture's ``disturbances`` as ``loads``."""
 
-        def per_joint(key: str) -> FloatArray | None:
-            return None if key not in d else np.array([float(d[key][n]) for n in joint_names])
+        def per_joint(key: str, missing: float = math.nan) -> FloatArray | None:
+            return None if key not in d else np.array([float(d[key].get(n, missing)) for n in joint_names])
 
         contact = d.get("contact_stiffness")
         return cls(
             mode=str(d["mode"]),
             loads=[LoadHold.from_dict(x, joint_names) for x in loads],
             setpoints=per_joint("setpoints"),
-            stiffness_Nm_per_rad=per_joint("stiffness"),
+            stiffness_Nm_per_rad=per_joint("stiffness", math.inf),  # a joint left out is rigid
             contact_stiffness=None if contact is None else ContactStiffness.from_dict(contact),
             stiffness_source=str(d.get("stiffness_source", "")),
         )

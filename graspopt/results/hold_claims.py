@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..checks.contacts import equilibrium_residual
-from .hold import LoadHold
+from .hold import ContactStiffness, HoldReport, LoadHold
 from .posture import PostureResult
 
 if TYPE_CHECKING:
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["HOLD_RTOL", "hold_claims"]
+__all__ = ["HOLD_RTOL", "contact_set_claims", "hold_claims"]
 
 #: tolerance of a load's equilibrium, cones, torques and model forces, relative to the load's size (Clarabel's answers)
 HOLD_RTOL = 1e-6
@@ -58,6 +58,22 @@ def hold_claims(name: str, post: PostureResult, result: GraspResult, gripper: Gr
     if hold.mode == "passive":
         out.append(_passive_claim(f"{name}.hold", post, result, gripper))
     return out
+
+
+def contact_set_claims(result: GraspResult) -> list[Claim]:
+    """A stage-1 answer without postures (stage 2 not run): its contacts hold every load of the set (Clarabel)."""
+    from ..holds import HoldInputs, reactive_hold
+    from .verify import Claim
+
+    spec, c = result.problem.solve.stage2.hold, result.contacts
+    if spec is None or c is None or result.postures or result.status != "success":
+        return []
+    no_hand = [np.zeros((6, 0))] * c.n_contacts
+    inputs = HoldInputs(c.model, c.points_m, c.normals, no_hand, c.com_m, np.zeros(0), c.normal_floor_N)
+    miss = reactive_hold(inputs, spec.wrenches()).first_unheld()
+    detail = "" if miss is None else f"{miss.name}: {miss.reason}"
+    limit = "every load of the set held in the contacts' cones"
+    return [Claim("stage1.disturbances", miss is None, None, limit, detail, "contacts")]
 
 
 def _load_claim(
@@ -108,8 +124,9 @@ def _load_claim(
 
 
 def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper: Gripper) -> Claim:
-    """A passive hold's forces are the stiffness model's at its setpoints."""
-    from ..holds.stiffness import model_forces
+    """A passive hold: the hand's own stiffness, the model's forces at its setpoints, the task's load held too."""
+    from ..holds import HoldInputs
+    from ..holds.stiffness import default_contact_stiffness, joint_stiffness, model_forces
     from .verify import Claim
 
     hold = post.hold
@@ -117,23 +134,61 @@ def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper:
     if hold.setpoints is None or hold.stiffness_Nm_per_rad is None or hold.contact_stiffness is None:
         return Claim(name, False, None, "setpoints and stiffness", "a passive hold without them", name)
     c, o = result.contacts, post.assignment
-    worst, problems = 0.0, []
+    J = gripper.pin_jacobians(post.base_transform, post.q, c.points_m[o])
+    Kq, _ = joint_stiffness(np.asarray(gripper.effort, float), gripper.stiffness)
+    inputs = HoldInputs(c.model, c.points_m[o], c.normals[o], J, c.com_m, np.zeros(gripper.nq), c.normal_floor_N)
+    problems = _stiffness_problems(hold, Kq, default_contact_stiffness(inputs, Kq))
+    delta, worst = hold.setpoints - post.q, 0.0
+    args = (c.model, c.points_m[o], c.normals[o], J, c.com_m, Kq, hold.contact_stiffness, delta)
     for load in hold.loads:
-        f, t = model_forces(
-            c.model,
-            c.points_m[o],
-            c.normals[o],
-            gripper.pin_jacobians(post.base_transform, post.q, c.points_m[o]),
-            c.com_m,
-            hold.stiffness_Nm_per_rad,
-            hold.contact_stiffness,
-            hold.setpoints - post.q,
-            load.wrench,
-        )
+        f, t = model_forces(*args, load.wrench)
         scale = max(1.0, float(np.abs(f).max(initial=0.0)))
         gap = max(float(np.abs(f - load.forces_N).max()), float(np.abs(t - load.torsions_Nm).max(initial=0.0)))
         worst = max(worst, gap / scale)
         if gap > HOLD_RTOL * scale:
             problems.append(f"{load.name}: stored forces {gap:.3g} N from the stiffness model's")
-    limit = f"<= {HOLD_RTOL:g} x |f| from A delta + B w"
+    spec = result.problem.solve.stage2.hold
+    assert spec is not None
+    f0, t0 = model_forces(*args, np.array(spec.task_wrench))
+    problems += _task_load_problems(f0, t0, post, result, gripper)
+    limit = f"<= {HOLD_RTOL:g} x |f| from A delta + B w, the hand's stiffness, the task's own load held"
     return Claim(name, not problems, worst, limit, "; ".join(problems[:2]), name)
+
+
+def _stiffness_problems(hold: HoldReport, Kq: FloatArray, contact: ContactStiffness) -> list[str]:
+    """Where the stored stiffnesses are not the hand's (``[gripper] stiffness`` or the default) and the default's."""
+    stored = np.asarray(hold.stiffness_Nm_per_rad, float)
+    same = np.isclose(stored, Kq, rtol=HOLD_RTOL, atol=0.0)
+    out = [] if bool(np.all(same)) else [f"joint stiffness {stored.tolist()} is not the hand's {Kq.tolist()}"]
+    assert hold.contact_stiffness is not None
+    a, b = hold.contact_stiffness.to_dict(), contact.to_dict()
+    if any(abs(a[k] - b[k]) > HOLD_RTOL * abs(b[k]) for k in b):
+        out.append(f"contact stiffness {a} is not the model's {b}")
+    return out
+
+
+def _task_load_problems(
+    f: FloatArray, t: FloatArray, post: PostureResult, result: GraspResult, gripper: Gripper
+) -> list[str]:
+    """The setpoints hold the task's own load as well: its model forces in the cones, its torques within effort."""
+    from ..checks.posture import EFFORT_RTOL
+    from ..hands.gripper import torque_limits_Nm
+
+    c = result.contacts
+    assert c is not None
+    o = post.assignment
+    normals, scale = c.normals[o], max(1.0, float(np.abs(f).max(initial=0.0)))
+    out = []
+    if float(result.problem.contact.cone_violation(f, t, normals).max(initial=0.0)) > HOLD_RTOL * scale:
+        out.append("the task's own load: a model force outside its cone")
+    if float(np.min(-np.sum(f * normals, axis=1))) < c.normal_floor_N - HOLD_RTOL * scale:
+        out.append("the task's own load: a normal force below the squeeze margin")
+    tau = gripper.pin_torques(
+        post.base_transform, post.q, np.concatenate([f, t[:, None] * normals], axis=1), c.points_m[o]
+    )
+    limit = torque_limits_Nm(gripper, result.problem.solve.stage2)
+    usable = np.isfinite(limit) & (limit > 0)
+    use = float(np.max(np.abs(tau[usable]) / limit[usable], initial=0.0))
+    if use > 1 + EFFORT_RTOL:
+        out.append(f"the task's own load needs {use:.4g} x the effort limits")
+    return out

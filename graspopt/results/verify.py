@@ -79,6 +79,7 @@ from ..rotations import pose_from_zyx
 from .contact_set import ContactSet
 from .grasp import GRASP_SOURCES, REASON_CODES, STATUSES, Grasp, GraspResult, to_jsonable
 from .hold import HOLD_MODES
+from .hold_claims import contact_set_claims
 from .posture import PostureResult
 from .spread import grasp_spread
 
@@ -508,9 +509,12 @@ def _hold_structure(f: _Fields, p: Mapping[str, Any], field: str, n: int, actuat
     f.text(f.get(hold, "mode", f"{field}.hold.mode"), f"{field}.hold.mode", HOLD_MODES)
     f.flag(f.get(hold, "held", f"{field}.hold.held"), f"{field}.hold.held")
     f.number(f.get(hold, "max_effort_use", f"{field}.hold.max_effort_use"), f"{field}.hold.max_effort_use", null=True)
-    for key in ("setpoints", "stiffness"):
-        if key in hold:
-            f.by_name(hold[key], f"{field}.hold.{key}", actuated)
+    if "setpoints" in hold:
+        f.by_name(hold["setpoints"], f"{field}.hold.setpoints", actuated)
+    if "stiffness" in hold:  # a rigid joint is left out
+        f.by_name(hold["stiffness"], f"{field}.hold.stiffness", None)
+        if not set(hold["stiffness"]) <= set(actuated):
+            f.bad(f"{field}.hold.stiffness", f"expected values of the actuated joints {actuated}")
     if "contact_stiffness" in hold:
         cs = f.table(hold, "contact_stiffness", f"{field}.hold.contact_stiffness")
         for key in ("normal", "tangential", "torsional"):
@@ -607,6 +611,7 @@ def verify_result(result: GraspResult, data: Mapping[str, Any]) -> Verification:
         for k, cand in enumerate(result.candidates):
             claims.append(_merged(f"stage1.candidates[{k}]", _contact_claims("", cand, held, result.problem)))
     claims += _capability_claims(result)
+    claims += contact_set_claims(result)
     claims += _posture_claims(result)
     claims += _grasp_claims(result, data)
     claims.append(_figures(result, data))

@@ -23,7 +23,7 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conic import ConicProgram, cone_rows, solve_conic
+from ..conic import ConicProgram, cone_rows, floor_rows, solve_conic
 from ..model.contact import ContactModel
 from .kkt import dual_cone_margin, refine
 
@@ -168,13 +168,7 @@ def _unit_program(
     rows = cone_rows(unit, normals)
     A, b, cones = [G, rows.A], [-w_hat, np.zeros(len(rows.A))], [clarabel.ZeroConeT(6), *rows.cones]
     if floor > 0.0:  # s = -n . f - floor >= 0, i.e. A = n (on f), b = -floor
-        F = np.zeros((n, n * nv))
-        for i, nrm in enumerate(normals):
-            if unit.effective_kind == "frictionless":  # the variable is f_n itself
-                F[i, i * nv] = -1.0
-            else:
-                F[i, i * nv : i * nv + 3] = nrm
-        A.append(F)
+        A.append(floor_rows(unit, normals))
         b.append(np.full(n, -floor))
         cones.append(clarabel.NonnegativeConeT(n))
     return ConicProgram(2.0 * np.eye(n * nv), np.zeros(n * nv), np.vstack(A), np.concatenate(b), cones)

@@ -53,7 +53,7 @@ from .cones import casadi_cone, casadi_polar, casadi_wrench, closure_coefficient
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["CLOSURE_MIN_NORMAL", "ContactBlock", "Stage1Problem", "closure_rows", "contact_block"]
+__all__ = ["CLOSURE_MIN_NORMAL", "ContactBlock", "Stage1Problem", "closure_rows", "contact_block", "set_in_nlp"]
 
 #: weight of the regularisation of the polar cone variables in the NLP objective
 POLAR_REG = 1e-10
@@ -244,6 +244,15 @@ def contact_block(
     if extra_loads:
         _add_loads(b, model, extra_loads, shape_cls.normals_through_centre)
     return b
+
+
+def set_in_nlp(model: ContactModel, n: int, loads: int) -> int:
+    """How many of a set's loads the NLPs carry: all, or none when each load's forces are too few.
+
+    A load's forces with fewer variables than its six equilibrium rows (few frictionless contacts) make
+    an NLP IPOPT refuses; the set is then checked at the contacts only (Clarabel per load).
+    """
+    return loads if n_polar(model) * n >= 6 else 0
 
 
 def _add_loads(b: ContactBlock, model: ContactModel, k: int, central: bool) -> None:

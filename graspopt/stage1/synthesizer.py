@@ -40,7 +40,7 @@ from .certificates import box_placements
 from .cones import to_polar
 from .forces import MIN_FORCE_SCALE_N, force_scale, least_forces
 from .infeasible import known_infeasible
-from .nlp import CLOSURE_MIN_NORMAL, Stage1Problem
+from .nlp import CLOSURE_MIN_NORMAL, Stage1Problem, set_in_nlp
 from .surrogate import internal_guess, surrogate
 from .symmetry import canonical, symmetry
 
@@ -518,14 +518,16 @@ class ContactSynthesizer:
             return Stage1Result("infeasible", known[1], [], w_ext, elapsed, reason_code=known[0], proof="analytic")
         search = shape.search_surface() if isinstance(shape, MeshShape) else None  # a big mesh's, else None
         loads = [shape.wrench_about_origin(w) for _, w in task.disturbance_loads(shape.mass_kg)]
-        nlp, build = self.problem(shape if search is None else search, model, options, len(loads))
+        nlp, build = self.problem(
+            shape if search is None else search, model, options, set_in_nlp(model, options.n_contacts, len(loads))
+        )
         t_solve = time.perf_counter()
         g = task.gravity_mps2
         up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
         timings = {"de_s": 0.0, "ipopt_s": 0.0, "checks_s": 0.0}
         sym = None if loads else symmetry(shape, task, w_ext)  # a set breaks the task's symmetry about its load
         run = _Run(nlp, shape if search is None else search, model, options, w_ext, sym, up, timings)
-        run.loads = np.array(loads) if loads else None
+        run.loads = np.array(loads) if nlp.extra_loads else None
         if search is not None and isinstance(shape, MeshShape):
             run.original = shape
         if warm_start is not None and warm_start.n_contacts == options.n_contacts:

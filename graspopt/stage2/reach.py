@@ -56,7 +56,7 @@ from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
-from ..stage1.nlp import contact_block, contact_bounds
+from ..stage1.nlp import contact_block, contact_bounds, set_in_nlp
 from ..stage1.synthesizer import force_scale, polish
 from .nlp import PostureProblem, inverse_limits, pad_offsets, pad_tips, posture_bounds, reach_constraints
 from .posture import PostureSeed, verify_posture
@@ -217,7 +217,11 @@ class CoupledReachProblem:
         shape, model, s1, s2 = problem.object, problem.contact, problem.solve.stage1, problem.solve.stage2
         L = shape.characteristic_length
         mu_fc, gam_fc_m = closure_coefficients(model)
-        loads = [] if s2.hold is None else [shape.wrench_about_origin(w) for _, w in s2.hold.wrenches()]
+        loads = (
+            []
+            if not self.extra_loads or s2.hold is None
+            else [shape.wrench_about_origin(w) for _, w in s2.hold.wrenches()]
+        )
         extra = [np.concatenate([w[:3] / F_s, w[3:] / (F_s * L)]) for w in loads]
         return np.concatenate(
             [
@@ -278,7 +282,7 @@ class CoupledReach:
         """The (cached) coupled NLP and the time spent building it now."""
         shape, model, stability = problem.object, problem.contact, problem.solve.stage1.stability
         hold = problem.solve.stage2.hold
-        extra = 0 if hold is None else len(hold.names)
+        extra = 0 if hold is None else set_in_nlp(model, len(gripper.tip_ids), len(hold.names))
         key = (id(gripper), type(shape), model.effective_kind, model.limit_surface, stability, extra)
         if key not in self._problems:
             with console.phase(log, "coupled fallback: building its CasADi problem"):
