@@ -312,6 +312,19 @@ class GraspSolver:
         ``early``: the search's result when it already ran (on a mesh, before stage 1).
         """
         hf = early if early is not None else self._hand_first(result, gripper, result.problem.solve.grasps, [])
+        if not hf.grasps and hf.first_posed is not None:  # contact sets that hold the task exist: out of reach
+            found = f"stage 1 found no contact set ({result.message})" if result.message else "stage 1 found none"
+            result.status, result.reason_code, result.proof = (
+                "unreachable",
+                "disturbance" if hf.unheld else "no_posture",
+                "",
+            )
+            result.contacts, result.candidates = hf.first_posed, [hf.first_posed]
+            result.message = (
+                f"{found}; the hand-first search's contact sets hold the task, but no posture of {gripper.name} "
+                f"reaches them: {hf.summary()}" + (f"; {hf.unheld[0]}" if hf.unheld else "")
+            )
+            return
         if not hf.grasps:
             result.message = f"{result.message}; {hf.summary()}" if result.message else hf.summary()
             return

@@ -207,7 +207,8 @@ def test_two_bodies_apart_exit_2_naming_the_key_and_with_it_give_an_answer(tmp_p
     problem.write_text(problem.read_text().replace("scale = 0.01", 'scale = 0.01\nbodies = "one"'))
     assert main(["solve", str(problem), "--json", str(out), "-q"]) == 0
     data = json.loads(out.read_text())
-    assert data["status"] in ("success", "infeasible", "failed") and data["problem"]["object"]["bodies"] == "one"
+    assert data["status"] in ("success", "infeasible", "unreachable", "failed")
+    assert data["problem"]["object"]["bodies"] == "one"
 
 
 # -- 4. an open box: repaired only when asked ---------------------------------------------------------------------

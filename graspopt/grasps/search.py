@@ -102,6 +102,7 @@ class HandFirstResult:
         notes: why candidates were dropped, counted.
         unheld: with a disturbance set, why candidates failed it: the load their contacts' cones
             cannot hold, or that no posture reaching them held.
+        first_posed: the first candidate's contact set posed in step 2 (its forces hold the task), or None.
     """
 
     grasps: list[Grasp] = field(default_factory=list)
@@ -112,6 +113,7 @@ class HandFirstResult:
     coupled: int = 0
     notes: dict[str, int] = field(default_factory=dict)
     unheld: list[str] = field(default_factory=list)
+    first_posed: ContactSet | None = None
 
     def summary(self) -> str:
         """One line: what was sampled, tried and found."""
@@ -207,6 +209,7 @@ class HandFirst:
                 if len(res.grasps) >= wanted:
                     break
                 res.tried += 1
+                res.first_posed = res.first_posed or cs
                 console.step()
                 post, seeds = self._pose(problem, gripper, cs, cand, res)
                 if post is not None:
