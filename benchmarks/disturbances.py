@@ -1,8 +1,9 @@
 """Grasps that hold whatever pushes them: a shake set in each hold mode, verified, simulated, timed (issue 22).
 
 Run: ``python benchmarks/disturbances.py [--modes passive,reactive] [--hands two_finger,panda_hand,allegro_right]
-[--limit N] [--json OUT.json]``. Not a test. Needs ``pip install "graspopt[assets,sim,hands]"`` (pybullet's objects,
-MuJoCo, the preset hands).
+[--limit N] [--cases] [--json OUT.json]`` (``--cases``: the paper's two case studies with the set, at
+``disturbance_scale`` 1 and 0.5, instead). Not a test. Needs ``pip install "graspopt[assets,sim,hands]"``
+(pybullet's objects, MuJoCo, the preset hands).
 
 The problems (at least 50): per hand, primitives of a few sizes and masses, and the first meshes of
 ``benchmarks/wild.py``'s objects scaled as there (smallest width 60 % of the hand's opening), soft contacts
@@ -81,6 +82,30 @@ def problem(hand: str, obj: dict[str, Any], mode: str | None) -> Any:
     return Problem.from_dict({"object": obj, "contact": CONTACT, "gripper": gripper, "task": task, "solve": solve})
 
 
+def case_problem(case: str, mode: str | None, scale: float = 1.0) -> Any:
+    """A case study of the paper with the shake set (``mode`` None: the case itself)."""
+    from dataclasses import replace
+
+    from graspopt.model.cases import case_study
+
+    p = case_study(case)
+    if mode is None:
+        return p
+    task = replace(p.task, disturbances="shake", disturbance_scale=scale)
+    return replace(p, task=task, solve=replace(p.solve, hold=mode))
+
+
+def case_rows(solver: Any, modes: list[str]) -> list[dict[str, Any]]:
+    """The paper's two case studies with the shake set, at full and half scale."""
+    rows = []
+    for case in ("case1_force_and_weight", "case2_weight_only"):
+        for scale in (1.0, 0.5):
+            for mode in modes:
+                rows.append(solved_row(solver, "two_finger", f"{case} x{scale:g}", mode,
+                                       case_problem(case, mode, scale), case_problem(case, None)))  # fmt: skip
+    return rows
+
+
 def timed(solver: Any, p: Any) -> tuple[Any, float]:
     solver.solve(p)  # builds and caches
     t0 = time.perf_counter()
@@ -111,8 +136,13 @@ def simulated(solver: Any, result: Any) -> tuple[str, str]:
 
 
 def row(solver: Any, hand: str, name: str, obj: dict[str, Any], mode: str) -> dict[str, Any]:
-    with_set, t_set = timed(solver, problem(hand, obj, mode))
-    plain, t_plain = timed(solver, problem(hand, obj, None))
+    return solved_row(solver, hand, name, mode, problem(hand, obj, mode), problem(hand, obj, None))
+
+
+def solved_row(solver: Any, hand: str, name: str, mode: str, with_p: Any, plain_p: Any) -> dict[str, Any]:
+    """One problem with its set and without: status, times, held under the set and the benchmark protocol."""
+    with_set, t_set = timed(solver, with_p)
+    plain, t_plain = timed(solver, plain_p)
     r = {"hand": hand, "object": name, "mode": mode, "status": with_set.status, "reason_code": with_set.reason_code,
          "set_s": t_set, "plain_s": t_plain, "plain_status": plain.status, "held": "-", "benchmark": "-"}  # fmt: skip
     if with_set.found and with_set.postures:
@@ -148,11 +178,15 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=0, help="at most this many problems per hand")
     ap.add_argument("--meshes", type=int, default=MESHES)
     ap.add_argument("--json", dest="json_out")
+    ap.add_argument("--cases", action="store_true", help="the paper's two case studies only (at scale 1 and 0.5)")
     args = ap.parse_args()
     from graspopt import GraspSolver
 
     solver, rows = GraspSolver(), []
-    for hand in args.hands.split(","):
+    if args.cases:
+        rows = case_rows(solver, args.modes.split(","))
+        args.hands = "two_finger"
+    for hand in [] if args.cases else args.hands.split(","):
         opening, _, _ = wild.hand_opening(hand)
         cases = primitives(hand) + meshes(hand, opening, args.meshes)
         for name, obj in cases[: args.limit or None]:

@@ -312,7 +312,7 @@ class GraspSolver:
         ``early``: the search's result when it already ran (on a mesh, before stage 1).
         """
         hf = early if early is not None else self._hand_first(result, gripper, result.problem.solve.grasps, [])
-        if not hf.grasps and hf.first_posed is not None:  # contact sets that hold the task exist: out of reach
+        if not hf.grasps and hf.first_posed is not None and hf.answered:  # sets that hold the task: out of reach
             found = f"stage 1 found no contact set ({result.message})" if result.message else "stage 1 found none"
             result.status, result.reason_code, result.proof = (
                 "unreachable",

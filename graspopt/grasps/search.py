@@ -47,6 +47,7 @@ from ..checks.contacts import check_contact_set
 from ..hands.gripper import Gripper
 from ..model.options import PostureOptions
 from ..model.problem import Problem
+from ..multistart import INFEASIBLE_STATUSES
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
@@ -80,6 +81,8 @@ PER_EXTRA_GRASP = 2
 #: SET_COST_FLOOR) come first, each group ranked by its worst load's least forces (a grasp that holds every
 #: load with little force also has the margin a passive hold needs)
 SET_COST_BAND, SET_COST_FLOOR = 10.0, 1e-3
+#: IPOPT statuses that are answers (converged, or a local proof of infeasibility), not solver failures
+ANSWERED = frozenset({"Solve_Succeeded", *INFEASIBLE_STATUSES})
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4
 #: stage-2 IPOPT starts per candidate
@@ -103,6 +106,7 @@ class HandFirstResult:
         unheld: with a disturbance set, why candidates failed it: the load their contacts' cones
             cannot hold, or that no posture reaching them held.
         first_posed: the first candidate's contact set posed in step 2 (its forces hold the task), or None.
+        answered: step 2's IPOPT runs that ended converged or locally infeasible (not a solver failure).
     """
 
     grasps: list[Grasp] = field(default_factory=list)
@@ -114,6 +118,7 @@ class HandFirstResult:
     notes: dict[str, int] = field(default_factory=dict)
     unheld: list[str] = field(default_factory=list)
     first_posed: ContactSet | None = None
+    answered: int = 0
 
     def summary(self) -> str:
         """One line: what was sampled, tried and found."""
@@ -315,6 +320,7 @@ class HandFirst:
             environment=problem.environment,
         )
         res.build_s += s2.build_time
+        res.answered += sum(o in ANSWERED for o in s2.outcomes)
         if s2.reason_code == "disturbance":
             res.unheld.append(s2.message)
         return (s2.postures or None), [s.x for s in s2.seeds]
