@@ -81,7 +81,6 @@ def _load_claim(
 ) -> Claim:
     """One load: the problem's own, in equilibrium, in the cones, its torques ``J^T`` of its forces, held."""
     from ..checks.posture import EFFORT_RTOL
-    from ..hands.gripper import torque_limits_Nm
     from .verify import Claim
 
     c = result.contacts
@@ -110,9 +109,7 @@ def _load_claim(
     gap = float(np.abs(tau - load.tau_Nm).max(initial=0.0))
     if gap > HOLD_RTOL * max(1.0, float(np.abs(tau).max(initial=0.0))):
         problems.append(f"its torques are {gap:.3g} N m from J^T w")
-    limit = torque_limits_Nm(gripper, result.problem.solve.stage2)
-    usable = np.isfinite(limit) & (limit > 0)
-    use = float(np.max(np.abs(tau[usable]) / limit[usable], initial=0.0))
+    use = _effort_use(tau, gripper, result)
     if abs(use - load.max_effort_use) > HOLD_RTOL * max(1.0, use):
         problems.append(f"effort use stored {load.max_effort_use:.6g}, recomputed {use:.6g}")
     if not load.held:
@@ -121,6 +118,15 @@ def _load_claim(
         problems.append(f"claimed held at {use:.4g} x the effort limits")
     detail = "; ".join(problems) or f"{load.name}: effort use {use:.3g}"
     return Claim(field, not problems, use, "held: equilibrium, cones, J^T f within effort", detail, field)
+
+
+def _effort_use(tau: FloatArray, gripper: Gripper, result: GraspResult) -> float:
+    """``max_j |tau_j| / (effort_fraction * effort_j)`` over the limited joints (0 when none is)."""
+    from ..hands.gripper import torque_limits_Nm
+
+    limit = torque_limits_Nm(gripper, result.problem.solve.stage2)
+    usable = np.isfinite(limit) & (limit > 0)
+    return float(np.max(np.abs(tau[usable]) / limit[usable], initial=0.0))
 
 
 def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper: Gripper) -> Claim:
@@ -172,7 +178,6 @@ def _task_load_problems(
 ) -> list[str]:
     """The setpoints hold the task's own load as well: its model forces in the cones, its torques within effort."""
     from ..checks.posture import EFFORT_RTOL
-    from ..hands.gripper import torque_limits_Nm
 
     c = result.contacts
     assert c is not None
@@ -186,9 +191,7 @@ def _task_load_problems(
     tau = gripper.pin_torques(
         post.base_transform, post.q, np.concatenate([f, t[:, None] * normals], axis=1), c.points_m[o]
     )
-    limit = torque_limits_Nm(gripper, result.problem.solve.stage2)
-    usable = np.isfinite(limit) & (limit > 0)
-    use = float(np.max(np.abs(tau[usable]) / limit[usable], initial=0.0))
+    use = _effort_use(tau, gripper, result)
     if use > 1 + EFFORT_RTOL:
         out.append(f"the task's own load needs {use:.4g} x the effort limits")
     return out

@@ -122,6 +122,12 @@ class ContactBlock:
     load_forces: list[list[ca.SX]] = field(default_factory=list)
     load_torsions: list[list[ca.SX]] = field(default_factory=list)
 
+    def add(self, expr: ca.SX, lo: float, hi: float) -> None:
+        """A constraint row block ``lo <= expr <= hi``."""
+        self.g.append(expr)
+        self.lb.extend([lo] * expr.numel())
+        self.ub.extend([hi] * expr.numel())
+
     @property
     def extra_x(self) -> ca.SX:
         """The variables of the disturbance set, after every other: its loads' polar forces, then the epigraph."""
@@ -210,10 +216,7 @@ def contact_block(
         torsions.append(t)
         fsum += f
         msum += ca.cross(p, f) + t * nrm
-        obj += (X[0, i] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
-        # v and tau are free where a contact carries no force: a tiny proximal
-        # term makes them unique there (bias on the forces: ~1e-10 relative)
-        obj += POLAR_REG * ca.sumsqr(X[1:, i])
+        obj = _with_force_cost(obj, model, X[:, i], f, t)
         if fc:
             lf, lt = casadi_wrench(model, Lam[:nv, i], nrm)
             cone = casadi_cone(model, Lam[:nv, i], nrm, mu_fc, gam_fc)
@@ -246,6 +249,15 @@ def contact_block(
     return b
 
 
+def _with_force_cost(total: ca.SX, model: ContactModel, z: ca.SX, f: ca.SX, t: ca.SX) -> ca.SX:
+    """``total`` plus one contact's least-force term (polar variables ``z``, force ``f``, torsion ``t``)."""
+    total += (z[0] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
+    # v and tau are free where a contact carries no force: a tiny proximal
+    # term makes them unique there (bias on the forces: ~1e-10 relative)
+    total += POLAR_REG * ca.sumsqr(z[1:])
+    return total
+
+
 def set_in_nlp(model: ContactModel, n: int, loads: int) -> int:
     """How many of a set's loads the NLPs carry: all, or none when each load's forces are too few.
 
@@ -267,29 +279,20 @@ def _add_loads(b: ContactBlock, model: ContactModel, k: int, central: bool) -> N
             z = b.Zx[:, load * n + i]
             f, t, cons = casadi_polar(model, z, b.nrms[i], b.mu, b.gam)
             for expr, lo, hi in cons:
-                b.g.append(expr)
-                b.lb.extend([lo] * expr.numel())
-                b.ub.extend([hi] * expr.numel())
+                b.add(expr, lo, hi)
             forces.append(f)
             torsions.append(t)
             fsum += f
             msum += ca.cross(b.pts[i], f) + t * b.nrms[i]
-            cost += (z[0] ** 2) if model.effective_kind == "frictionless" else ca.sumsqr(f) + t * t
-            cost += POLAR_REG * ca.sumsqr(z[1:])
-        rows = [fsum + b.ws[0:3, load]] + (
-            [] if central and model.effective_kind == "frictionless" else [msum + b.ws[3:6, load]]
-        )
-        for r in rows:
-            b.g.append(r)
-            b.lb.extend([0.0] * 3)
-            b.ub.extend([0.0] * 3)
+            cost = _with_force_cost(cost, model, z, f, t)
+        b.add(fsum + b.ws[0:3, load], 0.0, 0.0)
+        if not (central and model.effective_kind == "frictionless"):  # as the task's own moment rows
+            b.add(msum + b.ws[3:6, load], 0.0, 0.0)
         b.load_forces.append(forces)
         b.load_torsions.append(torsions)
         costs.append(cost)
     for cost in costs:  # epi >= every load's objective (the task's own included)
-        b.g.append(cost - b.epi)
-        b.lb.append(-ca.inf)
-        b.ub.append(0.0)
+        b.add(cost - b.epi, -ca.inf, 0.0)
     # the worst load's objective; a small share of their mean makes the loads whose row is slack determined
     b.obj = b.epi + SET_MEAN_WEIGHT * sum(costs[1:], costs[0]) / len(costs)
 

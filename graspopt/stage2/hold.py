@@ -86,7 +86,5 @@ def set_forces(shape: Shape, contacts: ContactSet, spec: HoldSpec) -> tuple[str,
         if not opt.optimal:
             why = f"{name} ({', '.join(f'{x:.3g}' for x in w)} N, N m): no forces in the contacts' cones hold it"
             return why, float("inf")
-        worst = max(
-            worst, float(np.sum(opt.forces_N**2) + np.sum((opt.torsions_Nm / shape.characteristic_length) ** 2))
-        )
+        worst = max(worst, float(np.sum(opt.forces_N**2) + np.sum((opt.torsions_Nm / L) ** 2)))
     return "", worst

@@ -142,16 +142,17 @@ class CoupledReachProblem:
         normals = ca.horzcat(*b.nrms)
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
         reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad, env)
-        W = ca.vertcat(
-            F_s * ca.horzcat(*b.forces),
-            F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
-        )
-        uses = [gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) * inv_lim]
-        for fs, ts in zip(b.load_forces, b.load_torsions, strict=True):  # a set: every load within the efforts
-            W_l = ca.vertcat(
-                F_s * ca.horzcat(*fs), F_s * L * ca.horzcat(*[t * nn for t, nn in zip(ts, b.nrms, strict=True)])
+
+        def use_of(forces: list[ca.SX], torsions: list[ca.SX]) -> ca.SX:
+            """``tau_j / limit_j`` of the contact wrenches ``[F_s f; F_s L t n]`` (unit forces and torsions)."""
+            W = ca.vertcat(
+                F_s * ca.horzcat(*forces),
+                F_s * L * ca.horzcat(*[t * nn for t, nn in zip(torsions, b.nrms, strict=True)]),
             )
-            uses.append(gripper.kinematics.torques_at(zyx_pose(base), q, W_l, contacts_m) * inv_lim)
+            return gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) * inv_lim
+
+        # the task's load and, with a set, every load of it within the efforts at the one posture
+        uses = [use_of(b.forces, b.torsions)] + [use_of(*ft) for ft in zip(b.load_forces, b.load_torsions, strict=True)]
         g_r, lb_r, ub_r = reach.constraints(floor)
         g = ca.vertcat(*b.g, g_r, *uses)
         lbg = np.concatenate([b.lb, lb_r, -np.ones(nq * len(uses))])
