@@ -54,6 +54,23 @@ def test_pad_pairs_on_a_box_mesh_face_each_other_within_the_jaw(box_stl, solver)
         assert min(abs(gap - 0.031), abs(gap - 0.060)) < 1e-6
 
 
+@pytest.mark.parametrize("placed", [False, True])
+def test_pad_pairs_on_a_cylinder_face_each_other_across_its_side(placed, solver):
+    """The caps are 80 mm apart, beyond the jaw's margin: only the side's opposite lines are pairs."""
+    obj = {"shape": "cylinder", "radius": 0.024, "height": 0.08, "mass": 0.1}
+    if placed:
+        obj |= {"position": [0.01, -0.02, 0.03], "rpy": [0.3, -0.5, 1.1]}
+    problem = Problem.from_dict({"object": obj, "contact": {"model": "soft", "mu": 0.6, "torsion": 0.005},
+                                 "gripper": {"preset": "panda_hand"}})  # fmt: skip
+    shape, gripper = problem.object, solver.gripper(problem.gripper)
+    cands = pad_candidates(shape, gripper, 0, 0.01, 8)
+    assert len(cands) >= 4
+    for c in cands:
+        assert np.allclose(c.normals[0], -c.normals[1], atol=1e-9)
+        assert np.allclose(shape.signed_distance(c.points_m), 0.0, atol=1e-12)
+        assert float(-(c.points_m[1] - c.points_m[0]) @ c.normals[0]) == pytest.approx(0.048, abs=1e-9)
+
+
 def test_antipodal_pairs_lie_in_both_friction_cones(box_stl, solver):
     problem = _problem(box_stl, "two_finger")
     gripper = solver.gripper(problem.gripper)

@@ -40,10 +40,12 @@ from graspopt.holds import (
     hand_jacobian,
     inverse_stiffness,
     joint_stiffness,
-    model_forces,
+    model_response,
+    motion_problem,
     passive_hold,
     reactive_hold,
 )
+from graspopt.holds.stiffness import MAX_ROTATION_DEG, MAX_TRANSLATION_M
 from graspopt.results.hold import ContactStiffness, HoldReport, LoadHold
 from graspopt.rotations import skew
 
@@ -221,10 +223,10 @@ def test_setpoints_squeeze_and_loads_are_carried(model, hand, rng):
         Kc = np.linalg.inv(sm.C - (sm.Jc / Kq) @ sm.Jc.T)
         assert np.allclose(xs, Kc @ (sm.Jc @ dq - G.T @ u), atol=1e-9 * np.abs(xs).max())
         assert np.allclose(G @ xs + w, 0, atol=1e-9 * np.abs(xs).max())
-    got = model_forces(model, inputs.points_m, inputs.normals, inputs.jacobians, inputs.com_m, Kq,
+    got = model_response(model, inputs.points_m, inputs.normals, inputs.jacobians, inputs.com_m, Kq,
                        default_contact_stiffness(inputs, Kq), delta, w)  # fmt: skip
     f, t = model.split(sm.forces(delta, w).reshape(len(inputs.normals), -1), inputs.normals)
-    assert np.allclose(got[0], f) and np.allclose(got[1], t)
+    assert np.allclose(got[0], f) and np.allclose(got[1], t) and np.allclose(got[2], u)
 
 
 def test_two_hard_contacts_leave_the_rotation_about_their_line_free():
@@ -449,7 +451,7 @@ def test_passive_loads_check_out(paper_grasp):
     sm = StiffnessModel.build(inputs, Kq, rep.contact_stiffness)
     for load, (_, w) in zip(rep.loads, loads, strict=True):
         check_load(inputs, load, w)
-        f, t = model_forces(inputs.model, inputs.points_m, inputs.normals, inputs.jacobians, inputs.com_m, Kq,
+        f, t, _ = model_response(inputs.model, inputs.points_m, inputs.normals, inputs.jacobians, inputs.com_m, Kq,
                             rep.contact_stiffness, delta, w)  # fmt: skip
         assert np.allclose(f, load.forces_N, atol=1e-9) and np.allclose(t, load.torsions_Nm, atol=1e-12)
         assert np.allclose(load.displacement_m, sm.displacement(delta, w))
@@ -474,18 +476,69 @@ def test_passive_forces_barely_depend_on_the_contact_normal_stiffness(grasp, pap
 
 @pytest.mark.parametrize("grasp", ["paper", "three_finger"])
 def test_passive_stiffer_joints_need_proportionally_smaller_offsets(grasp, paper_grasp):
-    """Kq x 10 (and the default contact stiffness with it): the same forces from delta / 10."""
+    """Kq x 10 (and the default contact stiffness with it): the same forces from delta / 10.
+
+    From 10 x to 100 x the default, where the motion bound is slack in both (it is absolute: it binds a soft hand).
+    """
     if grasp == "paper":
         inputs, loads, w0, _, effort = paper_grasp
-        Kq = joint_stiffness(effort, None)[0]
+        Kq = 10 * joint_stiffness(effort, None)[0]
     else:
         inputs, loads, w0, Kq = _synthetic_three_finger()
+        Kq = 10 * Kq
     base, stiff = _passive(inputs, loads, w0, Kq), _passive(inputs, loads, w0, 10 * Kq)
+    assert max(ld.translation_m for ld in base.loads) < 0.9 * MAX_TRANSLATION_M
+    assert max(ld.rotation_deg for ld in base.loads) < 0.9 * MAX_ROTATION_DEG
     assert stiff.contact_stiffness.normal_N_per_m == pytest.approx(10 * base.contact_stiffness.normal_N_per_m)
     assert np.allclose(stiff.setpoints, base.setpoints / 10, atol=1e-6 * np.abs(base.setpoints).max())
     assert relative_change(stiff, base) < 1e-6
     for a, b in zip(stiff.loads, base.loads, strict=True):
         assert np.allclose(a.displacement_m, b.displacement_m / 10, atol=1e-6 * np.abs(b.displacement_m).max())
+
+
+def _bounded_least_use(inputs, loads, w0, Kq):
+    """The passive program with the motion bound, by cvxpy (SCS): the least effort use over setpoint offsets."""
+    sm = StiffnessModel.build(inputs, Kq, default_contact_stiffness(inputs, Kq))
+    mu, gam = inputs.model.mu_eff, inputs.model.torsion_eff_m
+    delta, s = cp.Variable(inputs.nq), cp.Variable()
+    U = sm.motion_per_offset()
+    fin = np.isfinite(inputs.effort_limit_Nm)
+    cons = []
+    for w in [w0] + [w for _, w in loads]:
+        x = sm.A @ delta + sm.B @ w
+        u = U @ delta + sm.Kg_inv @ w
+        for i, nrm in enumerate(inputs.normals):
+            f, t = x[4 * i : 4 * i + 3], x[4 * i + 3]
+            fn = -(f @ nrm)
+            cons += [fn >= inputs.min_normal_N,
+                     cp.SOC(fn, cp.hstack([(f + fn * nrm) / mu, cp.reshape(t / gam, (1,), order="C")]))]  # fmt: skip
+        cons += [cp.norm(u[:3]) <= MAX_TRANSLATION_M, cp.norm(u[3:]) <= np.radians(MAX_ROTATION_DEG)]
+        cons.append(cp.abs((sm.Jc.T @ x)[fin]) <= s * inputs.effort_limit_Nm[fin])
+    cp.Problem(cp.Minimize(s), cons).solve(solver=cp.SCS, eps_abs=1e-10, eps_rel=1e-10, max_iters=400_000)
+    return float(s.value)
+
+
+def test_passive_setpoint_keeps_every_predicted_motion_within_the_model_s_range(paper_grasp):
+    """At the default stiffness the bound binds: every motion within it, the effort use cvxpy's least."""
+    inputs, loads, w0, _, effort = paper_grasp
+    Kq = joint_stiffness(effort, None)[0]
+    rep = _passive(inputs, loads, w0, Kq)
+    assert rep.held
+    for ld in rep.loads:
+        assert ld.translation_m <= MAX_TRANSLATION_M * (1 + 1e-6) and ld.rotation_deg <= MAX_ROTATION_DEG * (1 + 1e-6)
+    assert max(ld.max_effort_use for ld in rep.loads) == pytest.approx(
+        _bounded_least_use(inputs, loads, w0, Kq), rel=1e-3, abs=1e-4
+    )
+
+
+def test_passive_too_soft_a_hand_moves_the_object_beyond_the_model_s_range(paper_grasp):
+    """A hand 1000 x softer would let the loads move the object by centimetres: no load is held, and why."""
+    inputs, loads, w0, _, effort = paper_grasp
+    rep = _passive(inputs, loads, w0, joint_stiffness(effort, None)[0] / 1000)
+    assert not any(ld.held for ld in rep.loads)
+    assert all("1.5 mm and 1.5 deg" in ld.reason for ld in rep.loads)
+    assert motion_problem(np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])).startswith("the stiffness model predicts")
+    assert motion_problem(np.array([0.001, 0.0, 0.0, 0.0, 0.02, 0.0])) == ""
 
 
 def test_passive_load_beyond_the_effort(paper_grasp):
@@ -519,7 +572,7 @@ def test_passive_names_the_load_no_setpoint_holds():
 def test_passive_free_motion_is_not_held_and_does_not_constrain_the_rest():
     inputs = cartesian_pinch(HARD, np.full(6, 5.0), floor=0.1)
     loads = [*shake(1.0), ("spin", np.array([0, 0, 0, 0.01, 0, 0]))]
-    rep = _passive(inputs, loads, np.array([0, 0, -1.0, 0, 0, 0]), np.full(6, 10.0))
+    rep = _passive(inputs, loads, np.array([0, 0, -1.0, 0, 0, 0]), np.full(6, 1e4))  # 1 N moves it 0.1 mm
     *held, spin = rep.loads
     assert all(ld.held for ld in held) and not spin.held and "do not resist" in spin.reason
     for load, (_, w) in zip(held, loads[:-1], strict=True):
@@ -530,7 +583,7 @@ def test_passive_task_load_over_effort_fails_every_load():
     """The task (5 N down) needs 2.5x the z joints; a small push alone would be within every limit."""
     inputs = cartesian_pinch(HARD, [10.0, 10.0, 1.0, 10.0, 10.0, 1.0], floor=0.1)
     rep = _passive(
-        inputs, [("small", np.array([0.1, 0, 0, 0, 0, 0]))], np.array([0, 0, -5.0, 0, 0, 0]), np.full(6, 10.0)
+        inputs, [("small", np.array([0.1, 0, 0, 0, 0, 0]))], np.array([0, 0, -5.0, 0, 0, 0]), np.full(6, 1e4)
     )
     (small,) = rep.loads
     assert not small.held and "the task's own load" in small.reason and "effort" in small.reason

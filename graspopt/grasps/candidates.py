@@ -172,7 +172,8 @@ def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: fl
     side (both contacts on their pads), and where a disc of half that about each contact in
     its tangent plane stays outside the object (:func:`_pad_fits`: not in a pocket). Pairs
     rank by that sideways offset over the pad and the line's distance from the COM over L.
-    Other shapes: the samples with opposite normals only.
+    Spheres, ellipsoids and a cylinder's side give their points with a normal in closed form (their
+    ``points_with_normal``); boxes and caps are flat parallel faces.
     """
     pts, nrm, patches = _surface_samples(shape, seed, SURFACE_SAMPLES)
     lo, hi = _usable_gap_m(gripper, min_distance_m)

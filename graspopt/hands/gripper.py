@@ -426,6 +426,11 @@ class Gripper:
         return tuple(full.names[j] for j in range(1, full.njoints) if joint_axis(full.joints[j])[0] == "prismatic")
 
     @property
+    def prismatic_mask(self) -> NDArray[np.bool_]:
+        """(nq,) which actuated joints are prismatic."""
+        return np.array([name in self.prismatic_joints for name in self.joint_names], bool)
+
+    @property
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
         return [i for i, t in enumerate(self.fingertips) if t.kind in ("point", "pad")]

@@ -23,7 +23,8 @@ from .stiffness import (
     hand_jacobian,
     inverse_stiffness,
     joint_stiffness,
-    model_forces,
+    model_response,
+    motion_problem,
 )
 
 __all__ = [
@@ -38,7 +39,8 @@ __all__ = [
     "hand_jacobian",
     "inverse_stiffness",
     "joint_stiffness",
-    "model_forces",
+    "model_response",
+    "motion_problem",
     "passive_hold",
     "reactive_hold",
 ]

@@ -9,12 +9,17 @@ SOCP chooses ``delta`` for the task's own load ``w0`` and every load ``w_l`` of 
     minimise    s  (+ a tiny regularisation of delta)
     subject to  A delta + B w_l in the shrunk cones, f_n >= min_normal_N   (l = 0, 1, ...)
                 |Jc^T (A delta + B w_l)|_j <= s * effort_limit_j            (finite limits)
+                |u_l|_translation <= 1.5 mm, |u_l|_rotation <= 1.5 deg      (the object's predicted motion)
+
+``u_l = Kg^-1 (G C^-1 Jc delta + w_l)``: the model is linear about the touch, so a
+setpoint whose loads move the object further is not trusted
+(:func:`~graspopt.holds.stiffness.motion_problem`), and a load is held only within them.
 
 In unit coordinates: forces over the largest load's force unit, and ``delta_j`` over
 ``1 / |A_j|`` (the offset of joint ``j`` that makes a unit force), which is also the
 regularisation's metric (two rounds, as :mod:`graspopt.holds.reactive`: the least ``s``
-changes by at most 1e-9 of itself). The part of ``delta`` that squeezes nothing (it moves
-the object rigidly, or moves no contact) is 0. Scaling every joint's stiffness (and the
+changes by at most 1e-9 of itself). The part of ``delta`` that neither squeezes nor moves
+the object is 0. Scaling every joint's stiffness (and the
 default contact stiffness with it) by ``k`` leaves the forces alone and scales ``delta``
 by ``1 / k``.
 
@@ -47,7 +52,15 @@ from .reactive import (
     unheld_load,
     variable_units,
 )
-from .stiffness import RANGE_TOL, HoldInputs, StiffnessModel, default_contact_stiffness
+from .stiffness import (
+    MAX_ROTATION_DEG,
+    MAX_TRANSLATION_M,
+    RANGE_TOL,
+    HoldInputs,
+    StiffnessModel,
+    default_contact_stiffness,
+    motion_problem,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -57,6 +70,11 @@ log = logging.getLogger(__name__)
 
 #: how reasons name the task's own load
 TASK_LOAD = "the task's own load"
+#: the reason when no setpoint keeps every load's predicted motion within the model's range together
+_OUT_OF_RANGE = (
+    f"no one setpoint holds the task's own load and every load of the set with the object's predicted motion "
+    f"within {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg"
+)
 
 
 @dataclass(frozen=True)
@@ -69,6 +87,7 @@ class _Setup:
     Dx: FloatArray  # (m,) physical size of a unit contact variable
     D: FloatArray  # (nq,) the offset unit of each joint [rad]
     M: FloatArray  # (m, nq) unit contact variables per unit offset
+    U: FloatArray  # (6, nq) the object's twist per unit offset [m, rad]
 
 
 def passive_hold(
@@ -100,14 +119,21 @@ def passive_hold(
     sm = StiffnessModel.build(inputs, Kq, contact)
     named = [(TASK_LOAD, np.asarray(task_wrench, float))] + [(n, np.asarray(w, float)) for n, w in loads]
     resisted = [k for k, (_, w) in enumerate(named) if sm.range_share(w) <= RANGE_TOL]
-    setup = _setup(inputs, sm, [named[k][1] for k in resisted])
-    sol = _solve(setup, [named[k][1] for k in resisted])
+    wrenches = [named[k][1] for k in resisted]
+    setup = _setup(inputs, sm, wrenches)
+    sol = _solve(setup, wrenches)
+    out_of_range = sol.primal_infeasible
+    if out_of_range:  # within the model's range no setpoint holds them: the best setpoint says why
+        free = _solve(setup, wrenches, bounded=False)
+        sol = free if free.solved else sol
     report = HoldReport("passive", [], np.asarray(q_touch, float).copy(), Kq.copy(), contact, stiffness_source)
     if sol.solved and np.all(np.isfinite(sol.x)):
-        dhat = sol.x[: inputs.nq]
-        delta = setup.D * (np.linalg.pinv(setup.M, rcond=1e-10) @ (setup.M @ dhat))  # without what squeezes nothing
+        delta = _offset(setup, sol.x[: inputs.nq], wrenches)
         report.setpoints = np.asarray(q_touch, float) + delta
         held = [_load(setup, n, w, delta, k in resisted) for k, (n, w) in enumerate(named)]
+        if out_of_range and all(h.held for h in held):  # infeasible within Clarabel's tolerance: none trusted
+            for h in held:
+                h.held, h.reason = False, _OUT_OF_RANGE
     else:  # every load not held; the free ones say so, the others which load no setpoint holds
         why = _why_not(setup, named, resisted, sol)
         zero = np.zeros(inputs.nq)
@@ -132,11 +158,45 @@ def _setup(inputs: HoldInputs, sm: StiffnessModel, wrenches: list[FloatArray]) -
     col = np.linalg.norm(A_hat, axis=0)
     moves = col > 1e-12 * float(col.max(initial=0.0))  # a joint that squeezes nothing keeps the unit 1 rad
     D = 1.0 / np.where(moves, col, 1.0)
-    return _Setup(inputs, sm, F_s, Dx, D, A_hat * D[None, :])
+    return _Setup(inputs, sm, F_s, Dx, D, A_hat * D[None, :], sm.motion_per_offset() * D[None, :])
 
 
-def _solve(setup: _Setup, wrenches: list[FloatArray]) -> ConicSolution:
-    """The passive program over the loads ``wrenches``, in Clarabel's form (module docstring)."""
+def _offset(setup: _Setup, dhat: FloatArray, wrenches: list[FloatArray]) -> FloatArray:
+    """The setpoint offset [rad] of the program's answer, without the part that squeezes nothing.
+
+    That part only moves the object rigidly (or moves no contact): where every load's motion stays within
+    the bounds without it, it is 0 (the least offset of those forces); else only what moves no contact and
+    no object is dropped, so the bounded motions stay as solved.
+    """
+    least = np.linalg.pinv(setup.M, rcond=1e-10) @ (setup.M @ dhat)
+    delta = setup.D * least
+    if all(not motion_problem(setup.model.displacement(delta, w)) for w in wrenches):
+        return delta
+    bounds = np.array([MAX_TRANSLATION_M] * 3 + [np.radians(MAX_ROTATION_DEG)] * 3)
+    E = np.vstack([setup.M, setup.U / bounds[:, None]])
+    return setup.D * (np.linalg.pinv(E, rcond=1e-10) @ (E @ dhat))
+
+
+def _motion_rows(setup: _Setup, w: FloatArray) -> tuple[list[FloatArray], list[FloatArray], list[Any]]:
+    """The load's predicted translation and rotation within their bounds: two second-order cones over ``dhat``.
+
+    ``|U_t dhat + u0_t| <= T`` in Clarabel's form ``b - A dhat in SOC``: ``A = [0; U_t / T]``,
+    ``b = [1; -u0_t / T]`` (and the same for the rotation, in rad).
+    """
+    u0 = setup.model.Kg_inv @ w
+    zero = np.zeros((1, setup.inputs.nq))
+    blocks, rhs = [], []
+    for rows, bound in ((slice(0, 3), MAX_TRANSLATION_M), (slice(3, 6), np.radians(MAX_ROTATION_DEG))):
+        blocks.append(np.vstack([zero, setup.U[rows] / bound]))
+        rhs.append(np.concatenate([[1.0], -u0[rows] / bound]))
+    return blocks, rhs, [clarabel.SecondOrderConeT(4), clarabel.SecondOrderConeT(4)]
+
+
+def _solve(setup: _Setup, wrenches: list[FloatArray], bounded: bool = True) -> ConicSolution:
+    """The passive program over the loads ``wrenches``, in Clarabel's form (module docstring).
+
+    ``bounded=False``: without the motion bounds (only to say why no setpoint within them holds the loads).
+    """
     inputs, sm = setup.inputs, setup.model
     unit = inputs.model.in_units_of(inputs.length)
     rows = cone_rows(unit, inputs.normals)
@@ -157,6 +217,11 @@ def _solve(setup: _Setup, wrenches: list[FloatArray]) -> ConicSolution:
             rhs.append(-floor - F @ x0)
             cones.append(clarabel.NonnegativeConeT(len(F)))
         torques.append((T @ setup.M, T @ x0))
+        if bounded:
+            motion = _motion_rows(setup, w)
+            blocks += motion[0]
+            rhs += motion[1]
+            cones += motion[2]
     if not blocks:  # no load to hold: the least offset, 0
         return ConicSolution("Solved", np.zeros(inputs.nq + 1), np.zeros(0), np.zeros(0))
     return least_effort(np.vstack(blocks), np.concatenate(rhs), cones, torques, inputs.effort_limit_Nm)
@@ -182,7 +247,9 @@ def _load(setup: _Setup, name: str, w: FloatArray, delta: FloatArray, resisted: 
     reason = "" if use <= 1.0 + HELD_TOL else effort_reason(inputs, tau, use, joint)
     if not cones_hold(inputs, forces, torsions, setup.F_s):
         reason = reason or "its forces leave the friction cones (numerically)"
-    return LoadHold(name, w, forces, torsions, tau, use, not reason, sm.displacement(delta, w), reason)
+    twist = sm.displacement(delta, w)
+    reason = reason or motion_problem(twist)
+    return LoadHold(name, w, forces, torsions, tau, use, not reason, twist, reason)
 
 
 def _why_not(
@@ -200,9 +267,11 @@ def _why_not(
         )
     what = named[culprit][0]
 
+    within = f"with the object's predicted motion within {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg"
+
     def why(k: int) -> str:
         if k == culprit:
-            return "no setpoint holds it in the friction cones at these contacts, at this stiffness"
-        return f"no setpoint holds {what} in the friction cones at these contacts, at this stiffness"
+            return f"no setpoint holds it in the friction cones at these contacts, at this stiffness, {within}"
+        return f"no setpoint holds {what} in the friction cones at these contacts, at this stiffness, {within}"
 
     return why

@@ -31,8 +31,15 @@ held (:meth:`StiffnessModel.in_range`).
 
 Joint stiffness: ``[gripper] stiffness`` when given (joints it does not list are
 rigid, ``Kq = inf``), else ``effort / DEFAULT_STIFFNESS_RAD`` (the effort reached
-0.1 rad off the setpoint); a joint without a usable effort (0 or inf) is rigid. A
+0.1 rad off the setpoint; a prismatic joint's 5 mm off, ``DEFAULT_STIFFNESS_M``); a
+joint without a usable effort (0 or inf) is rigid. A
 rigid joint has ``Kq^-1 = 0``: it goes exactly where it is commanded.
+
+The model is linear about the touch: it neglects how the contacts roll and slide over
+curved fingertips and surfaces as the object moves. It is trusted while the predicted
+twist ``u`` stays within :data:`MAX_TRANSLATION_M` and :data:`MAX_ROTATION_DEG`
+(:func:`motion_problem`); in MuJoCo, grasps predicted to move the object 2-13 mm settled
+elsewhere or slipped out, while those within 1.5 mm and 1.5 deg moved 0.1-2 mm.
 """
 
 from __future__ import annotations
@@ -51,6 +58,7 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "CONTACT_OVER_HAND",
+    "DEFAULT_STIFFNESS_M",
     "DEFAULT_STIFFNESS_RAD",
     "MIN_TORSION_RADIUS_M",
     "RIGID_HAND_CONTACT_N_PER_M",
@@ -59,15 +67,21 @@ __all__ = [
     "StiffnessModel",
     "contact_compliance",
     "default_contact_stiffness",
+    "default_deflections",
+    "default_stiffness_text",
     "grasp_matrix",
     "hand_jacobian",
     "inverse_stiffness",
     "joint_stiffness",
-    "model_forces",
+    "model_response",
+    "motion_problem",
 ]
 
 #: the default joint stiffness is ``effort / DEFAULT_STIFFNESS_RAD`` [N m/rad]: the effort 0.1 rad off the setpoint
 DEFAULT_STIFFNESS_RAD = 0.1
+#: ... and a prismatic joint's ``effort / DEFAULT_STIFFNESS_M`` [N/m]: the effort 5 mm off (about what 0.1 rad
+#: moves a fingertip 5 cm from its joint)
+DEFAULT_STIFFNESS_M = 0.005
 #: the default contact normal stiffness is this many times the hand's largest normal stiffness at the contacts
 CONTACT_OVER_HAND = 10.0
 #: the default tangential contact stiffness over the normal one
@@ -82,6 +96,12 @@ RIGID_SHARE = 1e-9
 KG_RCOND = 1e-10
 #: a load whose part outside the range of G exceeds this share of its (scaled) size is not held
 RANGE_TOL = 1e-8
+#: the linear model is trusted while the object's predicted translation is at most this [m] ...
+MAX_TRANSLATION_M = 1.5e-3
+#: ... and its rotation at most this [deg] (a passive hold's setpoint keeps every load's motion within both)
+MAX_ROTATION_DEG = 1.5
+#: a predicted motion within its bound to this share of it (Clarabel's answers)
+MOTION_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,23 +161,41 @@ class HoldInputs:
         return self.joint_names[j] if j < len(self.joint_names) else str(j)
 
 
-def joint_stiffness(effort: FloatArray, stiffness: FloatArray | None) -> tuple[FloatArray, str]:
+def default_deflections(prismatic: NDArray[np.bool_] | None, nq: int) -> FloatArray:
+    """Per joint, the deflection at which the default stiffness reaches the effort: 0.1 rad, or 5 mm prismatic."""
+    mask = np.zeros(nq, bool) if prismatic is None else np.asarray(prismatic, bool)
+    return np.where(mask, DEFAULT_STIFFNESS_M, DEFAULT_STIFFNESS_RAD)
+
+
+def default_stiffness_text(prismatic: NDArray[np.bool_] | None) -> str:
+    """How a result names the default: ``effort / 0.1 rad`` (and ``/ 0.005 m`` for prismatic joints)."""
+    text = f"effort / {DEFAULT_STIFFNESS_RAD:g} rad"
+    if prismatic is not None and np.any(prismatic):
+        text += f" (prismatic joints: effort / {DEFAULT_STIFFNESS_M:g} m)"
+    return text
+
+
+def joint_stiffness(
+    effort: FloatArray, stiffness: FloatArray | None, prismatic: NDArray[np.bool_] | None = None
+) -> tuple[FloatArray, str]:
     """The joint stiffness of a passive hold and where it came from.
 
     Args:
         effort: (nq,) the actuators' effort limits [N m] (prismatic: [N]).
         stiffness: (nq,) ``[gripper] stiffness`` [N m/rad] (inf: not listed, rigid), or None.
+        prismatic: (nq,) which joints are prismatic (None: none).
 
     Returns:
-        ``(Kq, source)``: ``Kq`` (nq,) [N m/rad] (inf: rigid) and ``[gripper] stiffness`` or the default's
-        description (``effort / 0.1 rad``; a joint without a usable effort, 0 or inf, is rigid).
+        ``(Kq, source)``: ``Kq`` (nq,) [N m/rad] ([N/m] prismatic; inf: rigid) and ``[gripper] stiffness`` or
+        the default's description (``effort / 0.1 rad``, prismatic ``effort / 5 mm``; a joint without a usable
+        effort, 0 or inf, is rigid).
     """
     if stiffness is not None:
         return np.array(stiffness, dtype=float), "[gripper] stiffness"
     e = np.asarray(effort, float)
     usable = np.isfinite(e) & (e > 0.0)
-    Kq = np.where(usable, e / DEFAULT_STIFFNESS_RAD, np.inf)
-    return Kq, f"default: effort / {DEFAULT_STIFFNESS_RAD:g} rad"
+    Kq = np.where(usable, e / default_deflections(prismatic, len(e)), np.inf)
+    return Kq, f"default: {default_stiffness_text(prismatic)}"
 
 
 def inverse_stiffness(Kq: FloatArray) -> FloatArray:
@@ -306,8 +344,11 @@ class StiffnessModel:
 
         Along a free motion (:attr:`free_motions`) the model has no answer: that part is 0.
         """
-        Cinv_Jc_delta = np.linalg.solve(self.C, self.Jc @ np.asarray(delta, float))
-        return self.Kg_inv @ (self.G @ Cinv_Jc_delta + np.asarray(w, float))
+        return self.motion_per_offset() @ np.asarray(delta, float) + self.Kg_inv @ np.asarray(w, float)
+
+    def motion_per_offset(self) -> FloatArray:
+        """(6 x nq) ``Kg^-1 G C^-1 Jc``: the object's twist per setpoint offset [m/rad, rad/rad]."""
+        return self.Kg_inv @ self.G @ np.linalg.solve(self.C, self.Jc)
 
     def torques(self, x: FloatArray) -> FloatArray:
         """The actuator torques ``Jc^T x`` [N m] of contact variables ``x``."""
@@ -328,7 +369,24 @@ class StiffnessModel:
         return self.range_share(w) <= RANGE_TOL
 
 
-def model_forces(
+def motion_problem(twist: FloatArray) -> str:
+    """Where a predicted twist leaves the linear model's range (empty when it does not).
+
+    The model holds while the object's predicted motion stays small (:data:`MAX_TRANSLATION_M`,
+    :data:`MAX_ROTATION_DEG`): it neglects how the contacts roll and slide on curved tips and
+    surfaces, which a larger motion brings in (the object then settles elsewhere, or slips out).
+    """
+    t = float(np.linalg.norm(twist[:3]))
+    r = math.degrees(float(np.linalg.norm(twist[3:])))
+    if t <= MAX_TRANSLATION_M * (1.0 + MOTION_RTOL) and r <= MAX_ROTATION_DEG * (1.0 + MOTION_RTOL):
+        return ""
+    return (
+        f"the stiffness model predicts it moves the object {1e3 * t:.3g} mm and turns it {r:.3g} deg, beyond "
+        f"the {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg within which the model is trusted"
+    )
+
+
+def model_response(
     model: ContactModel,
     points_m: FloatArray,
     normals: FloatArray,
@@ -338,8 +396,8 @@ def model_forces(
     contact: ContactStiffness,
     delta: FloatArray,
     w: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """The stiffness model's forces ``A delta + B w`` of one load (the result verifier's recomputation).
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The stiffness model's forces ``A delta + B w`` of one load and its twist (the verifier's recomputation).
 
     Args:
         model: the contact model.
@@ -353,9 +411,11 @@ def model_forces(
         w: ``[F; M]`` the load [N, N m] about the centre of mass.
 
     Returns:
-        ``(forces (N, 3) [N], torsions (N,) [N m])`` on the object.
+        ``(forces (N, 3) [N], torsions (N,) [N m])`` on the object and the object's twist (6,)
+        ``[translation [m]; rotation [rad]]``.
     """
     nq = len(np.asarray(Kq))
     inputs = HoldInputs(model, points_m, normals, jacobians, com_m, np.full(nq, np.inf))
-    x = StiffnessModel.build(inputs, Kq, contact).forces(delta, w)
-    return model.split(x.reshape(len(inputs.normals), model.n_vars), inputs.normals)
+    sm = StiffnessModel.build(inputs, Kq, contact)
+    forces, torsions = model.split(sm.forces(delta, w).reshape(len(inputs.normals), model.n_vars), inputs.normals)
+    return forces, torsions, sm.displacement(delta, w)

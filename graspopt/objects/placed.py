@@ -126,6 +126,14 @@ class PlacedShape(Shape):
     def patch_name(self, patch: int) -> str:
         return self.base.patch_name(patch)
 
+    def points_with_normal(self, normal: FloatArray) -> tuple[FloatArray, IntArray]:
+        """The primitive's surface points whose outward normal is ``normal`` (object frame), if it says."""
+        with_normal = getattr(self.base, "points_with_normal", None)
+        if with_normal is None:
+            return np.zeros((0, 3)), np.zeros(0, np.int64)
+        pts, patches = with_normal(self.rotation.T @ np.asarray(normal, float))
+        return self._world(pts).reshape(-1, 3), patches
+
 
 @functools.cache
 def placed_class(base_class: type[Shape]) -> type[PlacedShape]:

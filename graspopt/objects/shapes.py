@@ -294,6 +294,10 @@ class Sphere(SmoothShape):
     def signed_distance(self, points: FloatArray) -> FloatArray:
         return np.asarray(np.linalg.norm(np.atleast_2d(points), axis=1) - self.radius_m)
 
+    def points_with_normal(self, normal: FloatArray) -> tuple[FloatArray, IntArray]:
+        """The surface point whose outward normal is the unit ``normal``: ``r n`` [m] (patch 0)."""
+        return self.radius_m * np.asarray(normal, float).reshape(1, 3), np.zeros(1, np.int64)
+
 
 class Superquadric(SmoothShape):
     """A superellipsoid ``(|x/a|^(2/e2) + |y/b|^(2/e2))^(e2/e1) + |z/c|^(2/e1) = 1``.
@@ -393,8 +397,15 @@ class Ellipsoid(Superquadric):
     def grad_h(self, points: FloatArray) -> FloatArray:
         return np.asarray(points / self.radii_m**2 / self.h(points)[:, None])
 
+    def points_with_normal(self, normal: FloatArray) -> tuple[FloatArray, IntArray]:
+        """The surface point whose outward normal is the unit ``normal``: ``A^2 n / |A n|``, ``A = diag(radii)``."""
+        a2n = self.radii_m**2 * np.asarray(normal, float)
+        return (a2n / np.linalg.norm(self.radii_m * np.asarray(normal, float))).reshape(1, 3), np.zeros(1, np.int64)
+
 
 _BOX_FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
+#: points of a cylinder's side line with a given normal (:meth:`Cylinder.points_with_normal`)
+CYLINDER_LINE_POINTS = 31
 
 
 class Box(Shape):
@@ -563,6 +574,21 @@ class Cylinder(Shape):
 
     def patch_name(self, patch: int) -> str:
         return _CYL_PATCHES[int(patch)]
+
+    def points_with_normal(self, normal: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Side points whose outward normal is the unit ``normal`` (horizontal to 1e-12): a line along the axis.
+
+        :data:`CYLINDER_LINE_POINTS` points of that line [m] (patch 0), ends left out; none for other normals
+        (a cap's normal holds on the whole flat cap: its points are not isolated, as on a mesh's flat face).
+        """
+        n = np.asarray(normal, float)
+        if abs(n[2]) > 1e-12:
+            return np.zeros((0, 3)), np.zeros(0, np.int64)
+        hh = self.height_m / 2.0
+        z = np.linspace(-hh, hh, CYLINDER_LINE_POINTS + 2)[1:-1]
+        radial = self.radius_m * n[:2] / np.linalg.norm(n[:2])
+        pts = np.column_stack([np.full_like(z, radial[0]), np.full_like(z, radial[1]), z])
+        return pts, np.zeros(len(z), np.int64)
 
 
 SHAPES: dict[str, type[Shape]] = {cls.kind: cls for cls in (Sphere, Ellipsoid, Cylinder, Box, Superquadric)}

@@ -11,7 +11,8 @@ verifier (:mod:`graspopt.results.verify`) recomputes, per load of the set:
   as stored and, for a load claimed held, within the effort limits;
 * passive holds: the stored forces are the stiffness model's ``A delta + B w``
   (:mod:`graspopt.holds.stiffness`) from the stored joint and contact stiffness and
-  setpoints; every load is claimed held.
+  setpoints, and the stored twists its ``u``, within the model's range (1.5 mm, 1.5 deg)
+  for the task's own load and every load claimed held.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def _effort_use(tau: FloatArray, gripper: Gripper, result: GraspResult) -> float
 def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper: Gripper) -> Claim:
     """A passive hold: the hand's own stiffness, the model's forces at its setpoints, the task's load held too."""
     from ..holds import HoldInputs
-    from ..holds.stiffness import default_contact_stiffness, joint_stiffness, model_forces
+    from ..holds.stiffness import default_contact_stiffness, joint_stiffness, model_response, motion_problem
     from .verify import Claim
 
     hold = post.hold
@@ -141,24 +142,43 @@ def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper:
         return Claim(name, False, None, "setpoints and stiffness", "a passive hold without them", name)
     c, o = result.contacts, post.assignment
     J = gripper.pin_jacobians(post.base_transform, post.q, c.points_m[o])
-    Kq, _ = joint_stiffness(np.asarray(gripper.effort, float), gripper.stiffness)
+    Kq, _ = joint_stiffness(np.asarray(gripper.effort, float), gripper.stiffness, gripper.prismatic_mask)
     inputs = HoldInputs(c.model, c.points_m[o], c.normals[o], J, c.com_m, np.zeros(gripper.nq), c.normal_floor_N)
     problems = _stiffness_problems(hold, Kq, default_contact_stiffness(inputs, Kq))
     delta, worst = hold.setpoints - post.q, 0.0
     args = (c.model, c.points_m[o], c.normals[o], J, c.com_m, Kq, hold.contact_stiffness, delta)
     for load in hold.loads:
-        f, t = model_forces(*args, load.wrench)
+        f, t, u = model_response(*args, load.wrench)
         scale = max(1.0, float(np.abs(f).max(initial=0.0)))
         gap = max(float(np.abs(f - load.forces_N).max()), float(np.abs(t - load.torsions_Nm).max(initial=0.0)))
         worst = max(worst, gap / scale)
         if gap > HOLD_RTOL * scale:
             problems.append(f"{load.name}: stored forces {gap:.3g} N from the stiffness model's")
+        problems += [f"{load.name}: {m}" for m in _motion_problems(u, load)]
     spec = result.problem.solve.stage2.hold
     assert spec is not None
-    f0, t0 = model_forces(*args, np.array(spec.task_wrench))
+    f0, t0, u0 = model_response(*args, np.array(spec.task_wrench))
     problems += _task_load_problems(f0, t0, post, result, gripper)
-    limit = f"<= {HOLD_RTOL:g} x |f| from A delta + B w, the hand's stiffness, the task's own load held"
+    problems += [f"the task's own load: {m}" for m in [motion_problem(u0)] if m]
+    limit = (
+        f"<= {HOLD_RTOL:g} x |f| from A delta + B w, the hand's stiffness, the task's own load held, every "
+        "predicted motion as stored and within the model's range"
+    )
     return Claim(name, not problems, worst, limit, "; ".join(problems[:2]), name)
+
+
+def _motion_problems(u: FloatArray, load: LoadHold) -> list[str]:
+    """The stored twist is the model's, and within the model's range (a load claimed held)."""
+    from ..holds.stiffness import motion_problem
+
+    out = []
+    gap = float(np.abs(u - load.displacement_m).max())
+    if gap > HOLD_RTOL * max(1e-3, float(np.abs(u).max())):
+        out.append(f"its stored twist is {gap:.3g} from the stiffness model's")
+    beyond = motion_problem(u)
+    if beyond and load.held:
+        out.append(beyond)
+    return out
 
 
 def _stiffness_problems(hold: HoldReport, Kq: FloatArray, contact: ContactStiffness) -> list[str]:

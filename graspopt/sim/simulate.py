@@ -32,6 +32,7 @@ from .. import console
 from ..errors import SimulationError
 from ..hands.gripper import Gripper
 from ..holds import DEFAULT_STIFFNESS_RAD
+from ..holds.stiffness import default_deflections, default_stiffness_text
 from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from .protocols import (
@@ -57,7 +58,8 @@ log = logging.getLogger(__name__)
 
 #: the protocols :func:`simulate` runs
 PROTOCOLS = ("task", "shake", "disturbances", "benchmark")
-#: without a stiffness, a joint's is its effort over this deflection [rad] ([m] prismatic), as a passive hold's
+#: without a stiffness, a revolute joint's is its effort over this deflection [rad], as a passive hold's (a
+#: prismatic joint's over :data:`~graspopt.holds.stiffness.DEFAULT_STIFFNESS_M`)
 DEFAULT_SQUEEZE_RAD = DEFAULT_STIFFNESS_RAD
 
 
@@ -269,16 +271,18 @@ def _passive(post: PostureResult, gripper: Gripper) -> tuple[FloatArray, FloatAr
 
 
 def _stiffness(given: FloatArray | None, gripper: Gripper, source: str) -> tuple[FloatArray, list[str]]:
-    """Per actuated joint: ``given`` where positive and finite, else the default ``effort / 0.1 rad``; notes."""
-    default = np.asarray(gripper.effort, float) / DEFAULT_SQUEEZE_RAD
+    """Per actuated joint: ``given`` where positive and finite, else the default (a passive hold's); notes."""
+    prismatic = gripper.prismatic_mask
+    effort = np.asarray(gripper.effort, float)
+    default, text = effort / default_deflections(prismatic, len(effort)), default_stiffness_text(prismatic)
     if given is None:
-        return default, [f"{source} gives no joint stiffness: the default effort / {DEFAULT_SQUEEZE_RAD} rad"]
+        return default, [f"{source} gives no joint stiffness: the default {text}"]
     k = np.asarray(given, float)
     bad = ~(np.isfinite(k) & (k > 0.0))
     if not bad.any():
         return k, []
     names = ", ".join(n for n, b in zip(gripper.joint_names, bad, strict=True) if b)
-    note = f"{source}: joints {names} rigid or without stiffness, simulated at effort / {DEFAULT_SQUEEZE_RAD} rad"
+    note = f"{source}: joints {names} rigid or without stiffness, simulated at {text}"
     return np.where(bad, default, k), [note]
 
 
