@@ -7,7 +7,8 @@ first solve of each case is not counted), its status, and how it was found
 Allegro with 4 contacts under 3 s (aim 1 s), the Panda hand under 0.5 s, an
 unreachable answer under 5 s.
 
-Needs the ``hands`` extra (``pip install "graspopt[hands]"``: the preset hands' URDFs).
+Needs the ``hands`` extra (``pip install "graspopt[hands]"``: the preset hands' URDFs) and, for the Shadow
+hand, ``mjcf-hands`` (gymnasium-robotics' MJCF).
 """
 
 from __future__ import annotations
@@ -50,6 +51,12 @@ CASES = {
         {"preset": "dex3_right"},
         3,
     ),
+    "shadow 3 (th-ff-mf), sphere 50 mm": (
+        {"shape": "sphere", "radius": 0.025, "weight": 1.0},
+        {"preset": "shadow_right", "fingers": ["th", "ff", "mf"]},
+        3,
+    ),
+    "shadow 5, sphere 70 mm": ({"shape": "sphere", "radius": 0.035, "weight": 1.0}, {"preset": "shadow_right"}, 5),
     "unreachable: dex3 3, sphere 30 mm": (
         {"shape": "sphere", "radius": 0.03, "weight": 3.0},
         {"preset": "dex3_right"},
@@ -71,6 +78,7 @@ CASES = {
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--only", default="", help="only the cases whose name contains this (e.g. shadow)")
     args = parser.parse_args()
 
     from graspopt import GraspSolver, Problem
@@ -78,6 +86,8 @@ def main() -> None:
     solver = GraspSolver()
     print(f"{'case':<40} {'warm median [s]':>15} {'first [s]':>10}  {'status':<12} how")
     for name, (obj, gripper, n) in CASES.items():
+        if args.only not in name:
+            continue
         p = Problem.from_dict({"object": obj, "contact": CONTACT, "gripper": gripper, "solve": {"contacts": n}})
         t0 = time.perf_counter()
         res = solver.solve(p)  # builds everything

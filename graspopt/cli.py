@@ -306,7 +306,8 @@ def _solve(solver: GraspSolver, args: argparse.Namespace) -> int:
 def _summary(problem: Problem) -> str:
     """One line on what is solved, for the log."""
     s1 = problem.solve.stage1
-    stage2 = f"stage 2 with {Path(problem.gripper.urdf).name}" if problem.solve.posture else "stage 1 only"
+    hand = Path(problem.gripper.mjcf or problem.gripper.urdf).name
+    stage2 = f"stage 2 with {hand}" if problem.solve.posture else "stage 1 only"
     return f"{problem.object.kind}, {s1.n_contacts} {problem.contact.kind} contacts, {s1.starts} starts, {stage2}"
 
 

@@ -37,6 +37,7 @@ SIZES = {
     "dex3_right": (7, 7),
     "baxter_gripper": (1, 2),
     "two_finger": (6, 6),
+    "shadow_right": (18, 22),
 }
 
 
@@ -114,7 +115,7 @@ def test_every_preset_loads_with_its_fingertips():
     assert [(m.master, m.multiplier) for m in hand("baxter_gripper").mimic] == [("l_gripper_l_finger_joint", -1.0)]
 
 
-@pytest.mark.parametrize("name", sorted(SIZES))
+@pytest.mark.parametrize("name", sorted(n for n in SIZES if not PRESETS[n].mjcf))  # MJCF: tests/test_mjcf.py
 def test_kinematics_and_torques_match_pinocchio_on_the_original_urdf(name):
     """Tips by HandKinematics and Pinocchio's reference methods vs the original URDF; torques at contact points.
 

@@ -259,6 +259,8 @@ def test_default_contact_stiffness_and_joint_stiffness(rng):
     Kq_default, source = joint_stiffness(np.array([0.5, 0.0, np.inf]), None)
     assert np.allclose(Kq_default[:1], 0.5 / DEFAULT_STIFFNESS_RAD) and np.all(np.isinf(Kq_default[1:]))
     assert "effort" in source
+    jaw, source = joint_stiffness(np.array([0.5, 20.0]), None, np.array([False, True]))  # a revolute joint, a jaw
+    assert np.allclose(jaw, [0.5 / 0.1, 20.0 / 0.05]) and "prismatic joints: effort / 0.05 m" in source
     given, source = joint_stiffness(np.ones(3), np.array([3.0, np.inf, 5.0]))
     assert np.array_equal(given, [3.0, np.inf, 5.0]) and source == "[gripper] stiffness"
     assert np.array_equal(inverse_stiffness(given), [1 / 3, 0.0, 0.2])

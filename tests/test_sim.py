@@ -72,6 +72,20 @@ def test_a_posture_moved_10_mm_drops_the_object(case_results, name):
     assert not simulate(dataclasses.replace(res, postures=[moved]), gripper=gripper).held
 
 
+def test_a_scene_whose_object_overlaps_the_hand_says_so(case_results):
+    """The sphere 1 mm larger than planned overlaps the fingertips by 1 mm; the planned one does not."""
+    from graspopt.sim.scene import build_scene
+
+    res, gripper, _ = case_results["case2_weight_only"]
+    post, p = res.postures[0], res.problem
+    exact = build_scene(gripper, p.object, p.contact, post.base_transform, post.q)
+    assert not any("overlaps" in n for n in exact.notes)
+    bigger = type(p.object)(p.object.radius_m + 1e-3, p.object.mass_kg)
+    grown = build_scene(gripper, bigger, p.contact, post.base_transform, post.q)
+    (note,) = [n for n in grown.notes if "overlaps" in n]
+    assert "overlaps the hand by 1 mm" in note
+
+
 def test_friction_above_the_need_holds_and_below_it_slips(case_results):
     """Case 2 with 1.2 times the friction its forces need holds, with 0.8 times it slips."""
     res, gripper, _ = case_results["case2_weight_only"]

@@ -208,6 +208,8 @@ class Gripper:
         if stiffness:
             self.stiffness = self._joint_values("gripper.stiffness", stiffness, np.full(self.nq, np.inf))
         self.assignment = None if assignment is None else tuple(int(a) for a in assignment)
+        #: what loading approximated (an MJCF hand's couplings with play, tendons not modelled)
+        self.notes: tuple[str, ...] = ()
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
         extents = touch_extents_m(self.tip_radii, self.tip_sizes)
@@ -217,7 +219,27 @@ class Gripper:
 
     @classmethod
     def from_spec(cls, spec: GripperSpec, **kwargs: Any) -> Gripper:
-        """The gripper a problem's ``[gripper]`` table describes (``kwargs``: the collision options)."""
+        """The gripper a problem's ``[gripper]`` table describes (``kwargs``: the collision options).
+
+        An MJCF hand (``[gripper] mjcf``) is written as URDF first (:func:`~graspopt.hands.mjcf.load_mjcf`):
+        its actuators' efforts and position servos' stiffness are the defaults ``effort`` and ``stiffness``
+        override joint by joint.
+        """
+        if spec.mjcf:
+            from .mjcf import load_mjcf
+
+            hand = load_mjcf(spec.mjcf, spec.root_link)
+            gripper = cls(
+                hand.urdf_path,
+                spec.fingertips,
+                root_link=hand.root_link,
+                effort={**hand.effort, **spec.effort_Nm},
+                stiffness={**hand.stiffness, **spec.stiffness_Nm_per_rad} or None,
+                assignment=spec.assignment,
+                **kwargs,
+            )
+            gripper.notes = hand.notes
+            return gripper
         return cls(
             spec.urdf_path,
             spec.fingertips,

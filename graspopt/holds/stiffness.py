@@ -31,7 +31,7 @@ held (:meth:`StiffnessModel.in_range`).
 
 Joint stiffness: ``[gripper] stiffness`` when given (joints it does not list are
 rigid, ``Kq = inf``), else ``effort / DEFAULT_STIFFNESS_RAD`` (the effort reached
-0.1 rad off the setpoint; a prismatic joint's 5 mm off, ``DEFAULT_STIFFNESS_M``); a
+0.1 rad off the setpoint; a prismatic joint's 5 cm off, ``DEFAULT_STIFFNESS_M``); a
 joint without a usable effort (0 or inf) is rigid. A
 rigid joint has ``Kq^-1 = 0``: it goes exactly where it is commanded.
 
@@ -79,9 +79,10 @@ __all__ = [
 
 #: the default joint stiffness is ``effort / DEFAULT_STIFFNESS_RAD`` [N m/rad]: the effort 0.1 rad off the setpoint
 DEFAULT_STIFFNESS_RAD = 0.1
-#: ... and a prismatic joint's ``effort / DEFAULT_STIFFNESS_M`` [N/m]: the effort 5 mm off (about what 0.1 rad
-#: moves a fingertip 5 cm from its joint)
-DEFAULT_STIFFNESS_M = 0.005
+#: ... and a prismatic joint's ``effort / DEFAULT_STIFFNESS_M`` [N/m]: the effort 5 cm off, a soft jaw whose
+#: squeeze offsets (a few mm at the loads graspopt plans for) outlast sub-millimetre errors of the object's size
+#: and of the contacts' compliance (at 5 mm, the Panda's offsets were 0.1-0.4 mm and MuJoCo dropped the boxes)
+DEFAULT_STIFFNESS_M = 0.05
 #: the default contact normal stiffness is this many times the hand's largest normal stiffness at the contacts
 CONTACT_OVER_HAND = 10.0
 #: the default tangential contact stiffness over the normal one
@@ -162,13 +163,13 @@ class HoldInputs:
 
 
 def default_deflections(prismatic: NDArray[np.bool_] | None, nq: int) -> FloatArray:
-    """Per joint, the deflection at which the default stiffness reaches the effort: 0.1 rad, or 5 mm prismatic."""
+    """Per joint, the deflection at which the default stiffness reaches the effort: 0.1 rad, or 5 cm prismatic."""
     mask = np.zeros(nq, bool) if prismatic is None else np.asarray(prismatic, bool)
     return np.where(mask, DEFAULT_STIFFNESS_M, DEFAULT_STIFFNESS_RAD)
 
 
 def default_stiffness_text(prismatic: NDArray[np.bool_] | None) -> str:
-    """How a result names the default: ``effort / 0.1 rad`` (and ``/ 0.005 m`` for prismatic joints)."""
+    """How a result names the default: ``effort / 0.1 rad`` (and ``/ 0.05 m`` for prismatic joints)."""
     text = f"effort / {DEFAULT_STIFFNESS_RAD:g} rad"
     if prismatic is not None and np.any(prismatic):
         text += f" (prismatic joints: effort / {DEFAULT_STIFFNESS_M:g} m)"
@@ -187,7 +188,7 @@ def joint_stiffness(
 
     Returns:
         ``(Kq, source)``: ``Kq`` (nq,) [N m/rad] ([N/m] prismatic; inf: rigid) and ``[gripper] stiffness`` or
-        the default's description (``effort / 0.1 rad``, prismatic ``effort / 5 mm``; a joint without a usable
+        the default's description (``effort / 0.1 rad``, prismatic ``effort / 5 cm``; a joint without a usable
         effort, 0 or inf, is rigid).
     """
     if stiffness is not None:

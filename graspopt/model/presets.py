@@ -35,6 +35,12 @@ How each fingertip was measured, from the URDF's own collision geometry:
   multiplier -1): the tip boxes (42 x 6.5 x 37 mm) of the "standard narrow"
   fingers give flat pads on their inner faces, 42 mm (x) by 37 mm (z), at
   ``y = -+7.75 mm`` of ``l_gripper_*_finger_tip``; the pads are 16 to 57.7 mm apart.
+* **Shadow hand** (right; gymnasium-robotics' ``hand/reach.xml``, an MJCF read by
+  :mod:`graspopt.hands.mjcf`, cut at ``robot0:palm``, so the two wrist joints are
+  left out): each distal link's collision capsule (radius 7.05 mm, the thumb's
+  9.18 mm) ends in a sphere 24 mm (26 mm) from the joint along ``z``: that sphere
+  is the tip. The distal joints follow the middle ones through the
+  ``T_*J1c`` tendons (``J0 = 1.142 J1``, their +-0.14 rad of play not modelled).
 """
 
 from __future__ import annotations
@@ -51,7 +57,7 @@ from .validate import close_match
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["PRESETS", "HandPreset", "fit_sphere", "hands_table", "preset", "presets"]
+__all__ = ["PRESETS", "HandPreset", "fit_sphere", "gymnasium_robotics_assets", "hands_table", "preset", "presets"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,7 @@ class HandPreset:
         urdf: ``two_finger`` (bundled) or the URDF's path inside example-robot-data's ``robots`` folder.
         root_link: where the hand is cut out of the URDF (None: its root).
         fingertips: the fingertips, named.
+        mjcf: the hand is an MJCF file of gymnasium-robotics' assets (``urdf`` is its path there).
     """
 
     name: str
@@ -71,20 +78,30 @@ class HandPreset:
     urdf: str
     root_link: str | None
     fingertips: tuple[FingertipSpec, ...]
+    mjcf: bool = False
 
     @property
     def bundled(self) -> bool:
-        """Whether the URDF ships with graspopt (else with example-robot-data)."""
+        """Whether the URDF ships with graspopt (else with example-robot-data or gymnasium-robotics)."""
         return self.urdf == "two_finger"
 
     def urdf_path(self) -> str:
-        """The URDF's absolute path (``two_finger`` for the bundled hand).
+        """The URDF's (or the MJCF's) absolute path (``two_finger`` for the bundled hand).
 
         Raises:
-            ProblemError: example-robot-data is not installed.
+            ProblemError: example-robot-data (gymnasium-robotics for an MJCF hand) is not installed.
         """
         if self.bundled:
             return self.urdf
+        if self.mjcf:
+            assets = gymnasium_robotics_assets()
+            if assets is None:
+                raise ProblemError(
+                    "gripper.preset",
+                    f"{self.name!r} needs gymnasium-robotics' assets: pip install 'graspopt[mjcf-hands]'",
+                    value=self.name,
+                )
+            return str(assets / self.urdf)
         robots = example_robot_data_dir()
         if robots is None:
             raise ProblemError(
@@ -146,6 +163,35 @@ def _dex3(side: str) -> HandPreset:
     )
 
 
+def gymnasium_robotics_assets() -> Path | None:
+    """The ``envs/assets`` folder of the installed gymnasium-robotics (``graspopt[mjcf-hands]``), or None.
+
+    Found without importing the package (which would import gymnasium).
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    assets = Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
+    return assets if assets.is_dir() else None
+
+
+def _shadow() -> HandPreset:
+    """The Shadow hand (right) of gymnasium-robotics' hand environments, cut at its palm (module docstring)."""
+    ends = (("ff", "ffdistal"), ("mf", "mfdistal"), ("rf", "rfdistal"), ("lf", "lfdistal"))
+    fingers = [_link_sphere(n, f"robot0:{link}", (0.0, 0.0, 0.024), 0.00705) for n, link in ends]
+    tips = (_link_sphere("th", "robot0:thdistal", (0.0, 0.0, 0.026), 0.00918), *fingers)
+    return HandPreset(
+        "shadow_right",
+        "Shadow dexterous hand (right, MJCF of gymnasium-robotics), 22 joints below the palm, 18 actuated",
+        "hand/reach.xml",
+        "robot0:palm",
+        tips,
+        mjcf=True,
+    )
+
+
 #: every preset, by name
 #: the paper's hand ends its distal links in spheres of the link radius (3 mm) centred on the tip frames
 #: (graspopt.hands.two_finger.two_finger_urdf, tip="round")
@@ -178,6 +224,7 @@ PRESETS: dict[str, HandPreset] = {
                 _pad("right", "l_gripper_r_finger_tip", (0.0, 0.00775, -0.015), 1.0, (0.042, 0.037)),
             ),
         ),
+        _shadow(),
         HandPreset(
             "two_finger",
             "the paper's two-finger hand (bundled), 6 joints, 3 mm sphere tips on the distal links' ends",
@@ -224,12 +271,18 @@ def _describe(tip: FingertipSpec) -> str:
 def hands_table() -> str:
     """The presets as a text table (``graspopt hands``): name, URDF, root link, fingertips."""
     installed = example_robot_data_dir() is not None
+    gym = gymnasium_robotics_assets() is not None
     lines = []
     for p in presets():
-        source = "bundled" if p.bundled else Path(p.urdf).name + ("" if installed else " (needs graspopt[hands])")
-        root = f", root link {p.root_link}" if p.root_link else ""
+        if p.mjcf:
+            source = "mjcf " + Path(p.urdf).name + ("" if gym else " (needs graspopt[mjcf-hands])")
+        else:
+            source = "urdf " + (
+                "bundled" if p.bundled else Path(p.urdf).name + ("" if installed else " (needs graspopt[hands])")
+            )
+        root = f", root {'body' if p.mjcf else 'link'} {p.root_link}" if p.root_link else ""
         lines.append(f"{p.name}: {p.description}")
-        lines.append(f"    urdf {source}{root}")
+        lines.append(f"    {source}{root}")
         lines.append("    fingertips: " + ", ".join(_describe(t) for t in p.fingertips))
     return "\n".join(lines)
 

@@ -48,6 +48,7 @@ _CONTACT_KEYS = ("model", "mu", "torsion", "safety", "limit_surface")
 _GRIPPER_KEYS = (
     "preset",
     "urdf",
+    "mjcf",
     "package_dirs",
     "root_link",
     "fingertips",
@@ -96,6 +97,8 @@ class GripperSpec:
             stiffness, giving each posture's setpoints ``q + tau / K``.
         assignment: the contact each fingertip takes (None: stage 2 tries them all).
         preset: the preset the spec was filled from (:mod:`graspopt.model.presets`).
+        mjcf: a MuJoCo MJCF file the hand is read from instead of a URDF (:mod:`graspopt.hands.mjcf`;
+            ``root_link`` then names its root body, and ``urdf`` is not used).
     """
 
     urdf: str = "two_finger"
@@ -106,6 +109,7 @@ class GripperSpec:
     stiffness: JointValues = ()
     assignment: tuple[int, ...] | None = None
     preset: str | None = None
+    mjcf: str | None = None
 
     def __post_init__(self) -> None:
         tips = self.fingertips
@@ -153,7 +157,10 @@ class GripperSpec:
     def to_dict(self) -> dict[str, Any]:
         """The ``[gripper]`` table as understood (keys left at their defaults are left out)."""
         out: dict[str, Any] = {"preset": self.preset} if self.preset else {}
-        out["urdf"] = str(self.urdf_path)
+        if self.mjcf:
+            out["mjcf"] = str(Path(self.mjcf).resolve())
+        else:
+            out["urdf"] = str(self.urdf_path)
         if self.package_dirs:
             out["package_dirs"] = list(self.package_dirs)
         if self.root_link:
@@ -169,6 +176,10 @@ class GripperSpec:
     def canonical_dict(self) -> dict[str, Any]:
         """:meth:`to_dict` with a bundled or preset hand named rather than given as a path (install-independent)."""
         out = self.to_dict()
+        if self.mjcf:
+            if self.preset and preset(self.preset).mjcf and self.mjcf == preset(self.preset).urdf_path():
+                del out["mjcf"]
+            return out
         if self.urdf in BUNDLED_GRIPPERS:
             out["urdf"] = self.urdf
         elif self.preset and self.urdf == preset(self.preset).urdf_path():
@@ -517,12 +528,13 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
     name = gt.get("preset")
     if name is not None:
         p = preset(name)
-        filled = {"urdf": p.urdf_path(), "root_link": p.root_link, "fingertips": p.fingertips}
+        filled = {"mjcf" if p.mjcf else "urdf": p.urdf_path(), "root_link": p.root_link, "fingertips": p.fingertips}
+    mjcf = _mjcf(gt, base_dir) if "mjcf" in gt or "mjcf" not in filled else str(filled["mjcf"])
     urdf = gt.get("urdf", filled.get("urdf", "two_finger"))
     if not isinstance(urdf, str) or not urdf:
         raise ProblemError("gripper.urdf", f"expected a bundled gripper name or a URDF path, got {urdf!r}", value=urdf)
-    urdf = _urdf(urdf, base_dir)
-    tips = gt.get("fingertips", filled.get("fingertips", BUNDLED_GRIPPERS.get(urdf)))
+    urdf = _urdf(urdf, base_dir) if mjcf is None else urdf
+    tips = gt.get("fingertips", filled.get("fingertips", BUNDLED_GRIPPERS.get(urdf) if mjcf is None else None))
     if tips is None:
         raise ProblemError(
             "gripper.fingertips", "missing; a URDF of your own needs its fingertips (frame names or tables)"
@@ -541,7 +553,23 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
         stiffness=gt.get("stiffness", ()),
         assignment=gt.get("assignment"),
         preset=name,
+        mjcf=mjcf,
     )
+
+
+def _mjcf(gt: Mapping[str, Any], base_dir: Path | None) -> str | None:
+    """``[gripper] mjcf``: the MJCF file's absolute path (not with ``urdf``), or None."""
+    if "mjcf" not in gt:
+        return None
+    value = gt["mjcf"]
+    if "urdf" in gt:
+        raise ProblemError("gripper.mjcf", "give the hand's urdf or its mjcf, not both")
+    if not isinstance(value, str) or not value:
+        raise ProblemError("gripper.mjcf", f"expected an MJCF file's path, got {value!r}", value=value)
+    path = _resolve(Path(value), base_dir)
+    if path.is_dir():
+        raise ProblemError("gripper.mjcf", f"{str(path)!r} is a folder, not an MJCF file", value=value)
+    return str(path)
 
 
 def _urdf(urdf: str, base_dir: Path | None) -> str:

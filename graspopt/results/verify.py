@@ -60,6 +60,7 @@ import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
@@ -753,9 +754,9 @@ def _hand(spec: GripperSpec) -> tuple[Gripper | None, str]:
     """The file's hand (loaded once per spec), or None and why it cannot be loaded here."""
     if spec in _HANDS:
         return _HANDS[spec], ""
-    path = spec.urdf_path
+    path = Path(spec.mjcf) if spec.mjcf else spec.urdf_path
     if not path.is_file():
-        return None, f"the hand's URDF {str(path)!r} is not on this machine"
+        return None, f"the hand's {'MJCF' if spec.mjcf else 'URDF'} {str(path)!r} is not on this machine"
     try:
         from ..hands.gripper import Gripper
 

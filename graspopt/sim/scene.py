@@ -105,6 +105,10 @@ class SimOptions:
     noslip_iterations: int = 20
 
 
+#: a scene notes an initial overlap of the hand and the object deeper than this [m]
+OVERLAP_NOTE_M = 2e-4
+
+
 @dataclass
 class SimScene:
     """A compiled scene: MuJoCo's model and data, and where the hand and the object sit in them.
@@ -452,6 +456,16 @@ def _position_damping(mj: Any, scene: SimScene, kp: FloatArray) -> None:
     scene.actuation, scene.kp, scene.kv = "position", kp.copy(), kv
 
 
+def _initial_overlap_m(model: Any, data: Any, object_body: int) -> float:
+    """The deepest penetration [m] between the hand and the object at the returned state (0: none)."""
+    depth = 0.0
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if object_body in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]):
+            depth = max(depth, -float(c.dist))
+    return depth
+
+
 def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: int, notes: list[str]) -> SimScene:
     """The compiled scene set at the posture, with its addresses."""
     data = mj.MjData(model)
@@ -462,6 +476,10 @@ def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: in
     obj_adr = int(model.joint("object_free").qposadr[0])
     data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     mj.mj_forward(model, data)
+    overlap = _initial_overlap_m(model, data, object_body)
+    if overlap > OVERLAP_NOTE_M:
+        notes = [*notes, f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm "
+                 "(its convex pieces bulge past the surface the plan touched); MuJoCo pushes them apart"]  # fmt: skip
     joint_qpos = np.array([model.joint(n).qposadr[0] for n in gripper.joint_names], np.int64)
     joint_dof = np.array([model.joint(n).dofadr[0] for n in gripper.joint_names], np.int64)
     actuators = np.array([model.actuator(f"motor_{n}").id for n in gripper.joint_names], np.int64)

@@ -1,0 +1,521 @@
+"""MuJoCo MJCF hands: the file compiled by MuJoCo, written out as the URDF graspopt loads.
+
+MuJoCo itself reads the file (``MjModel.from_xml_path``: includes, defaults,
+``meshdir`` and mesh assets resolved, meshes compiled), so nothing is pruned or
+edited by hand. The hand is the subtree of ``root_body`` (default: the only
+top-level body whose subtree has hinge or slide joints and no free joint; free
+objects and tables in the file are left out) and is written, from the compiled
+model, as a URDF with:
+
+* **links and joints**: one link per body, with its mass, centre of mass and
+  inertia; a body's hinge and slide joints become revolute and prismatic joints
+  about their axes through their anchors (several joints in one body: a chain of
+  massless links, in MuJoCo's order); the root body's own joints are left out (the
+  root is graspopt's floating base). A joint without a range gets +-pi
+  (revolute) or +-1 m (prismatic). Ball and free joints in the hand are refused.
+* **frames**: every site of the hand is a link fixed to its body (fingertips may
+  name them, e.g. the Shadow hand's ``robot0:S_fftip``).
+* **geometry**: every geom as a visual, the colliding ones (``contype`` or
+  ``conaffinity`` set) as collisions too: spheres, boxes and cylinders as
+  themselves, a capsule as its cylinder and two end spheres, an ellipsoid and a
+  mesh as the compiled mesh (written as STL beside the URDF).
+* **efforts** from the actuators on each joint (:func:`actuator_effort`):
+  ``forcerange`` times the gear where the force is limited; a position servo
+  without one, ``kp`` times its control range's span times the gear (the largest
+  torque it can command); a motor, the gear times its largest control. A position
+  actuator's ``kp gear^2`` is the joint's stiffness.
+* **couplings**: a joint equality ``q1 = a0 + a1 q2`` (linear, active) and a limited
+  fixed tendon over two joints whose range leaves at most :data:`TENDON_PLAY_RAD` of
+  play, one of them without an actuator, make that joint a URDF mimic of the other
+  (the tendon's play is not modelled: the note says so). Other tendons are not
+  modelled; the notes name them.
+
+A hand joint with neither an actuator nor a coupling is refused (graspopt would
+treat it as free to carry any torque). The URDF and its meshes go to the cache
+folder (:mod:`graspopt.cache`, kind ``mjcf``), keyed by their content.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import cache
+from ..errors import UnsupportedJoint, URDFError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["TENDON_PLAY_RAD", "MjcfHand", "actuator_effort", "load_mjcf"]
+
+log = logging.getLogger(__name__)
+
+#: a two-joint tendon couples them as a mimic when its range leaves at most this play on the follower [rad]
+TENDON_PLAY_RAD = 0.3
+#: a joint without a range is limited to +-pi (revolute) or +-this [m] (prismatic)
+UNLIMITED_SLIDE_M = 1.0
+
+
+@dataclass(frozen=True)
+class MjcfHand:
+    """A hand read from MJCF and written as URDF.
+
+    Attributes:
+        urdf_path: the URDF written from MuJoCo's compiled model.
+        root_link: the hand's root (the root body's name).
+        effort: per actuated joint, its effort from the actuators [N m] ([N] prismatic).
+        stiffness: per joint driven by a position actuator, ``kp gear^2`` [N m/rad] ([N/m] prismatic).
+        notes: what the URDF approximates (couplings with play, tendons not modelled).
+        source: the MJCF file.
+    """
+
+    urdf_path: Path
+    root_link: str
+    effort: dict[str, float]
+    stiffness: dict[str, float]
+    notes: tuple[str, ...] = ()
+    source: Path = field(default_factory=Path)
+
+
+def _mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError:
+        raise URDFError(
+            "gripper.mjcf: reading an MJCF hand needs MuJoCo (pip install 'graspopt[sim]')", field="gripper.mjcf"
+        ) from None
+    return mujoco
+
+
+def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
+    """The hand of an MJCF file as a URDF (module docstring).
+
+    Args:
+        path: the MJCF file (MuJoCo resolves its includes and assets relative to it).
+        root_body: the body whose subtree is the hand (None: the only top-level body with hand joints).
+
+    Raises:
+        URDFError: MuJoCo cannot read the file, or is not installed.
+        GripperError: no such root body, or no single candidate without one.
+        UnsupportedJoint: a ball or free joint in the hand, or a joint without an actuator or coupling.
+    """
+    mj = _mujoco()
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise URDFError(f"gripper.mjcf: MJCF file {str(path)!r} does not exist", path=str(path), field="gripper.mjcf")
+    try:
+        model = mj.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        first = (str(exc).strip().splitlines() or ["?"])[0]
+        raise URDFError(
+            f"gripper.mjcf: MuJoCo cannot read {str(path)!r} ({first})", path=str(path), field="gripper.mjcf"
+        ) from None
+    writer = _Writer(mj, model, _root(mj, model, root_body))
+    text = writer.urdf()
+    key = cache.content_key("mjcf", text, *[v.tobytes() + f.tobytes() for v, f in writer.meshes.values()])
+    folder = _folder(key)
+    urdf = folder / "hand.urdf"
+    if not urdf.exists():
+        for name, (V, F) in writer.meshes.items():
+            _write_stl(folder / name, V, F)
+        tmp = folder / f"hand.urdf.{key[:8]}.tmp"
+        tmp.write_text(text)
+        tmp.replace(urdf)
+    for note in writer.notes:
+        log.info("gripper.mjcf: %s", note)
+    return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path)
+
+
+def _folder(key: str) -> Path:
+    """Where a converted hand lives: the cache folder's ``mjcf/<key>`` (a temporary folder with the cache off)."""
+    if not cache.enabled():
+        return Path(tempfile.mkdtemp(prefix="graspopt-mjcf-"))
+    folder = cache.cache_dir() / "mjcf" / key[:32]
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _name(model: Any, kind: str, i: int) -> str:
+    name = model.names[getattr(model, f"name_{kind}adr")[i] :].split(b"\0", 1)[0].decode()
+    return name or f"{kind}{i}"
+
+
+def _subtree(model: Any, b: int) -> list[int]:
+    """Body ``b`` and its descendants, parents first."""
+    out, stack = [], [b]
+    while stack:
+        k = stack.pop()
+        out.append(k)
+        stack.extend(c for c in range(model.nbody - 1, 0, -1) if model.body_parentid[c] == k and c != k)
+    return out
+
+
+def _root(mj: Any, model: Any, root_body: str | None) -> int:
+    """The root body's id: ``root_body``, or the only top-level body whose subtree has hinge or slide joints."""
+    from ..errors import GripperError
+
+    names = [_name(model, "body", b) for b in range(model.nbody)]
+    if root_body is not None:
+        if root_body not in names:
+            raise GripperError(
+                f"gripper.root_link: body {root_body!r} not in the MJCF; bodies: {', '.join(names[1:])}",
+                field="gripper.root_link",
+            )
+        return names.index(root_body)
+    free, moving = int(mj.mjtJoint.mjJNT_FREE), (int(mj.mjtJoint.mjJNT_HINGE), int(mj.mjtJoint.mjJNT_SLIDE))
+    tops = [b for b in range(1, model.nbody) if model.body_parentid[b] == 0]
+    hands = []
+    for b in tops:
+        kinds = {int(model.jnt_type[j]) for j in range(model.njnt) if model.jnt_bodyid[j] in _subtree(model, b)}
+        if kinds & set(moving) and free not in kinds:
+            hands.append(b)
+    if len(hands) != 1:
+        found = ", ".join(names[b] for b in hands) or "none"
+        raise GripperError(
+            f"gripper.root_link: set the hand's root body; top-level bodies with hand joints: {found}",
+            field="gripper.root_link",
+        )
+    return hands[0]
+
+
+def actuator_effort(mj: Any, model: Any, a: int) -> tuple[float, float | None, str]:
+    """``(effort, stiffness or None, how)`` of actuator ``a`` on its joint (module docstring) [N m, N m/rad]."""
+    gear = abs(float(model.actuator_gear[a, 0]))
+    kp = float(model.actuator_gainprm[a, 0])
+    position = (
+        int(model.actuator_gaintype[a]) == int(mj.mjtGain.mjGAIN_FIXED)
+        and int(model.actuator_biastype[a]) == int(mj.mjtBias.mjBIAS_AFFINE)
+        and kp > 0
+        and math.isclose(float(model.actuator_biasprm[a, 1]), -kp)
+    )
+    stiffness = kp * gear * gear if position else None
+    lo, hi = (float(x) for x in model.actuator_ctrlrange[a])
+    if model.actuator_forcelimited[a]:
+        f_lo, f_hi = (float(x) for x in model.actuator_forcerange[a])
+        return gear * max(abs(f_lo), abs(f_hi)), stiffness, "forcerange x gear"
+    if not model.actuator_ctrllimited[a]:
+        return math.inf, stiffness, "no force or control range: unlimited"
+    if position:
+        return kp * (hi - lo) * gear, stiffness, "kp x control span x gear"
+    return gear * abs(kp) * max(abs(lo), abs(hi)), None, "gear x largest control"
+
+
+class _Writer:
+    """The URDF of the hand under ``root`` (module docstring), built from the compiled model."""
+
+    def __init__(self, mj: Any, model: Any, root: int) -> None:
+        self.mj, self.m, self.root = mj, model, root
+        self.root_name = _name(model, "body", root)
+        self.bodies = _subtree(model, root)
+        self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
+        self.meshes: dict[str, tuple[FloatArray, NDArray[np.int32]]] = {}
+        self.notes: list[str] = []
+        self.effort: dict[str, float] = {}
+        self.stiffness: dict[str, float] = {}
+        self.robot = ET.Element("robot", {"name": _robot_name(_name(model, "body", root))})
+
+    # -- the pieces ---------------------------------------------------------------------------
+    def urdf(self) -> str:
+        self._check_joints()
+        mimic = self._couplings()
+        self._efforts(mimic)
+        for b in self.bodies:
+            self._link(b)
+        for b in self.bodies[1:]:
+            self._body_joints(b, mimic)
+        for s in range(self.m.nsite):
+            if self.m.site_bodyid[s] in self.bodies:
+                self._fixed(_name(self.m, "site", s), _name(self.m, "body", self.m.site_bodyid[s]),
+                            self.m.site_pos[s], self.m.site_quat[s])  # fmt: skip
+        return ET.tostring(self.robot, encoding="unicode")
+
+    def _check_joints(self) -> None:
+        bad = [
+            _name(self.m, "jnt", j)
+            for j in self.joints
+            if int(self.m.jnt_type[j]) not in (int(self.mj.mjtJoint.mjJNT_HINGE), int(self.mj.mjtJoint.mjJNT_SLIDE))
+        ]
+        if bad:
+            raise UnsupportedJoint(
+                f"gripper.mjcf: only hinge and slide joints in the hand are supported; got ball or free joints "
+                f"{', '.join(bad)}",
+                joints=bad,
+            )
+
+    def _couplings(self) -> dict[int, tuple[int, float, float]]:
+        """``{follower joint: (master joint, multiplier, offset)}`` from joint equalities and narrow tendons."""
+        m = self.m
+        out: dict[int, tuple[int, float, float]] = {}
+        hand = set(self.joints)
+        for e in range(m.neq):
+            if int(m.eq_type[e]) != int(self.mj.mjtEq.mjEQ_JOINT) or not m.eq_active0[e]:
+                continue
+            j1, j2, coef = int(m.eq_obj1id[e]), int(m.eq_obj2id[e]), np.asarray(m.eq_data[e, :5], float)
+            if j1 in hand and j2 in hand and np.allclose(coef[2:], 0.0):
+                out[j1] = (j2, float(coef[1]), float(coef[0]))
+        actuated = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if int(m.actuator_trntype[a]) == 0}
+        skipped = []
+        for t in range(m.ntendon):
+            joints = self._tendon_joints(t)
+            if joints is None or not all(j in hand for j, _ in joints):
+                continue
+            coupled = self._tendon_coupling(t, joints, actuated)
+            if coupled is None:
+                skipped.append(_name(m, "tendon", t))
+                continue
+            follower, master, mult, offset, play = coupled
+            out.setdefault(follower, (master, mult, offset))
+            self.notes.append(
+                f"tendon {_name(m, 'tendon', t)} couples {_name(m, 'jnt', follower)} = {mult:.4g} "
+                f"{_name(m, 'jnt', master)} {offset:+.4g} (its play of +-{play:.3g} rad is not modelled)"
+            )
+        self._limits = self._tendon_limits(skipped, out)
+        left = [n for n in skipped if n not in self._limited_by]
+        if left:
+            self.notes.append(f"tendons not modelled (their limits are not checked): {', '.join(left)}")
+        return out
+
+    def _tendon_limits(
+        self, names: list[str], mimic: dict[int, tuple[int, float, float]]
+    ) -> dict[int, tuple[float, float]]:
+        """Joint ranges the limited fixed tendons over one coordinate imply (through the couplings), tightest kept.
+
+        A tendon ``sum_i c_i q_i`` in ``[lo, hi]`` whose joints all follow one coordinate ``q`` (``q_i = s_i q +
+        b_i``) bounds ``q`` itself: ``(sum c_i s_i) q + sum c_i b_i`` in ``[lo, hi]``.
+        """
+        m = self.m
+        out: dict[int, tuple[float, float]] = {}
+        self._limited_by: set[str] = set()
+        for t in range(m.ntendon):
+            name = _name(m, "tendon", t)
+            joints = self._tendon_joints(t) if name in names and m.tendon_limited[t] else None
+            if not joints:
+                continue
+            terms = [(mimic.get(j, (j, 1.0, 0.0)), c) for j, c in joints]
+            coords = {master for (master, _, _), _ in terms}
+            if len(coords) != 1:
+                continue
+            a = sum(c * s for (_, s, _), c in terms)
+            b = sum(c * off for (_, _, off), c in terms)
+            if abs(a) < 1e-12:
+                continue
+            lo, hi = sorted(((float(m.tendon_range[t, 0]) - b) / a, (float(m.tendon_range[t, 1]) - b) / a))
+            (j,) = coords
+            cur = out.get(j, (-math.inf, math.inf))
+            out[j] = (max(cur[0], lo), min(cur[1], hi))
+            self._limited_by.add(name)
+        return out
+
+    def _tendon_joints(self, t: int) -> list[tuple[int, float]] | None:
+        """A fixed tendon's ``(joint, coefficient)`` pairs (None for a spatial tendon)."""
+        m = self.m
+        adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
+        if any(int(m.wrap_type[w]) != int(self.mj.mjtWrap.mjWRAP_JOINT) for w in range(adr, adr + num)):
+            return None
+        return [(int(m.wrap_objid[w]), float(m.wrap_prm[w])) for w in range(adr, adr + num)]
+
+    def _tendon_coupling(
+        self, t: int, joints: list[tuple[int, float]], actuated: set[int]
+    ) -> tuple[int, int, float, float, float] | None:
+        """``(follower, master, multiplier, offset, play)`` of a narrow limited two-joint tendon, else None."""
+        m = self.m
+        if len(joints) != 2 or not m.tendon_limited[t]:
+            return None
+        (ja, ca), (jb, cb) = joints
+        free = [j for j in (ja, jb) if j not in actuated]
+        if len(free) != 1 or ca == 0.0 or cb == 0.0:
+            return None
+        follower = free[0]
+        (cf, master, cm) = (ca, jb, cb) if follower == ja else (cb, ja, ca)
+        lo, hi = (float(x) for x in m.tendon_range[t])
+        play = 0.5 * (hi - lo) / abs(cf)
+        if play > TENDON_PLAY_RAD:
+            return None
+        return follower, master, -cm / cf, 0.5 * (lo + hi) / cf, play
+
+    def _efforts(self, mimic: dict[int, tuple[int, float, float]]) -> None:
+        """Each actuated joint's effort and stiffness; a joint with neither an actuator nor a coupling is refused."""
+        m = self.m
+        by_joint: dict[int, list[int]] = {}
+        for a in range(m.nu):
+            if int(m.actuator_trntype[a]) == 0 and int(m.actuator_trnid[a, 0]) in self.joints:
+                by_joint.setdefault(int(m.actuator_trnid[a, 0]), []).append(a)
+        loose = [_name(m, "jnt", j) for j in self.joints if j not in by_joint and j not in mimic]
+        if loose:
+            raise UnsupportedJoint(
+                f"gripper.mjcf: joints without an actuator or a coupling (they could not hold a torque): "
+                f"{', '.join(loose)}",
+                joints=loose,
+            )
+        for j, acts in by_joint.items():
+            effort, stiffness = 0.0, 0.0
+            for a in acts:
+                e, k, _ = actuator_effort(self.mj, m, a)
+                effort, stiffness = effort + e, stiffness + (k or 0.0)
+            self.effort[_name(m, "jnt", j)] = effort
+            if stiffness > 0.0:
+                self.stiffness[_name(m, "jnt", j)] = stiffness
+
+    # -- URDF elements -----------------------------------------------------------------------
+    def _link(self, b: int) -> None:
+        m = self.m
+        link = ET.SubElement(self.robot, "link", {"name": _name(m, "body", b)})
+        inertial = ET.SubElement(link, "inertial")
+        _origin(inertial, m.body_ipos[b], m.body_iquat[b])
+        ET.SubElement(inertial, "mass", {"value": _f(max(float(m.body_mass[b]), 1e-9))})
+        ixx, iyy, izz = (max(float(x), 1e-12) for x in m.body_inertia[b])
+        ET.SubElement(inertial, "inertia", {"ixx": _f(ixx), "iyy": _f(iyy), "izz": _f(izz),
+                                            "ixy": "0", "ixz": "0", "iyz": "0"})  # fmt: skip
+        for g in range(m.ngeom):
+            if m.geom_bodyid[g] == b:
+                self._geom(link, g)
+
+    def _geom(self, link: ET.Element, g: int) -> None:
+        m, G = self.m, self.mj.mjtGeom
+        kind, size = int(m.geom_type[g]), np.asarray(m.geom_size[g], float)
+        pieces: list[tuple[np.ndarray, np.ndarray, str, dict[str, str]]] = []
+        pos, quat = np.asarray(m.geom_pos[g], float), np.asarray(m.geom_quat[g], float)
+        if kind == int(G.mjGEOM_SPHERE):
+            pieces.append((pos, quat, "sphere", {"radius": _f(size[0])}))
+        elif kind == int(G.mjGEOM_BOX):
+            pieces.append((pos, quat, "box", {"size": " ".join(_f(2 * s) for s in size)}))
+        elif kind == int(G.mjGEOM_CYLINDER):
+            pieces.append((pos, quat, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
+        elif kind == int(G.mjGEOM_CAPSULE):
+            R = _rot(quat)
+            pieces.append((pos, quat, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
+            for s in (1.0, -1.0):
+                pieces.append((pos + s * size[1] * R[:, 2], quat, "sphere", {"radius": _f(size[0])}))
+        elif kind in (int(G.mjGEOM_MESH), int(G.mjGEOM_ELLIPSOID)):
+            name = self._mesh_file(g, kind, size)
+            pieces.append((pos, quat, "mesh", {"filename": name}))
+        else:  # planes, height fields, lines: nothing a hand collides with here
+            return
+        colliding = bool(m.geom_contype[g] or m.geom_conaffinity[g])
+        for kinds in ("visual", "collision") if colliding else ("visual",):
+            for p, q, tag, attrs in pieces:
+                el = ET.SubElement(link, kinds, {"name": _name(m, "geom", g)})
+                _origin(el, p, q)
+                ET.SubElement(ET.SubElement(el, "geometry"), tag, attrs)
+
+    def _mesh_file(self, g: int, kind: int, size: FloatArray) -> str:
+        """The geom's mesh as an STL beside the URDF (an ellipsoid: a scaled icosphere); its file name."""
+        m = self.m
+        if kind == int(self.mj.mjtGeom.mjGEOM_ELLIPSOID):
+            import trimesh
+
+            sphere = trimesh.creation.icosphere(subdivisions=3)
+            V, F = np.asarray(sphere.vertices) * size[None, :], np.asarray(sphere.faces, np.int32)
+            name = f"ellipsoid_{g}.stl"
+        else:
+            k = int(m.geom_dataid[g])
+            va, vn, fa, fn = (int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k]), int(m.mesh_faceadr[k]),
+                              int(m.mesh_facenum[k]))  # fmt: skip
+            V, F = np.asarray(m.mesh_vert[va : va + vn], float), np.asarray(m.mesh_face[fa : fa + fn], np.int32)
+            name = f"mesh_{k}.stl"
+        self.meshes[name] = (V, F)
+        return name
+
+    def _body_joints(self, b: int, mimic: dict[int, tuple[int, float, float]]) -> None:
+        """The joints from the parent's link to body ``b``'s (a chain of massless links for several)."""
+        m = self.m
+        parent, name = _name(m, "body", int(m.body_parentid[b])), _name(m, "body", b)
+        joints = [j for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b]))]
+        if not joints:
+            self._fixed(name, parent, m.body_pos[b], m.body_quat[b], create=False)
+            return
+        prev, anchor_prev = parent, None
+        for j in joints:
+            jn = _name(m, "jnt", j)
+            child = f"{name}/{jn}"
+            anchor = np.asarray(m.jnt_pos[j], float)
+            if anchor_prev is None:
+                xyz, quat = _compose(m.body_pos[b], m.body_quat[b], anchor)
+            else:
+                xyz, quat = anchor - anchor_prev, np.array([1.0, 0.0, 0.0, 0.0])
+            ET.SubElement(self.robot, "link", {"name": child})
+            self._joint(j, jn, prev, child, xyz, quat, mimic)
+            prev, anchor_prev = child, anchor
+        assert anchor_prev is not None
+        self._fixed(name, prev, -anchor_prev, np.array([1.0, 0.0, 0.0, 0.0]), create=False, joint=f"{name}/body")
+
+    def _joint(self, j: int, jn: str, parent: str, child: str, xyz: Any, quat: Any,
+               mimic: dict[int, tuple[int, float, float]]) -> None:  # fmt: skip
+        m = self.m
+        hinge = int(m.jnt_type[j]) == int(self.mj.mjtJoint.mjJNT_HINGE)
+        el = ET.SubElement(self.robot, "joint", {"name": jn, "type": "revolute" if hinge else "prismatic"})
+        _origin(el, xyz, quat)
+        ET.SubElement(el, "parent", {"link": parent})
+        ET.SubElement(el, "child", {"link": child})
+        ET.SubElement(el, "axis", {"xyz": " ".join(_f(a) for a in m.jnt_axis[j])})
+        lo, hi = (float(x) for x in m.jnt_range[j]) if m.jnt_limited[j] else (0.0, 0.0)
+        if not m.jnt_limited[j] or lo >= hi:
+            lim = math.pi if hinge else UNLIMITED_SLIDE_M
+            lo, hi = -lim, lim
+        t_lo, t_hi = self._limits.get(j, (-math.inf, math.inf))
+        if t_lo > lo or t_hi < hi:
+            lo, hi = max(lo, t_lo), min(hi, t_hi)
+            self.notes.append(f"joint {jn}: its tendons limit it to [{lo:.4g}, {hi:.4g}]")
+        effort = self.effort.get(jn, 0.0)
+        ET.SubElement(el, "limit", {"lower": _f(lo), "upper": _f(hi), "velocity": "10",
+                                    "effort": _f(effort if math.isfinite(effort) else 1e9)})  # fmt: skip
+        if j in mimic:
+            master, mult, offset = mimic[j]
+            ET.SubElement(el, "mimic", {"joint": _name(m, "jnt", master), "multiplier": _f(mult), "offset": _f(offset)})
+
+    def _fixed(self, link: str, parent: str, pos: Any, quat: Any, *, create: bool = True, joint: str = "") -> None:
+        """A fixed joint from ``parent`` to ``link`` (a new, empty link when ``create``: a site's frame)."""
+        if create:
+            ET.SubElement(self.robot, "link", {"name": link})
+        el = ET.SubElement(self.robot, "joint", {"name": joint or f"{link}/fixed", "type": "fixed"})
+        _origin(el, pos, quat)
+        ET.SubElement(el, "parent", {"link": parent})
+        ET.SubElement(el, "child", {"link": link})
+
+
+def _robot_name(name: str) -> str:
+    """A robot name from a body's (URDF names are free text; kept readable)."""
+    return name.replace(" ", "_") or "mjcf_hand"
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _rot(quat: Any) -> FloatArray:
+    """MuJoCo's ``(w, x, y, z)`` quaternion as a rotation matrix."""
+    w, x, y, z = (float(v) for v in np.asarray(quat, float) / np.linalg.norm(quat))
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])  # fmt: skip
+
+
+def _compose(pos: Any, quat: Any, anchor: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The placement ``(pos, quat) * Trans(anchor)``: the anchor in the parent's frame, the body's rotation."""
+    return np.asarray(pos, float) + _rot(quat) @ anchor, np.asarray(quat, float)
+
+
+def _origin(el: ET.Element, xyz: Any, quat: Any) -> None:
+    """A URDF ``<origin xyz rpy>`` of a placement given by MuJoCo's ``(w, x, y, z)`` quaternion."""
+    import pinocchio as pin
+
+    rpy = pin.rpy.matrixToRpy(_rot(quat))
+    ET.SubElement(el, "origin", {"xyz": " ".join(_f(v) for v in xyz), "rpy": " ".join(_f(v) for v in rpy)})
+
+
+def _write_stl(path: Path, V: FloatArray, F: NDArray[np.int32]) -> None:
+    """An STL of the mesh (trimesh), written whole (a temporary file renamed)."""
+    import trimesh
+
+    tmp = path.with_suffix(".tmp.stl")
+    trimesh.Trimesh(V, F, process=False).export(tmp)
+    tmp.replace(path)

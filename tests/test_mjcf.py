@@ -1,0 +1,208 @@
+"""MJCF hands (graspopt.hands.mjcf): read by MuJoCo, written as URDF, checked against MuJoCo's own kinematics.
+
+The reference is MuJoCo: every site's pose by ``mj_kinematics`` at random joint values (the couplings applied)
+against Pinocchio's frames of the written URDF; efforts against the actuators' own numbers. A small synthetic
+hand exercises what the Shadow hand does not (several joints in one body, an anchor off the body's origin, a
+slide joint, a joint equality, ellipsoid and mesh geoms, a free object beside the hand); the Shadow hand of
+gymnasium-robotics grasps a sphere with three fingertips, verified from its file and held in MuJoCo.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from graspopt import GraspSolver, Problem  # noqa: E402
+from graspopt.errors import GripperError, ProblemError, UnsupportedJoint, URDFError  # noqa: E402
+from graspopt.hands.gripper import Gripper  # noqa: E402
+from graspopt.hands.mjcf import load_mjcf  # noqa: E402
+from graspopt.model.presets import gymnasium_robotics_assets  # noqa: E402
+from graspopt.results.grasp import GraspResult  # noqa: E402
+from graspopt.sim import simulate  # noqa: E402
+
+HAND = """
+<mujoco>
+  <asset><mesh name="tet" vertex="0 0 0  0.01 0 0  0 0.01 0  0 0 0.01"/></asset>
+  <worldbody>
+    <geom name="table" type="plane" size="1 1 0.1"/>
+    <body name="palm" pos="0.1 0.2 0.3" euler="0.3 0.2 0.1">
+      <geom type="box" size="0.03 0.01 0.02"/>
+      <site name="palm_site" pos="0 0 0.01"/>
+      <body name="a_base" pos="0.02 0 0.02">
+        <joint name="a_yaw" type="hinge" axis="0 0 1" range="-0.5 0.5"/>
+        <joint name="a_pitch" type="hinge" pos="0 0.004 0.003" axis="1 0 0" range="-0.2 1.4"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.04" size="0.006"/>
+        <body name="a_tip" pos="0 0 0.04">
+          <joint name="a_distal" type="hinge" axis="1 0 0" range="0 1.4"/>
+          <geom type="ellipsoid" size="0.006 0.005 0.008" pos="0 0 0.01"/>
+          <geom type="sphere" size="0.006" pos="0 0 0.02"/>
+          <site name="a_end" pos="0 0 0.026"/>
+        </body>
+      </body>
+      <body name="b_base" pos="-0.02 0 0.02" quat="0.9 0.1 0.3 0.2">
+        <joint name="b_slide" type="slide" axis="0 1 0" range="-0.01 0.03"/>
+        <geom type="mesh" mesh="tet" contype="0" conaffinity="0"/>
+        <geom type="cylinder" size="0.005 0.01" pos="0 0 0.015"/>
+        <body name="b_tip" pos="0 0 0.03">
+          <joint name="b_distal" type="hinge" axis="1 0 0" range="-0.3 1.2"/>
+          <geom type="sphere" size="0.006" pos="0 0 0.01"/>
+          <site name="b_end" pos="0 0 0.016"/>
+        </body>
+      </body>
+    </body>
+    <body name="object" pos="0.5 0 0.1"><freejoint/><geom type="sphere" size="0.03"/></body>
+  </worldbody>
+  <equality><joint joint1="b_distal" joint2="b_slide" polycoef="0.1 5 0 0 0"/></equality>
+  <tendon>
+    <fixed name="couple" limited="true" range="-0.0005 0.0005">
+      <joint joint="a_distal" coef="0.01"/><joint joint="a_pitch" coef="-0.008"/>
+    </fixed>
+  </tendon>
+  <actuator>
+    <position name="m_yaw" joint="a_yaw" kp="2" forcelimited="true" forcerange="-0.7 0.7" gear="1.5"/>
+    <position name="m_pitch" joint="a_pitch" kp="3" ctrllimited="true" ctrlrange="-0.2 1.4"/>
+    <motor name="m_slide" joint="b_slide" gear="4" ctrllimited="true" ctrlrange="-2 3"/>
+  </actuator>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def hand_xml(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("mjcf") / "hand.xml"
+    path.write_text(HAND)
+    return path
+
+
+def _site_errors(xml: Path, root: str | None, gripper: Gripper, trials: int = 20) -> float:
+    """The largest difference of any site's pose (relative to the root body) between MuJoCo and Pinocchio."""
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    rb = m.body(gripper.root_link).id
+    full, data = gripper.full_model, gripper.full_data
+    worst = 0.0
+    for _ in range(trials):
+        q = rng.uniform(gripper.lower, gripper.upper)
+        qf = gripper.model_q(q)  # every joint, the couplings applied
+        mujoco.mj_resetData(m, d)
+        for j in range(1, full.njoints):
+            d.qpos[m.joint(full.names[j]).qposadr[0]] = qf[full.joints[j].idx_q]
+        mujoco.mj_kinematics(m, d)
+        pin.framesForwardKinematics(full, data, qf)
+        R0, p0 = d.xmat[rb].reshape(3, 3), d.xpos[rb]
+        for s in range(m.nsite):
+            name = m.site(s).name
+            if not full.existFrame(name):
+                continue
+            oMf = data.oMf[full.getFrameId(name)]
+            worst = max(worst, float(np.abs(R0.T @ (d.site_xpos[s] - p0) - oMf.translation).max()))
+            worst = max(worst, float(np.abs(R0.T @ d.site_xmat[s].reshape(3, 3) - oMf.rotation).max()))
+    return worst
+
+
+def _gripper(xml: Path, root: str | None = None, tips=("a_end", "b_end")) -> Gripper:
+    table = {"mjcf": str(xml), "fingertips": list(tips)}
+    if root:
+        table["root_link"] = root
+    problem = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1}, "gripper": table})
+    return Gripper.from_spec(problem.gripper)
+
+
+def test_the_written_urdf_moves_like_mujoco_s_model(hand_xml):
+    g = _gripper(hand_xml)  # the root found: the only top-level body with hand joints (the object is free)
+    assert g.root_link == "palm"
+    assert g.joint_names == ["a_yaw", "a_pitch", "b_slide"]  # a_distal and b_distal follow
+    assert {(mm.name, mm.master) for mm in g.mimic} == {("a_distal", "a_pitch"), ("b_distal", "b_slide")}
+    b = next(mm for mm in g.mimic if mm.name == "b_distal")
+    assert (b.multiplier, b.offset) == pytest.approx((5.0, 0.1))
+    assert _site_errors(hand_xml, None, g) < 1e-9
+    assert "b_slide" in g.prismatic_joints
+    assert any("tendon couple couples a_distal = 0.8 a_pitch" in n and "play" in n for n in g.notes)
+
+
+def test_efforts_and_stiffness_come_from_the_actuators(hand_xml):
+    g = _gripper(hand_xml)
+    effort = dict(zip(g.joint_names, g.effort, strict=True))
+    assert effort["a_yaw"] == pytest.approx(0.7 * 1.5)  # forcerange x gear
+    assert effort["a_pitch"] == pytest.approx(3 * 1.6)  # kp x the control span
+    assert effort["b_slide"] == pytest.approx(4 * 3)  # gear x the largest control
+    assert g.stiffness is not None
+    stiffness = dict(zip(g.joint_names, g.stiffness, strict=True))
+    assert stiffness["a_yaw"] == pytest.approx(2 * 1.5**2) and stiffness["a_pitch"] == pytest.approx(3.0)
+    assert np.isinf(stiffness["b_slide"])  # a motor: no stiffness (rigid unless [gripper] stiffness says)
+    over = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
+                              "gripper": {"mjcf": str(hand_xml), "fingertips": ["a_end", "b_end"],
+                                          "effort": {"a_yaw": 0.5}}}).gripper  # fmt: skip
+    assert Gripper.from_spec(over).effort[0] == pytest.approx(0.5)
+
+
+def test_collision_geometry_is_the_colliding_geoms(hand_xml):
+    """Capsule: a cylinder and two spheres; the visual-only mesh is left out of the collision model."""
+    g = _gripper(hand_xml)
+    kinds = sorted(type(o.geometry).__name__ for o in g.geometry.geometryObjects)
+    assert kinds.count("Cylinder") == 2 and kinds.count("Sphere") == 4 and kinds.count("Box") == 1
+    assert sum("Convex" in k or "BVH" in k for k in kinds) == 1  # the ellipsoid as a mesh; the tet is visual
+
+
+def test_bad_mjcf_hands_are_named(hand_xml, tmp_path):
+    with pytest.raises(GripperError, match="body 'nope' not in the MJCF"):
+        _gripper(hand_xml, root="nope")
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body><joint type='hinge'/></worldbody></mujoco>")
+    with pytest.raises(URDFError, match="MuJoCo cannot read"):
+        load_mjcf(broken)
+    with pytest.raises(URDFError, match="does not exist"):
+        load_mjcf(tmp_path / "missing.xml")
+    ball = tmp_path / "ball.xml"
+    extra = '<body name="c" pos="0 0.02 0.02"><joint name="c_ball" type="ball"/><geom size="0.005"/></body>'
+    ball.write_text(HAND.replace('<site name="palm_site" pos="0 0 0.01"/>', extra))
+    with pytest.raises(UnsupportedJoint, match="c_ball"):
+        load_mjcf(ball)
+    loose = tmp_path / "loose.xml"
+    motor = '<motor name="m_slide" joint="b_slide" gear="4" ctrllimited="true" ctrlrange="-2 3"/>'
+    loose.write_text(HAND.replace(motor, ""))
+    with pytest.raises(UnsupportedJoint, match=r"without an actuator or a coupling.*b_slide"):
+        load_mjcf(loose)
+    with pytest.raises(ProblemError, match="urdf or its mjcf, not both"):
+        both = {"mjcf": str(hand_xml), "urdf": "two_finger", "fingertips": ["a", "b"]}
+        Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1}, "gripper": both})
+
+
+# -- the Shadow hand of gymnasium-robotics -------------------------------------------------------------------
+ASSETS = gymnasium_robotics_assets()
+needs_gym = pytest.mark.skipif(ASSETS is None, reason="gymnasium-robotics' assets (graspopt[mjcf-hands])")
+
+
+@needs_gym
+def test_every_hand_mjcf_of_gymnasium_robotics_loads_and_moves_like_mujoco():
+    """Each file of envs/assets/hand (objects, targets and tables beside the hand) at the palm: 18 actuators."""
+    assert ASSETS is not None
+    files = sorted(p for p in (ASSETS / "hand").glob("*.xml") if "<worldbody>" in p.read_text())
+    assert len(files) >= 7  # reach and the six manipulate scenes
+    for xml in files:
+        g = _gripper(xml, "robot0:palm", ("robot0:S_fftip", "robot0:S_thtip"))
+        assert (g.nq, len(g.model_joint_names)) == (18, 22), xml.name
+        assert _site_errors(xml, "robot0:palm", g, trials=5) < 1e-9, xml.name
+
+
+@needs_gym
+def test_the_shadow_hand_pinches_a_sphere_with_three_fingertips(tmp_path):
+    problem = Problem.from_dict({
+        "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
+        "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
+        "gripper": {"preset": "shadow_right", "fingers": ["th", "ff", "mf"]},
+        "solve": {"contacts": 3},
+    })  # fmt: skip
+    solver = GraspSolver()
+    res = solver.solve(problem)
+    assert res.status == "success", res.message
+    back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
+    assert back.status == "success" and back.problem.gripper.mjcf
+    report = simulate(res, gripper=solver.gripper(problem.gripper))
+    assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]
