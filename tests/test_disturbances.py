@@ -152,6 +152,16 @@ def test_a_passive_file_with_another_stiffness_is_refused(shaken: GraspResult) -
         GraspResult.from_json(data)
 
 
+def test_a_passive_file_whose_motions_are_not_the_model_s_is_refused(shaken: GraspResult) -> None:
+    """A stored twist is recomputed from the stiffness model (1 mm more along x is refused, naming the twist)."""
+    if shaken.problem.solve.hold != "passive":
+        pytest.skip("a passive hold's predicted motion")
+    data = copy.deepcopy(shaken.to_dict())
+    data["postures"][0]["disturbances"][1]["twist"][0] += 1e-3
+    with pytest.raises(GraspoptError, match="twist"):
+        GraspResult.from_json(data)
+
+
 def test_a_rigid_joint_round_trips_in_the_hold() -> None:
     from graspopt.results.hold import ContactStiffness, HoldReport, LoadHold
 

@@ -27,6 +27,7 @@ from graspopt.sim import simulate  # noqa: E402
 
 HAND = """
 <mujoco>
+  <compiler angle="radian"/>
   <asset><mesh name="tet" vertex="0 0 0  0.01 0 0  0 0.01 0  0 0 0.01"/></asset>
   <worldbody>
     <geom name="table" type="plane" size="1 1 0.1"/>
@@ -135,7 +136,7 @@ def test_efforts_and_stiffness_come_from_the_actuators(hand_xml):
     assert g.stiffness is not None
     stiffness = dict(zip(g.joint_names, g.stiffness, strict=True))
     assert stiffness["a_yaw"] == pytest.approx(2 * 1.5**2) and stiffness["a_pitch"] == pytest.approx(3.0)
-    assert np.isinf(stiffness["b_slide"])  # a motor: no stiffness (rigid unless [gripper] stiffness says)
+    assert stiffness["b_slide"] == pytest.approx(12 / 0.05)  # a motor: the default effort / 5 cm, not rigid
     over = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
                               "gripper": {"mjcf": str(hand_xml), "fingertips": ["a_end", "b_end"],
                                           "effort": {"a_yaw": 0.5}}}).gripper  # fmt: skip
@@ -172,6 +173,27 @@ def test_bad_mjcf_hands_are_named(hand_xml, tmp_path):
     with pytest.raises(ProblemError, match="urdf or its mjcf, not both"):
         both = {"mjcf": str(hand_xml), "urdf": "two_finger", "fingertips": ["a", "b"]}
         Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1}, "gripper": both})
+
+
+def test_reference_positions_couplings_of_actuated_joints_and_shared_names(hand_xml, tmp_path):
+    """``ref`` (qpos0) folded into the origins and the equality; a follower's motor on its master; no clashes."""
+    refs = tmp_path / "refs.xml"
+    text = HAND.replace('name="a_yaw" type="hinge"', 'name="a_yaw" type="hinge" ref="0.2"')
+    text = text.replace('name="b_slide" type="slide"', 'name="b_slide" type="slide" ref="0.004"')
+    text = text.replace('name="b_distal" type="hinge"', 'name="b_distal" type="hinge" ref="-0.1"')
+    text = text.replace("</actuator>", '<motor name="m_bd" joint="b_distal" gear="1" ctrllimited="true" '
+                        'ctrlrange="-0.5 0.5"/></actuator>')  # fmt: skip
+    refs.write_text(text)
+    g = _gripper(refs)
+    assert _site_errors(refs, None, g) < 1e-9
+    b = next(mm for mm in g.mimic if mm.name == "b_distal")  # q_bd + 0.1 = 0.1 + 5 (q_bs - 0.004)
+    assert (b.multiplier, b.offset) == pytest.approx((5.0, 0.1 - 0.1 - 5 * 0.004))
+    effort = dict(zip(g.joint_names, g.effort, strict=True))
+    assert effort["b_slide"] == pytest.approx(4 * 3 + 5 * 0.5)  # its motor and the follower's, through x5
+    clash = tmp_path / "clash.xml"
+    clash.write_text(HAND.replace('<site name="a_end"', '<site name="a_tip"'))
+    with pytest.raises(GripperError, match=r"distinct names.*a_tip"):
+        load_mjcf(clash)
 
 
 # -- the Shadow hand of gymnasium-robotics -------------------------------------------------------------------

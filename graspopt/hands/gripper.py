@@ -49,7 +49,15 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
-from ..model.hand import FingertipSpec, MimicJoint, PreparedURDF, as_fingertip, prepare_urdf
+from ..model.hand import (
+    DEFAULT_DEFLECTION_M,
+    DEFAULT_DEFLECTION_RAD,
+    FingertipSpec,
+    MimicJoint,
+    PreparedURDF,
+    as_fingertip,
+    prepare_urdf,
+)
 from .collision import CollisionSample, hand_samples, touch_extents_m
 from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 
@@ -229,16 +237,22 @@ class Gripper:
             from .mjcf import load_mjcf
 
             hand = load_mjcf(spec.mjcf, spec.root_link)
+            stiffness = {**hand.stiffness, **spec.stiffness_Nm_per_rad}
             gripper = cls(
                 hand.urdf_path,
                 spec.fingertips,
                 root_link=hand.root_link,
                 effort={**hand.effort, **spec.effort_Nm},
-                stiffness={**hand.stiffness, **spec.stiffness_Nm_per_rad} or None,
+                stiffness=stiffness or None,
                 assignment=spec.assignment,
                 **kwargs,
             )
             gripper.notes = hand.notes
+            if gripper.stiffness is not None:  # a motor has no position stiffness: the default, not rigid
+                deflection = np.where(gripper.prismatic_mask, DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD)
+                default = np.asarray(gripper.effort, float) / deflection
+                missing = np.array([n not in stiffness for n in gripper.joint_names])
+                gripper.stiffness = np.where(missing, default, gripper.stiffness)
             return gripper
         return cls(
             spec.urdf_path,

@@ -24,11 +24,13 @@ model, as a URDF with:
   without one, ``kp`` times its control range's span times the gear (the largest
   torque it can command); a motor, the gear times its largest control. A position
   actuator's ``kp gear^2`` is the joint's stiffness.
-* **couplings**: a joint equality ``q1 = a0 + a1 q2`` (linear, active) and a limited
+* **couplings**: a joint equality ``q1 = a0 + a1 q2`` (linear, active; MuJoCo's ``ref``
+  folded in, as in the joints' origins, so that ``q`` is MuJoCo's ``qpos``) and a limited
   fixed tendon over two joints whose range leaves at most :data:`TENDON_PLAY_RAD` of
   play, one of them without an actuator, make that joint a URDF mimic of the other
   (the tendon's play is not modelled: the note says so). Other tendons are not
-  modelled; the notes name them.
+  modelled; the notes name them. A coupled joint's own actuators count on its
+  master (effort times the multiplier, stiffness times its square).
 
 A hand joint with neither an actuator nor a coupling is refused (graspopt would
 treat it as free to carry any torque). The URDF and its meshes go to the cache
@@ -41,6 +43,7 @@ import logging
 import math
 import tempfile
 import xml.etree.ElementTree as ET
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -122,12 +125,12 @@ def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
     key = cache.content_key("mjcf", text, *[v.tobytes() + f.tobytes() for v, f in writer.meshes.values()])
     folder = _folder(key)
     urdf = folder / "hand.urdf"
-    if not urdf.exists():
+    if not urdf.exists() or not all((folder / name).exists() for name in writer.meshes):
         for name, (V, F) in writer.meshes.items():
             _write_stl(folder / name, V, F)
-        tmp = folder / f"hand.urdf.{key[:8]}.tmp"
-        tmp.write_text(text)
-        tmp.replace(urdf)
+        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".urdf.tmp", delete=False) as tmp:
+            tmp.write(text)
+        Path(tmp.name).replace(urdf)
     for note in writer.notes:
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path)
@@ -224,6 +227,7 @@ class _Writer:
     # -- the pieces ---------------------------------------------------------------------------
     def urdf(self) -> str:
         self._check_joints()
+        self._check_names()
         mimic = self._couplings()
         self._efforts(mimic)
         for b in self.bodies:
@@ -249,6 +253,22 @@ class _Writer:
                 joints=bad,
             )
 
+    def _check_names(self) -> None:
+        """Bodies, sites and joints become the URDF's links: no two may share a name (MuJoCo allows it)."""
+        from ..errors import GripperError
+
+        m = self.m
+        links = [_name(m, "body", b) for b in self.bodies]
+        links += [_name(m, "site", s) for s in range(m.nsite) if m.site_bodyid[s] in self.bodies]
+        links += [f"{_name(m, 'body', int(m.jnt_bodyid[j]))}/{_name(m, 'jnt', j)}" for j in self.joints]
+        twice = sorted(n for n, k in Counter(links).items() if k > 1)
+        if twice:
+            raise GripperError(
+                f"gripper.mjcf: bodies and sites of the hand must have distinct names to become URDF links; "
+                f"shared: {', '.join(twice)}",
+                field="gripper.mjcf",
+            )
+
     def _couplings(self) -> dict[int, tuple[int, float, float]]:
         """``{follower joint: (master joint, multiplier, offset)}`` from joint equalities and narrow tendons."""
         m = self.m
@@ -259,7 +279,9 @@ class _Writer:
                 continue
             j1, j2, coef = int(m.eq_obj1id[e]), int(m.eq_obj2id[e]), np.asarray(m.eq_data[e, :5], float)
             if j1 in hand and j2 in hand and np.allclose(coef[2:], 0.0):
-                out[j1] = (j2, float(coef[1]), float(coef[0]))
+                # MuJoCo's q1 - ref1 = a0 + a1 (q2 - ref2), the joints' own coordinates q = qpos
+                r1, r2 = self._ref(j1), self._ref(j2)
+                out[j1] = (j2, float(coef[1]), float(coef[0]) + r1 - float(coef[1]) * r2)
         actuated = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if int(m.actuator_trntype[a]) == 0}
         skipped = []
         for t in range(m.ntendon):
@@ -313,6 +335,10 @@ class _Writer:
             self._limited_by.add(name)
         return out
 
+    def _ref(self, j: int) -> float:
+        """Joint ``j``'s reference position (MJCF ``ref``, its ``qpos0``): MuJoCo turns it by ``qpos - ref``."""
+        return float(self.m.qpos0[int(self.m.jnt_qposadr[j])])
+
     def _tendon_joints(self, t: int) -> list[tuple[int, float]] | None:
         """A fixed tendon's ``(joint, coefficient)`` pairs (None for a spatial tendon)."""
         m = self.m
@@ -354,11 +380,17 @@ class _Writer:
                 f"{', '.join(loose)}",
                 joints=loose,
             )
+        sums: dict[int, list[float]] = {}
         for j, acts in by_joint.items():
-            effort, stiffness = 0.0, 0.0
+            target, scale = (mimic[j][0], abs(mimic[j][1])) if j in mimic else (j, 1.0)
+            if j in mimic:  # a coupled joint's actuator drives its master through the coupling
+                self.notes.append(f"the actuators of {_name(m, 'jnt', j)} count on {_name(m, 'jnt', target)}")
+            acc = sums.setdefault(target, [0.0, 0.0])
             for a in acts:
                 e, k, _ = actuator_effort(self.mj, m, a)
-                effort, stiffness = effort + e, stiffness + (k or 0.0)
+                acc[0] += scale * e
+                acc[1] += scale * scale * (k or 0.0)
+        for j, (effort, stiffness) in sums.items():
             self.effort[_name(m, "jnt", j)] = effort
             if stiffness > 0.0:
                 self.stiffness[_name(m, "jnt", j)] = stiffness
@@ -440,11 +472,25 @@ class _Writer:
                 xyz, quat = _compose(m.body_pos[b], m.body_quat[b], anchor)
             else:
                 xyz, quat = anchor - anchor_prev, np.array([1.0, 0.0, 0.0, 0.0])
+            xyz, quat = self._minus_ref(j, xyz, quat)
             ET.SubElement(self.robot, "link", {"name": child})
             self._joint(j, jn, prev, child, xyz, quat, mimic)
             prev, anchor_prev = child, anchor
         assert anchor_prev is not None
         self._fixed(name, prev, -anchor_prev, np.array([1.0, 0.0, 0.0, 0.0]), create=False, joint=f"{name}/body")
+
+    def _minus_ref(self, j: int, xyz: FloatArray, quat: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The joint's origin moved back by its ``ref``, so that the URDF's ``q`` is MuJoCo's ``qpos``."""
+        ref = self._ref(j)
+        if ref == 0.0:
+            return xyz, quat
+        axis = np.asarray(self.m.jnt_axis[j], float)
+        R = _rot(quat)
+        if int(self.m.jnt_type[j]) == int(self.mj.mjtJoint.mjJNT_SLIDE):
+            return xyz - ref * (R @ axis), quat
+        half = -0.5 * ref
+        turn = np.concatenate([[math.cos(half)], math.sin(half) * axis / np.linalg.norm(axis)])
+        return xyz, _quat_mul(quat, turn)
 
     def _joint(self, j: int, jn: str, parent: str, child: str, xyz: Any, quat: Any,
                mimic: dict[int, tuple[int, float, float]]) -> None:  # fmt: skip
@@ -499,6 +545,18 @@ def _rot(quat: Any) -> FloatArray:
     ])  # fmt: skip
 
 
+def _quat_mul(a: Any, b: Any) -> FloatArray:
+    """The product ``a b`` of two ``(w, x, y, z)`` quaternions."""
+    w1, x1, y1, z1 = (float(v) for v in a)
+    w2, x2, y2, z2 = (float(v) for v in b)
+    return np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])  # fmt: skip
+
+
 def _compose(pos: Any, quat: Any, anchor: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The placement ``(pos, quat) * Trans(anchor)``: the anchor in the parent's frame, the body's rotation."""
     return np.asarray(pos, float) + _rot(quat) @ anchor, np.asarray(quat, float)
@@ -516,6 +574,7 @@ def _write_stl(path: Path, V: FloatArray, F: NDArray[np.int32]) -> None:
     """An STL of the mesh (trimesh), written whole (a temporary file renamed)."""
     import trimesh
 
-    tmp = path.with_suffix(".tmp.stl")
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp.stl", delete=False) as f:
+        tmp = Path(f.name)
     trimesh.Trimesh(V, F, process=False).export(tmp)
     tmp.replace(path)

@@ -19,9 +19,10 @@ In unit coordinates: forces over the largest load's force unit, and ``delta_j`` 
 ``1 / |A_j|`` (the offset of joint ``j`` that makes a unit force), which is also the
 regularisation's metric (two rounds, as :mod:`graspopt.holds.reactive`: the least ``s``
 changes by at most 1e-9 of itself). The part of ``delta`` that neither squeezes nor moves
-the object is 0. Scaling every joint's stiffness (and the
-default contact stiffness with it) by ``k`` leaves the forces alone and scales ``delta``
-by ``1 / k``.
+the object is 0 (and, where every motion stays within its bounds without it, also the
+part that only moves the object rigidly). While the motion bounds are slack, scaling every
+joint's stiffness (and the default contact stiffness with it) by ``k`` leaves the forces
+alone and scales ``delta`` by ``1 / k``; the bounds are absolute, so they bind a soft hand.
 
 A load the contacts do not resist at all (outside the range of the grasp matrix: it
 moves the object along a free motion, e.g. a moment about the line of two hard contacts)

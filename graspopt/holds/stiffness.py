@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 
 from ..errors import GripperError
 from ..model.contact import ContactModel
+from ..model.hand import DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD
 from ..results.hold import ContactStiffness
 
 FloatArray = NDArray[np.float64]
@@ -78,11 +79,11 @@ __all__ = [
 ]
 
 #: the default joint stiffness is ``effort / DEFAULT_STIFFNESS_RAD`` [N m/rad]: the effort 0.1 rad off the setpoint
-DEFAULT_STIFFNESS_RAD = 0.1
+DEFAULT_STIFFNESS_RAD = DEFAULT_DEFLECTION_RAD
 #: ... and a prismatic joint's ``effort / DEFAULT_STIFFNESS_M`` [N/m]: the effort 5 cm off, a soft jaw whose
 #: squeeze offsets (a few mm at the loads graspopt plans for) outlast sub-millimetre errors of the object's size
 #: and of the contacts' compliance (at 5 mm, the Panda's offsets were 0.1-0.4 mm and MuJoCo dropped the boxes)
-DEFAULT_STIFFNESS_M = 0.05
+DEFAULT_STIFFNESS_M = DEFAULT_DEFLECTION_M
 #: the default contact normal stiffness is this many times the hand's largest normal stiffness at the contacts
 CONTACT_OVER_HAND = 10.0
 #: the default tangential contact stiffness over the normal one

@@ -203,6 +203,11 @@ def as_fingertip(value: str | FingertipSpec, field: str = "gripper.fingertips") 
     return value if isinstance(value, FingertipSpec) else FingertipSpec.parse(field, value)
 
 
+#: a joint without a stiffness of its own reaches its effort this far off its setpoint [rad] (a prismatic one [m]):
+#: the default joint stiffness of passive holds (graspopt.holds.stiffness) and of an MJCF hand's motors
+DEFAULT_DEFLECTION_RAD, DEFAULT_DEFLECTION_M = 0.1, 0.05
+
+
 @dataclass(frozen=True)
 class MimicJoint:
     """A joint coupled to another: ``q[name] = multiplier * q[master] + offset``.
@@ -349,9 +354,15 @@ def _subtree(robot: ET.Element, root_link: str | None) -> tuple[str, list[str], 
     kept, kept_joints, todo = [root_link], [], [root_link]
     while todo:
         for j in children.get(todo.pop(), []):
+            child = _endpoint(j, "child")
+            if child in kept:  # a link reached twice: the joints make a loop, not a tree
+                raise URDFError(
+                    f"gripper.urdf: link {child!r} is reached twice (joint {j.get('name', '?')!r}): "
+                    "the joints do not form a tree"
+                )
             kept_joints.append(j)
-            kept.append(_endpoint(j, "child"))
-            todo.append(kept[-1])
+            kept.append(child)
+            todo.append(child)
     return root_link, kept, kept_joints
 
 

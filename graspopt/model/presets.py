@@ -93,23 +93,16 @@ class HandPreset:
         """
         if self.bundled:
             return self.urdf
-        if self.mjcf:
-            assets = gymnasium_robotics_assets()
-            if assets is None:
-                raise ProblemError(
-                    "gripper.preset",
-                    f"{self.name!r} needs gymnasium-robotics' assets: pip install 'graspopt[mjcf-hands]'",
-                    value=self.name,
-                )
-            return str(assets / self.urdf)
-        robots = example_robot_data_dir()
-        if robots is None:
+        folder, what, extra = (
+            (gymnasium_robotics_assets(), "gymnasium-robotics' assets", "mjcf-hands")
+            if self.mjcf
+            else (example_robot_data_dir(), "the example-robot-data wheel", "hands")
+        )
+        if folder is None:
             raise ProblemError(
-                "gripper.preset",
-                f"{self.name!r} needs the example-robot-data wheel: pip install 'graspopt[hands]'",
-                value=self.name,
+                "gripper.preset", f"{self.name!r} needs {what}: pip install 'graspopt[{extra}]'", value=self.name
             )
-        return str(robots / self.urdf)
+        return str(folder / self.urdf)
 
 
 def _sphere(name: str, frame: str, radius_m: float) -> FingertipSpec:

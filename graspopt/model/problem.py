@@ -529,6 +529,8 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
     if name is not None:
         p = preset(name)
         filled = {"mjcf" if p.mjcf else "urdf": p.urdf_path(), "root_link": p.root_link, "fingertips": p.fingertips}
+    if "mjcf" in filled and "urdf" in gt:
+        raise ProblemError("gripper.urdf", f"preset {name!r} is an MJCF hand: give the preset or a urdf")
     mjcf = _mjcf(gt, base_dir) if "mjcf" in gt or "mjcf" not in filled else str(filled["mjcf"])
     urdf = gt.get("urdf", filled.get("urdf", "two_finger"))
     if not isinstance(urdf, str) or not urdf:
@@ -558,9 +560,11 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
 
 
 def _mjcf(gt: Mapping[str, Any], base_dir: Path | None) -> str | None:
-    """``[gripper] mjcf``: the MJCF file's absolute path (not with ``urdf``), or None."""
+    """``[gripper] mjcf``: the MJCF file's absolute path (not with ``urdf``, nor with a URDF preset), or None."""
     if "mjcf" not in gt:
         return None
+    if "preset" in gt and not preset(gt["preset"]).mjcf:
+        raise ProblemError("gripper.mjcf", f"preset {gt['preset']!r} is a URDF hand: give the preset or an mjcf")
     value = gt["mjcf"]
     if "urdf" in gt:
         raise ProblemError("gripper.mjcf", "give the hand's urdf or its mjcf, not both")

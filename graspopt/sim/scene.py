@@ -478,8 +478,9 @@ def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: in
     mj.mj_forward(model, data)
     overlap = _initial_overlap_m(model, data, object_body)
     if overlap > OVERLAP_NOTE_M:
-        notes = [*notes, f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm "
-                 "(its convex pieces bulge past the surface the plan touched); MuJoCo pushes them apart"]  # fmt: skip
+        what = f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm"
+        why = "a mesh's convex pieces bulge past the surface the plan touched"
+        notes = [*notes, f"{what} ({why}); MuJoCo pushes them apart"]
     joint_qpos = np.array([model.joint(n).qposadr[0] for n in gripper.joint_names], np.int64)
     joint_dof = np.array([model.joint(n).dofadr[0] for n in gripper.joint_names], np.int64)
     actuators = np.array([model.actuator(f"motor_{n}").id for n in gripper.joint_names], np.int64)
