@@ -186,3 +186,27 @@ def test_without_stage_2_only_contact_sets_that_hold_the_set_stay(solver: GraspS
     force = solver.solve(Problem.from_dict({**base, "task": {"disturbances": [[0.5, 0, 0, 0, 0, 0]]}}))
     assert force.status == "success", force.message
     assert GraspResult.from_json(force.to_dict()).verification.ok  # its contacts hold the load (recomputed)
+
+
+@pytest.mark.skipif(not HAS_MUJOCO, reason="MuJoCo (graspopt[sim]) is not installed")
+def test_case_2_with_the_shake_is_honest_and_holds_at_half_scale(solver: GraspSolver) -> None:
+    """Case 2's own hand and contacts model, passive: the full shake names a load; at half scale MuJoCo holds all."""
+    from dataclasses import replace
+
+    from graspopt.model.cases import case_study
+    from graspopt.sim import simulate
+
+    base = case_study("case2_weight_only")
+
+    def shaken_case(scale: float) -> GraspResult:
+        task = replace(base.task, disturbances="shake", disturbance_scale=scale)
+        return solver.solve(replace(base, task=task, solve=replace(base.solve, hold="passive")))
+
+    full = shaken_case(1.0)
+    assert full.status == "unreachable" and full.reason_code == "disturbance", full.message
+    assert "shake" in full.message
+    half = shaken_case(0.5)
+    assert half.status == "success", half.message
+    assert GraspResult.from_json(half.to_dict()).status == "success"
+    report = simulate(half, gripper=solver.gripper(half.problem.gripper))
+    assert report.held, [(t.name, t.max_displacement_m, t.max_rotation_deg) for t in report.trials]

@@ -538,7 +538,7 @@ def test_passive_too_soft_a_hand_moves_the_object_beyond_the_model_s_range(paper
     inputs, loads, w0, _, effort = paper_grasp
     rep = _passive(inputs, loads, w0, joint_stiffness(effort, None)[0] / 1000)
     assert not any(ld.held for ld in rep.loads)
-    assert all("1.5 mm and 1.5 deg" in ld.reason for ld in rep.loads)
+    assert all("1.5 mm and 3 deg" in ld.reason for ld in rep.loads)
     assert motion_problem(np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])).startswith("the stiffness model predicts")
     assert motion_problem(np.array([0.001, 0.0, 0.0, 0.0, 0.02, 0.0])) == ""
 

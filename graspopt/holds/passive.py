@@ -9,7 +9,7 @@ SOCP chooses ``delta`` for the task's own load ``w0`` and every load ``w_l`` of 
     minimise    s  (+ a tiny regularisation of delta)
     subject to  A delta + B w_l in the shrunk cones, f_n >= min_normal_N   (l = 0, 1, ...)
                 |Jc^T (A delta + B w_l)|_j <= s * effort_limit_j            (finite limits)
-                |u_l|_translation <= 1.5 mm, |u_l|_rotation <= 1.5 deg      (the object's predicted motion)
+                |u_l|_translation <= 1.5 mm, |u_l|_rotation <= 3 deg        (the object's predicted motion)
 
 ``u_l = Kg^-1 (G C^-1 Jc delta + w_l)``: the model is linear about the touch, so a
 setpoint whose loads move the object further is not trusted

@@ -38,8 +38,10 @@ rigid joint has ``Kq^-1 = 0``: it goes exactly where it is commanded.
 The model is linear about the touch: it neglects how the contacts roll and slide over
 curved fingertips and surfaces as the object moves. It is trusted while the predicted
 twist ``u`` stays within :data:`MAX_TRANSLATION_M` and :data:`MAX_ROTATION_DEG`
-(:func:`motion_problem`); in MuJoCo, grasps predicted to move the object 2-13 mm settled
-elsewhere or slipped out, while those within 1.5 mm and 1.5 deg moved 0.1-2 mm.
+(:func:`motion_problem`); in MuJoCo, grasps predicted to move the object 7-13 mm (5-15
+deg) slipped out, while those within the bounds moved 0.1-2 mm. The model over-predicts
+the rotation (the case studies at half their shake: 1.2-2.4 deg predicted, 0.1-0.3 deg
+in MuJoCo), hence the looser rotation bound.
 """
 
 from __future__ import annotations
@@ -101,7 +103,7 @@ RANGE_TOL = 1e-8
 #: the linear model is trusted while the object's predicted translation is at most this [m] ...
 MAX_TRANSLATION_M = 1.5e-3
 #: ... and its rotation at most this [deg] (a passive hold's setpoint keeps every load's motion within both)
-MAX_ROTATION_DEG = 1.5
+MAX_ROTATION_DEG = 3.0
 #: a predicted motion within its bound to this share of it (Clarabel's answers)
 MOTION_RTOL = 1e-6
 

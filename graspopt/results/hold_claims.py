@@ -11,7 +11,7 @@ verifier (:mod:`graspopt.results.verify`) recomputes, per load of the set:
   as stored and, for a load claimed held, within the effort limits;
 * passive holds: the stored forces are the stiffness model's ``A delta + B w``
   (:mod:`graspopt.holds.stiffness`) from the stored joint and contact stiffness and
-  setpoints, and the stored twists its ``u``, within the model's range (1.5 mm, 1.5 deg)
+  setpoints, and the stored twists its ``u``, within the model's range (1.5 mm, 3 deg)
   for the task's own load and every load claimed held.
 """
 
