@@ -25,6 +25,7 @@ import logging
 import os
 import pickle
 import re
+import shutil
 import struct
 import tempfile
 import time
@@ -53,6 +54,8 @@ _SUFFIX = ".pkl"
 #: a temporary file older than this is a dead writer's, removed by clear()
 _TMP_AGE_S = 600.0
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
+#: a folder entry of a kind (files that belong together, e.g. a converted MJCF hand: :mod:`graspopt.hands.mjcf`)
+_DIR_ENTRY = re.compile(r"[0-9a-f]{32}")
 
 
 class CacheError(GraspoptError):
@@ -280,6 +283,10 @@ def clear(kind: str | None = None) -> int:
         if not folder.is_dir():
             continue
         for path in folder.iterdir():
+            if path.is_dir() and _DIR_ENTRY.fullmatch(path.name):  # a folder entry (a converted MJCF hand)
+                shutil.rmtree(path, ignore_errors=True)
+                removed += not path.exists()
+                continue
             if not (path.is_file() and path.name.endswith(_SUFFIX)):
                 continue
             if path.name.startswith(".tmp-") and time.time() - path.stat().st_mtime < _TMP_AGE_S:
@@ -319,5 +326,7 @@ def usage() -> list[KindUsage]:
     out = []
     for folder in _kinds(None):
         files = [p for p in folder.iterdir() if p.is_file() and p.name.endswith(_SUFFIX) and p.name[0] != "."]
-        out.append(KindUsage(folder.name, len(files), sum(p.stat().st_size for p in files)))
+        dirs = [p for p in folder.iterdir() if p.is_dir() and _DIR_ENTRY.fullmatch(p.name)]
+        size = sum(p.stat().st_size for p in files) + sum(f.stat().st_size for d in dirs for f in d.rglob("*"))
+        out.append(KindUsage(folder.name, len(files) + len(dirs), size))
     return out

@@ -187,6 +187,24 @@ def test_clear_one_kind_or_all(folder):
     assert build.calls == 1
 
 
+def test_a_converted_mjcf_hand_is_one_entry_counted_and_cleared(folder):
+    pytest.importorskip("mujoco")
+    from graspopt.hands.mjcf import load_mjcf
+
+    xml = folder.parent / "hand.xml"
+    xml.write_text(
+        "<mujoco><worldbody><body name='palm'><geom size='0.01'/><body name='f'>"
+        "<joint name='j' type='hinge'/><geom type='box' size='0.01 0.01 0.01'/></body></body></worldbody>"
+        "<actuator><motor joint='j' ctrllimited='true' ctrlrange='-1 1'/></actuator></mujoco>"
+    )
+    hand = load_mjcf(xml)
+    again = load_mjcf(xml)  # the same content: the same folder, written once
+    assert hand.urdf_path == again.urdf_path and hand.urdf_path.parent.parent == folder / "mjcf"
+    (mjcf,) = [u for u in cache.usage() if u.kind == "mjcf"]
+    assert mjcf.entries == 1 and mjcf.size_bytes == hand.urdf_path.stat().st_size
+    assert cache.clear("mjcf") == 1 and not hand.urdf_path.exists()
+
+
 @pytest.mark.parametrize("off", ["off", "", "OFF"])
 def test_off_builds_every_time_and_writes_nothing(tmp_path, monkeypatch, off):
     monkeypatch.setenv(cache.ENV, off)

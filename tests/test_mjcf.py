@@ -137,6 +137,7 @@ def test_efforts_and_stiffness_come_from_the_actuators(hand_xml):
     stiffness = dict(zip(g.joint_names, g.stiffness, strict=True))
     assert stiffness["a_yaw"] == pytest.approx(2 * 1.5**2) and stiffness["a_pitch"] == pytest.approx(3.0)
     assert stiffness["b_slide"] == pytest.approx(12 / 0.05)  # a motor: the default effort / 5 cm, not rigid
+    assert "MJCF's position servos" in g.stiffness_source and "the others effort" in g.stiffness_source
     over = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
                               "gripper": {"mjcf": str(hand_xml), "fingertips": ["a_end", "b_end"],
                                           "effort": {"a_yaw": 0.5}}}).gripper  # fmt: skip

@@ -218,6 +218,8 @@ class Gripper:
         self.assignment = None if assignment is None else tuple(int(a) for a in assignment)
         #: what loading approximated (an MJCF hand's couplings with play, tendons not modelled)
         self.notes: tuple[str, ...] = ()
+        #: where :attr:`stiffness` came from
+        self.stiffness_source = "[gripper] stiffness"
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
         extents = touch_extents_m(self.tip_radii, self.tip_sizes)
@@ -253,6 +255,9 @@ class Gripper:
                 default = np.asarray(gripper.effort, float) / deflection
                 missing = np.array([n not in stiffness for n in gripper.joint_names])
                 gripper.stiffness = np.where(missing, default, gripper.stiffness)
+                given = "; [gripper] stiffness where given" if spec.stiffness else ""
+                motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
+                gripper.stiffness_source = f"the MJCF's position servos (kp gear^2){given}{motors}"
             return gripper
         return cls(
             spec.urdf_path,

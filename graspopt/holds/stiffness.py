@@ -180,7 +180,10 @@ def default_stiffness_text(prismatic: NDArray[np.bool_] | None) -> str:
 
 
 def joint_stiffness(
-    effort: FloatArray, stiffness: FloatArray | None, prismatic: NDArray[np.bool_] | None = None
+    effort: FloatArray,
+    stiffness: FloatArray | None,
+    prismatic: NDArray[np.bool_] | None = None,
+    source: str = "[gripper] stiffness",
 ) -> tuple[FloatArray, str]:
     """The joint stiffness of a passive hold and where it came from.
 
@@ -188,6 +191,7 @@ def joint_stiffness(
         effort: (nq,) the actuators' effort limits [N m] (prismatic: [N]).
         stiffness: (nq,) ``[gripper] stiffness`` [N m/rad] (inf: not listed, rigid), or None.
         prismatic: (nq,) which joints are prismatic (None: none).
+        source: where a given ``stiffness`` came from (the report's ``stiffness_source``).
 
     Returns:
         ``(Kq, source)``: ``Kq`` (nq,) [N m/rad] ([N/m] prismatic; inf: rigid) and ``[gripper] stiffness`` or
@@ -195,7 +199,7 @@ def joint_stiffness(
         effort, 0 or inf, is rigid).
     """
     if stiffness is not None:
-        return np.array(stiffness, dtype=float), "[gripper] stiffness"
+        return np.array(stiffness, dtype=float), source
     e = np.asarray(effort, float)
     usable = np.isfinite(e) & (e > 0.0)
     Kq = np.where(usable, e / default_deflections(prismatic, len(e)), np.inf)

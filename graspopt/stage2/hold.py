@@ -57,7 +57,9 @@ def hold_posture(
     )
     if spec.mode == "reactive":
         return reactive_hold(inputs, spec.wrenches())
-    stiffness, source = joint_stiffness(np.asarray(gripper.effort, float), gripper.stiffness, gripper.prismatic_mask)
+    stiffness, source = joint_stiffness(
+        np.asarray(gripper.effort, float), gripper.stiffness, gripper.prismatic_mask, gripper.stiffness_source
+    )
     return passive_hold(inputs, spec.wrenches(), np.array(spec.task_wrench), stiffness, None, q, source)
 
 
