@@ -50,12 +50,12 @@ from numpy.typing import NDArray
 
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
 from ..model.hand import (
-    DEFAULT_DEFLECTION_M,
     DEFAULT_DEFLECTION_RAD,
     FingertipSpec,
     MimicJoint,
     PreparedURDF,
     as_fingertip,
+    default_deflections,
     prepare_urdf,
 )
 from .collision import CollisionSample, hand_samples, touch_extents_m
@@ -251,7 +251,7 @@ class Gripper:
             )
             gripper.notes = hand.notes
             if gripper.stiffness is not None:  # a motor has no position stiffness: the default, not rigid
-                deflection = np.where(gripper.prismatic_mask, DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD)
+                deflection = default_deflections(gripper.prismatic_mask, gripper.nq)
                 default = np.asarray(gripper.effort, float) / deflection
                 missing = np.array([n not in stiffness for n in gripper.joint_names])
                 gripper.stiffness = np.where(missing, default, gripper.stiffness)

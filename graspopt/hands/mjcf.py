@@ -50,9 +50,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from .. import cache
 from ..errors import UnsupportedJoint, URDFError
+from ..rotations import rotation_about, rpy_from_rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -176,7 +178,8 @@ def _root(mj: Any, model: Any, root_body: str | None) -> int:
     tops = [b for b in range(1, model.nbody) if model.body_parentid[b] == 0]
     hands = []
     for b in tops:
-        kinds = {int(model.jnt_type[j]) for j in range(model.njnt) if model.jnt_bodyid[j] in _subtree(model, b)}
+        subtree = set(_subtree(model, b))
+        kinds = {int(model.jnt_type[j]) for j in range(model.njnt) if model.jnt_bodyid[j] in subtree}
         if kinds & set(moving) and free not in kinds:
             hands.append(b)
     if len(hands) != 1:
@@ -222,6 +225,8 @@ class _Writer:
         self.notes: list[str] = []
         self.effort: dict[str, float] = {}
         self.stiffness: dict[str, float] = {}
+        #: per coordinate, the joint range its fixed tendons imply (set with the couplings)
+        self._limits: dict[int, tuple[float, float]] = {}
         self.robot = ET.Element("robot", {"name": _robot_name(_name(model, "body", root))})
 
     # -- the pieces ---------------------------------------------------------------------------
@@ -237,7 +242,7 @@ class _Writer:
         for s in range(self.m.nsite):
             if self.m.site_bodyid[s] in self.bodies:
                 self._fixed(_name(self.m, "site", s), _name(self.m, "body", self.m.site_bodyid[s]),
-                            self.m.site_pos[s], self.m.site_quat[s])  # fmt: skip
+                            self.m.site_pos[s], _rot(self.m.site_quat[s]))  # fmt: skip
         return ET.tostring(self.robot, encoding="unicode")
 
     def _check_joints(self) -> None:
@@ -283,14 +288,14 @@ class _Writer:
                 r1, r2 = self._ref(j1), self._ref(j2)
                 out[j1] = (j2, float(coef[1]), float(coef[0]) + r1 - float(coef[1]) * r2)
         actuated = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if int(m.actuator_trntype[a]) == 0}
-        skipped = []
+        skipped: dict[int, list[tuple[int, float]]] = {}  # tendon: its joints, for the joint limits
         for t in range(m.ntendon):
             joints = self._tendon_joints(t)
             if joints is None or not all(j in hand for j, _ in joints):
                 continue
             coupled = self._tendon_coupling(t, joints, actuated)
             if coupled is None:
-                skipped.append(_name(m, "tendon", t))
+                skipped[t] = joints
                 continue
             follower, master, mult, offset, play = coupled
             out.setdefault(follower, (master, mult, offset))
@@ -298,27 +303,32 @@ class _Writer:
                 f"tendon {_name(m, 'tendon', t)} couples {_name(m, 'jnt', follower)} = {mult:.4g} "
                 f"{_name(m, 'jnt', master)} {offset:+.4g} (its play of +-{play:.3g} rad is not modelled)"
             )
-        self._limits = self._tendon_limits(skipped, out)
-        left = [n for n in skipped if n not in self._limited_by]
+        self._limits, limiting = self._tendon_limits(skipped, out)
+        left = [_name(m, "tendon", t) for t in skipped if t not in limiting]
         if left:
             self.notes.append(f"tendons not modelled (their limits are not checked): {', '.join(left)}")
         return out
 
     def _tendon_limits(
-        self, names: list[str], mimic: dict[int, tuple[int, float, float]]
-    ) -> dict[int, tuple[float, float]]:
+        self, tendons: dict[int, list[tuple[int, float]]], mimic: dict[int, tuple[int, float, float]]
+    ) -> tuple[dict[int, tuple[float, float]], set[int]]:
         """Joint ranges the limited fixed tendons over one coordinate imply (through the couplings), tightest kept.
 
         A tendon ``sum_i c_i q_i`` in ``[lo, hi]`` whose joints all follow one coordinate ``q`` (``q_i = s_i q +
         b_i``) bounds ``q`` itself: ``(sum c_i s_i) q + sum c_i b_i`` in ``[lo, hi]``.
+
+        Args:
+            tendons: ``{tendon: [(joint, coefficient)]}``, the fixed tendons that are not couplings.
+            mimic: the couplings.
+
+        Returns:
+            ``({coordinate: (lo, hi)}, the tendons that gave a limit)``.
         """
         m = self.m
         out: dict[int, tuple[float, float]] = {}
-        self._limited_by: set[str] = set()
-        for t in range(m.ntendon):
-            name = _name(m, "tendon", t)
-            joints = self._tendon_joints(t) if name in names and m.tendon_limited[t] else None
-            if not joints:
+        limiting: set[int] = set()
+        for t, joints in tendons.items():
+            if not m.tendon_limited[t]:
                 continue
             terms = [(mimic.get(j, (j, 1.0, 0.0)), c) for j, c in joints]
             coords = {master for (master, _, _), _ in terms}
@@ -332,8 +342,8 @@ class _Writer:
             (j,) = coords
             cur = out.get(j, (-math.inf, math.inf))
             out[j] = (max(cur[0], lo), min(cur[1], hi))
-            self._limited_by.add(name)
-        return out
+            limiting.add(t)
+        return out, limiting
 
     def _ref(self, j: int) -> float:
         """Joint ``j``'s reference position (MJCF ``ref``, its ``qpos0``): MuJoCo turns it by ``qpos - ref``."""
@@ -400,7 +410,7 @@ class _Writer:
         m = self.m
         link = ET.SubElement(self.robot, "link", {"name": _name(m, "body", b)})
         inertial = ET.SubElement(link, "inertial")
-        _origin(inertial, m.body_ipos[b], m.body_iquat[b])
+        _origin(inertial, m.body_ipos[b], _rot(m.body_iquat[b]))
         ET.SubElement(inertial, "mass", {"value": _f(max(float(m.body_mass[b]), 1e-9))})
         ixx, iyy, izz = (max(float(x), 1e-12) for x in m.body_inertia[b])
         ET.SubElement(inertial, "inertia", {"ixx": _f(ixx), "iyy": _f(iyy), "izz": _f(izz),
@@ -413,28 +423,27 @@ class _Writer:
         m, G = self.m, self.mj.mjtGeom
         kind, size = int(m.geom_type[g]), np.asarray(m.geom_size[g], float)
         pieces: list[tuple[np.ndarray, np.ndarray, str, dict[str, str]]] = []
-        pos, quat = np.asarray(m.geom_pos[g], float), np.asarray(m.geom_quat[g], float)
+        pos, R = np.asarray(m.geom_pos[g], float), _rot(m.geom_quat[g])
         if kind == int(G.mjGEOM_SPHERE):
-            pieces.append((pos, quat, "sphere", {"radius": _f(size[0])}))
+            pieces.append((pos, R, "sphere", {"radius": _f(size[0])}))
         elif kind == int(G.mjGEOM_BOX):
-            pieces.append((pos, quat, "box", {"size": " ".join(_f(2 * s) for s in size)}))
+            pieces.append((pos, R, "box", {"size": " ".join(_f(2 * s) for s in size)}))
         elif kind == int(G.mjGEOM_CYLINDER):
-            pieces.append((pos, quat, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
+            pieces.append((pos, R, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
         elif kind == int(G.mjGEOM_CAPSULE):
-            R = _rot(quat)
-            pieces.append((pos, quat, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
+            pieces.append((pos, R, "cylinder", {"radius": _f(size[0]), "length": _f(2 * size[1])}))
             for s in (1.0, -1.0):
-                pieces.append((pos + s * size[1] * R[:, 2], quat, "sphere", {"radius": _f(size[0])}))
+                pieces.append((pos + s * size[1] * R[:, 2], R, "sphere", {"radius": _f(size[0])}))
         elif kind in (int(G.mjGEOM_MESH), int(G.mjGEOM_ELLIPSOID)):
             name = self._mesh_file(g, kind, size)
-            pieces.append((pos, quat, "mesh", {"filename": name}))
+            pieces.append((pos, R, "mesh", {"filename": name}))
         else:  # planes, height fields, lines: nothing a hand collides with here
             return
         colliding = bool(m.geom_contype[g] or m.geom_conaffinity[g])
         for kinds in ("visual", "collision") if colliding else ("visual",):
-            for p, q, tag, attrs in pieces:
+            for p, rot, tag, attrs in pieces:
                 el = ET.SubElement(link, kinds, {"name": _name(m, "geom", g)})
-                _origin(el, p, q)
+                _origin(el, p, rot)
                 ET.SubElement(ET.SubElement(el, "geometry"), tag, attrs)
 
     def _mesh_file(self, g: int, kind: int, size: FloatArray) -> str:
@@ -461,43 +470,42 @@ class _Writer:
         parent, name = _name(m, "body", int(m.body_parentid[b])), _name(m, "body", b)
         joints = [j for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b]))]
         if not joints:
-            self._fixed(name, parent, m.body_pos[b], m.body_quat[b], create=False)
+            self._fixed(name, parent, m.body_pos[b], _rot(m.body_quat[b]), create=False)
             return
         prev, anchor_prev = parent, None
         for j in joints:
             jn = _name(m, "jnt", j)
             child = f"{name}/{jn}"
             anchor = np.asarray(m.jnt_pos[j], float)
-            if anchor_prev is None:
-                xyz, quat = _compose(m.body_pos[b], m.body_quat[b], anchor)
+            if anchor_prev is None:  # the body's placement, then its first anchor
+                R = _rot(m.body_quat[b])
+                xyz = np.asarray(m.body_pos[b], float) + R @ anchor
             else:
-                xyz, quat = anchor - anchor_prev, np.array([1.0, 0.0, 0.0, 0.0])
-            xyz, quat = self._minus_ref(j, xyz, quat)
+                xyz, R = anchor - anchor_prev, np.eye(3)
+            xyz, R = self._minus_ref(j, xyz, R)
             ET.SubElement(self.robot, "link", {"name": child})
-            self._joint(j, jn, prev, child, xyz, quat, mimic)
+            self._joint(j, jn, prev, child, xyz, R, mimic)
             prev, anchor_prev = child, anchor
         assert anchor_prev is not None
-        self._fixed(name, prev, -anchor_prev, np.array([1.0, 0.0, 0.0, 0.0]), create=False, joint=f"{name}/body")
+        self._fixed(name, prev, -anchor_prev, np.eye(3), create=False, joint=f"{name}/body")
 
-    def _minus_ref(self, j: int, xyz: FloatArray, quat: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _minus_ref(self, j: int, xyz: FloatArray, R: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The joint's origin moved back by its ``ref``, so that the URDF's ``q`` is MuJoCo's ``qpos``."""
         ref = self._ref(j)
         if ref == 0.0:
-            return xyz, quat
+            return xyz, R
         axis = np.asarray(self.m.jnt_axis[j], float)
-        R = _rot(quat)
+        axis = axis / np.linalg.norm(axis)
         if int(self.m.jnt_type[j]) == int(self.mj.mjtJoint.mjJNT_SLIDE):
-            return xyz - ref * (R @ axis), quat
-        half = -0.5 * ref
-        turn = np.concatenate([[math.cos(half)], math.sin(half) * axis / np.linalg.norm(axis)])
-        return xyz, _quat_mul(quat, turn)
+            return xyz - ref * (R @ axis), R
+        return xyz, R @ rotation_about(axis, math.cos(ref), -math.sin(ref))
 
-    def _joint(self, j: int, jn: str, parent: str, child: str, xyz: Any, quat: Any,
+    def _joint(self, j: int, jn: str, parent: str, child: str, xyz: Any, R: FloatArray,
                mimic: dict[int, tuple[int, float, float]]) -> None:  # fmt: skip
         m = self.m
         hinge = int(m.jnt_type[j]) == int(self.mj.mjtJoint.mjJNT_HINGE)
         el = ET.SubElement(self.robot, "joint", {"name": jn, "type": "revolute" if hinge else "prismatic"})
-        _origin(el, xyz, quat)
+        _origin(el, xyz, R)
         ET.SubElement(el, "parent", {"link": parent})
         ET.SubElement(el, "child", {"link": child})
         ET.SubElement(el, "axis", {"xyz": " ".join(_f(a) for a in m.jnt_axis[j])})
@@ -516,12 +524,12 @@ class _Writer:
             master, mult, offset = mimic[j]
             ET.SubElement(el, "mimic", {"joint": _name(m, "jnt", master), "multiplier": _f(mult), "offset": _f(offset)})
 
-    def _fixed(self, link: str, parent: str, pos: Any, quat: Any, *, create: bool = True, joint: str = "") -> None:
+    def _fixed(self, link: str, parent: str, pos: Any, R: FloatArray, *, create: bool = True, joint: str = "") -> None:
         """A fixed joint from ``parent`` to ``link`` (a new, empty link when ``create``: a site's frame)."""
         if create:
             ET.SubElement(self.robot, "link", {"name": link})
         el = ET.SubElement(self.robot, "joint", {"name": joint or f"{link}/fixed", "type": "fixed"})
-        _origin(el, pos, quat)
+        _origin(el, pos, R)
         ET.SubElement(el, "parent", {"link": parent})
         ET.SubElement(el, "child", {"link": link})
 
@@ -537,36 +545,13 @@ def _f(x: float) -> str:
 
 def _rot(quat: Any) -> FloatArray:
     """MuJoCo's ``(w, x, y, z)`` quaternion as a rotation matrix."""
-    w, x, y, z = (float(v) for v in np.asarray(quat, float) / np.linalg.norm(quat))
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
+    w, x, y, z = (float(v) for v in quat)
+    return np.asarray(Rotation.from_quat([x, y, z, w]).as_matrix())
 
 
-def _quat_mul(a: Any, b: Any) -> FloatArray:
-    """The product ``a b`` of two ``(w, x, y, z)`` quaternions."""
-    w1, x1, y1, z1 = (float(v) for v in a)
-    w2, x2, y2, z2 = (float(v) for v in b)
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])  # fmt: skip
-
-
-def _compose(pos: Any, quat: Any, anchor: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The placement ``(pos, quat) * Trans(anchor)``: the anchor in the parent's frame, the body's rotation."""
-    return np.asarray(pos, float) + _rot(quat) @ anchor, np.asarray(quat, float)
-
-
-def _origin(el: ET.Element, xyz: Any, quat: Any) -> None:
-    """A URDF ``<origin xyz rpy>`` of a placement given by MuJoCo's ``(w, x, y, z)`` quaternion."""
-    import pinocchio as pin
-
-    rpy = pin.rpy.matrixToRpy(_rot(quat))
+def _origin(el: ET.Element, xyz: Any, R: FloatArray) -> None:
+    """A URDF ``<origin xyz rpy>`` of the placement ``(xyz, R)``."""
+    rpy = rpy_from_rotation(R)
     ET.SubElement(el, "origin", {"xyz": " ".join(_f(v) for v in xyz), "rpy": " ".join(_f(v) for v in rpy)})
 
 

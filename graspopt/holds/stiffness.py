@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from ..errors import GripperError
 from ..model.contact import ContactModel
-from ..model.hand import DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD
+from ..model.hand import DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD, default_deflections
 from ..results.hold import ContactStiffness
 
 FloatArray = NDArray[np.float64]
@@ -163,12 +163,6 @@ class HoldInputs:
     def joint_label(self, j: int) -> str:
         """Joint ``j`` as a reason names it."""
         return self.joint_names[j] if j < len(self.joint_names) else str(j)
-
-
-def default_deflections(prismatic: NDArray[np.bool_] | None, nq: int) -> FloatArray:
-    """Per joint, the deflection at which the default stiffness reaches the effort: 0.1 rad, or 5 cm prismatic."""
-    mask = np.zeros(nq, bool) if prismatic is None else np.asarray(prismatic, bool)
-    return np.where(mask, DEFAULT_STIFFNESS_M, DEFAULT_STIFFNESS_RAD)
 
 
 def default_stiffness_text(prismatic: NDArray[np.bool_] | None) -> str:

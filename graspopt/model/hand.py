@@ -208,6 +208,17 @@ def as_fingertip(value: str | FingertipSpec, field: str = "gripper.fingertips") 
 DEFAULT_DEFLECTION_RAD, DEFAULT_DEFLECTION_M = 0.1, 0.05
 
 
+def default_deflections(prismatic: Any, nq: int) -> NDArray[np.float64]:
+    """Per joint, the deflection at which the default stiffness reaches the effort: 0.1 rad, or 5 cm prismatic.
+
+    Args:
+        prismatic: (nq,) which joints are prismatic (None: none).
+        nq: the number of joints.
+    """
+    mask = np.zeros(nq, bool) if prismatic is None else np.asarray(prismatic, bool)
+    return np.where(mask, DEFAULT_DEFLECTION_M, DEFAULT_DEFLECTION_RAD)
+
+
 @dataclass(frozen=True)
 class MimicJoint:
     """A joint coupled to another: ``q[name] = multiplier * q[master] + offset``.
