@@ -56,6 +56,7 @@ from .reactive import (
 from .stiffness import (
     MAX_ROTATION_DEG,
     MAX_TRANSLATION_M,
+    MOTION_RANGE,
     RANGE_TOL,
     HoldInputs,
     StiffnessModel,
@@ -74,8 +75,10 @@ TASK_LOAD = "the task's own load"
 #: the reason when no setpoint keeps every load's predicted motion within the model's range together
 _OUT_OF_RANGE = (
     f"no one setpoint holds the task's own load and every load of the set with the object's predicted motion "
-    f"within {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg"
+    f"within {MOTION_RANGE}"
 )
+#: per twist component, its bound: translation [m], rotation [rad]
+_BOUNDS = np.array([MAX_TRANSLATION_M] * 3 + [np.radians(MAX_ROTATION_DEG)] * 3)
 
 
 @dataclass(frozen=True)
@@ -173,8 +176,7 @@ def _offset(setup: _Setup, dhat: FloatArray, wrenches: list[FloatArray]) -> Floa
     delta = setup.D * least
     if all(not motion_problem(setup.model.displacement(delta, w)) for w in wrenches):
         return delta
-    bounds = np.array([MAX_TRANSLATION_M] * 3 + [np.radians(MAX_ROTATION_DEG)] * 3)
-    E = np.vstack([setup.M, setup.U / bounds[:, None]])
+    E = np.vstack([setup.M, setup.U / _BOUNDS[:, None]])
     return setup.D * (np.linalg.pinv(E, rcond=1e-10) @ (E @ dhat))
 
 
@@ -187,9 +189,9 @@ def _motion_rows(setup: _Setup, w: FloatArray) -> tuple[list[FloatArray], list[F
     u0 = setup.model.Kg_inv @ w
     zero = np.zeros((1, setup.inputs.nq))
     blocks, rhs = [], []
-    for rows, bound in ((slice(0, 3), MAX_TRANSLATION_M), (slice(3, 6), np.radians(MAX_ROTATION_DEG))):
-        blocks.append(np.vstack([zero, setup.U[rows] / bound]))
-        rhs.append(np.concatenate([[1.0], -u0[rows] / bound]))
+    for rows in (slice(0, 3), slice(3, 6)):
+        blocks.append(np.vstack([zero, setup.U[rows] / _BOUNDS[rows, None]]))
+        rhs.append(np.concatenate([[1.0], -u0[rows] / _BOUNDS[rows]]))
     return blocks, rhs, [clarabel.SecondOrderConeT(4), clarabel.SecondOrderConeT(4)]
 
 
@@ -268,7 +270,7 @@ def _why_not(
         )
     what = named[culprit][0]
 
-    within = f"with the object's predicted motion within {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg"
+    within = f"with the object's predicted motion within {MOTION_RANGE}"
 
     def why(k: int) -> str:
         if k == culprit:

@@ -46,6 +46,7 @@ in MuJoCo), hence the looser rotation bound.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -76,6 +77,7 @@ __all__ = [
     "hand_jacobian",
     "inverse_stiffness",
     "joint_stiffness",
+    "load_response",
     "model_response",
     "motion_problem",
 ]
@@ -106,6 +108,8 @@ MAX_TRANSLATION_M = 1.5e-3
 MAX_ROTATION_DEG = 3.0
 #: a predicted motion within its bound to this share of it (Clarabel's answers)
 MOTION_RTOL = 1e-6
+#: the bounds as reasons name them
+MOTION_RANGE = f"{1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg"
 
 
 @dataclass(frozen=True, eq=False)
@@ -350,6 +354,11 @@ class StiffnessModel:
 
     def motion_per_offset(self) -> FloatArray:
         """(6 x nq) ``Kg^-1 G C^-1 Jc``: the object's twist per setpoint offset [m/rad, rad/rad]."""
+        return self._motion_per_offset
+
+    @functools.cached_property
+    def _motion_per_offset(self) -> FloatArray:
+        """:meth:`motion_per_offset`, solved once per model (every load's twist uses it)."""
         return self.Kg_inv @ self.G @ np.linalg.solve(self.C, self.Jc)
 
     def torques(self, x: FloatArray) -> FloatArray:
@@ -384,7 +393,7 @@ def motion_problem(twist: FloatArray) -> str:
         return ""
     return (
         f"the stiffness model predicts it moves the object {1e3 * t:.3g} mm and turns it {r:.3g} deg, beyond "
-        f"the {1e3 * MAX_TRANSLATION_M:g} mm and {MAX_ROTATION_DEG:g} deg within which the model is trusted"
+        f"the {MOTION_RANGE} within which the model is trusted"
     )
 
 
@@ -418,6 +427,13 @@ def model_response(
     """
     nq = len(np.asarray(Kq))
     inputs = HoldInputs(model, points_m, normals, jacobians, com_m, np.full(nq, np.inf))
-    sm = StiffnessModel.build(inputs, Kq, contact)
-    forces, torsions = model.split(sm.forces(delta, w).reshape(len(inputs.normals), model.n_vars), inputs.normals)
+    return load_response(StiffnessModel.build(inputs, Kq, contact), inputs, delta, w)
+
+
+def load_response(
+    sm: StiffnessModel, inputs: HoldInputs, delta: FloatArray, w: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """One load's ``(forces (N, 3) [N], torsions (N,) [N m], twist (6,))`` by the model ``sm`` of ``inputs``."""
+    model, normals = inputs.model, inputs.normals
+    forces, torsions = model.split(sm.forces(delta, w).reshape(len(normals), model.n_vars), normals)
     return forces, torsions, sm.displacement(delta, w)

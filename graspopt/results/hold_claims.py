@@ -133,7 +133,13 @@ def _effort_use(tau: FloatArray, gripper: Gripper, result: GraspResult) -> float
 def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper: Gripper) -> Claim:
     """A passive hold: the hand's own stiffness, the model's forces at its setpoints, the task's load held too."""
     from ..holds import HoldInputs
-    from ..holds.stiffness import default_contact_stiffness, joint_stiffness, model_response, motion_problem
+    from ..holds.stiffness import (
+        StiffnessModel,
+        default_contact_stiffness,
+        joint_stiffness,
+        load_response,
+        motion_problem,
+    )
     from .verify import Claim
 
     hold = post.hold
@@ -146,9 +152,9 @@ def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper:
     inputs = HoldInputs(c.model, c.points_m[o], c.normals[o], J, c.com_m, np.zeros(gripper.nq), c.normal_floor_N)
     problems = _stiffness_problems(hold, Kq, default_contact_stiffness(inputs, Kq))
     delta, worst = hold.setpoints - post.q, 0.0
-    args = (c.model, c.points_m[o], c.normals[o], J, c.com_m, Kq, hold.contact_stiffness, delta)
+    sm = StiffnessModel.build(inputs, Kq, hold.contact_stiffness)  # the stored stiffness's model, built once
     for load in hold.loads:
-        f, t, u = model_response(*args, load.wrench)
+        f, t, u = load_response(sm, inputs, delta, load.wrench)
         scale = max(1.0, float(np.abs(f).max(initial=0.0)))
         gap = max(float(np.abs(f - load.forces_N).max()), float(np.abs(t - load.torsions_Nm).max(initial=0.0)))
         worst = max(worst, gap / scale)
@@ -157,7 +163,7 @@ def _passive_claim(name: str, post: PostureResult, result: GraspResult, gripper:
         problems += [f"{load.name}: {m}" for m in _motion_problems(u, load)]
     spec = result.problem.solve.stage2.hold
     assert spec is not None
-    f0, t0, u0 = model_response(*args, np.array(spec.task_wrench))
+    f0, t0, u0 = load_response(sm, inputs, delta, np.array(spec.task_wrench))
     problems += _task_load_problems(f0, t0, post, result, gripper)
     problems += [f"the task's own load: {m}" for m in [motion_problem(u0)] if m]
     limit = (
