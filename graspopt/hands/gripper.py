@@ -235,40 +235,39 @@ class Gripper:
         its actuators' efforts and position servos' stiffness are the defaults ``effort`` and ``stiffness``
         override joint by joint.
         """
+        hand = None
+        path: Path
+        dirs: Sequence[str]
+        root: str | None
         if spec.mjcf:
             from .mjcf import load_mjcf
 
             hand = load_mjcf(spec.mjcf, spec.root_link)
-            stiffness = {**hand.stiffness, **spec.stiffness_Nm_per_rad}
-            gripper = cls(
-                hand.urdf_path,
-                spec.fingertips,
-                root_link=hand.root_link,
-                effort={**hand.effort, **spec.effort_Nm},
-                stiffness=stiffness or None,
-                assignment=spec.assignment,
-                **kwargs,
-            )
+            path, dirs, root = hand.urdf_path, (), hand.root_link
+            effort, stiffness = {**hand.effort, **spec.effort_Nm}, {**hand.stiffness, **spec.stiffness_Nm_per_rad}
+        else:
+            path, dirs, root = spec.urdf_path, spec.package_dirs, spec.root_link
+            effort, stiffness = spec.effort_Nm, spec.stiffness_Nm_per_rad
+        gripper = cls(path, spec.fingertips, package_dirs=dirs, root_link=root, effort=effort,
+                      stiffness=stiffness, assignment=spec.assignment, **kwargs)  # fmt: skip
+        if hand is not None:
             gripper.notes = hand.notes
-            if gripper.stiffness is not None:  # a motor has no position stiffness: the default, not rigid
-                deflection = default_deflections(gripper.prismatic_mask, gripper.nq)
-                default = np.asarray(gripper.effort, float) / deflection
-                missing = np.array([n not in stiffness for n in gripper.joint_names])
-                gripper.stiffness = np.where(missing, default, gripper.stiffness)
-                given = "; [gripper] stiffness where given" if spec.stiffness else ""
-                motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
-                gripper.stiffness_source = f"the MJCF's position servos (kp gear^2){given}{motors}"
-            return gripper
-        return cls(
-            spec.urdf_path,
-            spec.fingertips,
-            package_dirs=spec.package_dirs,
-            root_link=spec.root_link,
-            effort=spec.effort_Nm,
-            stiffness=spec.stiffness_Nm_per_rad,
-            assignment=spec.assignment,
-            **kwargs,
-        )
+            gripper._servo_stiffness(stiffness, bool(spec.stiffness))
+        return gripper
+
+    def _servo_stiffness(self, given: Mapping[str, float], by_user: bool) -> None:
+        """An MJCF hand's stiffness: its servos' (and ``[gripper] stiffness``), the default for its motors.
+
+        A motor has no position stiffness; it gets the default effort / deflection rather than rigid.
+        """
+        if self.stiffness is None:
+            return
+        default = np.asarray(self.effort, float) / default_deflections(self.prismatic_mask, self.nq)
+        missing = np.array([n not in given for n in self.joint_names])
+        self.stiffness = np.where(missing, default, self.stiffness)
+        user = "; [gripper] stiffness where given" if by_user else ""
+        motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
+        self.stiffness_source = f"the MJCF's position servos (kp gear^2){user}{motors}"
 
     # -- loading ------------------------------------------------------------------------------
     def _tip_frames(self) -> list[int]:
@@ -466,7 +465,7 @@ class Gripper:
         full = self.full_model
         return tuple(full.names[j] for j in range(1, full.njoints) if joint_axis(full.joints[j])[0] == "prismatic")
 
-    @property
+    @functools.cached_property
     def prismatic_mask(self) -> NDArray[np.bool_]:
         """(nq,) which actuated joints are prismatic."""
         return np.array([name in self.prismatic_joints for name in self.joint_names], bool)
