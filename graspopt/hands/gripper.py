@@ -252,22 +252,8 @@ class Gripper:
                       stiffness=stiffness, assignment=spec.assignment, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes = hand.notes
-            gripper._servo_stiffness(stiffness, bool(spec.stiffness))
+            _servo_stiffness(gripper, stiffness, bool(spec.stiffness))
         return gripper
-
-    def _servo_stiffness(self, given: Mapping[str, float], by_user: bool) -> None:
-        """An MJCF hand's stiffness: its servos' (and ``[gripper] stiffness``), the default for its motors.
-
-        A motor has no position stiffness; it gets the default effort / deflection rather than rigid.
-        """
-        if self.stiffness is None:
-            return
-        default = np.asarray(self.effort, float) / default_deflections(self.prismatic_mask, self.nq)
-        missing = np.array([n not in given for n in self.joint_names])
-        self.stiffness = np.where(missing, default, self.stiffness)
-        user = "; [gripper] stiffness where given" if by_user else ""
-        motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
-        self.stiffness_source = f"the MJCF's position servos (kp gear^2){user}{motors}"
 
     # -- loading ------------------------------------------------------------------------------
     def _tip_frames(self) -> list[int]:
@@ -628,6 +614,21 @@ class Gripper:
             A = Jv @ Jv.T if len(fj) >= 3 else Jv.T @ Jv
             out.append(math.sqrt(max(np.linalg.det(A), 0.0)) / self.reach_m[i] ** min(len(fj), 3))
         return out
+
+
+def _servo_stiffness(gripper: Gripper, given: Mapping[str, float], by_user: bool) -> None:
+    """An MJCF hand's stiffness: its servos' (and ``[gripper] stiffness``), the default for its motors.
+
+    A motor has no position stiffness; it gets the default effort / deflection rather than rigid.
+    """
+    if gripper.stiffness is None:
+        return
+    default = np.asarray(gripper.effort, float) / default_deflections(gripper.prismatic_mask, gripper.nq)
+    missing = np.array([n not in given for n in gripper.joint_names])
+    gripper.stiffness = np.where(missing, default, gripper.stiffness)
+    user = "; [gripper] stiffness where given" if by_user else ""
+    motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
+    gripper.stiffness_source = f"the MJCF's position servos (kp gear^2){user}{motors}"
 
 
 def torque_limits_Nm(gripper: Gripper, options: PostureOptions) -> FloatArray:
