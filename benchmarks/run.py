@@ -1,9 +1,13 @@
 """graspopt's benchmarks: one command, one table per question. Not part of the tests.
 
-Run: ``python benchmarks/run.py`` (about two minutes on 2 cores;
-``--quick`` for a shorter run). Every ratio compares runs in this process, on
-this machine.
+Run: ``python benchmarks/run.py [--json OUT.json] [--readme README.md]`` (about
+eight minutes on 2 cores; ``--quick`` for a shorter run). Every ratio compares
+runs in this process, on this machine.
 
+0. The speed figures (:mod:`figures`): medians of wall and CPU time, written to
+   ``--json``, compared with the stored baseline (``benchmarks/baseline.json``: a
+   figure 30 % slower is a warning), and with ``--readme`` written into the
+   README's table; ``python benchmarks/figures.py`` runs them alone.
 1. Stage 1 against the paper's approach: differential evolution alone (scipy's
    ``differential_evolution``) over every stage-1 variable, constraints as
    penalties, on the same problem (same force-closure condition and cones).
@@ -18,6 +22,7 @@ Needs graspopt alone (no extra).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import statistics
 import subprocess
@@ -25,6 +30,7 @@ import sys
 import time
 from typing import Any
 
+import figures  # benchmarks/figures.py: this script's folder is on the path
 import numpy as np
 from scipy.optimize import differential_evolution
 
@@ -273,19 +279,19 @@ def table_resolve(n_tasks: int) -> None:
 
 
 def table_scaling(repeat: int) -> None:
-    print("## 4. stage 1 against the number of contacts (sphere, weight alone, soft)\n")
+    print("## 4. stage 1 against the number of contacts (sphere, weight alone, soft, case 2's options)\n")
     print("| contacts | build [s] | warm median [ms] | ms per contact | objective [N^2] |")
     print("|---|---|---|---|---|")
     p = case_study("case2_weight_only")
     sphere = Sphere(0.05, p.object.mass_kg)
     syn = ContactSynthesizer()
     for n in (2, 3, 4, 6):
-        opts = Stage1Options(n_contacts=n)
+        opts = dataclasses.replace(p.solve.stage1, n_contacts=n)  # the paper's formulation: no squeeze margin
         r = syn.synthesize(sphere, p.task, p.contact, opts)
         times = []
         for seed in range(repeat):
             t0 = time.perf_counter()
-            r = syn.synthesize(sphere, p.task, p.contact, Stage1Options(n_contacts=n, seed=seed))
+            r = syn.synthesize(sphere, p.task, p.contact, dataclasses.replace(opts, seed=seed))
             times.append(time.perf_counter() - t0)
         obj = f"{r.best.objective:.4f}" if r.found else r.status
         build = syn.problem(sphere, p.contact, opts)[0].build_time
@@ -297,6 +303,15 @@ def table_scaling(repeat: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and a shorter DE budget")
+    parser.add_argument("--json", help="write the speed figures here (JSON)")
+    parser.add_argument("--baseline", help="the stored figures to compare with (default benchmarks/baseline.json)")
+    parser.add_argument("--readme", help="rewrite this README's speed-figures table")
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        choices=["figures", "baseline", "cold_warm", "resolve", "scaling"],
+        help="these tables alone",
+    )
     args = parser.parse_args()
     budget = 10.0 if args.quick else 30.0
     repeat = 3 if args.quick else 10
@@ -307,10 +322,19 @@ def main() -> None:
         f"# graspopt benchmarks — {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}\n"
     )
-    table_baseline(budget)
-    table_cold_warm(repeat)
-    table_resolve(20 if args.quick else 100)
-    table_scaling(repeat)
+    forwarded = ["--quick"] if args.quick else []
+    for flag in ("json", "baseline", "readme"):
+        if getattr(args, flag):
+            forwarded += [f"--{flag}", getattr(args, flag)]
+    tables = {
+        "figures": lambda: figures.main(forwarded),
+        "baseline": lambda: table_baseline(budget),
+        "cold_warm": lambda: table_cold_warm(repeat),
+        "resolve": lambda: table_resolve(20 if args.quick else 100),
+        "scaling": lambda: table_scaling(repeat),
+    }
+    for name in args.only or list(tables):
+        tables[name]()
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ from typing import Any
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .model.contact import ContactModel
@@ -149,6 +148,8 @@ _STALLS = ("AlmostSolved", "MaxIterations", "InsufficientProgress", "NumericalEr
 
 def _clarabel(prog: ConicProgram, tol: float, max_iter: int) -> ConicSolution:
     nx = prog.A.shape[1]
+    import scipy.sparse as sp  # imported on first use: about 0.2 s
+
     P = sp.triu(sp.csc_matrix(prog.P if prog.P is not None else np.zeros((nx, nx)))).tocsc()
     settings = clarabel.DefaultSettings()
     settings.verbose = False

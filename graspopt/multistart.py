@@ -109,6 +109,8 @@ class IpoptOutcome:
         converged: True only for ``Solve_Succeeded``.
         iterations: IPOPT iterations.
         solve_time: wall time of the call in [s].
+        evaluation_s: of which CasADi's evaluations of the NLP's functions (objective, constraints and
+            their derivatives) [s]; the rest is IPOPT's own work.
     """
 
     x: FloatArray
@@ -117,6 +119,7 @@ class IpoptOutcome:
     converged: bool
     iterations: int
     solve_time: float
+    evaluation_s: float = 0.0
 
 
 class IpoptSolver:
@@ -154,6 +157,11 @@ class IpoptSolver:
         self._g_fun: ca.Function | None = None
         self.build_time = time.perf_counter() - t0
 
+    @property
+    def function(self) -> ca.Function:
+        """The CasADi ``nlpsol`` function itself (for serialisation or code generation)."""
+        return self._solver
+
     def solve(self, x0: FloatArray, p: FloatArray, lbx: FloatArray, ubx: FloatArray) -> IpoptOutcome:
         """Solve from ``x0`` with parameters ``p`` and variable bounds."""
         t0 = time.perf_counter()
@@ -168,6 +176,7 @@ class IpoptSolver:
             converged=status == "Solve_Succeeded",
             iterations=int(stats.get("iter_count", -1)),
             solve_time=time.perf_counter() - t0,
+            evaluation_s=float(sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))),
         )
 
     def violation(self, x: FloatArray, p: FloatArray) -> float:

@@ -145,6 +145,7 @@ class GraspSolver:
             result = self._hand_first_answer(problem, early)
             self._simulate(result, gripper)
             result.timing.total_s = time.perf_counter() - t0
+            result.timing.compiled = gripper is not None and self.postures.compiled(gripper)
             return result
         warm_c = warm_start.contacts if warm_start is not None else None
         s1_options, kind = problem.solve.stage1, problem.contact.effective_kind
@@ -181,6 +182,7 @@ class GraspSolver:
             self._hand_first_only(result, gripper, hf)
         self._simulate(result, gripper)
         result.timing.total_s = time.perf_counter() - t0
+        result.timing.compiled = gripper is not None and self.postures.compiled(gripper)
         return result
 
     @staticmethod

@@ -7,10 +7,10 @@ hand base's parametrisation in stage 2.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -23,6 +23,13 @@ __all__ = [
     "skew",
     "zyx_from_matrix",
 ]
+
+
+def _rotation() -> Any:
+    """The ``Rotation`` class of scipy, imported on first use (scipy.spatial costs about 0.4 s to import)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
 
 
 def skew(v: FloatArray) -> FloatArray:
@@ -64,13 +71,13 @@ def zyx_from_matrix(R: FloatArray) -> FloatArray:
     """
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
-        return np.asarray(Rotation.from_matrix(np.asarray(R, float)).as_euler("ZYX"))
+        return np.asarray(_rotation().from_matrix(np.asarray(R, float)).as_euler("ZYX"))
 
 
 def pose_from_zyx(position_m: FloatArray, zyx_rad: FloatArray) -> FloatArray:
     """The 4x4 ``world_T_frame`` of a position [m] and ZYX angles (yaw, pitch, roll) [rad]."""
     T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("ZYX", np.asarray(zyx_rad, float)).as_matrix()
+    T[:3, :3] = _rotation().from_euler("ZYX", np.asarray(zyx_rad, float)).as_matrix()
     T[:3, 3] = np.asarray(position_m, float)
     return T
 
@@ -78,7 +85,7 @@ def pose_from_zyx(position_m: FloatArray, zyx_rad: FloatArray) -> FloatArray:
 def rotation_rpy(rpy_rad: FloatArray) -> FloatArray:
     """The rotation of URDF roll-pitch-yaw angles [rad]: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
     roll, pitch, yaw = np.asarray(rpy_rad, float).reshape(3)
-    return np.asarray(Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix())
+    return np.asarray(_rotation().from_euler("ZYX", [yaw, pitch, roll]).as_matrix())
 
 
 def rpy_from_rotation(R: FloatArray) -> FloatArray:

@@ -13,7 +13,8 @@ PKG = Path(__file__).resolve().parents[1] / "graspopt"
 
 #: DESIGN.md's layers, lowest first: a module may import only from its own layer or those before it
 LAYERS = [
-    {"errors", "rotations", "cache", "console"},  # cache: one folder for costly work; console: phases, status line
+    # cache: one folder for costly work; console: phases, status line; compiled: CasADi functions as machine code
+    {"errors", "rotations", "cache", "console", "compiled"},
     {"model", "objects"},  # a problem holds its object; shapes validate with the model's validators
     {"hands"},  # the hand: URDF through Pinocchio, its kinematics and collision model
     {"conic"},
@@ -97,10 +98,18 @@ def test_no_module_reads_another_modules_private_names():
     assert not bad, bad
 
 
-def test_the_model_layer_loads_no_casadi():
-    code = "import sys, graspopt.model, graspopt.objects, graspopt.results; sys.exit('casadi' in sys.modules)"
+#: libraries loaded on first use only: ``import graspopt`` and the command line stay light (issue 24: under 0.5 s)
+HEAVY = ("casadi", "pinocchio", "coal", "trimesh", "mujoco", "scipy.optimize", "scipy.spatial", "scipy.sparse", "ray")
+
+
+def test_importing_graspopt_and_its_command_loads_no_heavy_library():
+    code = (
+        "import sys, graspopt, graspopt.model, graspopt.objects, graspopt.results, graspopt.cli; "
+        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr or "importing graspopt.model loaded casadi"
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [], f"importing graspopt loaded {r.stdout.strip()}"
 
 
 @pytest.mark.parametrize("word", ["ValueError", "KeyError", "RuntimeError", "TypeError"])

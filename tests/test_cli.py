@@ -13,7 +13,7 @@ import pytest
 from conftest import strip_times
 
 import graspopt
-from graspopt import GraspResult
+from graspopt import GraspResult, compiled
 from graspopt.cli import format_table, main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -114,7 +114,8 @@ def test_solve_writes_the_result_json(tmp_path):
     assert s1["equilibrium_residual"] < 1e-8 and s1["force_closure"] is True
     assert s1["objective"] > 0 and s1["time_s"] > 0
     assert isinstance(res["postures"], list)
-    assert set(res["timing"]) == {"total_s", "stage1_s", "stage2_s", "build_s"}
+    assert set(res["timing"]) == {"total_s", "stage1_s", "stage2_s", "build_s", "compiled"}
+    assert res["timing"]["compiled"] is (compiled.wanted())
     assert res["problem"]["object"]["mass"] == pytest.approx(5 / 9.81)
 
 

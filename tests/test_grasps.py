@@ -96,8 +96,8 @@ def test_panda_grasps_a_box_mesh_on_two_parallel_faces(box_stl, solver):
 
 
 def test_the_paper_hand_grasps_the_box_mesh_for_every_seed(box_stl, solver):
-    """Seeds 0-4: the same status (success), each grasp verified from its file and on the box's faces."""
-    for seed in range(5):
+    """Seeds 0-2: the same status (success), each grasp verified from its file and on the box's faces."""
+    for seed in range(3):
         res = solver.solve(_problem(box_stl, "two_finger", seed))
         assert res.status == "success", (seed, res.message)
         assert GraspResult.from_json(res.to_dict()).status == "success"

@@ -33,11 +33,14 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
+
+from ..compiled import compiled
 
 if TYPE_CHECKING:
     from .gripper import Gripper
@@ -175,6 +178,14 @@ class HandKinematics:
         self.tip_rotations = ca.Function(
             "tip_rotations", [T, q], [ca.horzcat(*rots) if rots else ca.SX(3, 0)], ["world_T_base", "q"], ["R"], opts
         )
+
+    @functools.cached_property
+    def fk_tips_compiled(self) -> ca.Function:
+        """:attr:`fk_tips` as compiled code where a C compiler is (:mod:`graspopt.compiled`), the same values.
+
+        For the thousands of random postures stage 2's seeding evaluates at once.
+        """
+        return compiled(self.fk_tips)[0]
 
 
 class _Frames:

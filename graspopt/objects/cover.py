@@ -19,10 +19,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import coal
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -35,7 +33,6 @@ LLOYD_ITERATIONS = 8
 _FIT_POINTS = 20000
 #: depths tried when sinking a mesh cover's sphere into the body
 SINK_DEPTHS = 12
-_POINT = coal.Sphere(1e-12)
 
 
 def _subdivide(V: FloatArray, F: IntArray, max_edge_m: float) -> tuple[FloatArray, IntArray]:
@@ -72,6 +69,8 @@ def _farthest_points(points: FloatArray, weights: FloatArray, k: int) -> FloatAr
 
 
 def _nearest(points: FloatArray, centres: FloatArray) -> IntArray:
+    from scipy.spatial import cKDTree
+
     return np.asarray(cKDTree(centres).query(points)[1], dtype=np.int64)
 
 
@@ -143,8 +142,11 @@ def ray_hits(origin: FloatArray, direction: FloatArray, faces: tuple[FloatArray,
 
 def _surface_distance(mesh: Any, point: FloatArray) -> float:
     """Distance from a point to a coal mesh's triangles (unsigned) [m]."""
+    import coal
+
     req, res = coal.DistanceRequest(), coal.DistanceResult()
-    return float(coal.distance(mesh, coal.Transform3s(), _POINT, coal.Transform3s(np.eye(3), point), req, res))
+    at = coal.Transform3s(np.eye(3), point)
+    return float(coal.distance(mesh, coal.Transform3s(), coal.Sphere(1e-12), at, req, res))
 
 
 def _sink(tri: FloatArray, centre: FloatArray, mesh: Any, faces: tuple[FloatArray, ...]) -> tuple[FloatArray, float]:

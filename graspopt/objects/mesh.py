@@ -44,7 +44,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import coal
 import numpy as np
 from numpy.typing import NDArray
 
@@ -431,6 +430,8 @@ class MeshShape(Shape):
         """Per point: unsigned distance, nearest face and nearest point (exact), by coal's BVH (big: the index)."""
         if self._bvh is None and self._index is not None:  # a big mesh whose BVH nothing has needed yet
             return self._index.nearest(P)
+        import coal
+
         req, res = coal.DistanceRequest(), coal.DistanceResult()
         probe, origin, at = coal.Sphere(0.0), coal.Transform3s(), coal.Transform3s()
         faces = np.empty(len(P), np.int64)
@@ -475,6 +476,8 @@ def _face_planes(tri: FloatArray, n: FloatArray) -> tuple[FloatArray, FloatArray
 
 
 def _bvh(V: FloatArray, F: IntArray) -> Any:
+    import coal  # imported on first use, as every heavy library below the solvers
+
     m = coal.BVHModelOBBRSS()
     m.beginModel(len(F), len(V))
     m.addVertices(np.ascontiguousarray(V, float))

@@ -33,7 +33,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from ..cache import content_key, load_or_build
 from .solid import TOUCH_TOL, Piece, Solid
@@ -336,6 +335,8 @@ class SurfaceIndex:
         self._long = np.flatnonzero(longest > cut)  # always tried: a few long faces must not widen every query
         self._reach = cut  # the longest edge of every other face
         self._used = np.flatnonzero(np.diff(self._starts) > 0)  # vertices on some face
+        from scipy.spatial import cKDTree
+
         self._tree = cKDTree(vertices_m[self._used], balanced_tree=False, compact_nodes=False)  # twice as fast
 
     @classmethod

@@ -93,15 +93,22 @@ def to_jsonable(value: Any) -> Any:
 
 @dataclass
 class Timing:
-    """Wall times in [s]."""
+    """Wall times in [s], and whether stage 2's DE surrogates ran as compiled code (:mod:`graspopt.compiled`)."""
 
     total_s: float = 0.0
     stage1_s: float = 0.0
     stage2_s: float = 0.0
     build_s: float = 0.0
+    compiled: bool = False
 
-    def to_dict(self) -> dict[str, float]:
-        return {"total_s": self.total_s, "stage1_s": self.stage1_s, "stage2_s": self.stage2_s, "build_s": self.build_s}
+    def to_dict(self) -> dict[str, float | bool]:
+        return {
+            "total_s": self.total_s,
+            "stage1_s": self.stage1_s,
+            "stage2_s": self.stage2_s,
+            "build_s": self.build_s,
+            "compiled": self.compiled,
+        }
 
 
 #: how a grasp was found: stage 1's contacts reached by stage 2 (the paper's method), contacts from the hand
@@ -522,7 +529,7 @@ def _from_dict(d: dict[str, Any]) -> GraspResult:
         capability=Capability.from_dict(d["capability"]) if d.get("capability") else None,
         stage2_note=d.get("stage2_note", ""),
         proof=d.get("proof", ""),
-        timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"]),
+        timing=Timing(t["total_s"], t["stage1_s"], t["stage2_s"], t["build_s"], bool(t.get("compiled", False))),
         simulation=d.get("simulation"),
         grasps=grasps,
     )

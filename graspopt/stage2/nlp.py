@@ -44,12 +44,14 @@ limit, or with limits off, gets ``1 / limit = 0``: its row is always satisfied).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiled import compiled
 from ..errors import GripperError
 from ..hands.gripper import Gripper, torque_limits_Nm
 from ..hands.kinematics import zyx_pose
@@ -377,14 +379,17 @@ class PostureProblem:
         if self.n_pad:
             pen = ca.substitute(pen, pad, ca.DM.zeros(self.n_pad))
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
-        self._surrogate = ca.Function("stage2_surrogate", [xb, q, p], [pen])
+        t0 = time.perf_counter()
+        #: DE's surrogate, compiled where a C compiler is (:mod:`graspopt.compiled`): most of stage 2's seeding time
+        self._surrogate, self.compiled = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
+        compile_s = time.perf_counter() - t0
         self._surrogate_maps: dict[int, ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
         self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])
         lo, hi = posture_bounds(gripper)
         self.lbx = np.concatenate([lo, [0.0] * s.numel()])
         self.ubx = np.concatenate([hi, [np.inf] * s.numel()])
-        self.build_time = self.solver.build_time
+        self.build_time = self.solver.build_time + compile_s
 
     def parameters(
         self,

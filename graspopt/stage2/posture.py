@@ -351,6 +351,11 @@ class PostureSolver:
             return self._problems[key], self._problems[key].build_time
         return self._problems[key], 0.0
 
+    def compiled(self, gripper: Gripper) -> bool:
+        """Whether every stage-2 problem built for ``gripper`` runs its DE surrogate compiled (none built: False)."""
+        mine = [nlp.compiled for (gid, *_), nlp in self._problems.items() if gid == id(gripper)]
+        return bool(mine) and all(mine)
+
     def max_span_m(self, gripper: Gripper) -> float:
         """Largest distance between the contacts of two fingertips of the hand (:func:`fingertip_spans`) [m]."""
         return float(fingertip_spans(gripper).max())

@@ -19,7 +19,7 @@ __all__ = ["aligned_seeds", "base_frame_tips", "random_postures", "rigid_fit_cos
 def base_frame_tips(gripper: Gripper, qs: FloatArray) -> FloatArray:
     """(M, N, 3) fingertip positions in the base frame at joint vectors ``qs`` (M, nq)."""
     m = len(qs)
-    fk = gripper.kinematics.fk_tips.map(m)
+    fk = gripper.kinematics.fk_tips_compiled.map(m)
     tips = np.asarray(fk(np.tile(np.eye(4), (1, m)), qs.T))
     return tips.reshape(3, m, -1).transpose(1, 2, 0)
 
