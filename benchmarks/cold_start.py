@@ -87,11 +87,12 @@ def compiled_functions(problems: list[Problem], work: Path) -> None:
     os.environ["GRASPOPT_CACHE_DIR"] = str(work / "cache")
     made: list[tuple[Any, Any, float]] = []
 
-    def timed(fn: Any) -> tuple[Any, bool]:
+    def timed(fn: Any) -> Any:
         t0 = time.perf_counter()
-        out = compiled(fn)
-        made.append((fn, out[0], time.perf_counter() - t0))
-        return out
+        handle = compiled(fn)
+        handle.wait()  # the benchmark waits for the background compile, to time it
+        made.append((fn, handle.function, time.perf_counter() - t0))
+        return handle
 
     graspopt.stage2.nlp.compiled = timed  # type: ignore[attr-defined]
     graspopt.hands.kinematics.compiled = timed  # type: ignore[attr-defined]

@@ -6,8 +6,8 @@ figure and no Allegro hand, about a minute). ``python benchmarks/run.py`` runs i
 first. Each figure is the median over its runs (at least 10 unless ``--quick``,
 3 for the cold Allegro solve, which takes seconds each); cold figures run in a new
 process each time (the interpreter's start included, the cache folder filled by a
-first run that is not counted), warm ones in this process once every problem is
-built.
+first run that is not counted, its background compiles finished), warm ones in this
+process once every problem is built and compiled.
 
 The baseline (``benchmarks/baseline.json`` unless ``--baseline`` says otherwise)
 is a stored run; every figure is printed with its ratio to it, and a figure more
@@ -21,6 +21,10 @@ Byte-compiled sources: Python compiles a module on every import when
 install on such a machine); ``pip install .`` byte-compiles at install. The
 benchmark byte-compiles graspopt first (``compileall``), so the import figures
 are what an installed package takes.
+
+The mixed set's figure is the time per verified two-stage grasp over ``benchmarks/batch.py``'s
+20 mixed problems solved in turn on one core (the target, 8 grasps per second per core, is
+125 ms).
 
 Needs graspopt alone; the Allegro figures the ``hands`` extra (skipped without it).
 """
@@ -45,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import graspopt
+import graspopt.cache
 from graspopt import GraspSolver, Task
 from graspopt.model import Problem
 from graspopt.model.cases import CASE_STUDIES, case_study
@@ -117,6 +122,14 @@ def _have_hands() -> bool:
     return True
 
 
+def _compiles_done(cache_dir: Path, timeout_s: float = 300.0) -> None:
+    """Wait until the background compiles a first run started have put their libraries in place."""
+    folder = cache_dir / "compiled"
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and folder.is_dir() and any(folder.glob(".tmp-*")):
+        time.sleep(0.2)
+
+
 def cold_figures(repeat: int, allegro: bool, work: Path) -> dict[str, dict[str, Any]]:
     """Figures that start a new interpreter: imports and a cold ``graspopt solve``."""
     env = {**os.environ, "GRASPOPT_CACHE_DIR": str(work / "cache")}
@@ -129,12 +142,14 @@ def cold_figures(repeat: int, allegro: bool, work: Path) -> dict[str, dict[str, 
     case = str(HERE.parent / "examples" / "case2_weight_only.toml")
     solve = [py, "-m", "graspopt", "solve", "-q"]
     subprocess.run([*solve, case], check=True, capture_output=True, env=env)  # fills the cache folder
+    _compiles_done(work / "cache")
     out["cold_case"] = {"label": "cold `graspopt solve` of case study 2, cache filled", "target_s": 0.8}
     out["cold_case"] |= in_new_process([*solve, case], repeat, env)
     if allegro:
         toml = work / "allegro.toml"
         toml.write_text(ALLEGRO_TOML)
         subprocess.run([*solve, str(toml)], check=True, capture_output=True, env=env)
+        _compiles_done(work / "cache")
         out["cold_allegro"] = {"label": "cold `graspopt solve`, Allegro 4 contacts, cache filled", "target_s": 2.0}
         out["cold_allegro"] |= in_new_process([*solve, str(toml)], min(repeat, 3), env)
     return out
@@ -147,6 +162,7 @@ def warm_figures(repeat: int, allegro: bool) -> dict[str, dict[str, Any]]:
     for name in CASE_STUDIES:
         p = case_study(name)
         solver.solve(p)
+        _compiles_done(graspopt.cache.cache_dir())
         short = name.split("_")[0]
         syn, opts = solver.contacts, p.solve.stage1
         out[f"{short}_stage1"] = {"label": f"{short}: stage 1 alone", "target_s": 0.020}
@@ -169,12 +185,40 @@ def warm_figures(repeat: int, allegro: bool) -> dict[str, dict[str, Any]]:
 
     out["resolve_warm"] = {"label": "stage 1 re-solve of a new task, warm start", "target_s": 0.008}
     out["resolve_warm"] |= in_process(resolve, max(repeat, 20))
+    out["mixed_per_grasp"] = mixed_figure()
     if allegro:
         pa = Problem.from_dict(ALLEGRO)
         solver.solve(pa)
+        _compiles_done(graspopt.cache.cache_dir())
         out["allegro_end_to_end"] = {"label": "Allegro 4 contacts, 45 mm sphere, end to end", "target_s": 0.5}
         out["allegro_end_to_end"] |= in_process(lambda: solver.solve(pa), repeat)
     return out
+
+
+def mixed_figure() -> dict[str, Any]:
+    """``benchmarks/batch.py``'s mixed set (5 shapes x 4 tasks), warm, one core: time per verified grasp."""
+    from batch import SHAPES, TASKS  # benchmarks/batch.py: the same set
+
+    solver = GraspSolver()
+    problems = [
+        Problem.from_dict({"object": shape, "task": task, "contact": {"model": "soft", "mu": 0.8}})
+        for shape in SHAPES
+        for task in TASKS
+    ]
+    for p in problems:
+        solver.solve(p)  # builds every problem kind
+    _compiles_done(graspopt.cache.cache_dir())
+    w0, c0, found = time.perf_counter(), time.process_time(), 0
+    for p in problems:
+        found += solver.solve(p).status == "success"
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    return {
+        "label": f"mixed set (batch.py's 20 problems), warm, per verified grasp ({found} of {len(problems)})",
+        "target_s": 1.0 / 8.0,
+        "wall_s": wall / max(found, 1),
+        "cpu_s": cpu / max(found, 1),
+        "runs": len(problems),
+    }
 
 
 def compare(figures: dict[str, dict[str, Any]], baseline: dict[str, Any] | None) -> list[str]:

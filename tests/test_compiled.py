@@ -1,4 +1,4 @@
-"""Compiled CasADi functions: the same values as interpreted, kept in the cache folder, never a damaged entry."""
+"""Compiled CasADi functions: the same values as interpreted, compiled in the background, never a damaged entry."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -42,66 +43,83 @@ def _values(fn: ca.Function, seed: int = 1) -> list[np.ndarray]:
     return [np.asarray(v, float) for v in fn(rng.normal(size=3), rng.normal(size=2))]
 
 
-def test_a_compiled_function_gives_the_interpreted_values_and_is_compiled_once(folder, monkeypatch):
+def _ready(fn: ca.Function) -> ca.Function:
+    """The compiled function, waiting for its background compile."""
+    handle = comp.compiled(fn)
+    assert handle.wait(), "not compiled"
+    return handle.function
+
+
+def test_the_interpreted_function_serves_until_the_library_is_ready(folder):
+    fn = _fn(4.0)
+    handle = comp.compiled(fn)
+    assert handle.function is fn or handle.is_compiled  # at once: no solve waits for the compiler
+    assert handle.wait() and handle.function.class_name() == "External"
+    assert len(_entries(folder)) == 1 and not [p for p in folder.iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_a_compiled_function_gives_the_interpreted_values_bit_for_bit_and_is_compiled_once(folder, monkeypatch):
     fn = _fn()
-    ext, ok = comp.compiled(fn)
-    assert ok and ext.class_name() == "External" and len(_entries(folder)) == 1
+    ext = _ready(fn)
     for a, b in zip(_values(fn), _values(ext), strict=True):
-        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(b, a)
 
     def no_compile(*args, **kwargs):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(comp.subprocess, "run", no_compile)  # a hit compiles nothing
-    again, ok = comp.compiled(fn)
-    assert ok
-    for a, b in zip(_values(again), _values(ext), strict=True):
+    monkeypatch.setattr(comp.subprocess, "Popen", no_compile)  # a hit compiles nothing
+    again = comp.compiled(fn)
+    assert again.is_compiled
+    for a, b in zip(_values(again.function), _values(ext), strict=True):
         np.testing.assert_array_equal(a, b)
 
 
 def test_another_function_is_another_entry(folder):
-    assert comp.compiled(_fn(2.0))[1] and comp.compiled(_fn(3.0))[1]
+    _ready(_fn(2.0))
+    three = _ready(_fn(3.0))
     assert len(_entries(folder)) == 2
-    np.testing.assert_allclose(_values(comp.compiled(_fn(3.0))[0])[0], _values(_fn(3.0))[0], rtol=1e-12)
+    np.testing.assert_array_equal(_values(three)[0], _values(_fn(3.0))[0])
 
 
 def test_a_damaged_library_is_compiled_again(folder, caplog):
     fn = _fn()
-    comp.compiled(fn)
+    _ready(fn)
     (entry,) = _entries(folder)
     lib = entry / "function.so"
     lib.write_bytes(lib.read_bytes()[:1000])  # torn
     with caplog.at_level(logging.WARNING, logger="graspopt.compiled"):
-        ext, ok = comp.compiled(fn)
-    assert ok and "damaged or wrong" in caplog.text
-    np.testing.assert_allclose(_values(ext)[1], _values(fn)[1], rtol=1e-12)
+        handle = comp.compiled(fn)
+    assert "damaged or wrong" in caplog.text
+    assert handle.wait()
+    np.testing.assert_array_equal(_values(handle.function)[1], _values(fn)[1])
 
 
 def test_a_whole_library_that_computes_something_else_is_never_used(folder, caplog):
     """Another function's library under this key, with a matching checksum: the probe refuses it."""
     fn, other = _fn(2.0), _fn(5.0)
-    comp.compiled(fn)
-    comp.compiled(other)
+    _ready(fn)
+    _ready(other)
     mine, theirs = (folder / comp.entry_key(f)[:32] for f in (fn, other))
     (mine / "function.so").write_bytes((theirs / "function.so").read_bytes())
     (mine / "function.sha256").write_text((theirs / "function.sha256").read_text())
     with caplog.at_level(logging.WARNING, logger="graspopt.compiled"):
-        ext, ok = comp.compiled(fn)
-    assert ok and "damaged or wrong" in caplog.text
-    np.testing.assert_allclose(_values(ext)[0], _values(fn)[0], rtol=1e-12)
+        handle = comp.compiled(fn)
+    assert "damaged or wrong" in caplog.text and not handle.is_compiled  # never used
+    assert handle.wait()
+    np.testing.assert_array_equal(_values(handle.function)[0], _values(fn)[0])
 
 
 def test_two_writers_at_once_both_get_the_library(folder):
     fn, results = _fn(7.0), []
-    threads = [threading.Thread(target=lambda: results.append(comp.compiled(fn))) for _ in range(2)]
+    threads = [threading.Thread(target=lambda: results.append(comp.compiled(fn))) for _ in range(2)]  # two compiles
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    assert [ok for _, ok in results] == [True, True]
+    assert [h.wait() for h in results] == [True, True]
     assert len(_entries(folder)) == 1 and not [p for p in folder.iterdir() if p.name.startswith(".tmp-")]
-    for ext, _ in results:
-        np.testing.assert_allclose(_values(ext)[0], _values(fn)[0], rtol=1e-12)
+    for h in results:
+        np.testing.assert_array_equal(_values(h.function)[0], _values(fn)[0])
 
 
 @pytest.mark.parametrize("how", ["off", "no compiler", "no cache"])
@@ -115,7 +133,8 @@ def test_without_a_compiler_or_cache_the_function_is_interpreted(folder, monkeyp
         monkeypatch.setenv(cache.ENV, "off")
     fn = _fn()
     try:
-        assert comp.compiled(fn) == (fn, False)
+        handle = comp.compiled(fn)
+        assert not handle.wait() and handle.function is fn
     finally:
         comp.compiler.cache_clear()
     assert _entries(folder) == []
@@ -124,22 +143,31 @@ def test_without_a_compiler_or_cache_the_function_is_interpreted(folder, monkeyp
 def test_a_function_too_big_to_compile_soon_stays_interpreted(folder, monkeypatch):
     fn = _fn()
     monkeypatch.setattr(comp, "MAX_INSTRUCTIONS", fn.n_instructions() - 1)
-    assert comp.compiled(fn) == (fn, False)
+    handle = comp.compiled(fn)
+    assert not handle.wait() and handle.function is fn
     assert _entries(folder) == []
 
 
 def test_a_case_study_gives_the_same_answer_compiled_or_interpreted(tmp_path):
-    """Both processes solve case 1 (one with compilation off); every figure but the timings is equal."""
+    """Case 1 solved with compilation off, and again once its libraries are built: the same result but timings."""
     code = (
         "import json, sys; import graspopt; from graspopt.model.cases import case_study; "
         "d = graspopt.GraspSolver().solve(case_study('case1_force_and_weight')).to_dict(); "
         "json.dump(d, open(sys.argv[1], 'w'))"
     )
-    out = {}
-    for mode in ("on", "off"):
-        env = {**os.environ, comp.ENV: mode}
-        subprocess.run([sys.executable, "-c", code, str(tmp_path / mode)], check=True, env=env, timeout=300)
-        out[mode] = json.loads((tmp_path / mode).read_text())
+    env = {**os.environ, cache.ENV: str(tmp_path / "cache")}
 
+    def run(mode: str) -> dict:
+        subprocess.run(
+            [sys.executable, "-c", code, str(tmp_path / mode)], check=True, env={**env, comp.ENV: mode}, timeout=300
+        )
+        return json.loads((tmp_path / mode).read_text())
+
+    first = run("on")  # starts the background compiles
+    entries = tmp_path / "cache" / comp.KIND
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(entries.glob("*/function.sha256"))) < 2:
+        time.sleep(0.5)
+    out = {"on": run("on"), "off": run("off")}
     assert out["on"]["timing"]["compiled"] and not out["off"]["timing"]["compiled"]
-    assert strip_times(out["on"]) == strip_times(out["off"])
+    assert strip_times(out["on"]) == strip_times(out["off"]) == strip_times(first)

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..compiled import compiled
+from ..compiled import Compiled, compiled
 
 if TYPE_CHECKING:
     from .gripper import Gripper
@@ -180,12 +180,16 @@ class HandKinematics:
         )
 
     @functools.cached_property
+    def _fk_tips_compiled(self) -> Compiled:
+        return compiled(self.fk_tips)
+
+    @property
     def fk_tips_compiled(self) -> ca.Function:
-        """:attr:`fk_tips` as compiled code where a C compiler is (:mod:`graspopt.compiled`), the same values.
+        """:attr:`fk_tips`, as compiled code once its library is ready (:mod:`graspopt.compiled`): the same values.
 
         For the thousands of random postures stage 2's seeding evaluates at once.
         """
-        return compiled(self.fk_tips)[0]
+        return self._fk_tips_compiled.function
 
 
 class _Frames:

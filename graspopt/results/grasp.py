@@ -93,7 +93,7 @@ def to_jsonable(value: Any) -> Any:
 
 @dataclass
 class Timing:
-    """Wall times in [s], and whether stage 2's DE surrogates ran as compiled code (:mod:`graspopt.compiled`)."""
+    """Wall times in [s], and whether stage 2's DE surrogates ran compiled by the end (:mod:`graspopt.compiled`)."""
 
     total_s: float = 0.0
     stage1_s: float = 0.0

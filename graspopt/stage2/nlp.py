@@ -44,7 +44,6 @@ limit, or with limits off, gets ``1 / limit = 0``: its row is always satisfied).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import casadi as ca
@@ -379,17 +378,20 @@ class PostureProblem:
         if self.n_pad:
             pen = ca.substitute(pen, pad, ca.DM.zeros(self.n_pad))
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
-        t0 = time.perf_counter()
-        #: DE's surrogate, compiled where a C compiler is (:mod:`graspopt.compiled`): most of stage 2's seeding time
-        self._surrogate, self.compiled = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
-        compile_s = time.perf_counter() - t0
-        self._surrogate_maps: dict[int, ca.Function] = {}
+        #: DE's surrogate, compiled in the background where a C compiler is (:mod:`graspopt.compiled`)
+        self._surrogate = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
+        self._surrogate_maps: dict[tuple[int, str, str], ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
         self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])
         lo, hi = posture_bounds(gripper)
         self.lbx = np.concatenate([lo, [0.0] * s.numel()])
         self.ubx = np.concatenate([hi, [np.inf] * s.numel()])
-        self.build_time = self.solver.build_time + compile_s
+        self.build_time = self.solver.build_time
+
+    @property
+    def compiled(self) -> bool:
+        """Whether DE's surrogate runs as compiled code now (its library built: :mod:`graspopt.compiled`)."""
+        return self._surrogate.is_compiled
 
     def parameters(
         self,
@@ -444,8 +446,9 @@ class PostureProblem:
 
     def surrogate(self, members: FloatArray, p: FloatArray) -> FloatArray:
         """Penalty cost of DE members (M, 6 + nq) given in bound coordinates."""
-        m = len(members)
-        if m not in self._surrogate_maps:
-            self._surrogate_maps[m] = self._surrogate.map(m)
-        out = self._surrogate_maps[m](members[:, :6].T, members[:, 6 : 6 + self.nq].T, np.tile(p[:, None], (1, m)))
+        m, fn = len(members), self._surrogate.function  # compiled once its library is ready: the same values
+        key = (m, fn.name(), fn.class_name())
+        if key not in self._surrogate_maps:
+            self._surrogate_maps[key] = fn.map(m)
+        out = self._surrogate_maps[key](members[:, :6].T, members[:, 6 : 6 + self.nq].T, np.tile(p[:, None], (1, m)))
         return np.asarray(out).ravel()
