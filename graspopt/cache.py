@@ -51,8 +51,8 @@ ENV = "GRASPOPT_CACHE_DIR"
 _OFF = ("", "off")
 _MAGIC = b"graspopt-cache 1\n"
 _SUFFIX = ".pkl"
-#: a temporary file older than this is a dead writer's, removed by clear()
-_TMP_AGE_S = 600.0
+#: a temporary file or folder older than this is a dead writer's, removed by clear() [s]
+TMP_AGE_S = 600.0
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
 #: a folder entry of a kind (files that belong together, e.g. a converted MJCF hand: :mod:`graspopt.hands.mjcf`)
 _DIR_ENTRY = re.compile(r"[0-9a-f]{32}")
@@ -270,7 +270,7 @@ def clear(kind: str | None = None) -> int:
         kind: the kind to clear (``None``: every kind).
 
     Returns:
-        The number of entries removed (left-over temporary files are removed too, not counted).
+        The number of entries removed (a dead writer's temporary files and folders are removed too, not counted).
 
     Raises:
         CacheError: ``kind`` is not a plain name.
@@ -283,13 +283,17 @@ def clear(kind: str | None = None) -> int:
         if not folder.is_dir():
             continue
         for path in folder.iterdir():
-            if path.is_dir() and _DIR_ENTRY.fullmatch(path.name):  # a folder entry (a converted MJCF hand)
+            if path.is_dir() and _DIR_ENTRY.fullmatch(path.name):  # a folder entry (an MJCF hand, a library)
                 shutil.rmtree(path, ignore_errors=True)
                 removed += not path.exists()
                 continue
+            if path.is_dir() and path.name.startswith(".tmp-"):  # a folder entry's writer that died, or at work
+                if time.time() - path.stat().st_mtime >= TMP_AGE_S:
+                    shutil.rmtree(path, ignore_errors=True)
+                continue
             if not (path.is_file() and path.name.endswith(_SUFFIX)):
                 continue
-            if path.name.startswith(".tmp-") and time.time() - path.stat().st_mtime < _TMP_AGE_S:
+            if path.name.startswith(".tmp-") and time.time() - path.stat().st_mtime < TMP_AGE_S:
                 continue  # a writer at work
             try:
                 path.unlink()

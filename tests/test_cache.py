@@ -205,6 +205,20 @@ def test_a_converted_mjcf_hand_is_one_entry_counted_and_cleared(folder):
     assert cache.clear("mjcf") == 1 and not hand.urdf_path.exists()
 
 
+def test_clear_removes_a_dead_writers_temporary_folder_and_spares_a_live_one(folder):
+    import os
+
+    kind = folder / "compiled"
+    dead, live = kind / ".tmp-dead", kind / ".tmp-live"
+    for d in (dead, live):
+        d.mkdir(parents=True)
+        (d / "function.c").write_text("int x;")
+    old = time.time() - 2 * cache.TMP_AGE_S
+    os.utime(dead, (old, old))
+    cache.clear()
+    assert not dead.exists() and live.exists()
+
+
 @pytest.mark.parametrize("off", ["off", "", "OFF"])
 def test_off_builds_every_time_and_writes_nothing(tmp_path, monkeypatch, off):
     monkeypatch.setenv(cache.ENV, off)
