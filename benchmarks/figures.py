@@ -66,20 +66,6 @@ ALLEGRO = {
     "gripper": {"preset": "allegro_right"},
     "solve": {"contacts": 4},
 }
-ALLEGRO_TOML = """[object]
-shape = "sphere"
-radius = 0.045
-weight = 3.0
-[contact]
-model = "soft"
-mu = 0.9
-torsion = 0.005
-safety = 1.25
-[gripper]
-preset = "allegro_right"
-[solve]
-contacts = 4
-"""
 
 
 def _median(runs: list[tuple[float, float]]) -> dict[str, float]:
@@ -146,12 +132,12 @@ def cold_figures(repeat: int, allegro: bool, work: Path) -> dict[str, dict[str, 
     out["cold_case"] = {"label": "cold `graspopt solve` of case study 2, cache filled", "target_s": 0.8}
     out["cold_case"] |= in_new_process([*solve, case], repeat, env)
     if allegro:
-        toml = work / "allegro.toml"
-        toml.write_text(ALLEGRO_TOML)
-        subprocess.run([*solve, str(toml)], check=True, capture_output=True, env=env)
+        path = work / "allegro.json"  # a problem file may be JSON: the same table as ALLEGRO
+        path.write_text(json.dumps(ALLEGRO))
+        subprocess.run([*solve, str(path)], check=True, capture_output=True, env=env)
         _compiles_done(work / "cache")
         out["cold_allegro"] = {"label": "cold `graspopt solve`, Allegro 4 contacts, cache filled", "target_s": 2.0}
-        out["cold_allegro"] |= in_new_process([*solve, str(toml)], min(repeat, 3), env)
+        out["cold_allegro"] |= in_new_process([*solve, str(path)], min(repeat, 3), env)
     return out
 
 
@@ -197,14 +183,10 @@ def warm_figures(repeat: int, allegro: bool) -> dict[str, dict[str, Any]]:
 
 def mixed_figure() -> dict[str, Any]:
     """``benchmarks/batch.py``'s mixed set (5 shapes x 4 tasks), warm, one core: time per verified grasp."""
-    from batch import SHAPES, TASKS  # benchmarks/batch.py: the same set
+    from batch import mixed_items  # benchmarks/batch.py: the same set
 
     solver = GraspSolver()
-    problems = [
-        Problem.from_dict({"object": shape, "task": task, "contact": {"model": "soft", "mu": 0.8}})
-        for shape in SHAPES
-        for task in TASKS
-    ]
+    problems = [item.problem for item in mixed_items(1) if item.problem is not None]
     for p in problems:
         solver.solve(p)  # builds every problem kind
     _compiles_done(graspopt.cache.cache_dir())

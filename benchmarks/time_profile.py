@@ -124,11 +124,12 @@ def main() -> None:
     for name in CASE_STUDIES:
         profile(ledger, name, case_study(name), args.repeat)
     if args.mixed:
-        from batch import SHAPES, TASKS  # benchmarks/batch.py: the mixed set
+        from batch import mixed_items  # benchmarks/batch.py: the mixed set
 
-        for shape in SHAPES:
-            p = Problem.from_dict({"object": shape, "task": TASKS[1], "contact": {"model": "soft", "mu": 0.8}})
-            profile(ledger, f"mixed set: {shape['shape']}, 3 N push", p, max(1, args.repeat // 2))
+        for item in mixed_items(1):
+            if "-t1-" in item.id and item.problem is not None:  # each shape under the 3 N push
+                shape = item.id.split("-")[0]
+                profile(ledger, f"mixed set: {shape}, 3 N push", item.problem, max(1, args.repeat // 2))
     if args.allegro:
         profile(ledger, "Allegro, 4 contacts, 45 mm sphere", Problem.from_dict(ALLEGRO), max(1, args.repeat // 2))
 

@@ -40,7 +40,17 @@ import platformdirs
 from . import __version__
 from .errors import GraspoptError
 
-__all__ = ["CacheError", "KindUsage", "cache_dir", "clear", "content_key", "enabled", "load_or_build", "usage"]
+__all__ = [
+    "CacheError",
+    "KindUsage",
+    "cache_dir",
+    "clear",
+    "content_key",
+    "enabled",
+    "folder_entry",
+    "load_or_build",
+    "usage",
+]
 
 log = logging.getLogger(__name__)
 
@@ -147,6 +157,18 @@ def content_key(*parts: object) -> str:
 def _check_name(value: str, field: str) -> None:
     if not isinstance(value, str) or not _NAME.fullmatch(value):
         raise CacheError(f"{value!r} is not a plain name (letters, digits, '_' or '-')", field=field)
+
+
+def folder_entry(kind: str, key: str) -> Path:
+    """Where a folder entry of ``kind`` (files that belong together) lives: ``<cache>/<kind>/<key[:32]>``.
+
+    Counted by :func:`usage` and removed by :func:`clear` like a file entry; ``key`` is a
+    :func:`content_key` (64 hex digits, of which the folder keeps 32).
+    """
+    _check_name(kind, "kind")
+    if not _DIR_ENTRY.fullmatch(key[:32]):
+        raise CacheError(f"{key!r} is not a content key", field="key")
+    return cache_dir() / kind / key[:32]
 
 
 def _entry(kind: str, key: str) -> Path:
@@ -283,18 +305,16 @@ def clear(kind: str | None = None) -> int:
         if not folder.is_dir():
             continue
         for path in folder.iterdir():
-            if path.is_dir() and _DIR_ENTRY.fullmatch(path.name):  # a folder entry (an MJCF hand, a library)
-                shutil.rmtree(path, ignore_errors=True)
-                removed += not path.exists()
-                continue
-            if path.is_dir() and path.name.startswith(".tmp-"):  # a folder entry's writer that died, or at work
-                if time.time() - path.stat().st_mtime >= TMP_AGE_S:
+            tmp = path.name.startswith(".tmp-")
+            if tmp and time.time() - path.stat().st_mtime < TMP_AGE_S:
+                continue  # a writer at work (older: a dead writer's, removed)
+            if path.is_dir():
+                if tmp or _DIR_ENTRY.fullmatch(path.name):  # a folder entry (an MJCF hand, a library)
                     shutil.rmtree(path, ignore_errors=True)
+                    removed += not tmp and not path.exists()
                 continue
             if not (path.is_file() and path.name.endswith(_SUFFIX)):
                 continue
-            if path.name.startswith(".tmp-") and time.time() - path.stat().st_mtime < TMP_AGE_S:
-                continue  # a writer at work
             try:
                 path.unlink()
             except OSError as exc:

@@ -227,7 +227,8 @@ def compiled(fn: ca.Function) -> Compiled:
     """
     if not wanted():
         return Compiled(fn, None)
-    if fn.n_instructions() > MAX_INSTRUCTIONS:
-        log.debug("%s has %d instructions, over %d: interpreted", fn.name(), fn.n_instructions(), MAX_INSTRUCTIONS)
+    size = fn.n_instructions()
+    if size > MAX_INSTRUCTIONS:
+        log.debug("%s has %d instructions, over %d: interpreted", fn.name(), size, MAX_INSTRUCTIONS)
         return Compiled(fn, None)
-    return Compiled(fn, cache.cache_dir() / KIND / entry_key(fn)[:32])
+    return Compiled(fn, cache.folder_entry(KIND, entry_key(fn)))

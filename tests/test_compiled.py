@@ -99,7 +99,7 @@ def test_a_whole_library_that_computes_something_else_is_never_used(folder, capl
     fn, other = _fn(2.0), _fn(5.0)
     _ready(fn)
     _ready(other)
-    mine, theirs = (folder / comp.entry_key(f)[:32] for f in (fn, other))
+    mine, theirs = (cache.folder_entry(comp.KIND, comp.entry_key(f)) for f in (fn, other))
     (mine / "function.so").write_bytes((theirs / "function.so").read_bytes())
     (mine / "function.sha256").write_text((theirs / "function.sha256").read_text())
     with caplog.at_level(logging.WARNING, logger="graspopt.compiled"):

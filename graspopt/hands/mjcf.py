@@ -142,7 +142,7 @@ def _folder(key: str) -> Path:
     """Where a converted hand lives: the cache folder's ``mjcf/<key>`` (a temporary folder with the cache off)."""
     if not cache.enabled():
         return Path(tempfile.mkdtemp(prefix="graspopt-mjcf-"))
-    folder = cache.cache_dir() / "mjcf" / key[:32]
+    folder = cache.folder_entry("mjcf", key)
     folder.mkdir(parents=True, exist_ok=True)
     return folder
 

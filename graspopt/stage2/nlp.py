@@ -380,7 +380,7 @@ class PostureProblem:
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
         #: DE's surrogate, compiled in the background where a C compiler is (:mod:`graspopt.compiled`)
         self._surrogate = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
-        self._surrogate_maps: dict[tuple[int, str, str], ca.Function] = {}
+        self._surrogate_maps: dict[tuple[int, bool], ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
         self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])
         lo, hi = posture_bounds(gripper)
@@ -447,7 +447,7 @@ class PostureProblem:
     def surrogate(self, members: FloatArray, p: FloatArray) -> FloatArray:
         """Penalty cost of DE members (M, 6 + nq) given in bound coordinates."""
         m, fn = len(members), self._surrogate.function  # compiled once its library is ready: the same values
-        key = (m, fn.name(), fn.class_name())
+        key = (m, fn is self._surrogate.interpreted)
         if key not in self._surrogate_maps:
             self._surrogate_maps[key] = fn.map(m)
         out = self._surrogate_maps[key](members[:, :6].T, members[:, 6 : 6 + self.nq].T, np.tile(p[:, None], (1, m)))
