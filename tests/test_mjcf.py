@@ -299,3 +299,43 @@ def test_the_shadow_hand_pinches_a_sphere_with_three_fingertips(tmp_path):
     assert back.status == "success" and back.problem.gripper.mjcf
     report = simulate(res, gripper=solver.gripper(problem.gripper))
     assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]
+
+
+def test_geom_tips_are_the_hand_s_spheres_and_capsules_where_mujoco_puts_them(tmp_path):
+    """``{ geom = ... }``: a capsule tip whose segment ends are MuJoCo's, a sphere tip; bad geoms are named."""
+    xml = tmp_path / "named.xml"
+    xml.write_text(
+        HAND.replace('<geom type="capsule"', '<geom name="a_capsule" type="capsule"')
+        .replace('<geom type="sphere" size="0.006" pos="0 0 0.02"/>', '<geom name="a_ball" type="sphere" '
+                 'size="0.006" pos="0 0 0.02"/>')
+        .replace('<geom type="box"', '<geom name="palm_box" type="box"')
+    )  # fmt: skip
+    g = _gripper(xml, tips=({"geom": "a_capsule", "name": "a"}, {"geom": "a_ball"}))
+    assert [(t.kind, t.label, t.where) for t in g.fingertips] == [("capsule", "a", "a_base"),
+                                                                  ("sphere", "a_ball", "a_tip")]  # fmt: skip
+    np.testing.assert_allclose([g.tip_radii[0], g.tip_slides_m[0, 0], g.tip_radii[1]], [0.006, 0.02, 0.006])
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    rb, cap, ball = m.body("palm").id, m.geom("a_capsule").id, m.geom("a_ball").id
+    for q in np.random.default_rng(5).uniform(g.lower, g.upper, (5, g.nq)):
+        qf = g.model_q(q)
+        for j in range(1, g.full_model.njoints):
+            d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
+        mujoco.mj_kinematics(m, d)
+        R0, p0 = d.xmat[rb].reshape(3, 3), d.xpos[rb]
+        tips = g.pin_tip_positions(np.eye(4), q)
+        axis = g.data.oMf[g.tip_ids[0]].rotation @ g.tip_axes_local[0, 0]
+        ends = [tips[0] + s * 0.02 * axis for s in (1, -1)]
+        mj_axis = d.geom_xmat[cap].reshape(3, 3)[:, 2]
+        mj_ends = [R0.T @ (d.geom_xpos[cap] + s * m.geom_size[cap][1] * mj_axis - p0) for s in (1, -1)]
+        np.testing.assert_allclose(ends, mj_ends, atol=1e-9)
+        np.testing.assert_allclose(tips[1], R0.T @ (d.geom_xpos[ball] - p0), atol=1e-9)
+    for tip, match in (
+        ({"geom": "nope"}, "not a geom of the hand.*a_ball, a_capsule"),
+        ({"geom": "palm_box"}, "is a box"),
+        ({"geom": "a_capsule", "link": "b_tip"}, "is on 'a_base', not 'b_tip'"),
+    ):
+        with pytest.raises(GripperError, match=match):
+            _gripper(xml, tips=(tip, {"geom": "a_ball"}))
+    with pytest.raises(ProblemError, match="radius"):
+        _gripper(xml, tips=({"geom": "a_ball", "radius": 0.01}, "b_end"))

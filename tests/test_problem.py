@@ -295,6 +295,8 @@ def _with(key: str, v: float) -> tuple[dict, str]:
         tip = {"frame": "finger_1_tip", "point": [v, 0.0, 0.0]} if what == "point" else {"frame": "finger_1_tip"}
         if what == "radius":
             tip["radius"] = v
+        if what == "length":
+            tip.update(radius=0.01, axis=[1.0, 0.0, 0.0], length=v)
         if what == "size":
             tip.update(normal=[0.0, 1.0, 0.0], size=[v, v])
         d["gripper"], field = {"fingertips": [tip, "finger_2_tip"]}, f"gripper.fingertips[0].{what}"

@@ -44,7 +44,7 @@ from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block, contact_bounds
-from ..stage2.nlp import pad_offsets, pad_tips, posture_bounds, reach_constraints
+from ..stage2.nlp import posture_bounds, reach_constraints, slide_offsets
 from ..stage2.posture import verify_posture
 from ..stage2.reach import verified_coupled_answer
 from .fixed import CapabilitySolver, direction_wrench
@@ -63,13 +63,13 @@ _ZERO_N = 1e-6
 
 @dataclass(frozen=True)
 class _Layout:
-    """Where each part of the coupled problem's variables lies: ``[C, Z, Lam, xb, q, pad, alpha]``."""
+    """Where each part of the coupled problem's variables lies: ``[C, Z, Lam, xb, q, slide, alpha]``."""
 
     n: int
     nz: int
     n_lam: int
     nq: int
-    n_pad: int = 0
+    n_slide: int = 0
 
     @property
     def contacts_end(self) -> int:
@@ -83,13 +83,13 @@ class _Layout:
         xb: FloatArray,
         q: FloatArray,
         a: float,
-        pad: FloatArray | None = None,
+        slide: FloatArray | None = None,
     ) -> FloatArray:
         parts = [pts_hat.ravel(), z.ravel()]
         if self.n_lam:
             parts.append((lam if lam is not None else np.ones(self.n_lam)).ravel())
-        pad = np.zeros(self.n_pad) if pad is None else np.asarray(pad, float).ravel()
-        return np.concatenate([*parts, xb, q, pad, [a]])
+        slide = np.zeros(self.n_slide) if slide is None else np.asarray(slide, float).ravel()
+        return np.concatenate([*parts, xb, q, slide, [a]])
 
     def base_and_q(self, x: FloatArray, G: float) -> tuple[FloatArray, FloatArray]:
         """``[x, y, z, yaw, pitch, roll]`` [m, rad] and the joint angles."""
@@ -106,11 +106,11 @@ class CoupledCapabilityProblem:
         n, nq = len(gripper.tip_ids), gripper.nq
         self.n, self.nq, self.model, self.gripper = n, nq, model, gripper
         b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian")
-        n_pad = 2 * len(pad_tips(gripper))
-        self.layout = _Layout(n, n_polar(model), b.Lam.numel(), nq, n_pad)
+        n_slide = len(gripper.slides)
+        self.layout = _Layout(n, n_polar(model), b.Lam.numel(), nq, n_slide)
         alpha = ca.SX.sym("alpha")
         w0, d = ca.SX.sym("w0", 6), ca.SX.sym("d", 6)  # both scaled as stage 1 scales its wrench
-        xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", n_pad)
+        xb, q, slide = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("slide", n_slide)
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
         tau_max, env = ca.SX.sym("tau_max", nq), ca.SX.sym("env", ENV_PARAMS)
         G = gripper.size_m
@@ -119,7 +119,7 @@ class CoupledCapabilityProblem:
         contacts_m = L * ca.horzcat(*b.pts)  # where the forces act; a sphere tip's centre sits r out along n
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
         normals = ca.horzcat(*b.nrms)
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad, env)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, slide, env)
         W = ca.vertcat(
             F_s * ca.horzcat(*b.forces),
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
@@ -129,7 +129,7 @@ class CoupledCapabilityProblem:
         g = ca.vertcat(g1, g_r, tau)
         lbg = np.concatenate([b.lb, lb_r, -np.ones(nq)])
         ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
-        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad, alpha)
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, slide, alpha)
         p = ca.vertcat(
             w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc, env
         )
@@ -141,15 +141,15 @@ class CoupledCapabilityProblem:
             "capsyn_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)]
         )
         Pc = ca.SX.sym("Pc", 3, n)
-        self._pad = ca.Function("capsyn_pad", [xb, q, Pc], [pad_offsets(gripper, base, q, Pc)])
+        self._slide = ca.Function("capsyn_pad", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
         nc = self.layout.contacts_end
         lo, hi = posture_bounds(gripper)
         self.lbx = np.concatenate([[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), lo, [-ALPHA_BOUND]])
         self.ubx = np.concatenate([[1.2] * (3 * n), np.full(nc - 3 * n, np.inf), hi, [ALPHA_BOUND]])
 
-    def pad_start(self, xb: FloatArray, q: FloatArray, points_m: FloatArray) -> FloatArray:
-        """Where the contacts (N, 3) project on the pads at a posture (the pads' start)."""
-        return np.asarray(self._pad(xb, q, points_m.T)).ravel()
+    def slide_start(self, xb: FloatArray, q: FloatArray, points_m: FloatArray) -> FloatArray:
+        """Where the contacts (N, 3) project on the pads and capsules at a posture (the slides' start)."""
+        return np.asarray(self._slide(xb, q, points_m.T)).ravel()
 
     def unpack(self, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Unit points (N, 3), unit forces (N, 3), unit torsions (N,)."""
@@ -299,8 +299,8 @@ class CapabilitySynthesizer:
         x_vars = model.to_contact_variables(cap.forces_N[order] / F_s, cap.torsions_Nm[order] / (F_s * L), cs.normals)
         z0 = to_polar(model, x_vars, cs.normals, model.mu_eff, model.torsion_eff_m / L)
         xb = np.concatenate([post.base_position_m / G, post.base_zyx_rad])
-        pad0 = nlp.pad_start(xb, post.q, cs.points_m)
-        x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s, pad0)
+        slide0 = nlp.slide_start(xb, post.q, cs.points_m)
+        x0 = nlp.layout.pack(cs.points_m / L, z0, cs.internal, xb, post.q, cap.alpha / F_s, slide0)
         scale = np.array([F_s] * 3 + [F_s * L] * 3)
         mu_fc, gam_fc_m = closure_coefficients(model)
         s1 = problem.solve.stage1

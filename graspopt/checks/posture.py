@@ -14,8 +14,9 @@ hand cut at its root link included: the gripper's ``geometry``).
   object near its contact and enter it by at most :data:`TIP_ENTRY_TOL_M`
   (0.5 mm; coarse collision boxes around a round fingertip). "Near" is the
   fingertip's **touch zone**: the ball about its reference point (a sphere tip's
-  centre, a pad's centre, the point) of radius its extent (the sphere's radius,
-  the pad's half diagonal, 0) plus :data:`TOUCH_ZONE_MARGIN_M` (5 mm). A
+  centre, a capsule's centre, a pad's centre, the point) of radius its extent (the
+  sphere's radius, the capsule's radius plus half its segment, the pad's half
+  diagonal, 0) plus :data:`TOUCH_ZONE_MARGIN_M` (5 mm). A
   geometry of that link whose point nearest the object (deepest in it) lies in
   the zone touches; the rest of it, outside the zone, answers to the first rule.
 * Fingers must not pass through each other: geometries of different fingers
@@ -443,9 +444,7 @@ def geometry_clearances(
 # -- touch zones -----------------------------------------------------------------------------------------
 def _zones(gripper: Gripper, base_T: FloatArray, q: FloatArray) -> list[tuple[int, FloatArray, float]]:
     """Per fingertip: (its link's joint, its reference point in the world, the touch zone's radius)."""
-    centres = gripper.pin_tip_positions(base_T, q)
-    sizes = np.asarray(gripper.tip_sizes, float).reshape(-1, 2)
-    extents = np.maximum(np.asarray(gripper.tip_radii, float), 0.5 * np.hypot(sizes[:, 0], sizes[:, 1]))
+    centres, extents = gripper.pin_tip_positions(base_T, q), gripper.tip_extents_m
     return [
         (int(gripper.model.frames[f].parentJoint), centres[i], float(extents[i]) + TOUCH_ZONE_MARGIN_M)
         for i, f in enumerate(gripper.tip_ids)

@@ -201,10 +201,17 @@ def sphere_cover(geometry: Any, spacing_m: float, max_spheres: int = MAX_MESH_SP
 
 
 # -- the hand's samples ------------------------------------------------------------------------------
-def touch_extents_m(tip_radii: FloatArray, tip_sizes: FloatArray) -> FloatArray:
-    """Each fingertip's extent about its reference point [m]: a sphere's radius, a pad's half diagonal, else 0."""
+def touch_extents_m(tip_radii: FloatArray, tip_sizes: FloatArray, tip_lengths: FloatArray | None = None) -> FloatArray:
+    """Each fingertip's extent about its reference point [m].
+
+    A sphere's radius, a pad's half diagonal, a capsule's radius plus half its segment's length (``tip_lengths``,
+    0 for the other kinds), else 0.
+    """
     sizes = np.asarray(tip_sizes, float).reshape(-1, 2)
-    return np.maximum(np.asarray(tip_radii, float), 0.5 * np.hypot(sizes[:, 0], sizes[:, 1]))
+    radii = np.asarray(tip_radii, float)
+    if tip_lengths is not None:
+        radii = radii + 0.5 * np.asarray(tip_lengths, float)
+    return np.maximum(radii, 0.5 * np.hypot(sizes[:, 0], sizes[:, 1]))
 
 
 def _branch(model: Any, joint: int) -> int:

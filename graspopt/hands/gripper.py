@@ -32,6 +32,7 @@ contact points to :meth:`Gripper.pin_torques` to get ``sum_i J_i(p_i)^T w_i``.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import itertools
 import logging
@@ -64,6 +65,7 @@ from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 if TYPE_CHECKING:
     from ..model.options import PostureOptions
     from ..model.problem import GripperSpec
+    from .mjcf import MjcfHand
 
 FloatArray = NDArray[np.float64]
 
@@ -205,7 +207,7 @@ class Gripper:
         self.model, self.full_model = _load_models(self.prepared)
         #: the hand's name (the robot's, and the root link's for a hand cut out of it; an identifier)
         self.name = re.sub(r"\W+", "_", f"{self.model.name}_{self.root_link}" if self.prepared.cut else self.model.name)
-        self.fingertips = tuple(as_fingertip(t) for t in fingertips)
+        self.fingertips = tuple(geom_tips([as_fingertip(t) for t in fingertips], None))  # geom tips: from_spec
         self.fingertip_names = tuple(t.label for t in self.fingertips)
         self.tip_ids = self._tip_frames()
         self.data, self.full_data = self.model.createData(), self.full_model.createData()
@@ -225,9 +227,8 @@ class Gripper:
         self.servo_range = np.tile([-math.inf, math.inf], (self.nq, 1))
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
-        extents = touch_extents_m(self.tip_radii, self.tip_sizes)
         self.samples: list[CollisionSample] = hand_samples(
-            self.model, self.geometry, self.tip_ids, extents.tolist(), sample_spacing_m
+            self.model, self.geometry, self.tip_ids, self.tip_extents_m.tolist(), sample_spacing_m
         )
 
     @classmethod
@@ -251,7 +252,8 @@ class Gripper:
         else:
             path, dirs, root = spec.urdf_path, spec.package_dirs, spec.root_link
             effort, stiffness = spec.effort_Nm, spec.stiffness_Nm_per_rad
-        gripper = cls(path, spec.fingertips, package_dirs=dirs, root_link=root, effort=effort,
+        tips = geom_tips(spec.fingertips, hand)
+        gripper = cls(path, tips, package_dirs=dirs, root_link=root, effort=effort,
                       stiffness=stiffness, assignment=spec.assignment, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes = hand.notes
@@ -393,14 +395,21 @@ class Gripper:
             float(np.linalg.norm(m.jointPlacements[fj0].translation))
             for fj0 in (m.supports[m.frames[f].parentJoint][1] for f in self.tip_ids)
         )
-        #: per fingertip: radius [m], and for points and pads the outward normal, in-plane axes and size in its frame
+        #: per fingertip: radius [m], and for points and pads the outward normal, in-plane axes and size in its
+        #: frame (a capsule: its segment's axis first)
         self.tip_radii = np.array([t.radius_m for t in self.fingertips])
         self.tip_normals_local = np.array(
             [t.normal if t.normal is not None else (0.0, 0.0, 0.0) for t in self.fingertips]
         )
-        axes = [t.pad_axes() if t.normal is not None else (np.zeros(3), np.zeros(3)) for t in self.fingertips]
-        self.tip_axes_local = np.array([np.stack(a) for a in axes]).reshape(len(self.fingertips), 2, 3)
+        self.tip_axes_local = np.array([np.stack(_tip_axes(t)) for t in self.fingertips]).reshape(-1, 2, 3)
         self.tip_sizes = np.array([t.size_m if t.size_m is not None else (0.0, 0.0) for t in self.fingertips])
+        #: per fingertip, how far its reference point may slide along each of its two axes [m]: a pad's half
+        #: sides, a capsule's half segment (and 0), 0 for the other kinds
+        self.tip_slides_m = np.array([_tip_slides(t) for t in self.fingertips]).reshape(-1, 2)
+        #: per fingertip, its extent about its reference point [m] (:func:`~graspopt.hands.collision.touch_extents_m`)
+        self.tip_extents_m = touch_extents_m(
+            self.tip_radii, self.tip_sizes, np.array([t.length_m for t in self.fingertips])
+        )
 
     def _chain_length(self, fid: int) -> float:
         """Sum of the link offsets from the finger's first joint to the fingertip [m]."""
@@ -462,6 +471,20 @@ class Gripper:
         """(nq,) which actuated joints are prismatic."""
         return np.array([name in self.prismatic_joints for name in self.joint_names], bool)
 
+    @functools.cached_property
+    def slides(self) -> tuple[tuple[int, int, float], ...]:
+        """The fingertips' slide variables: ``(tip, axis, half length [m])`` per pad side and capsule segment.
+
+        Stage 2 puts the reference point of tip ``i`` at ``ref + s * half * axis_k`` (``s`` in [-1, 1], the axis
+        :attr:`tip_axes_local` ``[i, k]``): where on a pad or along a capsule's segment the contact lies.
+        """
+        return tuple((i, k, float(h)) for i, row in enumerate(self.tip_slides_m) for k, h in enumerate(row) if h > 0)
+
+    @property
+    def capsule_tips(self) -> list[int]:
+        """The capsule fingertips."""
+        return [i for i, t in enumerate(self.fingertips) if t.kind == "capsule"]
+
     @property
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
@@ -475,7 +498,12 @@ class Gripper:
         A sphere tip's centre at ``p + r n``, a frame or point at ``p``, and a pad's
         centre where the contact's projection on its plane, clipped to the pad's
         rectangle, puts it: the distance from the pad's centre to that target is the
-        contact's distance from the pad.
+        contact's distance from the pad. A capsule's centre goes where ``p + r n``
+        less the contact's projection on its segment (clipped to the segment) puts
+        it: at that target, the segment's point nearest the contact is ``p + r n``,
+        so the capsule touches the contact with its surface normal along ``-n``
+        (on its side, ``n`` is normal to the segment; on an end cap, it points
+        away from the segment's other end).
 
         Args:
             base_T: 4x4 ``world_T_base``.
@@ -489,22 +517,18 @@ class Gripper:
         """
         targets = self.tip_targets(points_m, normals)
         angle = np.zeros(len(targets))
-        oriented = self.oriented_tips
-        if not oriented:
+        if not self.oriented_tips and not self.slides:
             return targets, angle
         self.pin_forward(q)
         R, t = base_T[:3, :3], base_T[:3, 3]
-        for i in oriented:
-            M = self.data.oMf[self.tip_ids[i]]
-            Rt = R @ M.rotation
-            n_t = Rt @ self.tip_normals_local[i]
+        for i in self.oriented_tips:
+            n_t = R @ self.data.oMf[self.tip_ids[i]].rotation @ self.tip_normals_local[i]
             angle[i] = math.atan2(float(np.linalg.norm(np.cross(n_t, -normals[i]))), float(n_t @ -normals[i]))
-            if self.fingertips[i].kind == "pad":
-                d = points_m[i] - (R @ M.translation + t)
-                half = 0.5 * self.tip_sizes[i]
-                for k in range(2):
-                    axis = Rt @ self.tip_axes_local[i, k]
-                    targets[i] = targets[i] - float(np.clip(d @ axis, -half[k], half[k])) * axis
+        for i, k, half in self.slides:
+            M = self.data.oMf[self.tip_ids[i]]
+            axis = R @ M.rotation @ self.tip_axes_local[i, k]
+            d = points_m[i] - (R @ M.translation + t)
+            targets[i] = targets[i] - float(np.clip(d @ axis, -half, half)) * axis
         return targets, angle
 
     def torque_range_at(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -573,7 +597,10 @@ class Gripper:
         )
 
     def pin_contact_points(self, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
-        """(N, 3) where each tip touches an object whose outward normals there are ``normals``: ``centre - r n``."""
+        """(N, 3) where each tip touches an object whose outward normals there are ``normals``: ``centre - r n``.
+
+        A capsule's from its segment's centre (where along it the contact lies, the normal alone does not say).
+        """
         return self.pin_tip_positions(base_T, q) - self.tip_radii[:, None] * np.asarray(normals, float)
 
     def pin_jacobians(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray | None = None) -> list[FloatArray]:
@@ -638,6 +665,51 @@ class Gripper:
             A = Jv @ Jv.T if len(fj) >= 3 else Jv.T @ Jv
             out.append(math.sqrt(max(np.linalg.det(A), 0.0)) / self.reach_m[i] ** min(len(fj), 3))
         return out
+
+
+def geom_tips(tips: Sequence[FingertipSpec], hand: MjcfHand | None) -> list[FingertipSpec]:
+    """The fingertips with each ``geom`` tip made the sphere or capsule tip of its MJCF geom.
+
+    Raises:
+        GripperError: a geom tip on a URDF hand, a geom the hand does not have (the valid ones listed) or of
+            another shape, or a ``frame`` or ``link`` that is not the geom's body.
+    """
+    out = []
+    for tip in tips:
+        if tip.kind != "geom":
+            out.append(tip)
+            continue
+        field = "gripper.fingertips"
+        if hand is None:
+            raise GripperError(f"{field}: geom tip {tip.geom!r}: geoms name fingertips of MJCF hands only "
+                               "(for a URDF, give radius, and axis and length for a capsule)", field=field)  # fmt: skip
+        made = hand.tip_geoms.get(tip.geom)
+        if made is None:
+            kind = hand.geom_types.get(tip.geom)
+            why = f"is a {kind}" if kind else "is not a geom of the hand"
+            raise GripperError(f"{field}: geom {tip.geom!r} {why}; a geom tip is a sphere or a capsule: "
+                               f"{', '.join(sorted(hand.tip_geoms)) or 'none'}", field=field)  # fmt: skip
+        if (tip.frame or tip.link) not in ("", made.link):
+            raise GripperError(f"{field}: geom {tip.geom!r} is on {made.link!r}, not {tip.frame or tip.link!r}",
+                               field=field)  # fmt: skip
+        out.append(dataclasses.replace(made, name=tip.label))
+    return out
+
+
+def _tip_axes(tip: FingertipSpec) -> tuple[FloatArray, FloatArray]:
+    """A fingertip's two axes in its frame: a pad's (or point's) in-plane axes, a capsule's segment and 0."""
+    if tip.normal is not None:
+        return tip.pad_axes()
+    if tip.kind == "capsule" and tip.axis is not None:
+        return np.asarray(tip.axis, float), np.zeros(3)
+    return np.zeros(3), np.zeros(3)
+
+
+def _tip_slides(tip: FingertipSpec) -> tuple[float, float]:
+    """How far a fingertip's reference point may slide along its two axes [m] (:attr:`Gripper.tip_slides_m`)."""
+    if tip.kind == "pad" and tip.size_m is not None:
+        return 0.5 * tip.size_m[0], 0.5 * tip.size_m[1]
+    return 0.5 * tip.length_m, 0.0
 
 
 def _servo_stiffness(gripper: Gripper, given: Mapping[str, float], by_user: bool) -> None:

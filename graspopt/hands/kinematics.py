@@ -21,7 +21,7 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
   point rigidly attached to fingertip ``i``'s link (a sphere tip's contact);
 * ``tip_normals(world_T_base, q) -> (3, N)`` the outward normals of point and
   pad tips in the world (zero columns for the other kinds), and
-  ``tip_axes(world_T_base, q) -> (3, 2 N)`` the pads' in-plane axes ``u_i, v_i``;
+  ``tip_axes(world_T_base, q) -> (3, 2 N)`` the pads' in-plane axes ``u_i, v_i`` (a capsule's segment, 0);
 * ``tip_rotations(world_T_base, q) -> (3, 3 N)`` each fingertip frame's
   rotation ``world_R_tip``, side by side (a direction ``d`` fixed in tip ``i``'s
   frame is ``R[:, 3i:3i+3] @ d`` in the world);

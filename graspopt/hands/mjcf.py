@@ -69,6 +69,7 @@ from scipy.spatial.transform import Rotation
 
 from .. import cache
 from ..errors import UnsupportedJoint, URDFError
+from ..model.hand import FingertipSpec
 from ..rotations import rotation_about, rpy_from_rotation
 
 FloatArray = NDArray[np.float64]
@@ -96,6 +97,9 @@ class MjcfHand:
         source: the MJCF file.
         servo_range: per joint driven by one position servo of its own with a control range, the setpoints
             ``q + tau / kp`` it can command, in the joint's coordinate [rad] ([m] prismatic).
+        tip_geoms: per sphere or capsule geom of the hand, by name, the fingertip it makes (on its body's link,
+            named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
+        geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
     """
 
     urdf_path: Path
@@ -105,6 +109,8 @@ class MjcfHand:
     notes: tuple[str, ...] = ()
     source: Path = field(default_factory=Path)
     servo_range: dict[str, tuple[float, float]] = field(default_factory=dict)
+    tip_geoms: dict[str, FingertipSpec] = field(default_factory=dict)
+    geom_types: dict[str, str] = field(default_factory=dict)
 
 
 def _mujoco() -> Any:
@@ -153,9 +159,8 @@ def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
         Path(tmp.name).replace(urdf)
     for note in writer.notes:
         log.info("gripper.mjcf: %s", note)
-    return MjcfHand(
-        urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path, writer.servo_range
-    )
+    return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
+                    writer.servo_range, writer.tip_geoms, writer.geom_types)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -303,6 +308,8 @@ class _Writer:
         self.effort: dict[str, float] = {}
         self.stiffness: dict[str, float] = {}
         self.servo_range: dict[str, tuple[float, float]] = {}
+        self.tip_geoms: dict[str, FingertipSpec] = {}
+        self.geom_types: dict[str, str] = {}
         #: per coordinate, the joint range its fixed tendons imply (set with the couplings)
         self._limits: dict[int, tuple[float, float]] = {}
         self.robot = ET.Element("robot", {"name": _robot_name(_name(model, "body", root))})
@@ -586,6 +593,7 @@ class _Writer:
         kind, size = int(m.geom_type[g]), np.asarray(m.geom_size[g], float)
         pieces: list[tuple[np.ndarray, np.ndarray, str, dict[str, str]]] = []
         pos, R = np.asarray(m.geom_pos[g], float), _rot(m.geom_quat[g])
+        self._tip_geom(link.get("name", ""), g, kind, size, pos, R)
         if kind == int(G.mjGEOM_SPHERE):
             pieces.append((pos, R, "sphere", {"radius": _f(size[0])}))
         elif kind == int(G.mjGEOM_BOX):
@@ -607,6 +615,19 @@ class _Writer:
                 el = ET.SubElement(link, kinds, {"name": _name(m, "geom", g)})
                 _origin(el, p, rot)
                 ET.SubElement(ET.SubElement(el, "geometry"), tag, attrs)
+
+    def _tip_geom(self, body: str, g: int, kind: int, size: FloatArray, pos: FloatArray, R: FloatArray) -> None:
+        """The fingertip a sphere or capsule geom makes (:attr:`MjcfHand.tip_geoms`), and every geom's type."""
+        name, G = _name(self.m, "geom", g), self.mj.mjtGeom
+        self.geom_types[name] = G(kind).name.removeprefix("mjGEOM_").lower()
+        point = (float(pos[0]), float(pos[1]), float(pos[2]))
+        if kind == int(G.mjGEOM_SPHERE):
+            self.tip_geoms[name] = FingertipSpec(kind="sphere", link=body, point_m=point, radius_m=float(size[0]),
+                                                 name=name)  # fmt: skip
+        elif kind == int(G.mjGEOM_CAPSULE):
+            axis = (float(R[0, 2]), float(R[1, 2]), float(R[2, 2]))
+            self.tip_geoms[name] = FingertipSpec(kind="capsule", link=body, point_m=point, radius_m=float(size[0]),
+                                                 axis=axis, length_m=2 * float(size[1]), name=name)  # fmt: skip
 
     def _mesh_file(self, g: int, kind: int, size: FloatArray) -> str:
         """The geom's mesh as an STL beside the URDF (an ellipsoid: a scaled icosphere); its file name."""

@@ -1,6 +1,6 @@
 """A hand's description: its fingertips, its coupled joints, and its URDF made ready for Pinocchio.
 
-Fingertips (the ``[gripper] fingertips`` list) come in four kinds:
+Fingertips (the ``[gripper] fingertips`` list) come in five kinds:
 
 * ``"link_3.0_tip"`` or ``{ frame = "link_3.0_tip" }``, a plain point: the frame's
   origin (plus ``point``) touches the contact and the force acts there;
@@ -8,6 +8,12 @@ Fingertips (the ``[gripper] fingertips`` list) come in four kinds:
   radius = ... }``, a **sphere** tip: the tip's sphere touches the contact, so its
   centre is at ``contact + radius * n`` (``n`` the object's outward normal there),
   and the force acts at the contact point, on the sphere's surface;
+* ``{ link = "...", point = [...], radius = ..., axis = [...], length = ... }``, a
+  **capsule** tip: the segment ``point +- (length / 2) axis`` (in the link's frame)
+  swept by a sphere of ``radius``; the contact may lie anywhere on its surface
+  (its side or either end cap): the segment's point ``point + s (length / 2)
+  axis``, ``s`` in [-1, 1], is at ``contact + radius * n``, and the force acts at
+  the contact;
 * ``{ link = "...", point = [...], normal = [...] }``, a declared **point** with its
   outward normal (in the link's frame): the point touches the contact and the
   normal opposes the object's;
@@ -16,6 +22,10 @@ Fingertips (the ``[gripper] fingertips`` list) come in four kinds:
   object's; the contact may lie anywhere on it. Its first side ``w`` runs along
   ``axis`` (default: the link frame's x, y or z axis least aligned with the
   normal, made orthogonal to it), its second along ``normal x axis``.
+
+An MJCF hand's fingertip may also be one of its geoms, ``{ geom = "..." }``: a
+sphere geom becomes a sphere tip, a capsule geom a capsule tip, on the geom's body
+(:mod:`graspopt.hands.mjcf`); ``frame`` or ``link``, if given, must be that body.
 
 Every table may give a ``name`` (default: the frame or link) that ``fingers``
 picks fingertips by. :func:`prepare_urdf` turns a URDF file into the text
@@ -55,8 +65,8 @@ __all__ = [
 ]
 
 #: the fingertip kinds, see the module docstring
-FINGERTIP_KINDS = ("frame", "sphere", "point", "pad")
-_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis")
+FINGERTIP_KINDS = ("frame", "sphere", "capsule", "point", "pad", "geom")
+_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis", "length", "geom")
 
 
 def _unit(field: str, value: Any) -> tuple[float, float, float]:
@@ -72,15 +82,18 @@ class FingertipSpec:
     """One fingertip of a hand (see the module docstring for the kinds).
 
     Attributes:
-        kind: ``frame``, ``sphere``, ``point`` or ``pad``.
+        kind: ``frame``, ``sphere``, ``capsule``, ``point``, ``pad``, or ``geom`` (an MJCF hand's geom, which
+            loading the hand turns into a sphere or capsule tip).
         frame: the frame it is fixed to (``""`` when given by ``link``).
         link: the link it is fixed to (``""`` when given by ``frame``).
         point_m: the tip's reference point in that frame [m]: the plain point, the
-            sphere's centre, the declared point or the pad's centre.
-        radius_m: the sphere's radius [m] (0 for the other kinds).
+            sphere's centre, the capsule's centre, the declared point or the pad's centre.
+        radius_m: the sphere's or capsule's radius [m] (0 for the other kinds).
         normal: unit outward normal of a point or pad in that frame (None otherwise).
         size_m: a pad's ``(w, h)`` [m] (None otherwise).
-        axis: the direction of a pad's ``w`` side (None: chosen as documented).
+        axis: the direction of a pad's ``w`` side (None: chosen as documented), or of a capsule's segment.
+        length_m: a capsule's segment length [m] (0 for the other kinds).
+        geom: a ``geom`` tip's MJCF geom (``""`` for the other kinds).
         name: the label ``fingers`` uses (default: the frame or link).
     """
 
@@ -92,15 +105,23 @@ class FingertipSpec:
     normal: tuple[float, float, float] | None = None
     size_m: tuple[float, float] | None = None
     axis: tuple[float, float, float] | None = None
+    length_m: float = 0.0
     name: str = ""
+    geom: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in FINGERTIP_KINDS:
             raise ProblemError("gripper.fingertips", f"unknown fingertip kind {self.kind!r}", allowed=FINGERTIP_KINDS)
-        if bool(self.frame) == bool(self.link):
+        if (self.kind == "geom") != bool(self.geom):
+            raise ProblemError("gripper.fingertips", f"inconsistent {self.kind} fingertip (geom {self.geom!r})")
+        if (self.frame and self.link) or not (self.frame or self.link or self.geom):
             raise ProblemError("gripper.fingertips", "a fingertip is fixed to exactly one frame or one link")
-        if (self.kind == "sphere") != (self.radius_m > 0) or (self.kind in ("point", "pad")) != (
-            self.normal is not None
+        rounded, capsule = self.kind in ("sphere", "capsule"), self.kind == "capsule"
+        if (
+            rounded != (self.radius_m > 0)
+            or (self.kind in ("point", "pad")) != (self.normal is not None)
+            or capsule != (self.length_m > 0)
+            or (capsule and self.axis is None)
         ):
             raise ProblemError("gripper.fingertips", f"inconsistent {self.kind} fingertip on {self.where!r}")
         if (self.kind == "pad") != (self.size_m is not None):
@@ -108,8 +129,8 @@ class FingertipSpec:
 
     @property
     def where(self) -> str:
-        """The frame or link the tip is fixed to."""
-        return self.frame or self.link
+        """The frame or link the tip is fixed to (a ``geom`` tip not yet loaded: its geom)."""
+        return self.frame or self.link or self.geom
 
     @property
     def label(self) -> str:
@@ -128,10 +149,12 @@ class FingertipSpec:
         for key in value:
             if key not in _TIP_KEYS:
                 raise ProblemError(f"{field}.{key}", f"unknown key; allowed: {', '.join(_TIP_KEYS)}", allowed=_TIP_KEYS)
-        names = {k: value[k] for k in ("name", "frame", "link") if k in value}
+        names = {k: value[k] for k in ("name", "frame", "link", "geom") if k in value}
         for k, v in names.items():
             if not isinstance(v, str) or not v:
                 raise ProblemError(f"{field}.{k}", f"expected a non-empty name, got {v!r}", value=v)
+        if "geom" in value:
+            return cls._geom_tip(field, value)
         if ("frame" in value) == ("link" in value):
             raise ProblemError(field, "give the frame or the link the fingertip is fixed to (one of them)")
         return cls._from_table(field, value)
@@ -148,10 +171,9 @@ class FingertipSpec:
             "name": t.get("name", ""),
         }
         if "radius" in t:
-            if "normal" in t or "size" in t or "axis" in t:
-                raise ProblemError(field, "a sphere tip (radius) has no normal, size or axis")
-            radius = ranged(f"{field}.radius", t["radius"], "gripper.fingertips[i].radius")
-            return cls(kind="sphere", radius_m=radius, **common)
+            return cls._rounded(field, t, common)
+        if "length" in t:
+            raise ProblemError(f"{field}.length", "only a capsule tip (with a radius and an axis) has a length")
         if "normal" not in t:
             if "size" in t or "axis" in t:
                 raise ProblemError(f"{field}.normal", "missing; a pad (size, axis) needs its outward normal")
@@ -169,6 +191,31 @@ class FingertipSpec:
                 raise ProblemError(f"{field}.axis", "must not be parallel to the normal", value=t["axis"])
         return cls(kind="pad", normal=normal, size_m=(float(size[0]), float(size[1])), axis=axis, **common)
 
+    @classmethod
+    def _geom_tip(cls, field: str, t: Mapping[str, Any]) -> FingertipSpec:
+        """An MJCF geom's tip: its geom, a name, and at most its body as ``frame`` or ``link``."""
+        extra = sorted(set(t) - {"geom", "name", "frame", "link"})
+        if extra:
+            raise ProblemError(f"{field}.{extra[0]}", "a geom tip takes its shape from the geom: give no " + extra[0])
+        if "frame" in t and "link" in t:
+            raise ProblemError(field, "give the frame or the link the fingertip is fixed to (one of them)")
+        return cls(kind="geom", geom=t["geom"], frame=t.get("frame", ""), link=t.get("link", ""),
+                   name=t.get("name", ""))  # fmt: skip
+
+    @classmethod
+    def _rounded(cls, field: str, t: Mapping[str, Any], common: dict[str, Any]) -> FingertipSpec:
+        """A sphere tip (``radius``) or a capsule tip (``radius``, ``axis``, ``length``)."""
+        if "normal" in t or "size" in t:
+            raise ProblemError(field, "a sphere or capsule tip (radius) has no normal or size")
+        radius = ranged(f"{field}.radius", t["radius"], "gripper.fingertips[i].radius")
+        if "axis" not in t and "length" not in t:
+            return cls(kind="sphere", radius_m=radius, **common)
+        if "axis" not in t or "length" not in t:
+            raise ProblemError(field, "a capsule tip needs both its axis and its length (besides its radius)")
+        axis = _unit(f"{field}.axis", t["axis"])
+        length = ranged(f"{field}.length", t["length"], "gripper.fingertips[i].length")
+        return cls(kind="capsule", radius_m=radius, axis=axis, length_m=length, **common)
+
     def pad_axes(self) -> tuple[FloatArray, FloatArray]:
         """A pad's (or point's) in-plane unit axes ``(u, v)`` in its frame: ``u`` along ``w``, ``v = n x u``."""
         if self.normal is None:
@@ -184,11 +231,16 @@ class FingertipSpec:
         if self.kind == "frame" and self.frame and not self.name and not any(self.point_m):
             return self.frame
         out: dict[str, Any] = {"name": self.name} if self.name else {}
+        if self.kind == "geom":
+            return {**out, "geom": self.geom, **({"frame": self.frame} if self.frame else {}),
+                    **({"link": self.link} if self.link else {})}  # fmt: skip
         out["frame" if self.frame else "link"] = self.where
         if any(self.point_m) or self.link:
             out["point"] = list(self.point_m)
-        if self.kind == "sphere":
+        if self.kind in ("sphere", "capsule"):
             out["radius"] = self.radius_m
+        if self.kind == "capsule":
+            out["length"] = self.length_m
         if self.normal is not None:
             out["normal"] = list(self.normal)
         if self.size_m is not None:

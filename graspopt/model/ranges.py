@@ -130,6 +130,7 @@ RANGES: dict[str, Range] = {
     "contact.safety": Range(1.0, 10.0),
     # [gripper]
     "gripper.fingertips[i].radius": LENGTH,
+    "gripper.fingertips[i].length": LENGTH,
     "gripper.fingertips[i].point": POSITION,
     "gripper.fingertips[i].size": Range(1e-4, 10.0, "m", per="component"),
     "gripper.effort": Range(1e-4, 1e5, "N m (prismatic: N)"),

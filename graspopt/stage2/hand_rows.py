@@ -8,7 +8,8 @@
   frame's rotation (``kinematics.tip_rotations``), exact. Cones narrower than
   :data:`MIN_CONE_DEG` (a flat tip: one allowed direction) or spanning every
   direction give no row; nor do pads, whose normal rows already hold them flat
-  on the object.
+  on the object, nor capsules, whose own rows say which side touches (the
+  re-check by coal answers for the rest of their link).
 * **Fingers apart.** Each link of a finger (a branch below the hand's root) is
   enclosed in at most :data:`COARSE_PER_LINK` spheres, each holding a slice
   (about 1.5 collision radii long) of its collision spheres and centred on the
@@ -80,7 +81,7 @@ def _cones(gripper: Gripper) -> tuple[_Cone, ...]:
     out = []
     for i, cone in enumerate(cones):
         wide = -1.0 < cone.cos_half_angle <= math.cos(math.radians(MIN_CONE_DEG))
-        if gripper.fingertips[i].kind == "pad" or not wide:
+        if gripper.fingertips[i].kind in ("pad", "capsule") or not wide:  # a pad or capsule: its own rows
             continue
         out.append(_Cone(i, np.asarray(cone.axis, float), float(cone.cos_half_angle)))
     return tuple(out)

@@ -1,9 +1,10 @@
 """Stage 2's NLP in CasADi: reach the contacts with the least joint torque, within the effort limits.
 
 Variables: the base pose (translation over the hand size G + ZYX Euler angles),
-the joint angles and, for each flat pad, where on the pad the contact lies (two
-in-plane coordinates over the pad's half sides, in [-1, 1]). For a fixed
-assignment of fingertips to contacts:
+the joint angles and the fingertips' slides (:attr:`~graspopt.hands.gripper.Gripper.slides`):
+for each flat pad, where on the pad the contact lies (two in-plane coordinates over
+the pad's half sides, in [-1, 1]), for each capsule, where along its segment (one,
+over its half length). For a fixed assignment of fingertips to contacts:
 
     minimise    max_j |tau_j|          tau = sum_i J_i(q, p_i)^T [f_i; m_i]  (J at the contact p_i)
     subject to  fingertip i on its contact             (3 equations each, see below)
@@ -18,7 +19,12 @@ assignment of fingertips to contacts:
 
 "On its contact", by fingertip kind (:mod:`graspopt.model.hand`): a frame or a
 declared point at the contact; a sphere tip's centre at ``p + r n``; a pad's
-point ``c + a u + b v`` at the contact, with ``|a| <= w / 2``, ``|b| <= h / 2``.
+point ``c + a u + b v`` at the contact, with ``|a| <= w / 2``, ``|b| <= h / 2``;
+a capsule's segment point ``c + s h u`` (``|s| <= 1``, ``h`` half its length) at
+``p + r n``, touching with its side or an end cap: with ``d = u . n``,
+``(1 + s) d <= 0`` and ``(1 - s) d >= 0``, so that ``d = 0`` on the side and an end
+cap's contact faces away from the segment (the complementarity of the segment's
+nearest point; the result verifier checks the nearest point itself).
 A point's or pad's normal ``n_t`` opposes the contact's outward normal ``n``
 through ``u . n = v . n = 0`` (its in-plane axes) and ``n_t . n <= 0``: two
 equations, not three, so that the constraint Jacobian keeps full rank.
@@ -68,10 +74,9 @@ __all__ = [
     "PostureProblem",
     "Reach",
     "inverse_limits",
-    "pad_offsets",
-    "pad_tips",
     "posture_bounds",
     "reach_constraints",
+    "slide_offsets",
     "torque_limits_Nm",
 ]
 
@@ -98,11 +103,6 @@ def _ipopt_options(shape_cls: type[Shape]) -> dict[str, object]:
     return out
 
 
-def pad_tips(gripper: Gripper) -> list[int]:
-    """The fingertips that are flat pads (each has two in-plane variables)."""
-    return [i for i, t in enumerate(gripper.fingertips) if t.kind == "pad"]
-
-
 @dataclass
 class Reach:
     """Stage 2's constraint expressions (see the module docstring), shared with the coupled problems.
@@ -110,7 +110,8 @@ class Reach:
     Attributes:
         tip_err: (3N) fingertip minus target over the gripper size (= 0).
         align: (2 per point or pad) the tip's in-plane axes along the contact normal (= 0).
-        facing: (1 per point or pad) the tip's normal along the contact normal (<= 0).
+        facing: (1 per point or pad) the tip's normal along the contact normal, (2 per capsule)
+            ``(1 + s) d`` and ``-(1 - s) d`` (<= 0).
         clear: swept-sphere clearance margins over the gripper size (>= 0).
         touch: per touch cone, how far the contact's direction lies inside it (>= 0,
             :func:`~graspopt.stage2.hand_rows.touch_rows`).
@@ -161,7 +162,7 @@ def reach_constraints(
     L: ca.SX,
     clearance: ca.SX,
     normals: ca.SX | None = None,
-    pad: ca.SX | None = None,
+    slide: ca.SX | None = None,
     env: ca.SX | None = None,
 ) -> Reach:
     """Stage 2's constraint expressions, shared with the coupled problems.
@@ -177,8 +178,9 @@ def reach_constraints(
         sp: the object's shape parameters over its characteristic length.
         L: the object's characteristic length [m].
         clearance: the collision spheres' least distance from the object [m].
-        normals: (3, N) the contacts' outward normals (needed with points and pads).
-        pad: (2 per pad) where on each pad the contact lies, over its half sides.
+        normals: (3, N) the contacts' outward normals (needed with points, pads and capsules).
+        slide: (one per :attr:`~graspopt.hands.gripper.Gripper.slides`) where on each pad or capsule
+            the contact lies, over its half sides (None: at their centres).
         env: the environment's parameters (:meth:`~graspopt.model.environment.Environment.parameters`);
             None: no table, any approach.
 
@@ -187,21 +189,21 @@ def reach_constraints(
     """
     G, kin, T = gripper.size_m, gripper.kinematics, zyx_pose(base)
     tips = kin.fk_tips(T, q)
-    oriented, pads = gripper.oriented_tips, pad_tips(gripper)
     align, facing = [], []
-    if oriented:
+    if gripper.oriented_tips or gripper.slides:
         if normals is None:
-            raise GripperError("stage 2: fingertips with a normal (points, pads) need the contact normals")
+            raise GripperError("stage 2: fingertips with a normal or a slide (points, pads, capsules) need normals")
         nt, uv = kin.tip_normals(T, q), kin.tip_axes(T, q)
-        for i in oriented:
+        for i in gripper.oriented_tips:
             align += [ca.dot(uv[:, 2 * i], normals[:, i]), ca.dot(uv[:, 2 * i + 1], normals[:, i])]
             facing.append(ca.dot(nt[:, i], normals[:, i]))
         cols = [tips[:, i] for i in range(tips.size2())]
-        for k, i in enumerate(pads):
-            half = 0.5 * gripper.tip_sizes[i]
-            a = pad[2 * k] if pad is not None else 0.0
-            b = pad[2 * k + 1] if pad is not None else 0.0
-            cols[i] = cols[i] + float(half[0]) * a * uv[:, 2 * i] + float(half[1]) * b * uv[:, 2 * i + 1]
+        for j, (i, k, half) in enumerate(gripper.slides):
+            sj = slide[j] if slide is not None else 0.0
+            cols[i] = cols[i] + half * sj * uv[:, 2 * i + k]
+            if gripper.fingertips[i].kind == "capsule":  # its side (d = 0) or an end cap facing away
+                d = ca.dot(uv[:, 2 * i], normals[:, i])
+                facing += [(1 + sj) * d, -(1 - sj) * d]
         tips = ca.horzcat(*cols)
     tip_err = ca.vec(tips - targets) / G
     S = kin.sample_points(T, q)
@@ -300,18 +302,13 @@ def _clearance_rows(
     return _per_link(gripper, d) / G
 
 
-def pad_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX:
-    """(2 per pad) where the contacts ``points`` (3, N) project on the pads, over the half sides, clipped to [-1, 1]."""
-    pads = pad_tips(gripper)
-    if not pads:
+def slide_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX:
+    """(one per slide) where the contacts ``points`` (3, N) project on the pads and capsules, clipped to [-1, 1]."""
+    if not gripper.slides:
         return ca.SX(0, 1)
     kin, T = gripper.kinematics, zyx_pose(base)
     tips, uv = kin.fk_tips(T, q), kin.tip_axes(T, q)
-    out = []
-    for i in pads:
-        half = 0.5 * gripper.tip_sizes[i]
-        d = points[:, i] - tips[:, i]
-        out += [ca.dot(d, uv[:, 2 * i + k]) / float(half[k]) for k in range(2)]
+    out = [ca.dot(points[:, i] - tips[:, i], uv[:, 2 * i + k]) / half for i, k, half in gripper.slides]
     return ca.fmin(ca.fmax(ca.vertcat(*out), -1.0), 1.0)
 
 
@@ -321,8 +318,8 @@ def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
 
 
 def posture_bounds(gripper: Gripper) -> tuple[FloatArray, FloatArray]:
-    """Bounds of ``[t / G, yaw, pitch, roll, q, pad]``."""
-    m = 2 * len(pad_tips(gripper))
+    """Bounds of ``[t / G, yaw, pitch, roll, q, slide]``."""
+    m = len(gripper.slides)
     lo = np.concatenate([[-TRANSLATION_BOUND] * 3, [-2 * math.pi, -math.pi / 2, -2 * math.pi], gripper.lower])
     hi = np.concatenate([[TRANSLATION_BOUND] * 3, [2 * math.pi, math.pi / 2, 2 * math.pi], gripper.upper])
     return np.concatenate([lo, -np.ones(m)]), np.concatenate([hi, np.ones(m)])
@@ -331,8 +328,8 @@ def posture_bounds(gripper: Gripper) -> tuple[FloatArray, FloatArray]:
 class PostureProblem:
     """The stage-2 NLP of one (gripper, object kind, objective), built once.
 
-    Variables ``x = [t / G, yaw, pitch, roll, q, pad, s]`` (``pad``: two per flat
-    pad, ``s``: the epigraph variable of ``max_torque``); parameters from
+    Variables ``x = [t / G, yaw, pitch, roll, q, slide, s]`` (``slide``: two per flat
+    pad, one per capsule, ``s``: the epigraph variable of ``max_torque``); parameters from
     :meth:`parameters`.
     """
 
@@ -340,15 +337,15 @@ class PostureProblem:
         self.gripper, self.objective = gripper, objective
         n, nq = len(gripper.tip_ids), gripper.nq
         self.n, self.nq, self.G = n, nq, gripper.size_m
-        self.n_pad = 2 * len(pad_tips(gripper))
-        xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", self.n_pad)
+        self.n_slide = len(gripper.slides)
+        xb, q, slide = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("slide", self.n_slide)
         s = ca.SX.sym("s", 1 if objective == "max_torque" else 0)
         targets, W, sp = ca.SX.sym("targets", 3, n), ca.SX.sym("W", 6, n), ca.SX.sym("sp", n_shape_par)
         P, nrm = ca.SX.sym("P", 3, n), ca.SX.sym("nrm", 3, n)  # the contact points (where the forces act), normals
         L, clearance, floor, tau_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("tau_s")
         inv_lim, env = ca.SX.sym("inv_lim", nq), ca.SX.sym("env", ENV_PARAMS)
         base = ca.vertcat(self.G * xb[0:3], xb[3:6])
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, pad, env)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, slide, env)
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, P) / tau_s
         use = tau * tau_s * inv_lim  # |tau_j| / limit_j
         g_r, lb_r, ub_r = reach.constraints(floor)
@@ -360,7 +357,7 @@ class PostureProblem:
             ub += [np.full(nq, np.inf), np.full(nq, np.inf)]
         else:
             f = ca.sumsqr(tau)
-        x = ca.vertcat(xb, q, pad, s)
+        x = ca.vertcat(xb, q, slide, s)
         p = ca.vertcat(ca.vec(targets), ca.vec(W), sp, L, clearance, floor, tau_s, inv_lim, ca.vec(P), ca.vec(nrm), env)
         self.nx = x.numel()
         self.solver = IpoptSolver(
@@ -373,16 +370,16 @@ class PostureProblem:
             np.concatenate(ub),
             _ipopt_options(shape_cls),
         )
-        # the penalty surrogate for DE, on the same functions (the contact at the pad's centre)
+        # the penalty surrogate for DE, on the same functions (the contact at the pad's or capsule's centre)
         pen = reach.penalty(floor)
-        if self.n_pad:
-            pen = ca.substitute(pen, pad, ca.DM.zeros(self.n_pad))
+        if self.n_slide:
+            pen = ca.substitute(pen, slide, ca.DM.zeros(self.n_slide))
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
         #: DE's surrogate, compiled in the background where a C compiler is (:mod:`graspopt.compiled`)
         self._surrogate = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
         self._surrogate_maps: dict[tuple[int, bool], ca.Function] = {}
         self._tau = ca.Function("tau", [xb, q, p], [tau])
-        self._pad = ca.Function("pad_start", [xb, q, p], [pad_offsets(gripper, base, q, P)])
+        self._slide = ca.Function("slide_start", [xb, q, p], [slide_offsets(gripper, base, q, P)])
         lo, hi = posture_bounds(gripper)
         self.lbx = np.concatenate([lo, [0.0] * s.numel()])
         self.ubx = np.concatenate([hi, [np.inf] * s.numel()])
@@ -431,14 +428,14 @@ class PostureProblem:
         )
 
     def start_vector(self, x0: FloatArray, p: FloatArray) -> FloatArray:
-        """A start ``[t/G, yaw, pitch, roll, q]`` completed with the pads' variables and the epigraph variable.
+        """A start ``[t/G, yaw, pitch, roll, q]`` completed with the slides and the epigraph variable.
 
-        A pad's start is where the contact projects on it at ``x0`` (within the pad).
+        A slide's start is where the contact projects on its pad or capsule at ``x0`` (within it).
         """
         x0 = np.asarray(x0, float)
         k = 6 + self.nq
-        if len(x0) == k and self.n_pad:
-            x0 = np.concatenate([x0, np.asarray(self._pad(x0[:6], x0[6:k], p)).ravel()])
+        if len(x0) == k and self.n_slide:
+            x0 = np.concatenate([x0, np.asarray(self._slide(x0[:6], x0[6:k], p)).ravel()])
         if self.objective != "max_torque":
             return x0
         tau0 = np.asarray(self._tau(x0[:6], x0[6:k], p)).ravel()

@@ -631,8 +631,8 @@ def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
     # a coupled actuator carries each coupled joint's torque times its multiplier; a sphere tip's
     # contact lies its radius beyond the tip frame
     gain = max([1.0, *(abs(mj.multiplier) for mj in gripper.mimic)])
-    # a pad's contact lies within its half diagonal of the pad's centre
-    beyond = gripper.tip_radii + 0.5 * np.linalg.norm(gripper.tip_sizes, axis=1)
+    # a contact lies within the tip's extent of its reference point (a pad's half diagonal, a capsule's r + h)
+    beyond = gripper.tip_extents_m
     for fid, joints, radius in zip(gripper.tip_ids, gripper.finger_joints, beyond, strict=True):
         frame = model.frames[fid]
         chain = (

@@ -58,7 +58,7 @@ from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
 from ..stage1.nlp import contact_block, contact_bounds, set_in_nlp
 from ..stage1.synthesizer import force_scale, polish
-from .nlp import PostureProblem, inverse_limits, pad_offsets, pad_tips, posture_bounds, reach_constraints
+from .nlp import PostureProblem, inverse_limits, posture_bounds, reach_constraints, slide_offsets
 from .posture import PostureSeed, verify_posture
 from .seeding import aligned_seeds, random_postures
 
@@ -118,7 +118,7 @@ class CoupledReachResult:
 class CoupledReachProblem:
     """Stage 1's least force with stage 2's reach and torque limits: one NLP (see the module docstring).
 
-    Variables ``[C (3 x N), Z (polar forces), Lam (internal forces), t / G, yaw, pitch, roll, q, pad]``.
+    Variables ``[C (3 x N), Z (polar forces), Lam (internal forces), t / G, yaw, pitch, roll, q, slide]``.
     """
 
     def __init__(
@@ -134,14 +134,14 @@ class CoupledReachProblem:
         self.n, self.nq, self.gripper, self.model, self.extra_loads = n, nq, gripper, model, extra_loads
         b = contact_block(shape_cls, n_shape_par, n, model, stability, "cartesian", extra_loads)
         self.nz, self.n_lam = n_polar(model), b.Lam.numel()
-        xb, q, pad = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("pad", 2 * len(pad_tips(gripper)))
+        xb, q, slide = ca.SX.sym("xb", 6), ca.SX.sym("q", nq), ca.SX.sym("slide", len(gripper.slides))
         L, clearance, floor, F_s = ca.SX.sym("L"), ca.SX.sym("clear"), ca.SX.sym("floor"), ca.SX.sym("F_s")
         inv_lim, env = ca.SX.sym("inv_lim", nq), ca.SX.sym("env", ENV_PARAMS)
         base = ca.vertcat(G * xb[0:3], xb[3:6])
         contacts_m = L * ca.horzcat(*b.pts)
         normals = ca.horzcat(*b.nrms)
         targets = contacts_m + ca.horzcat(*[float(r) * nn for r, nn in zip(gripper.tip_radii, b.nrms, strict=True)])
-        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, pad, env)
+        reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, slide, env)
 
         def use_of(forces: list[ca.SX], torsions: list[ca.SX]) -> ca.SX:
             """``tau_j / limit_j`` of the contact wrenches ``[F_s f; F_s L t n]`` (unit forces and torsions)."""
@@ -157,7 +157,7 @@ class CoupledReachProblem:
         g = ca.vertcat(*b.g, g_r, *uses)
         lbg = np.concatenate([b.lb, lb_r, -np.ones(nq * len(uses))])
         ubg = np.concatenate([b.ub, ub_r, np.ones(nq * len(uses))])
-        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, pad, b.extra_x)
+        x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, slide, b.extra_x)
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, inv_lim)
         p = ca.vertcat(p, b.mu_fc, b.gam_fc, env, ca.vec(b.ws))
         self.solver = IpoptSolver(
@@ -177,7 +177,7 @@ class CoupledReachProblem:
         self._unpack = ca.Function("coupled_reach_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces)])
         self._torsions = ca.Function("coupled_reach_torsions", [x, p], [ca.horzcat(*b.torsions)])
         Pc = ca.SX.sym("Pc", 3, n)
-        self._pad = ca.Function("coupled_reach_pad", [xb, q, Pc], [pad_offsets(gripper, base, q, Pc)])
+        self._slide = ca.Function("coupled_reach_pad", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
         self.contacts_end = 3 * n + self.nz * n + self.n_lam
         lo, hi = posture_bounds(gripper)
         nc = self.contacts_end
@@ -205,9 +205,9 @@ class CoupledReachProblem:
         if self.n_lam:
             parts.append((lam if lam is not None else _internal_start(model, contacts)).ravel())
         xb, q = x_posture[:6], x_posture[6 : 6 + self.nq]
-        pad = np.asarray(self._pad(xb, q, contacts.points_m.T)).ravel()
+        slide = np.asarray(self._slide(xb, q, contacts.points_m.T)).ravel()
         extra = [np.tile(z0.ravel(), self.extra_loads), [1.0 + float(np.sum(z0**2))]] if self.extra_loads else []
-        return np.concatenate([*parts, xb, q, pad, *extra])
+        return np.concatenate([*parts, xb, q, slide, *extra])
 
     def bounds(self, shape: Shape) -> tuple[FloatArray, FloatArray]:
         """``(lbx, ubx)`` with the contacts' unit coordinates bounded by the shape's :meth:`~Shape.unit_box`."""

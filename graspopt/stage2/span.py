@@ -1,15 +1,16 @@
 """The hand's span: how far apart each pair of fingertips can put its contacts, by optimisation.
 
 For each pair of fingertips, the largest distance between where their contacts
-can lie (a sphere tip's centre, a point, anywhere on a pad) over the joint
-limits: a small NLP per pair (maximise the squared distance over ``q`` and the
-pads' in-plane coordinates), started from the most distant of the cached random
-postures (:func:`~graspopt.stage2.seeding.random_postures`; the two most distant
-with every combination of the two pads' corners), and never below the best of
-those samples; cached per gripper.
+can lie (a sphere tip's centre, a point, anywhere on a pad, anywhere on a
+capsule's segment) over the joint limits: a small NLP per pair (maximise the
+squared distance over ``q`` and the slides, :attr:`~graspopt.hands.gripper.Gripper.slides`),
+started from the most distant of the cached random postures
+(:func:`~graspopt.stage2.seeding.random_postures`; the two most distant with every
+combination of the two tips' slide ends), and never below the best of those
+samples; cached per gripper.
 
-For a convex object a sphere tip's contacts are never farther apart than its
-centres (``c_i = p_i + r n_i`` and ``(p_1 - p_2) . (n_1 - n_2) >= 0``), so
+For a convex object a sphere or capsule tip's contacts are never farther apart than
+its centre-line points (``c_i = p_i + r n_i`` and ``(p_1 - p_2) . (n_1 - n_2) >= 0``), so
 contacts farther apart than the span of the fingertips taking them cannot be
 reached (:func:`assignment_fits`).
 """
@@ -25,7 +26,6 @@ from numpy.typing import NDArray
 
 from ..hands.gripper import Gripper
 from ..multistart import IpoptSolver, select_distinct
-from .nlp import pad_tips
 from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]
@@ -37,41 +37,34 @@ SPAN_STARTS = 8
 
 
 class _SpanProblem:
-    """max ``|sum_i c_i r_i(q, pad)|^2`` over the joint limits and the pads, ``r_i`` fingertip i's contact region."""
+    """max ``|sum_i c_i r_i(q, slide)|^2`` over the joint limits and the slides, ``r_i`` fingertip i's region."""
 
     def __init__(self, gripper: Gripper) -> None:
         n, nq, G = len(gripper.tip_ids), gripper.nq, gripper.size_m
-        pads = pad_tips(gripper)
-        q, pad, c = ca.SX.sym("q", nq), ca.SX.sym("pad", 2 * len(pads)), ca.SX.sym("c", n)
+        q, slide, c = ca.SX.sym("q", nq), ca.SX.sym("slide", len(gripper.slides)), ca.SX.sym("c", n)
         kin, T = gripper.kinematics, ca.DM.eye(4)
         tips, uv = kin.fk_tips(T, q), kin.tip_axes(T, q)
         cols = [tips[:, i] for i in range(n)]
-        for k, i in enumerate(pads):
-            half = 0.5 * gripper.tip_sizes[i]
-            cols[i] = (
-                cols[i]
-                + float(half[0]) * pad[2 * k] * uv[:, 2 * i]
-                + float(half[1]) * pad[2 * k + 1] * uv[:, 2 * i + 1]
-            )
+        for j, (i, k, half) in enumerate(gripper.slides):
+            cols[i] = cols[i] + half * slide[j] * uv[:, 2 * i + k]
         d = ca.horzcat(*cols) @ c
-        x = ca.vertcat(q, pad)
+        x = ca.vertcat(q, slide)
         self.solver = IpoptSolver(
             f"span_{gripper.name}", x, c, -ca.sumsqr(d) / G**2, ca.SX(0, 1), np.zeros(0), np.zeros(0)
         )
         self.regions = ca.Function("regions", [x], [ca.horzcat(*cols)])
-        self.lbx = np.concatenate([gripper.lower, -np.ones(pad.numel())])
-        self.ubx = np.concatenate([gripper.upper, np.ones(pad.numel())])
-        self.pads, self.nq = pads, nq
+        self.lbx = np.concatenate([gripper.lower, -np.ones(slide.numel())])
+        self.ubx = np.concatenate([gripper.upper, np.ones(slide.numel())])
+        self.slide_tips, self.nq = [i for i, _, _ in gripper.slides], nq
 
 
-def _pad_corners(sp: _SpanProblem, i: int, j: int) -> list[FloatArray]:
-    """Every corner combination of fingertip ``i``'s and ``j``'s pads (the other pads at their centres)."""
-    mine = [k for k, t in enumerate(sp.pads) if t in (i, j)]
+def _slide_ends(sp: _SpanProblem, i: int, j: int) -> list[FloatArray]:
+    """Every combination of the ends of fingertip ``i``'s and ``j``'s slides (the other slides at their centres)."""
+    mine = [k for k, t in enumerate(sp.slide_tips) if t in (i, j)]
     out = []
-    for signs in itertools.product((-1.0, 1.0), repeat=2 * len(mine)):
-        x = np.zeros(2 * len(sp.pads))
-        for m, k in enumerate(mine):
-            x[2 * k : 2 * k + 2] = signs[2 * m : 2 * m + 2]
+    for signs in itertools.product((-1.0, 1.0), repeat=len(mine)):
+        x = np.zeros(len(sp.slide_tips))
+        x[mine] = signs
         out.append(x)
     return out
 
@@ -80,7 +73,7 @@ def _pad_corners(sp: _SpanProblem, i: int, j: int) -> list[FloatArray]:
 def fingertip_spans(gripper: Gripper) -> FloatArray:
     """(N, N) the largest distance between the contacts of each pair of fingertips over the joint limits [m].
 
-    A sphere tip's region is its centre, a point its point, a pad its rectangle
+    A sphere tip's region is its centre, a point its point, a pad its rectangle, a capsule its segment
     (see the module docstring). Cached per gripper (read-only).
     """
     n = len(gripper.tip_ids)
@@ -93,7 +86,7 @@ def fingertip_spans(gripper: Gripper) -> FloatArray:
         ranked = list(np.argsort(-dist[:, k], kind="stable"))
         picks = select_distinct([qs[r] for r in ranked], lambda a, b: float(np.abs(a - b).max()), 0.2, SPAN_STARTS)
         best = 0.0
-        corners = _pad_corners(sp, i, j)
+        corners = _slide_ends(sp, i, j)
         starts = [(ranked[m], c) for rank, m in enumerate(picks) for c in (corners if rank < 2 else corners[-1:])]
         for r, corner in starts:
             x0 = np.concatenate([qs[r], corner])
