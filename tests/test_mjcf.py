@@ -339,3 +339,54 @@ def test_geom_tips_are_the_hand_s_spheres_and_capsules_where_mujoco_puts_them(tm
             _gripper(xml, tips=(tip, {"geom": "a_ball"}))
     with pytest.raises(ProblemError, match="radius"):
         _gripper(xml, tips=({"geom": "a_ball", "radius": 0.01}, "b_end"))
+
+
+def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_forces(tmp_path):
+    """Contact wrenches at the tips, every servo at graspopt's setpoint ``q + tau / K``: MuJoCo's own model is then
+    in equilibrium (qacc = 0), its ``qfrc_actuator`` is graspopt's actuator torques and its ``qfrc_constraint`` on
+    each coupled joint graspopt's coupled-joint torque (both couplings as stiff joint equalities: a tendon's play
+    would leave the follower free)."""
+    stiff = 'solref="0.0002 1" solimp="0.99999 0.99999 0.001 0.5 2"'
+    xml = tmp_path / "coupled.xml"
+    xml.write_text(
+        HAND.replace('polycoef="0.1 5 0 0 0"/>', f'polycoef="0.1 5 0 0 0" {stiff}/>'
+                     f'<joint joint1="a_distal" joint2="a_pitch" polycoef="0.2 0.8 0 0 0" {stiff}/>')
+        .replace('<fixed name="couple"', '<fixed name="free"').replace('limited="true" range="-0.0005 0.0005"', "")
+    )  # fmt: skip
+    g = _gripper(xml)
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    m.opt.gravity[:] = 0.0
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # the hand's own geoms touch at some postures
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        q = rng.uniform(0.7 * g.lower + 0.3 * g.upper, 0.3 * g.lower + 0.7 * g.upper)
+        W = rng.normal(0, 0.02, (2, 6))
+        mujoco.mj_resetData(m, d)
+        qf = g.model_q(q)
+        for j in range(1, g.full_model.njoints):
+            d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
+        mujoco.mj_kinematics(m, d)
+        base_T = np.eye(4)
+        base_T[:3, :3], base_T[:3, 3] = d.xmat[m.body("palm").id].reshape(3, 3), d.xpos[m.body("palm").id]
+        P = g.pin_tip_positions(base_T, q)
+        tau, own = g.pin_torques(base_T, q, W, P), g.pin_joint_torques(base_T, q, W, P)
+        mujoco.mj_comPos(m, d)  # the Jacobians mj_applyFT takes
+        applied = np.zeros(m.nv)
+        for i, body in enumerate(("a_tip", "b_tip")):  # the object pushes back on the finger: -w
+            mujoco.mj_applyFT(m, d, -W[i, :3], -W[i, 3:], P[i], m.body(body).id, applied)
+        d.qfrc_applied[:] = applied
+        setpoints = g.setpoints(q, tau)
+        for a in range(m.nu):
+            j = g.joint_names.index(m.joint(int(m.actuator_trnid[a, 0])).name)
+            gear = float(m.actuator_gear[a, 0])
+            d.ctrl[a] = gear * setpoints[j] if m.actuator_biastype[a] else tau[j] / gear  # a servo, a motor
+        mujoco.mj_forward(m, d)
+        total = d.qfrc_actuator + d.qfrc_constraint + d.qfrc_applied + d.qfrc_passive - d.qfrc_bias
+        assert np.abs(total).max() < 1e-3 * np.abs(d.qfrc_applied).max(), total  # soft equalities: 1e-4 here
+        for name, t in zip(g.model_joint_names, own, strict=True):
+            dof = int(m.joint(name).dofadr[0])
+            if name in g.joint_names:
+                np.testing.assert_allclose(d.qfrc_actuator[dof], tau[g.joint_names.index(name)], atol=1e-9)
+            else:  # a coupled joint: its equality carries its whole torque
+                np.testing.assert_allclose(d.qfrc_constraint[dof], t, rtol=1e-3, atol=1e-7)
