@@ -56,6 +56,7 @@ CASES = {
         {"preset": "shadow_right", "fingers": ["th", "ff", "mf"]},
         3,
     ),
+    "shadow 5, sphere 50 mm": ({"shape": "sphere", "radius": 0.025, "weight": 1.0}, {"preset": "shadow_right"}, 5),
     "shadow 5, sphere 70 mm": ({"shape": "sphere", "radius": 0.035, "weight": 1.0}, {"preset": "shadow_right"}, 5),
     "unreachable: dex3 3, sphere 30 mm": (
         {"shape": "sphere", "radius": 0.03, "weight": 3.0},

@@ -285,12 +285,15 @@ def test_every_hand_mjcf_of_gymnasium_robotics_loads_and_moves_like_mujoco():
 
 
 @needs_gym
-def test_the_shadow_hand_pinches_a_sphere_with_three_fingertips(tmp_path):
+@pytest.mark.parametrize("fingers", [["th", "ff", "mf"], ["th", "ff", "mf", "rf", "lf"]], ids=["3", "5"])
+def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fingers):
+    """Five fingers: stage 1's contacts crowd the bottom of the ball; the hand-first search closes the thumb turned
+    to oppose the fingers (its rotation is centred on zero: the plain closing motion sweeps it past the ball)."""
     problem = Problem.from_dict({
         "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
         "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
-        "gripper": {"preset": "shadow_right", "fingers": ["th", "ff", "mf"]},
-        "solve": {"contacts": 3},
+        "gripper": {"preset": "shadow_right", "fingers": fingers},
+        "solve": {"contacts": len(fingers)},
     })  # fmt: skip
     solver = GraspSolver()
     res = solver.solve(problem)

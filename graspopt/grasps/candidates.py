@@ -62,6 +62,10 @@ APPROACHES, TURNS = 40, 6
 COM_WEIGHT = 0.25
 #: steps of the closing motion of :func:`closing_candidates`
 CLOSING_STEPS = 16
+#: where a closing motion holds the joints centred on zero (abduction, a thumb's opposition), as a share of
+#: half their range from the middle: each finger closes at the first of these at which its fingertip touches
+#: (a thumb whose rotation is centred on zero sweeps past a small object unless it is turned to oppose)
+CENTRED_SHARES = (0.0, 0.5, -0.5)
 #: a flat pad's pair: the second contact lies beside the line through the first by at most this share of
 #: the smaller pad's side (both on their pads, which face each other)
 PAD_OVERLAP = 0.8
@@ -253,18 +257,77 @@ def _approach_rotations(normals: FloatArray, palm_dirs: FloatArray, turns: int) 
     return np.asarray(out)
 
 
-def closing_path(gripper: Gripper, steps: int = CLOSING_STEPS) -> FloatArray:
+def closing_path(gripper: Gripper, steps: int = CLOSING_STEPS, centred_share: float = 0.0) -> FloatArray:
     """(steps, nq) a closing motion: each joint from near its lower limit to near its upper limit.
 
     A joint whose range is centred on zero (an abduction or a wrist-like joint, ``|lower + upper|``
-    under a fifth of its span) stays at its middle; the others sweep 5 % to 95 % of their range.
+    under a fifth of its span) stays at its middle plus ``centred_share`` of its half range; the
+    others sweep 5 % to 95 % of their range.
     """
     lo, hi = np.asarray(gripper.lower, float), np.asarray(gripper.upper, float)
     span, mid = hi - lo, 0.5 * (lo + hi)
     centred = np.abs(lo + hi) < 0.2 * span
-    q_open = np.where(centred, mid, lo + 0.05 * span)
-    q_closed = np.where(centred, mid, lo + 0.95 * span)
+    held = mid + 0.5 * centred_share * span
+    q_open = np.where(centred, held, lo + 0.05 * span)
+    q_closed = np.where(centred, held, lo + 0.95 * span)
     return q_open + np.linspace(0.0, 1.0, steps)[:, None] * (q_closed - q_open)
+
+
+@dataclass(frozen=True)
+class _Closing:
+    """The fingertips along each closing motion (:data:`CENTRED_SHARES`) at every palm placement.
+
+    Attributes:
+        W: per motion, (P, S, N, 3) the fingertips' reference points [m].
+        sd: per motion, (P, S, N) their distance from the object less the tip's radius [m].
+        first: per motion, (P, N) the first step at which each touches.
+        motion: (P, N) the motion each finger closes along (-1: it touches along none).
+    """
+
+    W: list[FloatArray]
+    sd: list[FloatArray]
+    first: list[IntArray]
+    motion: IntArray
+
+
+def _closings(shape: Shape, gripper: Gripper, Qs: list[FloatArray], Rs: FloatArray, t: FloatArray) -> _Closing:
+    """Each finger closing along the first motion at which it touches (fingers sharing joints: all together)."""
+    Ws, sds, firsts, goods = [], [], [], []
+    for Qv in Qs:
+        Wv = np.einsum("pij,snj->psni", Rs, base_frame_tips(gripper, Qv)) + t[:, None, None, :]  # (P, S, N, 3)
+        sdv = shape.signed_distance(Wv.reshape(-1, 3)).reshape(Wv.shape[:3]) - gripper.tip_radii
+        touch = sdv <= 0.0
+        first = np.argmax(touch, axis=1)  # (P, N) the first touching step
+        Ws.append(Wv)
+        sds.append(sdv)
+        firsts.append(first)
+        goods.append(touch.any(axis=1) & (first > 0))
+    good = np.stack(goods)  # (V, P, N): the finger touches along motion v, outside the object at its start
+    n = good.shape[2]
+    shared = sum(len(j) for j in gripper.finger_joints) > len(set().union(*map(set, gripper.finger_joints)))
+    if shared:  # fingers sharing joints close along one motion together: the first at which all touch
+        whole = good.all(axis=2)  # (V, P)
+        motion = np.where(whole.any(axis=0), np.argmax(whole, axis=0), -1)[:, None].repeat(n, axis=1)
+    else:  # each finger along the first motion at which it touches
+        motion = np.where(good.any(axis=0), np.argmax(good, axis=0), -1)  # (P, N)
+    return _Closing(Ws, sds, firsts, motion)
+
+
+def _touch(cl: _Closing, gripper: Gripper, Qs: list[FloatArray], c: int) -> tuple[FloatArray, FloatArray]:
+    """At placement ``c``: (N, 3) each fingertip where it touches (between the steps, linearly) and the posture."""
+    fingers = range(cl.motion.shape[1])
+    v = cl.motion[c]
+    s_i = np.array([cl.first[v[i]][c, i] for i in fingers])
+    sd0 = np.array([cl.sd[v[i]][c, s_i[i] - 1, i] for i in fingers])
+    sd1 = np.array([cl.sd[v[i]][c, s_i[i], i] for i in fingers])
+    frac = sd0 / np.maximum(sd0 - sd1, 1e-12)
+    W0 = np.array([cl.W[v[i]][c, s_i[i] - 1, i] for i in fingers])
+    W1 = np.array([cl.W[v[i]][c, s_i[i], i] for i in fingers])
+    q = Qs[0][0].copy()
+    for i, joints in enumerate(gripper.finger_joints):
+        Qv = Qs[v[i]]
+        q[joints] = (Qv[s_i[i] - 1] + frac[i] * (Qv[s_i[i]] - Qv[s_i[i] - 1]))[joints]
+    return W0 + frac[:, None] * (W1 - W0), q
 
 
 def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: float, k: int) -> list[Candidate]:
@@ -275,13 +338,16 @@ def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m
     about it), the fingertips' centroid halfway along the path at the object's centre (and
     a third of its radius nearer or farther). Every finger then closes along the path until
     its fingertip touches (the first step where its distance from the surface falls below
-    its radius, refined linearly between the steps); a placement where a finger starts inside,
-    never touches, or the palm's origin lies inside is dropped. The contact is the touching
-    tip's nearest surface point; the posture (each finger's joints at its own touch) is the
+    its radius, refined linearly between the steps); a finger that never touches, or starts
+    inside, closes again with its centred joints moved to the next of :data:`CENTRED_SHARES`
+    (fingers that share joints: the whole hand, to the first at which all touch); a placement
+    where a finger touches along none of them, or the palm's origin lies inside, is dropped.
+    The contact is the touching tip's nearest surface point; the posture (each finger's joints at its own touch) is the
     candidate's seed. Placements rank by the contacts' centroid's distance from the COM over L
-    (a grasp around the centre of mass).
+    (a grasp around the centre of mass), those on the plain motion alone first.
     """
-    Q = closing_path(gripper)
+    Qs = [closing_path(gripper, centred_share=c) for c in CENTRED_SHARES]  # (V) the motions, the first the plain one
+    Q = Qs[0]
     B = base_frame_tips(gripper, Q)  # (S, N, 3)
     centre, L, com = 0.5 * np.add(*shape.bounds_m()), shape.characteristic_length, shape.com_m
     spts, snrm, _ = _surface_samples(shape, seed + 1, SURFACE_SAMPLES)
@@ -293,26 +359,20 @@ def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m
     shifts = [d * radius * snrm[::step][:APPROACHES] for d in (-1 / 3, 0.0, 1 / 3)]  # along each outward normal
     Rs = np.concatenate([Rs] * len(shifts))
     t = np.concatenate([np.repeat(centre + sh, TURNS, axis=0) for sh in shifts]) - Rs @ half
-    n = B.shape[1]
-    W = np.einsum("pij,snj->psni", Rs, B) + t[:, None, None, :]  # (P, S, N, 3)
-    sd = shape.signed_distance(W.reshape(-1, 3)).reshape(W.shape[:3]) - gripper.tip_radii
-    touch = sd <= 0.0
-    first = np.argmax(touch, axis=1)  # (P, N) the first touching step
-    ok = touch.any(axis=1).all(axis=1) & (first > 0).all(axis=1) & (shape.signed_distance(t) > 0.0)
+    cl = _closings(shape, gripper, Qs, Rs, t)
+    ok = (cl.motion >= 0).all(axis=1) & (shape.signed_distance(t) > 0.0)
     out: list[Candidate] = []
-    scored: list[tuple[float, int, FloatArray, IntArray, FloatArray]] = []
+    scored: list[tuple[bool, float, int, FloatArray, IntArray, FloatArray]] = []
     for c in np.flatnonzero(ok):
-        s_i = first[c]
-        frac = sd[c, s_i - 1, range(n)] / np.maximum(sd[c, s_i - 1, range(n)] - sd[c, s_i, range(n)], 1e-12)
-        tips = W[c, s_i - 1, range(n)] + frac[:, None] * (W[c, s_i, range(n)] - W[c, s_i - 1, range(n)])
+        tips, q = _touch(cl, gripper, Qs, int(c))
         patches = shape.patch_of(tips)
         P = shape.project(tips, patches)
-        q = Q[0].copy()
-        for i, joints in enumerate(gripper.finger_joints):
-            q[joints] = (Q[s_i[i] - 1] + frac[i] * (Q[s_i[i]] - Q[s_i[i] - 1]))[joints]
-        scored.append((float(np.linalg.norm(P.mean(axis=0) - com)) / L, int(c), P, patches, q))
-    scored.sort(key=lambda v: (v[0], v[1]))
-    for cost, m, P, patches, q in scored:
+        # the plain motion's placements first (as before), then those where some finger closes along another
+        scored.append(
+            (bool(cl.motion[c].any()), float(np.linalg.norm(P.mean(axis=0) - com)) / L, int(c), P, patches, q)
+        )
+    scored.sort(key=lambda v: (v[0], v[1], v[2]))
+    for _, cost, m, P, patches, q in scored:
         if len(out) == k:
             break
         if crowded(P, min_distance_m) or not all(_apart(P, o.points_m, 0.25 * L) for o in out):
