@@ -4,11 +4,13 @@ The case-study screenshots (standalone pages rendered by headless Chromium, the
 browser test's code), the capability profile of the case-1 grasps and one
 picture per preset hand holding an object (``docs/hands/``, needs the hands
 extra).
-Run: ``python docs/make_figures.py`` (needs the viz extra and Chromium).
+Run: ``python docs/make_figures.py`` (needs the viz extra and Chromium); ``python docs/make_figures.py
+dex3_left dex3_right`` redraws only those hands.
 """
 
 from __future__ import annotations
 
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -41,10 +43,10 @@ HANDS = {
         2,
     ),
     "dex3_right": (
-        "Dex3 right, 3 tips, bar r 25 mm",
-        {"shape": "cylinder", "radius": 0.025, "height": 0.1, "weight": 3.0},
-        {},
-        3,
+        "Dex3 right, thumb-index, sphere r 30 mm",
+        {**SPHERE, "radius": 0.03},
+        {"fingers": ["thumb", "index"]},
+        2,
     ),
     "baxter_gripper": (
         "Baxter gripper, box 40x30x50 mm",
@@ -68,11 +70,13 @@ def mesh_figure(solver: GraspSolver, tmp: Path) -> None:
     print(screenshot(page, HERE / "mug.png", size=(640, 520)))
 
 
-def hand_figures(solver: GraspSolver, tmp: Path) -> None:
-    """``docs/hands/<preset>.png``: each preset hand's first posture, or a line saying why there is none."""
+def hand_figures(solver: GraspSolver, tmp: Path, names: list[str] | None = None) -> None:
+    """``docs/hands/<preset>.png``: each preset hand's first posture (or those ``names``'), or why there is none."""
     out = HERE / "hands"
     out.mkdir(exist_ok=True)
     for name, (title, obj, gripper, n) in HANDS.items():
+        if names and name not in names:
+            continue
         p = Problem.from_dict(
             {"object": obj, "contact": CONTACT, "gripper": {"preset": name, **gripper}, "solve": {"contacts": n}}
         )
@@ -86,6 +90,10 @@ def hand_figures(solver: GraspSolver, tmp: Path) -> None:
 
 if __name__ == "__main__":
     solver = GraspSolver()
+    if len(sys.argv) > 1:  # python docs/make_figures.py dex3_left dex3_right: only those hands' pictures
+        with tempfile.TemporaryDirectory() as tmp:
+            hand_figures(solver, Path(tmp), sys.argv[1:])
+        raise SystemExit(0)
     with tempfile.TemporaryDirectory() as tmp:
         hand_figures(solver, Path(tmp))
         mesh_figure(solver, Path(tmp))

@@ -134,3 +134,20 @@ def test_the_only_reachable_contact_is_on_the_capsule_s_middle_third():
     assert abs(s - (-0.2)) < 0.02, s  # opposite the sphere tip: inside the middle third, off both caps
     assert abs(float(n @ axis)) < 1e-4  # on the side: the contact normal is normal to the segment
     np.testing.assert_allclose(np.linalg.norm(p + RADIUS_M * n - (centre + s * HALF_M * axis)), 0.0, atol=1e-6)
+
+
+def test_a_tip_model_that_stands_off_its_link_is_refused():
+    """The capsule is the link's collision geometry: its contacts lie on the link. A capsule 4 mm fatter than the
+    link (a fit that stands proud of it, beyond TIP_REACH_TOL_M) touches where the hand does not: refused."""
+    from graspopt.checks.posture import reach_problems, tip_reach_m
+
+    q = np.array([-0.02, 0.02])
+    for radius, off in ((RADIUS_M, 0.0), (RADIUS_M + 0.004, 0.004)):
+        tips = [TIPS[0], {**TIPS[1], "radius": radius}]
+        table = {**_problem().to_dict(), "gripper": {"urdf": jaw_urdf(), "fingertips": tips}}
+        g = Gripper.from_spec(Problem.from_dict(table).gripper)
+        centre = g.pin_tip_positions(np.eye(4), q)[1]
+        contacts = np.array([[0.0, -0.02 + RADIUS_M, 0.035], centre + np.array([-0.003, -radius, 0.0])])
+        np.testing.assert_allclose(tip_reach_m(g, np.eye(4), q, contacts), [0.0, off], atol=1e-9)
+        problems = reach_problems(g, np.eye(4), q, contacts)
+        assert (problems == []) == (off == 0.0), problems

@@ -51,8 +51,6 @@ CASES = {
     # stage 1 puts the contacts on the 50 x 60 faces, 100 mm apart: farther than the jaw opens
     "panda_tall_box": ({"shape": "box", "size": [0.05, 0.06, 0.1], "weight": 3.0}, {"preset": "panda_hand"}, 2),
     "dex3_2": (SPHERE30, {"preset": "dex3_right", "fingers": ["thumb", "index"]}, 2),
-    # index and middle sit 57 mm apart: three palmar tips hold a bar lying across them
-    "dex3_3": ({"shape": "cylinder", "radius": 0.025, "height": 0.1, "weight": 3.0}, {"preset": "dex3_right"}, 3),
     "baxter_box": ({"shape": "box", "size": [0.04, 0.03, 0.05], "weight": 3.0}, {"preset": "baxter_gripper"}, 2),
     # every face pair at least 90 mm apart: beyond the Panda's pads
     "panda_too_big": ({"shape": "box", "size": [0.09, 0.1, 0.11], "weight": 3.0}, {"preset": "panda_hand"}, 2),

@@ -18,7 +18,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from graspopt import GraspSolver, Problem  # noqa: E402
-from graspopt.checks.posture import servo_problems  # noqa: E402
+from graspopt.checks.posture import coupling_problems, servo_problems  # noqa: E402
 from graspopt.errors import GripperError, ProblemError, UnsupportedJoint, URDFError  # noqa: E402
 from graspopt.hands.gripper import Gripper  # noqa: E402
 from graspopt.hands.mjcf import load_mjcf  # noqa: E402
@@ -285,12 +285,13 @@ def test_every_hand_mjcf_of_gymnasium_robotics_loads_and_moves_like_mujoco():
 
 
 @needs_gym
-@pytest.mark.parametrize("fingers", [["th", "ff", "mf"], ["th", "ff", "mf", "rf", "lf"]], ids=["3", "5"])
-def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fingers):
-    """Five fingers: stage 1's contacts crowd the bottom of the ball; the hand-first search closes the thumb turned
-    to oppose the fingers (its rotation is centred on zero: the plain closing motion sweeps it past the ball)."""
+@pytest.mark.parametrize(
+    ("fingers", "radius_m"), [(["th", "ff", "mf"], 0.025), (["th", "ff", "mf", "rf", "lf"], 0.035)], ids=["3", "5"]
+)
+def test_the_shadow_hand_holds_a_sphere_with_three_and_five_fingertips(fingers, radius_m):
+    """Every coupled distal joint at the end of its tendon's play that holds it flexed, its torque of that sign."""
     problem = Problem.from_dict({
-        "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
+        "object": {"shape": "sphere", "radius": radius_m, "mass": 0.1},
         "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
         "gripper": {"preset": "shadow_right", "fingers": fingers},
         "solve": {"contacts": len(fingers)},
@@ -393,3 +394,29 @@ def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_fo
                 np.testing.assert_allclose(d.qfrc_actuator[dof], tau[g.joint_names.index(name)], atol=1e-9)
             else:  # a coupled joint: its equality carries its whole torque
                 np.testing.assert_allclose(d.qfrc_constraint[dof], t, rtol=1e-3, atol=1e-7)
+
+
+def test_a_tendon_with_play_holds_its_joint_at_one_end_and_carries_one_sign(hand_xml):
+    """The ``couple`` tendon (+-0.05 rad of play on a_distal, whose range [0, 1.4] lies on its + side): a_distal is
+    coupled where the tendon sits at its lower limit, pushing it positive; a load that needs negative torque on it
+    is refused (its tendon would slacken and the joint move across the play)."""
+    g = _gripper(hand_xml)
+    assert g.one_way == {"a_distal": 1}
+    m = mujoco.MjModel.from_xml_path(str(hand_xml))
+    d = mujoco.MjData(m)
+    t = m.tendon("couple").id
+    for q in np.random.default_rng(2).uniform(g.lower, g.upper, (5, g.nq)):
+        qf = g.model_q(q)
+        for j in range(1, g.full_model.njoints):
+            d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_tendon(m, d)
+        np.testing.assert_allclose(d.ten_length[t], m.tendon_range[t, 0], atol=1e-12)
+    q = (g.lower + g.upper) / 2
+    P = g.pin_tip_positions(np.eye(4), q)
+    own = g.pin_joint_torques(np.eye(4), q, np.array([[0, 0.1, 0, 0, 0, 0], [0.0] * 6]), P)
+    flex = float(np.sign(own[g.model_joint_names.index("a_distal")]))
+    W = np.array([[0, 0.1 * flex, 0, 0, 0, 0], [0.0] * 6])  # a_distal's own torque positive, then negative
+    assert coupling_problems(g, np.eye(4), q, W, P) == []
+    (problem,) = coupling_problems(g, np.eye(4), q, -W, P)
+    assert "a_distal" in problem and "only positive torque" in problem

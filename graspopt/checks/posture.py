@@ -10,6 +10,10 @@ hand cut at its root link included: the gripper's ``geometry``).
 
 * No part of the hand may enter the object by more than
   :data:`HAND_ENTRY_TOL_M` (0.2 mm).
+* A grasping fingertip's own link reaches its contact: the contact lies on or in
+  the link's collision geometry within :data:`TIP_REACH_TOL_M` (1 mm: a tip's
+  model, a sphere fitted to a mesh or a capsule, may not touch where the hand
+  does not).
 * A grasping fingertip's own link (the body its frame is fixed to) may touch the
   object near its contact and enter it by at most :data:`TIP_ENTRY_TOL_M`
   (0.5 mm; coarse collision boxes around a round fingertip). "Near" is the
@@ -75,17 +79,21 @@ __all__ = [
     "MESH_TOL_M",
     "SPACING_M",
     "TIP_ENTRY_TOL_M",
+    "TIP_REACH_TOL_M",
     "TOUCH_ZONE_MARGIN_M",
     "GeometryDistance",
     "PostureCheck",
     "check_posture",
+    "coupling_problems",
     "finger_distances",
     "geometry_clearances",
     "geometry_distances",
     "hand_clearance",
     "least_signed_distance",
     "object_geometry",
+    "reach_problems",
     "servo_problems",
+    "tip_reach_m",
     "touch_depths",
 ]
 
@@ -97,6 +105,9 @@ EFFORT_RTOL = 1e-6
 HAND_ENTRY_TOL_M = 2e-4
 #: how far a grasping fingertip's own link may enter the object in its touch zone [m]
 TIP_ENTRY_TOL_M = 5e-4
+#: how far a contact may lie from its fingertip's own link [m]: a tip's model (a sphere fitted to a mesh) may
+#: deviate from the link by this much, never touch where the link is not
+TIP_REACH_TOL_M = 1e-3
 #: how far geometries of different fingers may overlap [m]
 FINGER_ENTRY_TOL_M = 2e-4
 #: the touch zone's radius beyond the fingertip's own extent [m]
@@ -703,6 +714,9 @@ def check_posture(
         over = np.flatnonzero(np.abs(tau) > effort_Nm * (1 + EFFORT_RTOL))
         problems += [f"joint {gripper.joint_names[j]} needs {abs(tau[j]):.4g} N m > {effort_Nm[j]:.4g}" for j in over]
     problems += servo_problems(gripper, q, tau)
+    problems += coupling_problems(gripper, base_T, q, wrenches, points_m)
+    if points_m is not None:
+        problems += reach_problems(gripper, base_T, q, points_m)
     if environment is not None:
         problems += environment_problems(gripper, base_T, q, environment)
     return PostureCheck(
@@ -726,6 +740,65 @@ def servo_problems(gripper: Gripper, q: FloatArray, tau_Nm: FloatArray) -> list[
         f"{setpoints[j]:.4g} outside its control range [{lo[j]:.4g}, {hi[j]:.4g}]"
         for j in out
     ]
+
+
+def tip_reach_m(gripper: Gripper, base_T: FloatArray, q: FloatArray, points_m: FloatArray) -> FloatArray:
+    """(N,) how far each contact lies from its fingertip's own link, its collision geometry (coal) [m].
+
+    0 where the point is on or in it; NaN for a link without collision geometry.
+    """
+    gdata, world = _placements(gripper, q), pin.SE3(base_T[:3, :3], base_T[:3, 3])
+    out = np.full(len(gripper.tip_ids), np.nan)
+    for i, f in enumerate(gripper.tip_ids):
+        joint = gripper.model.frames[f].parentJoint
+        point = coal.Transform3s(np.eye(3), np.asarray(points_m[i], float))
+        for k, obj in enumerate(gripper.geometry.geometryObjects):
+            if obj.parentJoint != joint:
+                continue
+            M = world * gdata.oMg[k]
+            d = coal.distance(obj.geometry, coal.Transform3s(M.rotation, M.translation), _POINT, point,
+                              _request(), coal.DistanceResult())  # fmt: skip
+            out[i] = max(0.0, float(d)) if np.isnan(out[i]) else min(out[i], max(0.0, float(d)))
+    return out
+
+
+def reach_problems(gripper: Gripper, base_T: FloatArray, q: FloatArray, points_m: FloatArray) -> list[str]:
+    """The fingertips whose own link does not reach their contact, in words.
+
+    A tip's model (a sphere fitted to a mesh, a capsule, a declared point) stands
+    for the hand's surface; the contact must lie on the link's real collision
+    geometry within :data:`TIP_REACH_TOL_M`, else the plan touches where the hand
+    does not (a fitted tip's back, a declared point off the link).
+    """
+    reach = tip_reach_m(gripper, base_T, q, points_m)
+    return [
+        f"fingertip {gripper.fingertip_names[i]}'s link stands {d:.3g} m off its contact (the tip's model "
+        "reaches where the hand does not)"
+        for i, d in enumerate(reach)
+        if d > TIP_REACH_TOL_M
+    ]
+
+
+def coupling_problems(
+    gripper: Gripper, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
+) -> list[str]:
+    """The coupled joints whose torque their coupling cannot carry, in words.
+
+    A tendon holds its joint at one end of its play and pushes it one way only
+    (:attr:`~graspopt.hands.gripper.Gripper.one_way`): the joint's own torque (Pinocchio, every joint free)
+    must have that sign, else the joint would move across the play.
+    """
+    if not gripper.one_way:
+        return []
+    own = gripper.pin_joint_torques(base_T, q, wrenches, points_m)
+    tol = 1e-9 + 1e-6 * float(np.abs(own).max(initial=0.0))
+    out = []
+    for name, sign in gripper.one_way.items():
+        t = float(own[gripper.model_joint_names.index(name)])
+        if sign * t < -tol:
+            way = "positive" if sign > 0 else "negative"
+            out.append(f"joint {name} needs {t:.4g} N m, but its tendon carries only {way} torque on it (its play)")
+    return out
 
 
 # -- the environment -------------------------------------------------------------------------------------------

@@ -69,6 +69,7 @@ __all__ = [
     "BOX_STANDOUT_M",
     "MAX_MESH_SPHERES",
     "THICK_BOX_HALF_M",
+    "TOUCH_REACH_M",
     "CollisionSample",
     "TouchCone",
     "collision_samples",
@@ -88,6 +89,9 @@ MAX_MESH_SPHERES = 48
 BOX_STANDOUT_M = 0.002
 #: a box is thick when its smallest half extent is at least this [m]
 THICK_BOX_HALF_M = 0.009
+#: a touch cone's directions put the contact within this of the fingertip link's own geometry [m] (the verifier
+#: allows 1 mm: :data:`graspopt.checks.posture.TIP_REACH_TOL_M`)
+TOUCH_REACH_M = 8e-4
 #: mesh covers by (mesh content, spacing, count): a hand's fingers often share one mesh
 _COVERS: dict[tuple[str, float, int], tuple[FloatArray, FloatArray]] = {}
 
@@ -319,6 +323,17 @@ def _support_points(geometry: Any) -> FloatArray:
     raise GripperError(f"gripper: no support points for a coal {type(geometry).__name__} collision geometry")
 
 
+def _reach_gaps(placed: list[tuple[Any, Any]], points: FloatArray) -> FloatArray:
+    """(M,) each point's distance from the nearest of the placed coal geometries (0 on or inside a primitive) [m]."""
+    tiny, req = coal.Sphere(1e-12), coal.DistanceRequest()
+    out = np.full(len(points), math.inf)
+    for k, p in enumerate(points):
+        at = coal.Transform3s(np.eye(3), p)
+        for g, T in placed:
+            out[k] = min(out[k], max(0.0, float(coal.distance(g, T, tiny, at, req, coal.DistanceResult()))))
+    return out
+
+
 def touch_cones(
     model: Any,
     geometry_model: Any,
@@ -338,26 +353,29 @@ def touch_cones(
     allowance_m`` are allowed, as long as the link also reaches the tangent
     plane to within ``standoff_m`` (``h(u) - radius >= -standoff_m``: a tip
     sphere fitted to a curved mesh stands proud of it away from the fit, and a
-    contact there would touch the model, not the hand); the cone is the widest
-    one about an allowed direction containing no disallowed one. Meaningful for
-    sphere and point tips.
+    contact there would touch the model, not the hand), and as long as the contact
+    ``ref + radius u`` itself lies within :data:`TOUCH_REACH_M` of the link's
+    geometry (coal: the link's surface reaches the tangent plane where the contact
+    is, not beside it); the cone is the widest one about an allowed direction
+    containing no disallowed one. Meaningful for sphere and point tips.
     """
     out = []
     dirs = _fibonacci(directions)
     for f, rho in zip(tip_ids, tip_radii, strict=True):
         frame = model.frames[f]
         j, M = frame.parentJoint, frame.placement
-        pts = []
+        pts, placed = [], []
         for obj in geometry_model.geometryObjects:
             if obj.parentJoint == j:
                 G = M.actInv(obj.placement)  # the geometry in the fingertip frame
                 pts.append(_support_points(obj.geometry) @ np.asarray(G.rotation).T + np.asarray(G.translation))
+                placed.append((obj.geometry, coal.Transform3s(np.asarray(G.rotation), np.asarray(G.translation))))
         if not pts:
             out.append(TouchCone(np.array([0.0, 0.0, 1.0]), -1.0, allowance_m))
             continue
         P = np.concatenate(pts)
         entry = (dirs @ P.T).max(axis=1) - float(rho)
-        ok = (entry <= allowance_m) & (entry >= -standoff_m)
+        ok = (entry <= allowance_m) & (entry >= -standoff_m) & (_reach_gaps(placed, float(rho) * dirs) <= TOUCH_REACH_M)
         if ok.all() or not ok.any():
             axis = dirs[int(np.argmin(entry))]
             out.append(TouchCone(axis, -1.0 if ok.all() else 1.0, allowance_m))

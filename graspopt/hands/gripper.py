@@ -182,6 +182,8 @@ class Gripper:
         effort: effort limits by joint overriding the URDF's [N m] (actuated joints).
         stiffness: joint stiffnesses by joint [N m/rad] (actuated joints).
         assignment: the contact each fingertip takes (None: any).
+        one_way: per coupled joint a tendon holds at one end of its play, the sign of the torque it can carry
+            on it (+1 or -1; an MJCF hand's, :attr:`~graspopt.hands.mjcf.MjcfHand.one_way`).
 
     Raises:
         URDFError: missing or unparsable file, a missing package or mesh.
@@ -201,6 +203,7 @@ class Gripper:
         effort: Mapping[str, float] | None = None,
         stiffness: Mapping[str, float] | None = None,
         assignment: Sequence[int] | None = None,
+        one_way: Mapping[str, int] | None = None,
     ) -> None:
         self.prepared = prepare_urdf(urdf_path, package_dirs, root_link)
         self.urdf_path, self.urdf_xml, self.root_link = self.prepared.path, self.prepared.xml, self.prepared.root_link
@@ -225,6 +228,12 @@ class Gripper:
         #: (nq, 2) the setpoints ``q + tau / stiffness`` each joint's position servo can command (an MJCF hand's
         #: control ranges) [rad] ([m] prismatic); +-inf without one
         self.servo_range = np.tile([-math.inf, math.inf], (self.nq, 1))
+        #: per coupled joint a tendon holds at one end of its play (an MJCF hand's), the only sign of torque the
+        #: coupling can carry on it (+1 or -1)
+        self.one_way: dict[str, int] = dict(one_way or {})
+        unknown = sorted(set(self.one_way) - set(self.model_joint_names))
+        if unknown:
+            raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
         self.samples: list[CollisionSample] = hand_samples(
@@ -253,8 +262,8 @@ class Gripper:
             path, dirs, root = spec.urdf_path, spec.package_dirs, spec.root_link
             effort, stiffness = spec.effort_Nm, spec.stiffness_Nm_per_rad
         tips = geom_tips(spec.fingertips, hand)
-        gripper = cls(path, tips, package_dirs=dirs, root_link=root, effort=effort,
-                      stiffness=stiffness, assignment=spec.assignment, **kwargs)  # fmt: skip
+        gripper = cls(path, tips, package_dirs=dirs, root_link=root, effort=effort, stiffness=stiffness,
+                      assignment=spec.assignment, one_way=hand.one_way if hand else None, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes = hand.notes
             _servo_stiffness(gripper, stiffness, bool(spec.stiffness))

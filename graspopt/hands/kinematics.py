@@ -18,7 +18,9 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
   wrenches ``W`` (6, N) applied at those points;
 * ``jacobians_at(world_T_base, q, P) -> (6, N nq)`` and ``torques_at(world_T_base,
   q, W, P) -> (nq,)`` the same with each force applied at ``P[:, i]`` (world), a
-  point rigidly attached to fingertip ``i``'s link (a sphere tip's contact);
+  point rigidly attached to fingertip ``i``'s link (a sphere tip's contact), and
+  ``one_way_torques_at(world_T_base, q, W, P)`` the own torques of the joints of
+  :attr:`~graspopt.hands.gripper.Gripper.one_way` (coupled joints a tendon holds);
 * ``tip_normals(world_T_base, q) -> (3, N)`` the outward normals of point and
   pad tips in the world (zero columns for the other kinds), and
   ``tip_axes(world_T_base, q) -> (3, 2 N)`` the pads' in-plane axes ``u_i, v_i`` (a capsule's segment, 0);
@@ -168,6 +170,11 @@ class HandKinematics:
         )
         tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
         self.torques_at = ca.Function("torques_at", [T, q, W, P], [tau], ["world_T_base", "q", "W", "P"], ["tau"], opts)
+        own = [self._frames.own_torque(gripper.full_model.getJointId(name), W, P) for name in gripper.one_way]
+        self.one_way_torques_at = ca.Function(
+            "one_way_torques_at", [T, q, W, P], [ca.vertcat(*own) if own else ca.SX(0, 1)],
+            ["world_T_base", "q", "W", "P"], ["tau"], opts,
+        )  # fmt: skip
         normals = [self._frames.direction(i, gripper.tip_normals_local[i]) for i in range(n)]
         axes = [self._frames.direction(i, gripper.tip_axes_local[i, k]) for i in range(n) for k in range(2)]
         self.tip_normals = ca.Function(
@@ -218,6 +225,17 @@ class _Frames:
         """A direction fixed in fingertip ``i``'s frame, in the world."""
         j, M = self._frame(i)
         return self.Rs[j] @ ca.DM(M.rotation @ np.asarray(local, float))  # type: ignore[attr-defined]
+
+    def own_torque(self, k: int, W: ca.SX, P: ca.SX) -> ca.SX:
+        """Joint ``k``'s own torque (the free model's, a coupled joint's too) from wrenches ``W`` at points ``P``."""
+        a, out = self.axes_w[k], ca.SX(0)
+        assert a is not None, "the root has no joint"
+        for i in range(W.size2()):
+            if k not in self.gripper.full_model.supports[self._frame(i)[0]]:
+                continue
+            lin = ca.cross(a, P[:, i] - self.ps[k]) if self.kinds[k] == "revolute" else a
+            out += ca.dot(lin, W[0:3, i]) + (ca.dot(a, W[3:6, i]) if self.kinds[k] == "revolute" else 0)
+        return out
 
     def jacobian(self, i: int, point: ca.SX) -> ca.SX:
         """The 6 x nq Jacobian of ``point`` (world) rigidly attached to fingertip ``i``'s link.

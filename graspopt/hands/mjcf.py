@@ -35,9 +35,15 @@ model, as a URDF with:
 * **couplings**: a joint equality ``q1 = a0 + a1 q2`` (linear, active; MuJoCo's ``ref``
   folded in, as in the joints' origins, so that ``q`` is MuJoCo's ``qpos``) and a limited
   fixed tendon over two joints whose range leaves at most :data:`TENDON_PLAY_RAD` of
-  play, one of them without an actuator, make that joint a URDF mimic of the other
-  (the tendon's play is not modelled: the note says so), inverted where the
-  follower comes first in the tree (a URDF mimic's master must). Other tendons are
+  play, one of them without an actuator, make that joint a URDF mimic of the other,
+  inverted where the follower comes first in the tree (a URDF mimic's master must).
+  A tendon carries torque at the ends of its range only, one way at each: the
+  follower is coupled at the end where the tendon holds it towards the far side of
+  its range (a distal joint held flexed against the contact's push), and the
+  torque its tendon must carry there has that sign only
+  (:attr:`MjcfHand.one_way`, checked by :func:`graspopt.checks.posture.coupling_problems`);
+  a follower whose range is centred on zero is coupled at the middle of the play
+  (the note says so). Other tendons are
   not modelled; the notes name them, and joint springs. A coupled joint's own
   actuators count on its master (effort times the multiplier, stiffness times its
   square). A connect or weld equality on the hand (a closed linkage, e.g. a
@@ -100,6 +106,8 @@ class MjcfHand:
         tip_geoms: per sphere or capsule geom of the hand, by name, the fingertip it makes (on its body's link,
             named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
         geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
+        one_way: per joint a tendon holds at one end of its play, the sign of the torque that tendon can carry
+            on it (+1 or -1).
     """
 
     urdf_path: Path
@@ -111,6 +119,7 @@ class MjcfHand:
     servo_range: dict[str, tuple[float, float]] = field(default_factory=dict)
     tip_geoms: dict[str, FingertipSpec] = field(default_factory=dict)
     geom_types: dict[str, str] = field(default_factory=dict)
+    one_way: dict[str, int] = field(default_factory=dict)
 
 
 def _mujoco() -> Any:
@@ -160,7 +169,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
     for note in writer.notes:
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
-                    writer.servo_range, writer.tip_geoms, writer.geom_types)  # fmt: skip
+                    writer.servo_range, writer.tip_geoms, writer.geom_types, writer.one_way)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -310,6 +319,7 @@ class _Writer:
         self.servo_range: dict[str, tuple[float, float]] = {}
         self.tip_geoms: dict[str, FingertipSpec] = {}
         self.geom_types: dict[str, str] = {}
+        self.one_way: dict[str, int] = {}
         #: per coordinate, the joint range its fixed tendons imply (set with the couplings)
         self._limits: dict[int, tuple[float, float]] = {}
         self.robot = ET.Element("robot", {"name": _robot_name(_name(model, "body", root))})
@@ -427,14 +437,20 @@ class _Writer:
             if coupled is None:
                 skipped[t] = joints
                 continue
-            follower, master, mult, offset, play = coupled
+            follower, master, mult, offset, play, sign = coupled
+            held = _name(m, "jnt", follower)
+            if sign:
+                self.one_way[held] = sign
+            where = (f"at the end of its +-{play:.3g} rad of play that holds {held} towards {'+-'[sign < 0]}: it "
+                     f"carries only {'positive' if sign > 0 else 'negative'} torque on it") if sign else (
+                     f"at the middle of its +-{play:.3g} rad of play, which is not modelled")  # fmt: skip
+            self.notes.append(
+                f"tendon {_name(m, 'tendon', t)} couples {held} = {mult:.4g} {_name(m, 'jnt', master)} "
+                f"{offset:+.4g} ({where})"
+            )
             if follower < master:  # the master first in the tree (as URDF mimics need): the inverse map
                 follower, master, mult, offset = master, follower, 1.0 / mult, -offset / mult
             out.setdefault(follower, (master, mult, offset))
-            self.notes.append(
-                f"tendon {_name(m, 'tendon', t)} couples {_name(m, 'jnt', follower)} = {mult:.4g} "
-                f"{_name(m, 'jnt', master)} {offset:+.4g} (its play of +-{play:.3g} rad is not modelled)"
-            )
         self._limits, limiting = self._tendon_limits(skipped, out)
         left = [_name(m, "tendon", t) for t in skipped if t not in limiting and m.tendon_limited[t]]
         if left:
@@ -486,8 +502,13 @@ class _Writer:
 
     def _tendon_coupling(
         self, t: int, joints: list[tuple[int, float]], actuated: set[int]
-    ) -> tuple[int, int, float, float, float] | None:
-        """``(follower, master, multiplier, offset, play)`` of a narrow limited two-joint tendon, else None."""
+    ) -> tuple[int, int, float, float, float, int] | None:
+        """``(follower, master, multiplier, offset, play, sign)`` of a narrow limited two-joint tendon, else None.
+
+        The tendon ``cf q_f + cm q_m`` in ``[lo, hi]`` pushes ``q_f`` with ``+f cf`` at ``lo`` and ``-f cf`` at
+        ``hi`` (``f >= 0``). The follower is coupled at the end that pushes it towards the far side of its
+        range (``sign``, the torque's sign there); a range centred on zero: the middle, ``sign`` 0.
+        """
         m = self.m
         if len(joints) != 2 or not m.tendon_limited[t]:
             return None
@@ -501,7 +522,10 @@ class _Writer:
         play = 0.5 * (hi - lo) / abs(cf)
         if play > TENDON_PLAY_RAD:
             return None
-        return follower, master, -cm / cf, 0.5 * (lo + hi) / cf, play
+        jlo, jhi = (float(x) for x in m.jnt_range[follower]) if m.jnt_limited[follower] else (0.0, 0.0)
+        sign = int(np.sign(jlo + jhi)) if abs(jlo + jhi) >= 0.2 * (jhi - jlo) > 0 else 0
+        end = 0.5 * (lo + hi) if not sign else (lo if sign == np.sign(cf) else hi)
+        return follower, master, -cm / cf, end / cf, play, sign
 
     def _efforts(self, mimic: dict[int, tuple[int, float, float]]) -> None:
         """Each actuated coordinate's effort and stiffness; a joint with neither an actuator nor a coupling is refused.

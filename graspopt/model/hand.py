@@ -110,6 +110,10 @@ class FingertipSpec:
     geom: str = ""
 
     def __post_init__(self) -> None:
+        if self.kind == "capsule" and self.axis is not None:  # a unit axis, as parsed (an MJCF geom's to 1e-16)
+            n = float(np.linalg.norm(self.axis))
+            if n > 0:
+                object.__setattr__(self, "axis", tuple(float(a / n) for a in self.axis))
         if self.kind not in FINGERTIP_KINDS:
             raise ProblemError("gripper.fingertips", f"unknown fingertip kind {self.kind!r}", allowed=FINGERTIP_KINDS)
         if (self.kind == "geom") != bool(self.geom):

@@ -73,9 +73,12 @@ __all__ = [
     "TRANSLATION_BOUND",
     "PostureProblem",
     "Reach",
+    "ServoRows",
     "inverse_limits",
+    "one_way_rows",
     "posture_bounds",
     "reach_constraints",
+    "servo_rows",
     "slide_offsets",
     "torque_limits_Nm",
 ]
@@ -312,6 +315,46 @@ def slide_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.
     return ca.fmin(ca.fmax(ca.vertcat(*out), -1.0), 1.0)
 
 
+@dataclass
+class ServoRows:
+    """Rows ``lower <= g <= upper``: each servo's setpoint ``q + tau / K`` within its control range [rad] ([m])."""
+
+    g: ca.SX
+    lower: FloatArray
+    upper: FloatArray
+
+    def penalty(self) -> ca.SX:
+        """The rows' violation, squared and weighted (the DE surrogate's part)."""
+        lo, hi = ca.DM(self.lower), ca.DM(self.upper)
+        return 10.0 * ca.sumsqr(ca.fmax(lo - self.g, 0.0) + ca.fmax(self.g - hi, 0.0))
+
+
+def servo_rows(gripper: Gripper, q: ca.SX, tau_Nm: ca.SX) -> ServoRows:
+    """The setpoint rows of the joints whose position servo has a control range (:attr:`Gripper.servo_range`).
+
+    An MJCF hand's servo reaches only the setpoints its control range allows
+    (:func:`graspopt.checks.posture.servo_problems` checks the same).
+    """
+    if gripper.stiffness is None:
+        return ServoRows(ca.SX(0, 1), np.zeros(0), np.zeros(0))
+    ranged = [j for j in range(gripper.nq) if np.isfinite(gripper.servo_range[j]).all()]
+    ranged = [j for j in ranged if np.isfinite(gripper.stiffness[j]) and gripper.stiffness[j] > 0]
+    g = ca.vertcat(*[q[j] + tau_Nm[j] / float(gripper.stiffness[j]) for j in ranged]) if ranged else ca.SX(0, 1)
+    return ServoRows(g, gripper.servo_range[ranged, 0].copy(), gripper.servo_range[ranged, 1].copy())
+
+
+def one_way_rows(gripper: Gripper, base: ca.SX, q: ca.SX, W: ca.SX, P: ca.SX) -> ca.SX:
+    """Per one-way coupling (:attr:`~graspopt.hands.gripper.Gripper.one_way`), ``sign * tau_own`` (>= 0) [N m].
+
+    A tendon that holds its joint at one end of its play carries torque on it one way only: the joint's own
+    torque from the wrenches ``W`` at the points ``P`` must have that sign.
+    """
+    if not gripper.one_way:
+        return ca.SX(0, 1)
+    signs = ca.DM([float(s) for s in gripper.one_way.values()])
+    return signs * gripper.kinematics.one_way_torques_at(zyx_pose(base), q, W, P)
+
+
 def inverse_limits(gripper: Gripper, options: PostureOptions) -> FloatArray:
     """``1 / torque_limits_Nm`` per joint [1/(N m)], the NLP's parameter: 0 where there is no limit to enforce."""
     return 1.0 / torque_limits_Nm(gripper, options)
@@ -348,8 +391,12 @@ class PostureProblem:
         reach = reach_constraints(gripper, shape_cls, base, q, targets, sp, L, clearance, nrm, slide, env)
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, P) / tau_s
         use = tau * tau_s * inv_lim  # |tau_j| / limit_j
+        held = one_way_rows(gripper, base, q, W, P) / tau_s  # >= 0: what each one-way coupling carries
+        servo = servo_rows(gripper, q, tau * tau_s)
         g_r, lb_r, ub_r = reach.constraints(floor)
-        g, lb, ub = [g_r, use], [lb_r, -np.ones(nq)], [ub_r, np.ones(nq)]
+        g = [g_r, use, held, servo.g]
+        lb = [lb_r, -np.ones(nq), np.zeros(held.numel()), servo.lower]
+        ub = [ub_r, np.ones(nq), np.full(held.numel(), np.inf), servo.upper]
         if objective == "max_torque":
             f = s[0] + TIE_BREAK * ca.sumsqr(tau)
             g += [s - tau, s + tau]
@@ -375,6 +422,7 @@ class PostureProblem:
         if self.n_slide:
             pen = ca.substitute(pen, slide, ca.DM.zeros(self.n_slide))
         pen += 10.0 * ca.sumsqr(ca.fmax(ca.fabs(use) - 1.0, 0.0)) + ca.mmax(ca.fabs(tau))
+        pen += 10.0 * ca.sumsqr(ca.fmin(held, 0.0)) + servo.penalty()
         #: DE's surrogate, compiled in the background where a C compiler is (:mod:`graspopt.compiled`)
         self._surrogate = compiled(ca.Function("stage2_surrogate", [xb, q, p], [pen]))
         self._surrogate_maps: dict[tuple[int, bool], ca.Function] = {}

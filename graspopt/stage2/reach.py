@@ -58,7 +58,15 @@ from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
 from ..stage1.nlp import contact_block, contact_bounds, set_in_nlp
 from ..stage1.synthesizer import force_scale, polish
-from .nlp import PostureProblem, inverse_limits, posture_bounds, reach_constraints, slide_offsets
+from .nlp import (
+    PostureProblem,
+    inverse_limits,
+    one_way_rows,
+    posture_bounds,
+    reach_constraints,
+    servo_rows,
+    slide_offsets,
+)
 from .posture import PostureSeed, verify_posture
 from .seeding import aligned_seeds, random_postures
 
@@ -144,19 +152,24 @@ class CoupledReachProblem:
         reach = reach_constraints(gripper, shape_cls, base, q, targets, b.sp, L, clearance, normals, slide, env)
 
         def use_of(forces: list[ca.SX], torsions: list[ca.SX]) -> ca.SX:
-            """``tau_j / limit_j`` of the contact wrenches ``[F_s f; F_s L t n]`` (unit forces and torsions)."""
+            """``tau_j / limit_j`` of the wrenches ``[F_s f; F_s L t n]``, and the one-way couplings' rows (>= 0)."""
             W = ca.vertcat(
                 F_s * ca.horzcat(*forces),
                 F_s * L * ca.horzcat(*[t * nn for t, nn in zip(torsions, b.nrms, strict=True)]),
             )
-            return gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) * inv_lim
+            tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m)
+            held = one_way_rows(gripper, base, q, W, contacts_m) / (F_s * G)  # >= 0 (one-way couplings)
+            return ca.vertcat(tau * inv_lim, held, servo_rows(gripper, q, tau).g)
 
         # the task's load and, with a set, every load of it within the efforts at the one posture
         uses = [use_of(b.forces, b.torsions)] + [use_of(*ft) for ft in zip(b.load_forces, b.load_torsions, strict=True)]
+        n_held, servo = len(gripper.one_way), servo_rows(gripper, q, ca.SX.zeros(nq))
+        lb_use = np.concatenate([-np.ones(nq), np.zeros(n_held), servo.lower])
+        ub_use = np.concatenate([np.ones(nq), np.full(n_held, np.inf), servo.upper])
         g_r, lb_r, ub_r = reach.constraints(floor)
         g = ca.vertcat(*b.g, g_r, *uses)
-        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq * len(uses))])
-        ubg = np.concatenate([b.ub, ub_r, np.ones(nq * len(uses))])
+        lbg = np.concatenate([b.lb, lb_r, *[lb_use] * len(uses)])
+        ubg = np.concatenate([b.ub, ub_r, *[ub_use] * len(uses)])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, slide, b.extra_x)
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, inv_lim)
         p = ca.vertcat(p, b.mu_fc, b.gam_fc, env, ca.vec(b.ws))
