@@ -19,6 +19,7 @@ import pytest
 
 from graspopt import GraspResult, GraspSolver, Problem, ProblemError
 from graspopt.hands.gripper import Gripper
+from graspopt.results.verify import ResultRefused
 
 RADIUS_M, CENTRE_X_M, HALF_M = 0.008, 0.003, 0.015
 
@@ -42,15 +43,15 @@ _CAPSULE = (
 
 
 @functools.cache
-def jaw_urdf() -> str:
-    """The jaw's URDF file (see the module docstring)."""
+def jaw_urdf(capsule_radius_m: float = RADIUS_M) -> str:
+    """The jaw's URDF file (see the module docstring), its capsule's collision geometry of that radius."""
     palm = """
   <link name="palm">
     <inertial><mass value="0.2"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
     <collision><geometry><box size="0.06 0.02 0.01"/></geometry></collision>
   </link>"""
     a = _LINK.format(name="a", tip=_SPHERE, lo=-0.06, hi=0.0)
-    b = _LINK.format(name="b", tip=_CAPSULE, lo=0.0, hi=0.06)
+    b = _LINK.format(name="b", tip=_CAPSULE.replace('"0.008"', f'"{capsule_radius_m}"'), lo=0.0, hi=0.06)
     path = Path(tempfile.mkdtemp()) / "capsule_jaw.urdf"
     path.write_text(f'<?xml version="1.0"?>\n<robot name="capsule_jaw">{palm}{a}{b}\n</robot>\n')
     return str(path)
@@ -151,3 +152,20 @@ def test_a_tip_model_that_stands_off_its_link_is_refused():
         np.testing.assert_allclose(tip_reach_m(g, np.eye(4), q, contacts), [0.0, off], atol=1e-9)
         problems = reach_problems(g, np.eye(4), q, contacts)
         assert (problems == []) == (off == 0.0), problems
+
+
+def test_a_file_whose_contact_is_off_the_hand_is_refused():
+    """Solved with a capsule link 4 mm fatter, then given the jaw's own URDF (a file that went through other
+    hands): the tip's model still reaches every contact, the link does not, and from_json refuses the file."""
+    fat = RADIUS_M + 0.004
+    tips = [TIPS[0], {**TIPS[1], "radius": fat}]
+    problem = Problem.from_dict({**_problem().to_dict(), "gripper": {"urdf": jaw_urdf(fat), "fingertips": tips}})
+    res = GraspSolver().solve(problem)
+    assert res.status == "success", res.message
+    data = res.to_dict()
+    data["problem"]["gripper"]["urdf"] = jaw_urdf()
+    with pytest.raises(ResultRefused) as err:
+        GraspResult.from_json(data)
+    failed = {c.name: c.detail for c in err.value.verification.failed}
+    assert failed and all(k.endswith(".mechanism") for k in failed), failed  # that claim alone, of every posture
+    assert "fingertip b's link stands 0.004 m off its contact" in failed["postures[0].mechanism"]

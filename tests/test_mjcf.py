@@ -9,6 +9,7 @@ gymnasium-robotics grasps a sphere with three fingertips, verified from its file
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from graspopt import GraspSolver, Problem  # noqa: E402
+from graspopt.capability.fixed import CapabilitySolver  # noqa: E402
 from graspopt.checks.posture import coupling_problems, servo_problems  # noqa: E402
 from graspopt.errors import GripperError, ProblemError, UnsupportedJoint, URDFError  # noqa: E402
 from graspopt.hands.gripper import Gripper  # noqa: E402
@@ -303,6 +305,17 @@ def test_the_shadow_hand_holds_a_sphere_with_three_and_five_fingertips(fingers, 
     assert back.status == "success" and back.problem.gripper.mjcf
     report = simulate(res, gripper=solver.gripper(problem.gripper))
     assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]
+    # what the grasp withstands pulling sideways: its forces load every tendon its own way, and it is less than
+    # the same program that let the tendons push either way
+    g, post, c = solver.gripper(problem.gripper), res.postures[0], res.contacts
+    cap = CapabilitySolver().at_posture(g, c, post, res.external_wrench, (1.0, 0.0, 0.0))
+    assert cap.status == "success", cap.solver_status
+    W = np.concatenate([cap.forces_N, cap.torsions_Nm[:, None] * c.normals], axis=1)[post.assignment]
+    assert coupling_problems(g, post.base_transform, post.q, W, c.points_m[post.assignment]) == []
+    free = copy.copy(g)
+    free.one_way = {}
+    either_way = CapabilitySolver().at_posture(free, c, post, res.external_wrench, (1.0, 0.0, 0.0)).alpha
+    assert cap.alpha <= either_way * (1 + 1e-6)
 
 
 def test_geom_tips_are_the_hand_s_spheres_and_capsules_where_mujoco_puts_them(tmp_path):

@@ -44,7 +44,7 @@ from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.nlp import contact_block, contact_bounds
-from ..stage2.nlp import posture_bounds, reach_constraints, slide_offsets
+from ..stage2.nlp import one_way_rows, posture_bounds, reach_constraints, servo_rows, slide_offsets
 from ..stage2.posture import verify_posture
 from ..stage2.reach import verified_coupled_answer
 from .fixed import CapabilitySolver, direction_wrench
@@ -125,10 +125,12 @@ class CoupledCapabilityProblem:
             F_s * L * ca.horzcat(*[t * nn for t, nn in zip(b.torsions, b.nrms, strict=True)]),
         )
         tau = gripper.kinematics.torques_at(zyx_pose(base), q, W, contacts_m) / tau_max
+        held = one_way_rows(gripper, base, q, W, contacts_m) / (F_s * G)  # >= 0 (one-way couplings)
+        servo = servo_rows(gripper, q, tau * tau_max)
         g_r, lb_r, ub_r = reach.constraints(floor)
-        g = ca.vertcat(g1, g_r, tau)
-        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq)])
-        ubg = np.concatenate([b.ub, ub_r, np.ones(nq)])
+        g = ca.vertcat(g1, g_r, tau, held, servo.g)
+        lbg = np.concatenate([b.lb, lb_r, -np.ones(nq), np.zeros(held.numel()), servo.lower])
+        ubg = np.concatenate([b.ub, ub_r, np.ones(nq), np.full(held.numel(), np.inf), servo.upper])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, slide, alpha)
         p = ca.vertcat(
             w0, d, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, tau_max, b.mu_fc, b.gam_fc, env
@@ -141,7 +143,7 @@ class CoupledCapabilityProblem:
             "capsyn_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces), ca.horzcat(*b.torsions)]
         )
         Pc = ca.SX.sym("Pc", 3, n)
-        self._slide = ca.Function("capsyn_pad", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
+        self._slide = ca.Function("capsyn_slide", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
         nc = self.layout.contacts_end
         lo, hi = posture_bounds(gripper)
         self.lbx = np.concatenate([[-1.2] * (3 * n), np.full(nc - 3 * n, -np.inf), lo, [-ALPHA_BOUND]])

@@ -122,10 +122,12 @@ def _program(
     w0: FloatArray,
     d: FloatArray,
     tau_min: FloatArray | None = None,
+    one_way: list[FloatArray] | None = None,
 ) -> tuple[ConicProgram, _Layout]:
     """The SOCP in scaled variables ``[y, a] = [x, alpha] / F_s``; maximise ``a``.
 
-    The torques within ``[tau_min, tau_max]`` on the limited joints (``tau_min`` None: ``-tau_max``).
+    The torques within ``[tau_min, tau_max]`` on the limited joints (``tau_min`` None: ``-tau_max``), and with
+    ``one_way`` (per contact, k x 6: each one-way coupling's signed own-torque row) every ``sign tau_own >= 0``.
     """
     model, n = contacts.model, contacts.n_contacts
     B = np.concatenate(list(model.wrench_basis(contacts.points_m, contacts.normals)), axis=1)  # 6 x n nv
@@ -144,16 +146,21 @@ def _program(
     T = torque_map[limited] / size[:, None] * F_s  # rows: tau_j / size_j per unit y
     cones = cone_rows(model, contacts.normals)
     pad = np.zeros((len(T), 1))
+    held = np.zeros((0, T.shape[1]))  # sign tau_own >= 0: -held y <= 0
+    if one_way is not None and len(one_way) and one_way[0].shape[0]:
+        held = np.concatenate([one_way[i] @ local[i] for i in range(n)], axis=1)
+        held = held / np.maximum(np.abs(held).max(axis=1, keepdims=True), 1e-12)
     A = np.vstack(
         [
             np.column_stack([B, d]),  # B y + a d = -w0 / F_s
             np.hstack([T, pad]),
             np.hstack([-T, pad]),
+            np.hstack([-held, np.zeros((len(held), 1))]),
             np.column_stack([cones.A, np.zeros(len(cones.A))]),
         ]
     )
-    b = np.concatenate([-w0 / F_s, upper, lower, np.zeros(len(cones.A))])
-    kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * len(T)), *cones.cones]
+    b = np.concatenate([-w0 / F_s, upper, lower, np.zeros(len(held)), np.zeros(len(cones.A))])
+    kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * len(T) + len(held)), *cones.cones]
     q = np.zeros(A.shape[1])
     q[-1] = -1.0
     return ConicProgram(None, q, A, b, kinds), _Layout(limited, cones, torque_map, F_s)
@@ -168,6 +175,7 @@ def capability(
     direction: Any,
     com_m: Any = None,
     tau_min_Nm: FloatArray | None = None,
+    one_way: list[FloatArray] | None = None,
 ) -> Capability:
     """The largest ``alpha`` held along ``direction`` on top of ``w0`` (see the module docstring).
 
@@ -181,13 +189,15 @@ def capability(
         com_m: where a force direction acts: the object's centre of mass [m] (default the origin).
         tau_min_Nm: (nq,) the least torques of the limited joints (None: ``-tau_max_Nm``; a position servo
             near the end of its range holds less one way, :meth:`~graspopt.hands.gripper.Gripper.torque_range_at`).
+        one_way: per contact, ``(k, 6)`` the signed rows of each one-way coupling's own torque in the fingertip's
+            wrench (:meth:`~graspopt.hands.gripper.Gripper.pin_one_way_rows`): each must stay >= 0.
 
     Raises:
         ProblemError: ``direction`` or ``w0`` is not a valid wrench.
     """
     t0 = time.perf_counter()
     d, w = direction_wrench(direction, com_m), _wrench(w0)
-    prog, layout = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w, d, tau_min_Nm)
+    prog, layout = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w, d, tau_min_Nm, one_way)
     sol = solve_conic(prog)
     names = tuple(joint_names)
     if not sol.solved:
@@ -263,7 +273,13 @@ class CapabilitySolver:
         for tip, k in enumerate(posture.assignment):
             by_contact[k] = Js[tip]
         lower, upper = gripper.torque_range_at(posture.q)
-        return capability(contacts, by_contact, upper, gripper.joint_names, w0, direction, com_m, lower)
+        one_way = None
+        if gripper.one_way:
+            rows = gripper.pin_one_way_rows(posture.base_transform, posture.q, contacts.points_m[posture.assignment])
+            one_way = [np.zeros((len(gripper.one_way), 6))] * contacts.n_contacts
+            for tip, k in enumerate(posture.assignment):
+                one_way[k] = rows[tip]
+        return capability(contacts, by_contact, upper, gripper.joint_names, w0, direction, com_m, lower, one_way)
 
     def profile(
         self,

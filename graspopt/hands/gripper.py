@@ -228,8 +228,8 @@ class Gripper:
         #: (nq, 2) the setpoints ``q + tau / stiffness`` each joint's position servo can command (an MJCF hand's
         #: control ranges) [rad] ([m] prismatic); +-inf without one
         self.servo_range = np.tile([-math.inf, math.inf], (self.nq, 1))
-        #: per coupled joint a tendon holds at one end of its play (an MJCF hand's), the only sign of torque the
-        #: coupling can carry on it (+1 or -1)
+        #: per joint a tendon holds at one end of its play (an MJCF hand's; the tendon's unactuated joint, a mimic
+        #: or, where the coupling is inverted, its master), the only sign of torque the tendon carries on it
         self.one_way: dict[str, int] = dict(one_way or {})
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
@@ -608,7 +608,8 @@ class Gripper:
     def pin_contact_points(self, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
         """(N, 3) where each tip touches an object whose outward normals there are ``normals``: ``centre - r n``.
 
-        A capsule's from its segment's centre (where along it the contact lies, the normal alone does not say).
+        For sphere tips (and points, pads and frames: their reference points); a capsule's contact depends on
+        where along its segment it lies, which the normal alone does not say (:meth:`contact_targets`).
         """
         return self.pin_tip_positions(base_T, q) - self.tip_radii[:, None] * np.asarray(normals, float)
 
@@ -664,6 +665,27 @@ class Gripper:
                 Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[fid].translation + t)) @ Jw
             tau += np.vstack([Jv, Jw]).T @ np.asarray(wrenches[i], float)
         return np.array([tau[full.joints[j].idx_v] for j in range(1, full.njoints)])
+
+    def pin_one_way_rows(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray) -> list[FloatArray]:
+        """Per fingertip, ``(k, 6)``: ``sign * tau_own`` of each joint of :attr:`one_way` per unit of its wrench.
+
+        The rows of the free model's Jacobian at the contact ``points_m[i]`` (Pinocchio), times the sign: the
+        one-way couplings' torques are ``sum_i rows_i @ w_i`` (each must be >= 0).
+        """
+        full, data, qm = self.full_model, self.full_data, self.model_q(q)
+        pin.computeJointJacobians(full, data, qm)
+        pin.framesForwardKinematics(full, data, qm)
+        R, t = base_T[:3, :3], base_T[:3, 3]
+        cols = [full.joints[full.getJointId(name)].idx_v for name in self.one_way]
+        signs = np.array([float(s) for s in self.one_way.values()])
+        out = []
+        for i, f in enumerate(self.tip_ids):
+            fid = full.getFrameId(self.model.frames[f].name)
+            J = pin.getFrameJacobian(full, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, full.nv)
+            Jv, Jw = R @ J[:3], R @ J[3:]
+            Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[fid].translation + t)) @ Jw
+            out.append(signs[:, None] * np.vstack([Jv, Jw])[:, cols].T)
+        return out
 
     def pin_manipulability(self, base_T: FloatArray, q: FloatArray) -> list[float]:
         """Normalised manipulability of each finger, from Pinocchio's Jacobians."""

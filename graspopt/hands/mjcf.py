@@ -103,8 +103,8 @@ class MjcfHand:
         source: the MJCF file.
         servo_range: per joint driven by one position servo of its own with a control range, the setpoints
             ``q + tau / kp`` it can command, in the joint's coordinate [rad] ([m] prismatic).
-        tip_geoms: per sphere or capsule geom of the hand, by name, the fingertip it makes (on its body's link,
-            named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
+        tip_geoms: per colliding sphere or capsule geom of the hand, by name, the fingertip it makes (on its
+            body's link, named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
         geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
         one_way: per joint a tendon holds at one end of its play, the sign of the torque that tendon can carry
             on it (+1 or -1).
@@ -439,6 +439,8 @@ class _Writer:
                 continue
             follower, master, mult, offset, play, sign = coupled
             held = _name(m, "jnt", follower)
+            if (master if follower < master else follower) in out:
+                continue  # coupled already (a joint equality, an earlier tendon): this tendon is not modelled
             if sign:
                 self.one_way[held] = sign
             where = (f"at the end of its +-{play:.3g} rad of play that holds {held} towards {'+-'[sign < 0]}: it "
@@ -450,7 +452,7 @@ class _Writer:
             )
             if follower < master:  # the master first in the tree (as URDF mimics need): the inverse map
                 follower, master, mult, offset = master, follower, 1.0 / mult, -offset / mult
-            out.setdefault(follower, (master, mult, offset))
+            out[follower] = (master, mult, offset)
         self._limits, limiting = self._tendon_limits(skipped, out)
         left = [_name(m, "tendon", t) for t in skipped if t not in limiting and m.tendon_limited[t]]
         if left:
@@ -644,6 +646,8 @@ class _Writer:
         """The fingertip a sphere or capsule geom makes (:attr:`MjcfHand.tip_geoms`), and every geom's type."""
         name, G = _name(self.m, "geom", g), self.mj.mjtGeom
         self.geom_types[name] = G(kind).name.removeprefix("mjGEOM_").lower()
+        if not (self.m.geom_contype[g] or self.m.geom_conaffinity[g]):
+            return  # a visual geom: nothing of the hand's collision geometry behind it
         point = (float(pos[0]), float(pos[1]), float(pos[2]))
         if kind == int(G.mjGEOM_SPHERE):
             self.tip_geoms[name] = FingertipSpec(kind="sphere", link=body, point_m=point, radius_m=float(size[0]),

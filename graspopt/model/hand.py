@@ -138,8 +138,8 @@ class FingertipSpec:
 
     @property
     def label(self) -> str:
-        """The name ``fingers`` and the results use."""
-        return self.name or self.where
+        """The name ``fingers`` and the results use (a geom tip: its geom's by default)."""
+        return self.name or self.geom or self.where
 
     @classmethod
     def parse(cls, field: str, value: Any) -> FingertipSpec:

@@ -40,7 +40,8 @@ How each fingertip was measured, from the URDF's own collision geometry:
   left out): each distal link's collision capsule (radius 7.05 mm, the thumb's
   9.18 mm) ends in a sphere 24 mm (26 mm) from the joint along ``z``: that sphere
   is the tip. The distal joints follow the middle ones through the
-  ``T_*J1c`` tendons (``J0 = 1.142 J1``, their +-0.14 rad of play not modelled).
+  ``T_*J1c`` tendons, at the end of their +-0.14 rad of play that holds them
+  flexed (``J0 = 1.142 J1 - 0.142``, flexing torque only: :mod:`graspopt.hands.mjcf`).
 """
 
 from __future__ import annotations

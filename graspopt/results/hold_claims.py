@@ -81,7 +81,7 @@ def _load_claim(
     field: str, load: LoadHold, w: FloatArray, post: PostureResult, result: GraspResult, gripper: Gripper
 ) -> Claim:
     """One load: the problem's own, in equilibrium, in the cones, its torques ``J^T`` of its forces, held."""
-    from ..checks.posture import EFFORT_RTOL
+    from ..checks.posture import EFFORT_RTOL, coupling_problems
     from .verify import Claim
 
     c = result.contacts
@@ -117,6 +117,7 @@ def _load_claim(
         problems.append(f"not held: {load.reason}")
     elif use > 1 + EFFORT_RTOL:
         problems.append(f"claimed held at {use:.4g} x the effort limits")
+    problems += coupling_problems(gripper, post.base_transform, post.q, wrenches, points)
     detail = "; ".join(problems) or f"{load.name}: effort use {use:.3g}"
     return Claim(field, not problems, use, "held: equilibrium, cones, J^T f within effort", detail, field)
 

@@ -844,6 +844,7 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
         problems.append(f"stored {post.manipulability}, recomputed {chk.manipulability}")
     limit = f">= {floor:g} ([solve] manipulability_floor)"
     out.append(_checked(f"{name}.manipulability", least, limit, problems, min(post.manipulability, default=math.inf)))
+    out.append(_mechanism_claim(name, gripper, T, post.q, chk.tau_Nm, c.wrenches[o], points))
     from .hold_claims import hold_claims
 
     out += hold_claims(name, post, result, gripper)
@@ -854,6 +855,22 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
         bad = environment_problems(gripper, T, post.q, env)
         out.append(Claim(f"{name}.environment", not bad, None, "table and approach", "; ".join(bad), name))
     return out
+
+
+def _mechanism_claim(
+    name: str, gripper: Gripper, T: FloatArray, q: FloatArray, tau: FloatArray, wrenches: FloatArray, points: FloatArray
+) -> Claim:
+    """The hand can do what the posture asks (:mod:`graspopt.checks.posture`).
+
+    Its servo setpoints in their range, its one-way couplings loaded their way, every contact on its fingertip's
+    own link.
+    """
+    from ..checks.posture import TIP_REACH_TOL_M, coupling_problems, reach_problems, servo_problems
+
+    bad = servo_problems(gripper, q, tau) + coupling_problems(gripper, T, q, wrenches, points)
+    bad += reach_problems(gripper, T, q, points)
+    limit = f"servo setpoints in range, couplings loaded their way, contacts within {TIP_REACH_TOL_M:g} m of the hand"
+    return Claim(f"{name}.mechanism", not bad, None, limit, "; ".join(bad), name)
 
 
 def _disagrees(stored: float, computed: float, tol: float, unit: str) -> list[str]:

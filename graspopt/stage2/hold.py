@@ -56,11 +56,29 @@ def hold_posture(
         joint_names=tuple(gripper.joint_names),
     )
     if spec.mode == "reactive":
-        return reactive_hold(inputs, spec.wrenches())
-    stiffness, source = joint_stiffness(
-        np.asarray(gripper.effort, float), gripper.stiffness, gripper.prismatic_mask, gripper.stiffness_source
-    )
-    return passive_hold(inputs, spec.wrenches(), np.array(spec.task_wrench), stiffness, None, q, source)
+        report = reactive_hold(inputs, spec.wrenches())
+    else:
+        stiffness, source = joint_stiffness(
+            np.asarray(gripper.effort, float), gripper.stiffness, gripper.prismatic_mask, gripper.stiffness_source
+        )
+        report = passive_hold(inputs, spec.wrenches(), np.array(spec.task_wrench), stiffness, None, q, source)
+    _one_way_loads(gripper, base_T, q, points, normals, report)
+    return report
+
+
+def _one_way_loads(
+    gripper: Gripper, base_T: FloatArray, q: FloatArray, points: FloatArray, normals: FloatArray, report: HoldReport
+) -> None:
+    """A load whose forces need a one-way coupling's torque the wrong way is not held (its reason says which)."""
+    if not gripper.one_way:
+        return
+    from ..checks.posture import coupling_problems
+
+    for load in report.loads:
+        wrenches = np.concatenate([load.forces_N, load.torsions_Nm[:, None] * normals], axis=1)
+        bad = coupling_problems(gripper, base_T, q, wrenches, points)
+        if bad and load.held:
+            load.held, load.reason = False, bad[0]
 
 
 def unheld_at_contacts(shape: Shape, contacts: ContactSet, spec: HoldSpec) -> str:

@@ -190,7 +190,7 @@ class CoupledReachProblem:
         self._unpack = ca.Function("coupled_reach_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces)])
         self._torsions = ca.Function("coupled_reach_torsions", [x, p], [ca.horzcat(*b.torsions)])
         Pc = ca.SX.sym("Pc", 3, n)
-        self._slide = ca.Function("coupled_reach_pad", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
+        self._slide = ca.Function("coupled_reach_slide", [xb, q, Pc], [slide_offsets(gripper, base, q, Pc)])
         self.contacts_end = 3 * n + self.nz * n + self.n_lam
         lo, hi = posture_bounds(gripper)
         nc = self.contacts_end
