@@ -344,9 +344,18 @@ def closing_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m
     where a finger touches along none of them, or the palm's origin lies inside, is dropped.
     The contact is the touching tip's nearest surface point; the posture (each finger's joints at its own touch) is the
     candidate's seed. Placements rank by the contacts' centroid's distance from the COM over L
-    (a grasp around the centre of mass), those on the plain motion alone first.
+    (a grasp around the centre of mass), those on the plain motion alone first (so the other motions
+    are tried only when the plain one gives fewer than ``k``).
     """
-    Qs = [closing_path(gripper, centred_share=c) for c in CENTRED_SHARES]  # (V) the motions, the first the plain one
+    out = _closing_candidates(shape, gripper, seed, min_distance_m, k, CENTRED_SHARES[:1])
+    return out if len(out) == k else _closing_candidates(shape, gripper, seed, min_distance_m, k, CENTRED_SHARES)
+
+
+def _closing_candidates(
+    shape: Shape, gripper: Gripper, seed: int, min_distance_m: float, k: int, shares: tuple[float, ...]
+) -> list[Candidate]:
+    """:func:`closing_candidates` along the closing motions of ``shares`` (the first the plain one)."""
+    Qs = [closing_path(gripper, centred_share=c) for c in shares]  # (V) the motions, the first the plain one
     Q = Qs[0]
     B = base_frame_tips(gripper, Q)  # (S, N, 3)
     centre, L, com = 0.5 * np.add(*shape.bounds_m()), shape.characteristic_length, shape.com_m

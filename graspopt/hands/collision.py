@@ -324,13 +324,22 @@ def _support_points(geometry: Any) -> FloatArray:
 
 
 def _reach_gaps(placed: list[tuple[Any, Any]], points: FloatArray) -> FloatArray:
-    """(M,) each point's distance from the nearest of the placed coal geometries (0 on or inside a primitive) [m]."""
+    """(M,) each point's distance from the nearest of the placed coal geometries (0 on or inside a primitive) [m].
+
+    A sphere in closed form; the other shapes by coal, one query per point.
+    """
     tiny, req = coal.Sphere(1e-12), coal.DistanceRequest()
     out = np.full(len(points), math.inf)
-    for k, p in enumerate(points):
-        at = coal.Transform3s(np.eye(3), p)
-        for g, T in placed:
-            out[k] = min(out[k], max(0.0, float(coal.distance(g, T, tiny, at, req, coal.DistanceResult()))))
+    for g, T in placed:
+        if isinstance(g, coal.Sphere):
+            d = np.linalg.norm(points - np.asarray(T.getTranslation()), axis=1) - float(g.radius)
+            out = np.minimum(out, np.maximum(d, 0.0))
+            continue
+        for k, p in enumerate(points):
+            if out[k] == 0.0:
+                continue
+            d = float(coal.distance(g, T, tiny, coal.Transform3s(np.eye(3), p), req, coal.DistanceResult()))
+            out[k] = min(out[k], max(0.0, d))
     return out
 
 
@@ -375,7 +384,8 @@ def touch_cones(
             continue
         P = np.concatenate(pts)
         entry = (dirs @ P.T).max(axis=1) - float(rho)
-        ok = (entry <= allowance_m) & (entry >= -standoff_m) & (_reach_gaps(placed, float(rho) * dirs) <= TOUCH_REACH_M)
+        ok = (entry <= allowance_m) & (entry >= -standoff_m)
+        ok[ok] = _reach_gaps(placed, float(rho) * dirs[ok]) <= TOUCH_REACH_M
         if ok.all() or not ok.any():
             axis = dirs[int(np.argmin(entry))]
             out.append(TouchCone(axis, -1.0 if ok.all() else 1.0, allowance_m))
