@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..hands.collision import point_gaps
 from ..model.environment import Environment
 from ..objects.mesh import MeshShape
 from ..objects.placed import PlacedShape
@@ -750,15 +751,13 @@ def tip_reach_m(gripper: Gripper, base_T: FloatArray, q: FloatArray, points_m: F
     gdata, world = _placements(gripper, q), pin.SE3(base_T[:3, :3], base_T[:3, 3])
     out = np.full(len(gripper.tip_ids), np.nan)
     for i, f in enumerate(gripper.tip_ids):
-        joint = gripper.model.frames[f].parentJoint
-        point = coal.Transform3s(np.eye(3), np.asarray(points_m[i], float))
+        joint, placed = gripper.model.frames[f].parentJoint, []
         for k, obj in enumerate(gripper.geometry.geometryObjects):
-            if obj.parentJoint != joint:
-                continue
-            M = world * gdata.oMg[k]
-            d = coal.distance(obj.geometry, coal.Transform3s(M.rotation, M.translation), _POINT, point,
-                              _request(), coal.DistanceResult())  # fmt: skip
-            out[i] = max(0.0, float(d)) if np.isnan(out[i]) else min(out[i], max(0.0, float(d)))
+            if obj.parentJoint == joint:
+                M = world * gdata.oMg[k]
+                placed.append((obj.geometry, coal.Transform3s(M.rotation, M.translation)))
+        if placed:
+            out[i] = float(point_gaps(placed, np.asarray(points_m[i], float)[None, :])[0])
     return out
 
 

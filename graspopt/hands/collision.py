@@ -76,6 +76,7 @@ __all__ = [
     "hand_samples",
     "mesh_cover",
     "mesh_triangles",
+    "point_gaps",
     "sphere_cover",
     "touch_cones",
     "touch_extents_m",
@@ -323,10 +324,11 @@ def _support_points(geometry: Any) -> FloatArray:
     raise GripperError(f"gripper: no support points for a coal {type(geometry).__name__} collision geometry")
 
 
-def _reach_gaps(placed: list[tuple[Any, Any]], points: FloatArray) -> FloatArray:
+def point_gaps(placed: list[tuple[Any, Any]], points: FloatArray) -> FloatArray:
     """(M,) each point's distance from the nearest of the placed coal geometries (0 on or inside a primitive) [m].
 
-    A sphere in closed form; the other shapes by coal, one query per point.
+    ``placed``: ``(geometry, coal.Transform3s)`` pairs in the points' frame. A sphere in closed form; the other
+    shapes by coal, one query per point; inf without geometry.
     """
     tiny, req = coal.Sphere(1e-12), coal.DistanceRequest()
     out = np.full(len(points), math.inf)
@@ -385,7 +387,7 @@ def touch_cones(
         P = np.concatenate(pts)
         entry = (dirs @ P.T).max(axis=1) - float(rho)
         ok = (entry <= allowance_m) & (entry >= -standoff_m)
-        ok[ok] = _reach_gaps(placed, float(rho) * dirs[ok]) <= TOUCH_REACH_M
+        ok[ok] = point_gaps(placed, float(rho) * dirs[ok]) <= TOUCH_REACH_M
         if ok.all() or not ok.any():
             axis = dirs[int(np.argmin(entry))]
             out.append(TouchCone(axis, -1.0 if ok.all() else 1.0, allowance_m))

@@ -490,11 +490,6 @@ class Gripper:
         return tuple((i, k, float(h)) for i, row in enumerate(self.tip_slides_m) for k, h in enumerate(row) if h > 0)
 
     @property
-    def capsule_tips(self) -> list[int]:
-        """The capsule fingertips."""
-        return [i for i, t in enumerate(self.fingertips) if t.kind == "capsule"]
-
-    @property
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
         return [i for i, t in enumerate(self.fingertips) if t.kind in ("point", "pad")]
@@ -621,18 +616,7 @@ class Gripper:
         without, of the tips' reference points.
         """
         self.pin_forward(q)
-        R, t = base_T[:3, :3], base_T[:3, 3]
-        out = []
-        for i, f in enumerate(self.tip_ids):
-            J = pin.getFrameJacobian(self.model, self.data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(
-                6, self.nq
-            )
-            Jv, Jw = R @ J[:3], R @ J[3:]
-            if points_m is not None:
-                d = np.asarray(points_m[i], float) - (R @ self.data.oMf[f].translation + t)
-                Jv = Jv - pin.skew(d) @ Jw  # v_p = v_o + w x (p - o)
-            out.append(np.vstack([Jv, Jw]))
-        return out
+        return _world_jacobians(self.model, self.data, self.tip_ids, base_T, points_m)
 
     def pin_torques(
         self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
@@ -652,18 +636,9 @@ class Gripper:
         Computed on the model without the coupling at :meth:`model_q`; the
         actuator torques are ``mimic_matrix.T @`` these.
         """
-        full, data, qm = self.full_model, self.full_data, self.model_q(q)
-        pin.computeJointJacobians(full, data, qm)
-        pin.framesForwardKinematics(full, data, qm)
-        R, t = base_T[:3, :3], base_T[:3, 3]
-        tau = np.zeros(full.nv)
-        for i, f in enumerate(self.tip_ids):
-            fid = full.getFrameId(self.model.frames[f].name)
-            J = pin.getFrameJacobian(full, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, full.nv)
-            Jv, Jw = R @ J[:3], R @ J[3:]
-            if points_m is not None:
-                Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[fid].translation + t)) @ Jw
-            tau += np.vstack([Jv, Jw]).T @ np.asarray(wrenches[i], float)
+        full = self.full_model
+        Js = self._free_jacobians(base_T, q, points_m)
+        tau = sum((J.T @ np.asarray(w, float) for J, w in zip(Js, wrenches, strict=True)), np.zeros(full.nv))
         return np.array([tau[full.joints[j].idx_v] for j in range(1, full.njoints)])
 
     def pin_one_way_rows(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray) -> list[FloatArray]:
@@ -672,20 +647,18 @@ class Gripper:
         The rows of the free model's Jacobian at the contact ``points_m[i]`` (Pinocchio), times the sign: the
         one-way couplings' torques are ``sum_i rows_i @ w_i`` (each must be >= 0).
         """
+        full = self.full_model
+        cols = [full.joints[full.getJointId(name)].idx_v for name in self.one_way]
+        signs = np.array([float(s) for s in self.one_way.values()])
+        return [signs[:, None] * J[:, cols].T for J in self._free_jacobians(base_T, q, points_m)]
+
+    def _free_jacobians(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray | None) -> list[FloatArray]:
+        """Per fingertip, the 6 x nv Jacobian of the model without the coupling, at ``points_m`` (or its tip)."""
         full, data, qm = self.full_model, self.full_data, self.model_q(q)
         pin.computeJointJacobians(full, data, qm)
         pin.framesForwardKinematics(full, data, qm)
-        R, t = base_T[:3, :3], base_T[:3, 3]
-        cols = [full.joints[full.getJointId(name)].idx_v for name in self.one_way]
-        signs = np.array([float(s) for s in self.one_way.values()])
-        out = []
-        for i, f in enumerate(self.tip_ids):
-            fid = full.getFrameId(self.model.frames[f].name)
-            J = pin.getFrameJacobian(full, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, full.nv)
-            Jv, Jw = R @ J[:3], R @ J[3:]
-            Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[fid].translation + t)) @ Jw
-            out.append(signs[:, None] * np.vstack([Jv, Jw])[:, cols].T)
-        return out
+        fids = [full.getFrameId(self.model.frames[f].name) for f in self.tip_ids]
+        return _world_jacobians(full, data, fids, base_T, points_m)
 
     def pin_manipulability(self, base_T: FloatArray, q: FloatArray) -> list[float]:
         """Normalised manipulability of each finger, from Pinocchio's Jacobians."""
@@ -696,6 +669,24 @@ class Gripper:
             A = Jv @ Jv.T if len(fj) >= 3 else Jv.T @ Jv
             out.append(math.sqrt(max(np.linalg.det(A), 0.0)) / self.reach_m[i] ** min(len(fj), 3))
         return out
+
+
+def _world_jacobians(
+    model: pin.Model, data: pin.Data, frames: Sequence[int], base_T: FloatArray, points_m: FloatArray | None
+) -> list[FloatArray]:
+    """6 x nv LOCAL_WORLD_ALIGNED Jacobians of ``frames`` in the world (kinematics already run), at ``points_m``.
+
+    With ``points_m`` (N, 3), each point rigidly attached to its frame's link: ``v_p = v_o + w x (p - o)``.
+    """
+    R, t = base_T[:3, :3], base_T[:3, 3]
+    out = []
+    for i, f in enumerate(frames):
+        J = pin.getFrameJacobian(model, data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)
+        Jv, Jw = R @ J[:3], R @ J[3:]
+        if points_m is not None:
+            Jv = Jv - pin.skew(np.asarray(points_m[i], float) - (R @ data.oMf[f].translation + t)) @ Jw
+        out.append(np.vstack([Jv, Jw]))
+    return out
 
 
 def geom_tips(tips: Sequence[FingertipSpec], hand: MjcfHand | None) -> list[FingertipSpec]:

@@ -228,14 +228,20 @@ class _Frames:
 
     def own_torque(self, k: int, W: ca.SX, P: ca.SX) -> ca.SX:
         """Joint ``k``'s own torque (the free model's, a coupled joint's too) from wrenches ``W`` at points ``P``."""
-        a, out = self.axes_w[k], ca.SX(0)
-        assert a is not None, "the root has no joint"
+        out = ca.SX(0)
         for i in range(W.size2()):
-            if k not in self.gripper.full_model.supports[self._frame(i)[0]]:
-                continue
-            lin = ca.cross(a, P[:, i] - self.ps[k]) if self.kinds[k] == "revolute" else a
-            out += ca.dot(lin, W[0:3, i]) + (ca.dot(a, W[3:6, i]) if self.kinds[k] == "revolute" else 0)
+            if k in self.gripper.full_model.supports[self._frame(i)[0]]:
+                lin, ang = self._column(k, P[:, i])
+                out += ca.dot(lin, W[0:3, i]) + ca.dot(ang, W[3:6, i])
         return out
+
+    def _column(self, k: int, point: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """Joint ``k``'s own Jacobian column at ``point`` (world): ``(linear, angular)``."""
+        a = self.axes_w[k]
+        assert a is not None, "the root has no joint"
+        if self.kinds[k] == "revolute":
+            return ca.cross(a, point - self.ps[k]), a
+        return a, ca.SX.zeros(3)
 
     def jacobian(self, i: int, point: ca.SX) -> ca.SX:
         """The 6 x nq Jacobian of ``point`` (world) rigidly attached to fingertip ``i``'s link.
@@ -248,10 +254,8 @@ class _Frames:
         for k in g.full_model.supports[j]:
             if k == 0:
                 continue
-            a = self.axes_w[k]
             col, scale, _ = g.coupling[k]
-            lin = ca.cross(a, point - self.ps[k]) if self.kinds[k] == "revolute" else a
-            ang = a if self.kinds[k] == "revolute" else ca.SX.zeros(3)
+            lin, ang = self._column(k, point)
             if scale != 1.0:
                 lin, ang = scale * lin, scale * ang
             if J[:, col].is_zero():
