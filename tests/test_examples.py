@@ -63,9 +63,14 @@ def test_the_hiding_works(tmp_path):
     assert r.stdout.strip() == "hidden None", r.stderr
 
 
-#: (script, hide_viz): the examples that draw a page run with the viewer and without it; the others draw
-#: nothing, so they run once, without the viewer: they need none and still say what they should
-RUNS = [(script, hide) for script in sorted(EXPECT) for hide in ((False, True) if script in PAGES else (True,))]
+#: (script, hide_viz): the first example that draws a page runs with the viewer and without it (the examples
+#: share the code that draws or skips the page, examples/_common.py), the other with it; the others draw nothing,
+#: so they run once, without the viewer: they need none and still say what they should
+RUNS = [
+    (script, hide)
+    for script in sorted(EXPECT)
+    for hide in (((False, True) if script == min(PAGES) else (False,)) if script in PAGES else (True,))
+]
 
 
 @pytest.mark.parametrize(("script", "hide_viz"), RUNS, ids=[f"{s}-{'no-viz' if h else 'viz'}" for s, h in RUNS])

@@ -37,11 +37,11 @@ SPHERE30 = {"shape": "sphere", "radius": 0.03, "weight": 3.0}
 
 #: the Allegro's thumb and index (their span is checked below)
 ALLEGRO_PINCH = {"preset": "allegro_right", "fingers": ["thumb", "index"]}
-#: name -> (object, gripper table, contacts). The Allegro grasps with three and four fingers (no two-finger
-#: pinch: two fingertips are the Panda's, Baxter's and Dex3's thumb-index grasps)
+#: name -> (object, gripper table, contacts). The Allegro grasps with three fingers (no two-finger pinch: two
+#: fingertips are the Panda's, Baxter's and Dex3's thumb-index grasps; four and five fingers are the Shadow hand's
+#: in tests/test_mjcf.py, and the Allegro's four in ``benchmarks/hands.py``)
 CASES = {
     "allegro_3": (SPHERE45, {"preset": "allegro_right", "fingers": ["thumb", "index", "middle"]}, 3),
-    "allegro_4": (SPHERE45, {"preset": "allegro_right"}, 4),
     "panda_box": ({"shape": "box", "size": [0.05, 0.06, 0.07], "weight": 3.0}, {"preset": "panda_hand"}, 2),
     "panda_cylinder": (
         {"shape": "cylinder", "radius": 0.025, "height": 0.07, "weight": 3.0},

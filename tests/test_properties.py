@@ -38,12 +38,12 @@ from graspopt.results import REASON_CODES
 SYN = ContactSynthesizer()
 SOLVER = GraspSolver()
 
-#: stage-1 examples and the floors measured on them (issue 10): 80 success, 0 failed, the rest (20)
-#: infeasible with the reason mechanics confirms (frictionless cylinders and ellipsoids with two equal
-#: radii included: surfaces of revolution), 0 infeasible by IPOPT alone (of 160 examples: 132 success,
-#: 28 infeasible). Before issue 10, of 300: 211 success, 12 failed, 5 unconfirmed. Hypothesis draws some
-#: values from the package's own constants, so an edit anywhere can move the examples: hence the margins.
-STAGE1_EXAMPLES = 100
+#: stage-1 examples and the floors measured on them (issue 10): of 60 examples (2026-12-21) 41 success, 0 failed,
+#: 19 infeasible with the reason mechanics confirms (frictionless cylinders and ellipsoids with two equal radii
+#: included: surfaces of revolution), 0 infeasible by IPOPT alone. Before issue 10, of 300: 211 success, 12
+#: failed, 5 unconfirmed. Hypothesis draws some values from the package's own constants, so an edit anywhere can
+#: move the examples: hence the margins.
+STAGE1_EXAMPLES = 60  # tests/test_stage1_random.py samples 100 more
 STAGE1_SUCCESS_FLOOR = 0.98
 STAGE1_FAILED_MAX = 2
 STAGE1_UNCONFIRMED_MAX = 2

@@ -88,7 +88,7 @@ def blank_fraction(tmp_path_factory) -> float:
     return _strong_fraction(viz.screenshot(empty, folder / "empty.png"))
 
 
-@pytest.mark.parametrize("name", ["case1_force_and_weight", "case2_weight_only"])
+@pytest.mark.parametrize("name", ["case1_force_and_weight"])  # case 2's page is drawn by the same code
 def test_page_renders_in_headless_chromium(solved, blank_fraction, tmp_path, name):
     res, gripper = solved[name]
     page = viz.write_html(res, tmp_path / f"{name}.html", gripper, title=name)
