@@ -99,6 +99,8 @@ def main() -> None:
             res = solver.solve(p)
             times.append(time.perf_counter() - t0)
         how = "coupled" if "solved together found" in res.message else "two stages"
+        if res.problem.gripper.tendon_ends:  # an MJCF hand's tendons at other limits than their default ends
+            how += ", tendons at " + ", ".join(sorted({e for _, e in res.problem.gripper.tendon_ends}))
         if res.status != "success":
             how = res.reason_code
         print(f"{name:<40} {statistics.median(times):>15.2f} {first:>10.2f}  {res.status:<12} {how}")

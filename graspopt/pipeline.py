@@ -50,6 +50,7 @@ class GraspSolver:
         self.reach = CoupledReach()
         self.hand_first = HandFirst(self.postures, self.reach)
         self._grippers: dict[GripperSpec, Gripper] = {}
+        self._relaxed: dict[GripperSpec, Gripper] = {}
 
     def gripper(self, spec: GripperSpec) -> Gripper:
         """The (cached) gripper of ``spec``.
@@ -85,10 +86,84 @@ class GraspSolver:
             return res
         with console.phase(log, f"solve ({problem.object.kind})", short="solve") as ph:
             res = self._solve(problem, warm_start)
+            res = self._other_tendon_ends(res)
             if problem.solve.stage2.hold is not None and res.status in ("unreachable", "failed"):
                 self._blame_the_set(res)
             ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
         return res
+
+    def _other_tendon_ends(self, result: GraspResult) -> GraspResult:
+        """When an MJCF hand's tendons at their default ends give no grasp: other ends, tried.
+
+        A coupling tendon pushes its distal joint one way at each limit (:mod:`graspopt.hands.mjcf`); which
+        limit a grasp rests it on depends on how the contacts load that joint. Two choices are tried, each a
+        problem with ``[gripper] tendon_ends`` solved again, its answer the hand's own and verified like any
+        other: every tendon at its other limit, then the limits a relaxed grasp loads the joints towards (the
+        hand with every coupling in the middle of its play, free to carry torque either way: a relaxation, never
+        an answer; :meth:`~graspopt.hands.gripper.Gripper.tendon_ends_for`).
+        """
+        problem, spec = result.problem, result.problem.gripper
+        if result.status != "unreachable" or result.reason_code == "too_far_apart" or spec.tendon_ends:
+            return result
+        gripper = self.gripper(spec) if problem.solve.posture else None
+        if gripper is None or not gripper.tendon_followers:
+            return result
+        default, other = gripper.tendon_ends, {"lower": "upper", "upper": "lower"}
+        tried: list[dict[str, str]] = []
+        for k in range(2):
+            if k == 0:  # every tendon at its other limit
+                ends = {t: other.get(e, e) for t, e in default.items()}
+            else:  # where a relaxed grasp loads them
+                relaxed, loose = self._relaxed_ends(problem, gripper)
+                self._spent(result, loose)
+                ends = {**default, **relaxed}
+            if ends == default or ends in tried:
+                continue
+            tried.append(ends)
+            named = ", ".join(f"{t} {e}" for t, e in ends.items() if e != "middle")
+            pinned = tuple((t, e) for t, e in ends.items() if e != "middle")
+            with console.phase(log, f"the tendons at {named}", short="tendons") as ph:
+                answer = self._solve(replace(problem, gripper=replace(spec, tendon_ends=pinned)), None)
+                ph.outcome = answer.status
+            if answer.status == "success":
+                self._spent(answer, result)  # the default ends' time, and the other tries'
+                answer.message = f"the hand's tendons rest on these limits: {named} (at their default ends: "
+                answer.message += f"{result.status}, {result.reason_code})"
+                return answer
+            self._spent(result, answer)
+            result.message += f"; with its tendons at {named}: {answer.status} ({answer.reason_code})"
+        return result
+
+    def _relaxed_ends(self, problem: Problem, gripper: Gripper) -> tuple[dict[str, str], GraspResult]:
+        """The tendon limits a grasp of the relaxed hand (every coupling free in its play) loads them towards.
+
+        Returns:
+            ``(the limits, by tendon; none without a grasp, the relaxed answer)``.
+        """
+        spec = problem.gripper
+        if spec not in self._relaxed:
+            self._relaxed[spec] = Gripper.from_spec(spec, {t: "middle" for t in gripper.tendon_followers})
+        with console.phase(log, "the tendons free in their play (which limits would a grasp rest them on?)",
+                           short="tendons") as ph:  # fmt: skip
+            plain = replace(problem, solve=replace(problem.solve, simulate=False))
+            loose = self._solve(plain, None, self._relaxed[spec])
+            ph.outcome = loose.status
+        return self._needed_ends(loose, self._relaxed[spec]), loose
+
+    @staticmethod
+    def _spent(result: GraspResult, other: GraspResult) -> None:
+        """``other``'s solve charged to ``result``'s stage 2 (a search ``result``'s answer took)."""
+        result.timing.stage2_s += other.timing.total_s
+        result.timing.total_s += other.timing.total_s
+
+    @staticmethod
+    def _needed_ends(loose: GraspResult, relaxed: Gripper) -> dict[str, str]:
+        """The tendon limits the relaxed grasp ``loose`` loads its distal joints towards (none without one)."""
+        if loose.status != "success" or not loose.postures or loose.contacts is None:
+            return {}
+        post = loose.postures[0]
+        c = loose.contacts.reordered(post.assignment)
+        return relaxed.tendon_ends_for(post.base_transform, post.q, c.wrenches, c.points_m)
 
     def _blame_the_set(self, result: GraspResult) -> None:
         """When no grasp holds the set: whether the task alone has one, and which load that grasp cannot hold.
@@ -136,10 +211,13 @@ class GraspSolver:
         result.candidates = [alone.contacts, *result.candidates]
         result.message = "the search with the set found no grasp; the task's own grasp holds every load of it"
 
-    def _solve(self, problem: Problem, warm_start: GraspResult | None) -> GraspResult:
-        """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`)."""
+    def _solve(self, problem: Problem, warm_start: GraspResult | None, hand: Gripper | None = None) -> GraspResult:
+        """Stage 1, then stage 2 over its candidates, then the simulation asked for (see :meth:`solve`).
+
+        ``hand``: the gripper to pose instead of the problem's (the relaxation of :meth:`_other_tendon_ends`).
+        """
         t0 = time.perf_counter()
-        gripper = self.gripper(problem.gripper) if problem.solve.posture else None
+        gripper = (hand or self.gripper(problem.gripper)) if problem.solve.posture else None
         early = self._mesh_hand_first(problem, gripper) if warm_start is None else None
         if early is not None and len(early.grasps) >= problem.solve.grasps:
             result = self._hand_first_answer(problem, early)

@@ -21,7 +21,7 @@ mujoco = pytest.importorskip("mujoco")
 from graspopt import GraspSolver, Problem  # noqa: E402
 from graspopt.capability.fixed import CapabilitySolver  # noqa: E402
 from graspopt.checks.posture import coupling_problems, servo_problems  # noqa: E402
-from graspopt.errors import GripperError, ProblemError, UnsupportedJoint, URDFError  # noqa: E402
+from graspopt.errors import GraspoptError, GripperError, ProblemError, UnsupportedJoint, URDFError  # noqa: E402
 from graspopt.hands.gripper import Gripper  # noqa: E402
 from graspopt.hands.mjcf import load_mjcf  # noqa: E402
 from graspopt.model.presets import gymnasium_robotics_assets  # noqa: E402
@@ -110,10 +110,12 @@ def _site_errors(xml: Path, root: str | None, gripper: Gripper, trials: int = 20
     return worst
 
 
-def _gripper(xml: Path, root: str | None = None, tips=("a_end", "b_end")) -> Gripper:
+def _gripper(xml: Path, root: str | None = None, tips=("a_end", "b_end"), tendon_ends=None) -> Gripper:
     table = {"mjcf": str(xml), "fingertips": list(tips)}
     if root:
         table["root_link"] = root
+    if tendon_ends:
+        table["tendon_ends"] = tendon_ends
     problem = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1}, "gripper": table})
     return Gripper.from_spec(problem.gripper)
 
@@ -287,13 +289,15 @@ def test_every_hand_mjcf_of_gymnasium_robotics_loads_and_moves_like_mujoco():
 
 
 @needs_gym
-@pytest.mark.parametrize(
-    ("fingers", "radius_m"), [(["th", "ff", "mf"], 0.025), (["th", "ff", "mf", "rf", "lf"], 0.035)], ids=["3", "5"]
-)
-def test_the_shadow_hand_holds_a_sphere_with_three_and_five_fingertips(fingers, radius_m):
-    """Every coupled distal joint at the end of its tendon's play that holds it flexed, its torque of that sign."""
+@pytest.mark.parametrize("fingers", [["th", "ff", "mf"], ["th", "ff", "mf", "rf", "lf"]], ids=["3", "5"])
+def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fingers):
+    """Every coupled distal joint at an end of its tendon's play, its torque of the sign that end carries.
+
+    With five fingertips no grasp rests the tendons at their default ends (the distal joints held flexed): the
+    answer names the limits its grasp rests them on, and the file with those ends taken out is refused.
+    """
     problem = Problem.from_dict({
-        "object": {"shape": "sphere", "radius": radius_m, "mass": 0.1},
+        "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
         "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
         "gripper": {"preset": "shadow_right", "fingers": fingers},
         "solve": {"contacts": len(fingers)},
@@ -303,11 +307,17 @@ def test_the_shadow_hand_holds_a_sphere_with_three_and_five_fingertips(fingers, 
     assert res.status == "success", res.message
     back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
     assert back.status == "success" and back.problem.gripper.mjcf
-    report = simulate(res, gripper=solver.gripper(problem.gripper))
+    g, post, c = solver.gripper(res.problem.gripper), res.postures[0], res.contacts
+    if res.problem.gripper.tendon_ends:
+        assert "tendons rest on these limits" in res.message
+        data = res.to_dict()
+        del data["problem"]["gripper"]["tendon_ends"]
+        with pytest.raises(GraspoptError, match=r"postures\[0\]\.fingertip_error"):  # the joints elsewhere
+            GraspResult.from_json(data)
+    report = simulate(res, gripper=g)
     assert report.held, [t.to_dict()["max_displacement"] for t in report.trials]
     # what the grasp withstands pulling sideways: its forces load every tendon its own way, and it is less than
     # the same program that let the tendons push either way
-    g, post, c = solver.gripper(problem.gripper), res.postures[0], res.contacts
     cap = CapabilitySolver().at_posture(g, c, post, res.external_wrench, (1.0, 0.0, 0.0))
     assert cap.status == "success", cap.solver_status
     W = np.concatenate([cap.forces_N, cap.torsions_Nm[:, None] * c.normals], axis=1)[post.assignment]
@@ -409,12 +419,15 @@ def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_fo
                 np.testing.assert_allclose(d.qfrc_constraint[dof], t, rtol=1e-3, atol=1e-7)
 
 
-def test_a_tendon_with_play_holds_its_joint_at_one_end_and_carries_one_sign(hand_xml):
-    """The ``couple`` tendon (+-0.05 rad of play on a_distal, whose range [0, 1.4] lies on its + side): a_distal is
-    coupled where the tendon sits at its lower limit, pushing it positive; a load that needs negative torque on it
-    is refused (its tendon would slacken and the joint move across the play)."""
-    g = _gripper(hand_xml)
-    assert g.one_way == {"a_distal": 1}
+@pytest.mark.parametrize("end", ["lower", "upper"])
+def test_a_tendon_with_play_holds_its_joint_at_one_end_and_carries_one_sign(hand_xml, end):
+    """The ``couple`` tendon (+-0.05 rad of play on a_distal, whose range [0, 1.4] lies on its + side): by default
+    a_distal is coupled where the tendon sits at its lower limit, pushing it positive; ``tendon_ends`` puts it at
+    its upper limit, pushing it negative. A load that needs the other sign on it is refused (its tendon would
+    slacken and the joint move across the play), and ``tendon_ends_for`` names the limit each load needs."""
+    g = _gripper(hand_xml, tendon_ends={"couple": "upper"} if end == "upper" else None)
+    sign = 1 if end == "lower" else -1
+    assert g.one_way == {"a_distal": sign} and g.tendon_ends == {"couple": end}
     m = mujoco.MjModel.from_xml_path(str(hand_xml))
     d = mujoco.MjData(m)
     t = m.tendon("couple").id
@@ -424,12 +437,122 @@ def test_a_tendon_with_play_holds_its_joint_at_one_end_and_carries_one_sign(hand
             d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_tendon(m, d)
-        np.testing.assert_allclose(d.ten_length[t], m.tendon_range[t, 0], atol=1e-12)
+        np.testing.assert_allclose(d.ten_length[t], m.tendon_range[t, 0 if end == "lower" else 1], atol=1e-12)
     q = (g.lower + g.upper) / 2
     P = g.pin_tip_positions(np.eye(4), q)
     own = g.pin_joint_torques(np.eye(4), q, np.array([[0, 0.1, 0, 0, 0, 0], [0.0] * 6]), P)
     flex = float(np.sign(own[g.model_joint_names.index("a_distal")]))
-    W = np.array([[0, 0.1 * flex, 0, 0, 0, 0], [0.0] * 6])  # a_distal's own torque positive, then negative
+    W = np.array([[0, 0.1 * flex * sign, 0, 0, 0, 0], [0.0] * 6])  # a_distal's own torque of the end's sign
     assert coupling_problems(g, np.eye(4), q, W, P) == []
+    assert g.tendon_ends_for(np.eye(4), q, W, P) == {"couple": end}
+    assert g.tendon_ends_for(np.eye(4), q, -W, P) == {"couple": {"lower": "upper", "upper": "lower"}[end]}
     (problem,) = coupling_problems(g, np.eye(4), q, -W, P)
-    assert "a_distal" in problem and "only positive torque" in problem
+    assert "a_distal" in problem and f"only {'positive' if sign > 0 else 'negative'} torque" in problem
+
+
+def test_tendon_ends_name_a_coupling_tendon_of_an_mjcf_hand(hand_xml):
+    with pytest.raises(GripperError, match=r"'nope' is not a coupling tendon of the hand; its coupling tendons: "):
+        _gripper(hand_xml, tendon_ends={"nope": "upper"})
+    with pytest.raises(ProblemError, match=r"gripper.tendon_ends.couple: got 'slack'; allowed: lower, upper"):
+        _gripper(hand_xml, tendon_ends={"couple": "slack"})
+    with pytest.raises(ProblemError, match=r"only an MJCF hand"):
+        Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
+                           "gripper": {"tendon_ends": {"couple": "upper"}}})  # fmt: skip
+
+
+def _shadow_at(m, d, g: Gripper, q, past_m: float = 1e-9) -> None:
+    """MuJoCo's Shadow hand at graspopt's ``q``, each coupling tendon ``past_m`` beyond the limit it rests on
+    (MuJoCo's limit pushes only past it), through its follower."""
+    mujoco.mj_resetData(m, d)
+    qf = g.model_q(q)
+    for j in range(1, g.full_model.njoints):
+        d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_tendon(m, d)
+    for tendon, end in g.tendon_ends.items():
+        t, joint = m.tendon(tendon).id, m.joint(g.tendon_followers[tendon][0])
+        adr = int(m.tendon_adr[t])
+        cf = next(m.wrap_prm[w] for w in range(adr, adr + m.tendon_num[t]) if m.wrap_objid[w] == joint.id)
+        target = m.tendon_range[t, 0] - past_m if end == "lower" else m.tendon_range[t, 1] + past_m
+        d.qpos[joint.qposadr[0]] += (target - d.ten_length[t]) / cf
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    mujoco.mj_tendon(m, d)
+    mujoco.mj_transmission(m, d)
+
+
+def _servo_controls(m, d, g: Gripper, q, tau) -> np.ndarray:
+    """Each position servo's control that makes its force the torque ``tau`` of its coordinate (one actuator per
+    coordinate: its length's derivative along the coordinate, by central differences)."""
+    _shadow_at(m, d, g, q)
+    length, ctrl, h = d.actuator_length.copy(), np.zeros(m.nu), 1e-7
+    slopes = np.zeros((m.nu, g.nq))
+    for j in range(g.nq):
+        step = np.zeros(g.nq)
+        step[j] = h
+        _shadow_at(m, d, g, q + step)
+        up = d.actuator_length.copy()
+        _shadow_at(m, d, g, q - step)
+        slopes[:, j] = (up - d.actuator_length) / (2 * h)
+    for a in range(m.nu):
+        drives = np.flatnonzero(np.abs(slopes[a]) > 1e-9)
+        if not len(drives):
+            continue  # the wrist's servos, outside the hand
+        (on,) = drives
+        force = tau[on] / slopes[a, on]
+        ctrl[a] = (force - m.actuator_biasprm[a, 0] - m.actuator_biasprm[a, 1] * length[a]) / m.actuator_gainprm[a, 0]
+    return ctrl
+
+
+@needs_gym
+def test_the_shadow_hand_s_tendons_carry_graspopt_s_coupled_torques_in_mujoco():
+    """At random postures and fingertip wrenches, each coupling tendon at the limit the loads need
+    (``tendon_ends_for``) and every servo at graspopt's torque: MuJoCo's own Shadow model is in equilibrium, its
+    ``qfrc_actuator`` along each coordinate is graspopt's actuator torque and its ``qfrc_constraint`` on each
+    distal joint (the tendon's limit) graspopt's torque on it, of the sign that limit pushes."""
+    assert ASSETS is not None
+    spec = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
+                              "gripper": {"preset": "shadow_right"}}).gripper  # fmt: skip
+    plain = Gripper.from_spec(spec)
+    m = mujoco.MjModel.from_xml_path(str(ASSETS / "hand" / "reach.xml"))
+    m.opt.gravity[:] = 0.0
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    m.dof_frictionloss[:] = 0.0  # MuJoCo's dry friction (1e-3 N m) would carry part of the load
+    for tendon in plain.tendon_ends:  # stiff limits, as stiff as the equalities above
+        m.tendon_solref_lim[m.tendon(tendon).id] = [0.0002, 1.0]
+        m.tendon_solimp_lim[m.tendon(tendon).id] = [0.99999, 0.99999, 0.001, 0.5, 2.0]
+    d = mujoco.MjData(m)
+    hand_dofs = [int(m.joint(n).dofadr[0]) for n in plain.model_joint_names]
+    rng, seen = np.random.default_rng(5), set()
+    for _ in range(3):
+        q = rng.uniform(0.7 * plain.lower + 0.3 * plain.upper, 0.3 * plain.lower + 0.7 * plain.upper)
+        W = rng.normal(0.0, 0.05, (5, 6))
+        _shadow_at(m, d, plain, q)
+        base_T = np.eye(4)
+        palm = m.body("robot0:palm").id
+        base_T[:3, :3], base_T[:3, 3] = d.xmat[palm].reshape(3, 3), d.xpos[palm]
+        ends = plain.tendon_ends_for(base_T, q, W, plain.pin_tip_positions(base_T, q))
+        g = Gripper.from_spec(spec, ends)
+        seen |= set(ends.values())
+        P = g.pin_tip_positions(base_T, q)
+        tau, own = g.pin_torques(base_T, q, W, P), g.pin_joint_torques(base_T, q, W, P)
+        assert coupling_problems(g, base_T, q, W, P) == []
+        ctrl = _servo_controls(m, d, g, q, tau)
+        _shadow_at(m, d, g, q)
+        applied = np.zeros(m.nv)
+        for i, f in enumerate(g.tip_ids):  # the object pushes back on the finger: -w
+            body = m.body(g.full_model.frames[g.model.frames[f].parentFrame].name).id
+            mujoco.mj_applyFT(m, d, -W[i, :3], -W[i, 3:], P[i], body, applied)
+        d.qfrc_applied[:], d.ctrl[:] = applied, ctrl
+        mujoco.mj_forward(m, d)
+        total = d.qfrc_actuator + d.qfrc_constraint + d.qfrc_applied + d.qfrc_passive - d.qfrc_bias
+        scale = np.abs(applied[hand_dofs]).max()
+        assert np.abs(total[hand_dofs]).max() < 1e-2 * scale  # soft limits: about 4e-3 here
+        rows = [g.full_model.joints[g.full_model.getJointId(n)].idx_q for n in g.model_joint_names]
+        np.testing.assert_allclose(g.mimic_matrix[rows].T @ d.qfrc_actuator[hand_dofs], tau, atol=1e-9)
+        for tendon, (joint, at_lower) in g.tendon_followers.items():
+            t = own[g.model_joint_names.index(joint)]
+            carried = d.qfrc_constraint[int(m.joint(joint).dofadr[0])]
+            np.testing.assert_allclose(carried, t, atol=1e-2 * scale)
+            assert carried * (at_lower if g.tendon_ends[tendon] == "lower" else -at_lower) >= 0.0
+    assert seen == {"lower", "upper"}

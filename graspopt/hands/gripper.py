@@ -231,6 +231,10 @@ class Gripper:
         #: per joint a tendon holds at one end of its play (an MJCF hand's; the tendon's unactuated joint, a mimic
         #: or, where the coupling is inverted, its master), the only sign of torque the tendon carries on it
         self.one_way: dict[str, int] = dict(one_way or {})
+        #: an MJCF hand's coupling tendons: the limit each rests on, and ``(follower joint, the sign of the torque
+        #: the tendon carries on it at its lower limit)`` (:class:`~graspopt.hands.mjcf.MjcfHand`; set by from_spec)
+        self.tendon_ends: dict[str, str] = {}
+        self.tendon_followers: dict[str, tuple[str, int]] = {}
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
             raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
@@ -241,12 +245,13 @@ class Gripper:
         )
 
     @classmethod
-    def from_spec(cls, spec: GripperSpec, **kwargs: Any) -> Gripper:
+    def from_spec(cls, spec: GripperSpec, tendon_ends: Mapping[str, str] | None = None, **kwargs: Any) -> Gripper:
         """The gripper a problem's ``[gripper]`` table describes (``kwargs``: the collision options).
 
         An MJCF hand (``[gripper] mjcf``) is written as URDF first (:func:`~graspopt.hands.mjcf.load_mjcf`):
         its actuators' efforts and position servos' stiffness are the defaults ``effort`` and ``stiffness``
-        override joint by joint.
+        override joint by joint. ``tendon_ends`` overrides the spec's (``middle`` too: the relaxation of
+        :meth:`graspopt.pipeline.GraspSolver.solve`'s search for the ends a grasp needs).
         """
         hand = None
         path: Path
@@ -255,7 +260,7 @@ class Gripper:
         if spec.mjcf:
             from .mjcf import load_mjcf
 
-            hand = load_mjcf(spec.mjcf, spec.root_link)
+            hand = load_mjcf(spec.mjcf, spec.root_link, {**dict(spec.tendon_ends), **dict(tendon_ends or {})})
             path, dirs, root = hand.urdf_path, (), hand.root_link
             effort, stiffness = {**hand.effort, **spec.effort_Nm}, {**hand.stiffness, **spec.stiffness_Nm_per_rad}
         else:
@@ -265,7 +270,8 @@ class Gripper:
         gripper = cls(path, tips, package_dirs=dirs, root_link=root, effort=effort, stiffness=stiffness,
                       assignment=spec.assignment, one_way=hand.one_way if hand else None, **kwargs)  # fmt: skip
         if hand is not None:
-            gripper.notes = hand.notes
+            gripper.notes, gripper.tendon_ends = hand.notes, hand.tendon_ends
+            gripper.tendon_followers = hand.tendon_followers
             _servo_stiffness(gripper, stiffness, bool(spec.stiffness))
             for j, name in enumerate(gripper.joint_names):  # the servo's own range, where its own kp holds
                 if name in hand.servo_range and name not in spec.stiffness_Nm_per_rad:
@@ -659,6 +665,23 @@ class Gripper:
         pin.framesForwardKinematics(full, data, qm)
         fids = [full.getFrameId(self.model.frames[f].name) for f in self.tip_ids]
         return _world_jacobians(full, data, fids, base_T, points_m)
+
+    def tendon_ends_for(
+        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray
+    ) -> dict[str, str]:
+        """Per coupling tendon, the limit whose push carries its follower's own torque under ``wrenches``.
+
+        The torques by Pinocchio, every joint free (:meth:`pin_joint_torques`); a follower the wrenches leave
+        unloaded is left out (any end holds it).
+        """
+        own = self.pin_joint_torques(base_T, q, wrenches, points_m)
+        tol = 1e-9 + 1e-6 * float(np.abs(own).max(initial=0.0))
+        out = {}
+        for tendon, (joint, at_lower) in self.tendon_followers.items():
+            t = float(own[self.model_joint_names.index(joint)])
+            if abs(t) > tol:
+                out[tendon] = "lower" if t * at_lower > 0 else "upper"
+        return out
 
     def pin_manipulability(self, base_T: FloatArray, q: FloatArray) -> list[float]:
         """Normalised manipulability of each finger, from Pinocchio's Jacobians."""

@@ -43,7 +43,12 @@ model, as a URDF with:
   torque its tendon must carry there has that sign only
   (:attr:`MjcfHand.one_way`, checked by :func:`graspopt.checks.posture.coupling_problems`);
   a follower whose range is centred on zero is coupled at the middle of the play
-  (the note says so). Other tendons are
+  (the note says so). ``tendon_ends`` (``[gripper] tendon_ends``) puts a coupling tendon
+  at its other limit: ``lower`` or ``upper``, the limit whose push holds the follower
+  (:attr:`MjcfHand.tendon_followers` says which way each pushes); a grasp whose
+  distal joints the contact pushes the other way rests its tendons there
+  (:meth:`graspopt.pipeline.GraspSolver.solve` tries those ends when the default ones
+  give no grasp). Other tendons are
   not modelled; the notes name them, and joint springs. A coupled joint's own
   actuators count on its master (effort times the multiplier, stiffness times its
   square). A connect or weld equality on the hand (a closed linkage, e.g. a
@@ -65,6 +70,7 @@ import math
 import tempfile
 import xml.etree.ElementTree as ET
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -74,13 +80,13 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from .. import cache
-from ..errors import UnsupportedJoint, URDFError
+from ..errors import GripperError, UnsupportedJoint, URDFError
 from ..model.hand import FingertipSpec
 from ..rotations import rotation_about, rpy_from_rotation
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["TENDON_PLAY_RAD", "MjcfHand", "actuator_effort", "load_mjcf", "servo_setpoints"]
+__all__ = ["TENDON_ENDS", "TENDON_PLAY_RAD", "MjcfHand", "actuator_effort", "load_mjcf", "servo_setpoints"]
 
 log = logging.getLogger(__name__)
 
@@ -108,6 +114,10 @@ class MjcfHand:
         geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
         one_way: per joint a tendon holds at one end of its play, the sign of the torque that tendon can carry
             on it (+1 or -1).
+        tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
+            for a follower whose range is centred on zero: the play's middle, not modelled).
+        tendon_followers: per coupling tendon, ``(follower joint, the sign of the torque the tendon carries on
+            it at its lower limit)`` (the opposite at its upper limit).
     """
 
     urdf_path: Path
@@ -120,6 +130,14 @@ class MjcfHand:
     tip_geoms: dict[str, FingertipSpec] = field(default_factory=dict)
     geom_types: dict[str, str] = field(default_factory=dict)
     one_way: dict[str, int] = field(default_factory=dict)
+    tendon_ends: dict[str, str] = field(default_factory=dict)
+    tendon_followers: dict[str, tuple[str, int]] = field(default_factory=dict)
+
+
+#: the limits a coupling tendon may rest on (``[gripper] tendon_ends``); ``middle``: the play's middle, where the
+#: coupling carries torque either way (a relaxation, what the hand does at neither limit: only graspopt's own
+#: search uses it, never a result)
+TENDON_ENDS = ("lower", "upper")
 
 
 def _mujoco() -> Any:
@@ -132,16 +150,19 @@ def _mujoco() -> Any:
     return mujoco
 
 
-def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
+def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mapping[str, str] | None = None) -> MjcfHand:
     """The hand of an MJCF file as a URDF (module docstring).
 
     Args:
         path: the MJCF file (MuJoCo resolves its includes and assets relative to it).
         root_body: the body whose subtree is the hand (None: the only top-level body with hand joints).
+        tendon_ends: per coupling tendon, the limit it rests on (:data:`TENDON_ENDS`, or ``middle``: the
+            relaxation graspopt's search uses); the others at their default end.
 
     Raises:
         URDFError: MuJoCo cannot read the file, or is not installed.
-        GripperError: no such root body, or no single candidate without one.
+        GripperError: no such root body, or no single candidate without one; a ``tendon_ends`` entry that is
+            not a coupling tendon of the hand.
         UnsupportedJoint: a ball or free joint in the hand, or a joint without an actuator or coupling.
     """
     mj = _mujoco()
@@ -155,7 +176,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
         raise URDFError(
             f"gripper.mjcf: MuJoCo cannot read {str(path)!r} ({first})", path=str(path), field="gripper.mjcf"
         ) from None
-    writer = _Writer(mj, model, _root(mj, model, root_body))
+    writer = _Writer(mj, model, _root(mj, model, root_body), dict(tendon_ends or {}))
     text = writer.urdf()
     key = cache.content_key("mjcf", text, *[v.tobytes() + f.tobytes() for v, f in writer.meshes.values()])
     folder = _folder(key)
@@ -169,7 +190,8 @@ def load_mjcf(path: str | Path, root_body: str | None = None) -> MjcfHand:
     for note in writer.notes:
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
-                    writer.servo_range, writer.tip_geoms, writer.geom_types, writer.one_way)  # fmt: skip
+                    writer.servo_range, writer.tip_geoms, writer.geom_types, writer.one_way,
+                    writer.tendon_ends, writer.tendon_followers)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -198,8 +220,6 @@ def _subtree(model: Any, b: int) -> list[int]:
 
 def _root(mj: Any, model: Any, root_body: str | None) -> int:
     """The root body's id: ``root_body``, or the only top-level body whose subtree has hinge or slide joints."""
-    from ..errors import GripperError
-
     names = [_name(model, "body", b) for b in range(model.nbody)]
     if root_body is not None:
         if root_body not in names:
@@ -307,8 +327,12 @@ def _asymmetric(lo: float, hi: float) -> str:
 class _Writer:
     """The URDF of the hand under ``root`` (module docstring), built from the compiled model."""
 
-    def __init__(self, mj: Any, model: Any, root: int) -> None:
+    def __init__(self, mj: Any, model: Any, root: int, ends: dict[str, str] | None = None) -> None:
         self.mj, self.m, self.root = mj, model, root
+        #: the coupling tendons' limits asked for (``load_mjcf``'s ``tendon_ends``)
+        self.ends = dict(ends or {})
+        self.tendon_ends: dict[str, str] = {}
+        self.tendon_followers: dict[str, tuple[str, int]] = {}
         self.root_name = _name(model, "body", root)
         self.bodies = _subtree(model, root)
         self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
@@ -438,21 +462,28 @@ class _Writer:
                 skipped[t] = joints
                 continue
             follower, master, mult, offset, play, sign = coupled
-            held = _name(m, "jnt", follower)
+            held, tendon = _name(m, "jnt", follower), _name(m, "tendon", t)
             if (master if follower < master else follower) in out:
                 continue  # coupled already (a joint equality, an earlier tendon): this tendon is not modelled
             if sign:
                 self.one_way[held] = sign
-            where = (f"at the end of its +-{play:.3g} rad of play that holds {held} towards {'+-'[sign < 0]}: it "
-                     f"carries only {'positive' if sign > 0 else 'negative'} torque on it") if sign else (
-                     f"at the middle of its +-{play:.3g} rad of play, which is not modelled")  # fmt: skip
+            end = self.tendon_ends[tendon]
+            where = (f"at its {end} limit, the end of its +-{play:.3g} rad of play that holds {held} towards "
+                     f"{'+-'[sign < 0]}: it carries only {'positive' if sign > 0 else 'negative'} torque on it"
+                     ) if sign else f"at the middle of its +-{play:.3g} rad of play, which is not modelled"  # fmt: skip
             self.notes.append(
-                f"tendon {_name(m, 'tendon', t)} couples {held} = {mult:.4g} {_name(m, 'jnt', master)} "
-                f"{offset:+.4g} ({where})"
+                f"tendon {tendon} couples {held} = {mult:.4g} {_name(m, 'jnt', master)} {offset:+.4g} ({where})"
             )
             if follower < master:  # the master first in the tree (as URDF mimics need): the inverse map
                 follower, master, mult, offset = master, follower, 1.0 / mult, -offset / mult
             out[follower] = (master, mult, offset)
+        unknown = sorted(set(self.ends) - set(self.tendon_ends))
+        if unknown:
+            raise GripperError(
+                f"gripper.tendon_ends: {', '.join(map(repr, unknown))} {'is' if len(unknown) == 1 else 'are'} not "
+                f"a coupling tendon of the hand; its coupling tendons: {', '.join(sorted(self.tendon_ends)) or 'none'}",
+                field="gripper.tendon_ends",
+            )
         self._limits, limiting = self._tendon_limits(skipped, out)
         left = [_name(m, "tendon", t) for t in skipped if t not in limiting and m.tendon_limited[t]]
         if left:
@@ -508,8 +539,10 @@ class _Writer:
         """``(follower, master, multiplier, offset, play, sign)`` of a narrow limited two-joint tendon, else None.
 
         The tendon ``cf q_f + cm q_m`` in ``[lo, hi]`` pushes ``q_f`` with ``+f cf`` at ``lo`` and ``-f cf`` at
-        ``hi`` (``f >= 0``). The follower is coupled at the end that pushes it towards the far side of its
-        range (``sign``, the torque's sign there); a range centred on zero: the middle, ``sign`` 0.
+        ``hi`` (``f >= 0``). The follower is coupled at the end asked for (``tendon_ends``), by default the end
+        that pushes it towards the far side of its range (``sign``, the torque's sign there); a range centred on
+        zero: the middle, ``sign`` 0. Records the end (:attr:`tendon_ends`) and the follower
+        (:attr:`tendon_followers`).
         """
         m = self.m
         if len(joints) != 2 or not m.tendon_limited[t]:
@@ -526,7 +559,13 @@ class _Writer:
             return None
         jlo, jhi = (float(x) for x in m.jnt_range[follower]) if m.jnt_limited[follower] else (0.0, 0.0)
         sign = int(np.sign(jlo + jhi)) if abs(jlo + jhi) >= 0.2 * (jhi - jlo) > 0 else 0
-        end = 0.5 * (lo + hi) if not sign else (lo if sign == np.sign(cf) else hi)
+        at_lower = int(np.sign(cf))  # the sign of the tendon's push on the follower at its lower limit
+        name = _name(m, "tendon", t)
+        default = "middle" if not sign else ("lower" if sign == at_lower else "upper")
+        chosen = self.ends.get(name, default)
+        sign = {"lower": at_lower, "upper": -at_lower, "middle": 0}[chosen]
+        self.tendon_ends[name], self.tendon_followers[name] = chosen, (_name(m, "jnt", follower), at_lower)
+        end = {"lower": lo, "upper": hi, "middle": 0.5 * (lo + hi)}[chosen]
         return follower, master, -cm / cf, end / cf, play, sign
 
     def _efforts(self, mimic: dict[int, tuple[int, float, float]]) -> None:

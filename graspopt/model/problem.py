@@ -56,25 +56,32 @@ _GRIPPER_KEYS = (
     "effort",
     "stiffness",
     "assignment",
+    "tendon_ends",
 )
+#: the limits a coupling tendon of an MJCF hand may rest on (``[gripper] tendon_ends``)
+TENDON_LIMITS = ("lower", "upper")
 
 JointValues = tuple[tuple[str, float], ...]
 
 
-def _joint_values(field: str, value: Any, unit: str) -> JointValues:
-    """``{joint = value}`` (within ``field``'s accepted range) as a tuple of pairs."""
+def _named_pairs(field: str, value: Any, what: str) -> list[tuple[str, Any]]:
+    """``{name = value}`` (a table, or a list of pairs) as ``(name, value)`` pairs; ``what`` names the table."""
     if isinstance(value, Mapping):
         items = list(value.items())
     elif isinstance(value, (list, tuple)) and all(isinstance(v, (list, tuple)) and len(v) == 2 for v in value):
         items = [(k, v) for k, v in value]
     else:
-        raise ProblemError(field, f"expected a table of joint = value in {unit}, got {value!r}", value=value)
-    out = []
-    for name, v in items:
+        raise ProblemError(field, f"expected a table of {what}, got {value!r}", value=value)
+    for name, _ in items:
         if not isinstance(name, str) or not name:
-            raise ProblemError(field, f"expected joint names, got {name!r}", value=name)
-        out.append((name, ranged(f"{field}.{name}", v, field)))
-    return tuple(out)
+            raise ProblemError(field, f"expected {what.split()[0]} names, got {name!r}", value=name)
+    return items
+
+
+def _joint_values(field: str, value: Any, unit: str) -> JointValues:
+    """``{joint = value}`` (within ``field``'s accepted range) as a tuple of pairs."""
+    items = _named_pairs(field, value, f"joint = value in {unit}")
+    return tuple((name, ranged(f"{field}.{name}", v, field)) for name, v in items)
 
 
 @dataclass(frozen=True)
@@ -99,6 +106,9 @@ class GripperSpec:
         preset: the preset the spec was filled from (:mod:`graspopt.model.presets`).
         mjcf: a MuJoCo MJCF file the hand is read from instead of a URDF (:mod:`graspopt.hands.mjcf`;
             ``root_link`` then names its root body, and ``urdf`` is not used).
+        tendon_ends: ``(tendon, "lower" | "upper")`` pairs: the limit an MJCF hand's coupling tendon rests on,
+            which sets where in its play the coupled joint sits and which way the tendon pushes it (the others
+            at their default end; a result names the ends its grasp needed).
     """
 
     urdf: str = "two_finger"
@@ -110,6 +120,7 @@ class GripperSpec:
     assignment: tuple[int, ...] | None = None
     preset: str | None = None
     mjcf: str | None = None
+    tendon_ends: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         tips = self.fingertips
@@ -131,6 +142,7 @@ class GripperSpec:
         object.__setattr__(self, "stiffness", _joint_values("gripper.stiffness", self.stiffness, "[N m/rad]"))
         if self.assignment is not None:
             object.__setattr__(self, "assignment", _assignment(self.assignment, len(parsed)))
+        object.__setattr__(self, "tendon_ends", _tendon_ends(self.tendon_ends, self.mjcf))
 
     @property
     def urdf_path(self) -> Path:
@@ -171,6 +183,8 @@ class GripperSpec:
                 out[key] = dict(pairs)
         if self.assignment is not None:
             out["assignment"] = list(self.assignment)
+        if self.tendon_ends:
+            out["tendon_ends"] = dict(self.tendon_ends)
         return out
 
     def canonical_dict(self) -> dict[str, Any]:
@@ -185,6 +199,14 @@ class GripperSpec:
         elif self.preset and self.urdf == preset(self.preset).urdf_path():
             del out["urdf"]
         return out
+
+
+def _tendon_ends(value: Any, mjcf: str | None) -> tuple[tuple[str, str], ...]:
+    """``{tendon = "lower" | "upper"}`` as sorted pairs (an MJCF hand's only; the tendons are checked on loading)."""
+    items = _named_pairs("gripper.tendon_ends", value, 'tendon = "lower" or "upper"')
+    if items and not mjcf:
+        raise ProblemError("gripper.tendon_ends", "only an MJCF hand ([gripper] mjcf) has tendons", value=dict(items))
+    return tuple(sorted((name, choice(f"gripper.tendon_ends.{name}", end, TENDON_LIMITS)) for name, end in items))
 
 
 def _assignment(value: Any, n: int) -> tuple[int, ...]:
@@ -556,6 +578,7 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
         assignment=gt.get("assignment"),
         preset=name,
         mjcf=mjcf,
+        tendon_ends=gt.get("tendon_ends", ()),
     )
 
 
