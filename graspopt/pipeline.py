@@ -81,12 +81,24 @@ class GraspSolver:
         """
         if problem.task.maximize_force is not None:
             with console.phase(log, "capability synthesis (task.maximize_force)") as ph:
-                res = self.synthesis.synthesize(problem, self.gripper(problem.gripper), self.solve)
+                res = self.synthesis.synthesize(problem, self.gripper(problem.gripper), self._on_its_hand)
                 ph.outcome = res.status
             return res
+        return self._answer(problem, warm_start, other_ends=True)
+
+    def _on_its_hand(self, problem: Problem) -> GraspResult:
+        """:meth:`solve` on the problem's own hand, its tendons where it says.
+
+        The capability synthesis' seeds, which it evaluates on that hand.
+        """
+        return self._answer(problem, None, other_ends=False)
+
+    def _answer(self, problem: Problem, warm_start: GraspResult | None, other_ends: bool) -> GraspResult:
+        """Both stages (:meth:`_solve`); ``other_ends``: then other tendon ends (:meth:`_other_tendon_ends`)."""
         with console.phase(log, f"solve ({problem.object.kind})", short="solve") as ph:
             res = self._solve(problem, warm_start)
-            res = self._other_tendon_ends(res)
+            if other_ends:
+                res = self._other_tendon_ends(res)
             if problem.solve.stage2.hold is not None and res.status in ("unreachable", "failed"):
                 self._blame_the_set(res)
             ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
@@ -106,13 +118,15 @@ class GraspSolver:
         if result.status != "unreachable" or result.reason_code == "too_far_apart" or spec.tendon_ends:
             return result
         gripper = self.gripper(spec) if problem.solve.posture else None
-        if gripper is None or not gripper.tendon_followers:
+        if gripper is None or not gripper.tendons:
             return result
         default, other = gripper.tendon_ends, {"lower": "upper", "upper": "lower"}
         tried: list[dict[str, str]] = []
         for k in range(2):
             if k == 0:  # every tendon at its other limit
                 ends = {t: other.get(e, e) for t, e in default.items()}
+            elif all(e == "middle" for e in default.values()):
+                continue  # the relaxed hand is this one
             else:  # where a relaxed grasp loads them
                 relaxed, loose = self._relaxed_ends(problem, gripper)
                 self._spent(result, loose)
@@ -142,7 +156,7 @@ class GraspSolver:
         """
         spec = problem.gripper
         if spec not in self._relaxed:
-            self._relaxed[spec] = Gripper.from_spec(spec, {t: "middle" for t in gripper.tendon_followers})
+            self._relaxed[spec] = Gripper.from_spec(spec, {t: "middle" for t in gripper.tendons})
         with console.phase(log, "the tendons free in their play (which limits would a grasp rest them on?)",
                            short="tendons") as ph:  # fmt: skip
             plain = replace(problem, solve=replace(problem.solve, simulate=False))
@@ -152,8 +166,9 @@ class GraspSolver:
 
     @staticmethod
     def _spent(result: GraspResult, other: GraspResult) -> None:
-        """``other``'s solve charged to ``result``'s stage 2 (a search ``result``'s answer took)."""
-        result.timing.stage2_s += other.timing.total_s
+        """``other``'s solve charged to ``result`` (a search its answer took): its builds, the rest stage 2's."""
+        result.timing.build_s += other.timing.build_s
+        result.timing.stage2_s += other.timing.total_s - other.timing.build_s
         result.timing.total_s += other.timing.total_s
 
     @staticmethod

@@ -308,6 +308,17 @@ def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fin
     back = GraspResult.from_json(res.to_dict())  # every claim recomputed from the file
     assert back.status == "success" and back.problem.gripper.mjcf
     g, post, c = solver.gripper(res.problem.gripper), res.postures[0], res.contacts
+    assert set(post.tendons) == set(g.tendon_ends)  # each coupling tendon's limit and force, pushing its way
+    assert all(force >= -1e-9 if limit == "lower" else force <= 1e-9 for limit, force in post.tendons.values())
+    data = res.to_dict()
+    tendon = sorted(post.tendons)[0]
+    data["postures"][0]["tendons"][tendon]["force"] += 0.01
+    with pytest.raises(GraspoptError, match=rf"tendon {tendon}'s force stored"):
+        GraspResult.from_json(data)
+    data = res.to_dict()
+    data["problem"]["gripper"].setdefault("tendon_ends", {})["robot0:T_nope"] = "upper"
+    with pytest.raises(GraspoptError, match=r"does not describe its hand: .*'robot0:T_nope' is not a coupling"):
+        GraspResult.from_json(data)  # refused, not left unverified
     if res.problem.gripper.tendon_ends:
         assert "tendons rest on these limits" in res.message
         data = res.to_dict()
@@ -450,11 +461,24 @@ def test_a_tendon_with_play_holds_its_joint_at_one_end_and_carries_one_sign(hand
     assert "a_distal" in problem and f"only {'positive' if sign > 0 else 'negative'} torque" in problem
 
 
-def test_tendon_ends_name_a_coupling_tendon_of_an_mjcf_hand(hand_xml):
+def test_tendon_ends_name_a_coupling_tendon_of_an_mjcf_hand(hand_xml, tmp_path):
     with pytest.raises(GripperError, match=r"'nope' is not a coupling tendon of the hand; its coupling tendons: "):
         _gripper(hand_xml, tendon_ends={"nope": "upper"})
     with pytest.raises(ProblemError, match=r"gripper.tendon_ends.couple: got 'slack'; allowed: lower, upper"):
         _gripper(hand_xml, tendon_ends={"couple": "slack"})
+    with pytest.raises(ProblemError, match=r"each tendon once"):
+        _gripper(hand_xml, tendon_ends=[["couple", "lower"], ["couple", "upper"]])
+    hand = {"mjcf": str(hand_xml), "fingertips": ["a_end", "b_end"]}
+    spec = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1}, "gripper": hand}).gripper
+    with pytest.raises(GripperError, match=r"a tendon rests on one of lower, upper, middle"):
+        Gripper.from_spec(spec, {"couple": "slack"})
+    # a joint equality on the tendon's joints couples them first: the tendon is no coupling tendon then
+    both = tmp_path / "both.xml"
+    both.write_text(HAND.replace('polycoef="0.1 5 0 0 0"/>', 'polycoef="0.1 5 0 0 0"/><joint joint1="a_distal" '
+                                 'joint2="a_pitch" polycoef="0.2 0.8 0 0 0"/>'))  # fmt: skip
+    assert _gripper(both).tendons == {} and _gripper(both).one_way == {}
+    with pytest.raises(GripperError, match=r"'couple' is not a coupling tendon of the hand"):
+        _gripper(both, tendon_ends={"couple": "upper"})
     with pytest.raises(ProblemError, match=r"only an MJCF hand"):
         Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
                            "gripper": {"tendon_ends": {"couple": "upper"}}})  # fmt: skip
@@ -470,7 +494,7 @@ def _shadow_at(m, d, g: Gripper, q, past_m: float = 1e-9) -> None:
     mujoco.mj_kinematics(m, d)
     mujoco.mj_tendon(m, d)
     for tendon, end in g.tendon_ends.items():
-        t, joint = m.tendon(tendon).id, m.joint(g.tendon_followers[tendon][0])
+        t, joint = m.tendon(tendon).id, m.joint(g.tendons[tendon].follower)
         adr = int(m.tendon_adr[t])
         cf = next(m.wrap_prm[w] for w in range(adr, adr + m.tendon_num[t]) if m.wrap_objid[w] == joint.id)
         target = m.tendon_range[t, 0] - past_m if end == "lower" else m.tendon_range[t, 1] + past_m
@@ -550,9 +574,13 @@ def test_the_shadow_hand_s_tendons_carry_graspopt_s_coupled_torques_in_mujoco():
         assert np.abs(total[hand_dofs]).max() < 1e-2 * scale  # soft limits: about 4e-3 here
         rows = [g.full_model.joints[g.full_model.getJointId(n)].idx_q for n in g.model_joint_names]
         np.testing.assert_allclose(g.mimic_matrix[rows].T @ d.qfrc_actuator[hand_dofs], tau, atol=1e-9)
-        for tendon, (joint, at_lower) in g.tendon_followers.items():
+        forces = g.tendon_forces(base_T, q, W, P)
+        for tendon, coupling in g.tendons.items():
+            joint, coefficient = coupling.follower, coupling.follower_coef
             t = own[g.model_joint_names.index(joint)]
             carried = d.qfrc_constraint[int(m.joint(joint).dofadr[0])]
             np.testing.assert_allclose(carried, t, atol=1e-2 * scale)
-            assert carried * (at_lower if g.tendon_ends[tendon] == "lower" else -at_lower) >= 0.0
+            limit, force = forces[tendon]
+            assert limit == g.tendon_ends[tendon] and force * coefficient == pytest.approx(t, rel=1e-12)
+            assert (force >= 0.0) if limit == "lower" else (force <= 0.0)  # the limit pushes one way
     assert seen == {"lower", "upper"}

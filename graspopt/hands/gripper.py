@@ -65,7 +65,7 @@ from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 if TYPE_CHECKING:
     from ..model.options import PostureOptions
     from ..model.problem import GripperSpec
-    from .mjcf import MjcfHand
+    from .mjcf import MjcfHand, TendonCoupling
 
 FloatArray = NDArray[np.float64]
 
@@ -231,10 +231,10 @@ class Gripper:
         #: per joint a tendon holds at one end of its play (an MJCF hand's; the tendon's unactuated joint, a mimic
         #: or, where the coupling is inverted, its master), the only sign of torque the tendon carries on it
         self.one_way: dict[str, int] = dict(one_way or {})
-        #: an MJCF hand's coupling tendons: the limit each rests on, and ``(follower joint, the sign of the torque
-        #: the tendon carries on it at its lower limit)`` (:class:`~graspopt.hands.mjcf.MjcfHand`; set by from_spec)
+        #: an MJCF hand's coupling tendons: the limit each rests on, and its joints, coefficients and limits
+        #: (:class:`~graspopt.hands.mjcf.TendonCoupling`; set by from_spec)
         self.tendon_ends: dict[str, str] = {}
-        self.tendon_followers: dict[str, tuple[str, int]] = {}
+        self.tendons: dict[str, TendonCoupling] = {}
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
             raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
@@ -271,7 +271,7 @@ class Gripper:
                       assignment=spec.assignment, one_way=hand.one_way if hand else None, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes, gripper.tendon_ends = hand.notes, hand.tendon_ends
-            gripper.tendon_followers = hand.tendon_followers
+            gripper.tendons = hand.tendons
             _servo_stiffness(gripper, stiffness, bool(spec.stiffness))
             for j, name in enumerate(gripper.joint_names):  # the servo's own range, where its own kp holds
                 if name in hand.servo_range and name not in spec.stiffness_Nm_per_rad:
@@ -570,9 +570,10 @@ class Gripper:
     ) -> dict[str, Any]:
         """The :class:`~graspopt.results.posture.PostureResult` fields about coupled joints and stiffness.
 
-        ``{"mimic", "mimic_tau_Nm", "stiffness_Nm_per_rad", "prismatic"}``: the couplings, each
-        coupled joint's own torque (Pinocchio, free model), the stiffness per coordinate and the
-        prismatic joints (whose "torques" are forces in [N]).
+        ``{"mimic", "mimic_tau_Nm", "stiffness_Nm_per_rad", "prismatic", "tendons"}``: the couplings, each
+        coupled joint's own torque (Pinocchio, free model), the stiffness per coordinate, the
+        prismatic joints (whose "torques" are forces in [N]) and each coupling tendon's limit and force
+        (:meth:`tendon_forces`).
         """
         if self.mimic:
             tau = self.pin_joint_torques(base_T, q, wrenches, points_m)
@@ -584,6 +585,7 @@ class Gripper:
             "mimic_tau_Nm": own,
             "stiffness_Nm_per_rad": self.stiffness,
             "prismatic": self.prismatic_joints,
+            "tendons": self.tendon_forces(base_T, q, wrenches, points_m),
         }
 
     # -- numeric reference (Pinocchio) --------------------------------------------------------
@@ -677,11 +679,29 @@ class Gripper:
         own = self.pin_joint_torques(base_T, q, wrenches, points_m)
         tol = 1e-9 + 1e-6 * float(np.abs(own).max(initial=0.0))
         out = {}
-        for tendon, (joint, at_lower) in self.tendon_followers.items():
-            t = float(own[self.model_joint_names.index(joint)])
+        for name, tendon in self.tendons.items():
+            t = float(own[self.model_joint_names.index(tendon.follower)])
             if abs(t) > tol:
-                out[tendon] = "lower" if t * at_lower > 0 else "upper"
+                out[name] = "lower" if t * tendon.follower_coef > 0 else "upper"
         return out
+
+    def tendon_forces(
+        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
+    ) -> dict[str, tuple[str, float]]:
+        """Per coupling tendon, ``(the limit it rests on, its limit force F)`` that carries its follower's torque.
+
+        ``F = tau_f / c`` (Pinocchio's own torque of the follower, its coefficient in the tendon): >= 0 at the
+        lower limit and <= 0 at the upper one when the coupling is loaded its way
+        (:func:`~graspopt.checks.posture.coupling_problems`). In the tendon's units: [N m] per unit of a fixed
+        tendon's length over revolute joints.
+        """
+        if not self.tendons:
+            return {}
+        own = self.pin_joint_torques(base_T, q, wrenches, points_m)
+        return {
+            name: (self.tendon_ends[name], float(own[self.model_joint_names.index(t.follower)]) / t.follower_coef)
+            for name, t in self.tendons.items()
+        }
 
     def pin_manipulability(self, base_T: FloatArray, q: FloatArray) -> list[float]:
         """Normalised manipulability of each finger, from Pinocchio's Jacobians."""

@@ -45,7 +45,7 @@ model, as a URDF with:
   a follower whose range is centred on zero is coupled at the middle of the play
   (the note says so). ``tendon_ends`` (``[gripper] tendon_ends``) puts a coupling tendon
   at its other limit: ``lower`` or ``upper``, the limit whose push holds the follower
-  (:attr:`MjcfHand.tendon_followers` says which way each pushes); a grasp whose
+  (:attr:`MjcfHand.tendons` says which way each pushes); a grasp whose
   distal joints the contact pushes the other way rests its tendons there
   (:meth:`graspopt.pipeline.GraspSolver.solve` tries those ends when the default ones
   give no grasp). Other tendons are
@@ -73,7 +73,7 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -86,7 +86,15 @@ from ..rotations import rotation_about, rpy_from_rotation
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["TENDON_ENDS", "TENDON_PLAY_RAD", "MjcfHand", "actuator_effort", "load_mjcf", "servo_setpoints"]
+__all__ = [
+    "TENDON_ENDS",
+    "TENDON_PLAY_RAD",
+    "MjcfHand",
+    "TendonCoupling",
+    "actuator_effort",
+    "load_mjcf",
+    "servo_setpoints",
+]
 
 log = logging.getLogger(__name__)
 
@@ -116,8 +124,7 @@ class MjcfHand:
             on it (+1 or -1).
         tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
             for a follower whose range is centred on zero: the play's middle, not modelled).
-        tendon_followers: per coupling tendon, ``(follower joint, the sign of the torque the tendon carries on
-            it at its lower limit)`` (the opposite at its upper limit).
+        tendons: per coupling tendon, by name, its joints, coefficients and limits (:class:`TendonCoupling`).
     """
 
     urdf_path: Path
@@ -131,13 +138,27 @@ class MjcfHand:
     geom_types: dict[str, str] = field(default_factory=dict)
     one_way: dict[str, int] = field(default_factory=dict)
     tendon_ends: dict[str, str] = field(default_factory=dict)
-    tendon_followers: dict[str, tuple[str, int]] = field(default_factory=dict)
+    tendons: dict[str, TendonCoupling] = field(default_factory=dict)
 
 
-#: the limits a coupling tendon may rest on (``[gripper] tendon_ends``); ``middle``: the play's middle, where the
-#: coupling carries torque either way (a relaxation, what the hand does at neither limit: only graspopt's own
-#: search uses it, never a result)
-TENDON_ENDS = ("lower", "upper")
+class TendonCoupling(NamedTuple):
+    """A narrow fixed tendon ``L = c_f q_f + c_m q_m`` in ``[lower, upper]`` that couples its two joints.
+
+    Its limit force ``F`` (>= 0 at the lower limit, <= 0 at the upper one) puts ``F c`` on each joint of
+    coefficient ``c``; ``follower`` is the joint without an actuator.
+    """
+
+    follower: str
+    follower_coef: float
+    master: str
+    master_coef: float
+    lower: float
+    upper: float
+
+
+#: where a coupling tendon may rest: either limit, or ``middle`` (the play's middle, torque either way: a
+#: follower whose range is centred on zero by default, and the relaxation the solver's search for other ends uses)
+TENDON_ENDS = ("lower", "upper", "middle")
 
 
 def _mujoco() -> Any:
@@ -156,8 +177,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
     Args:
         path: the MJCF file (MuJoCo resolves its includes and assets relative to it).
         root_body: the body whose subtree is the hand (None: the only top-level body with hand joints).
-        tendon_ends: per coupling tendon, the limit it rests on (:data:`TENDON_ENDS`, or ``middle``: the
-            relaxation graspopt's search uses); the others at their default end.
+        tendon_ends: per coupling tendon, where it rests (:data:`TENDON_ENDS`); the others at their default end.
 
     Raises:
         URDFError: MuJoCo cannot read the file, or is not installed.
@@ -176,6 +196,12 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
         raise URDFError(
             f"gripper.mjcf: MuJoCo cannot read {str(path)!r} ({first})", path=str(path), field="gripper.mjcf"
         ) from None
+    bad = {t: e for t, e in (tendon_ends or {}).items() if e not in TENDON_ENDS}
+    if bad:
+        raise GripperError(
+            f"gripper.tendon_ends: {bad} (a tendon rests on one of {', '.join(TENDON_ENDS)})",
+            field="gripper.tendon_ends",
+        )
     writer = _Writer(mj, model, _root(mj, model, root_body), dict(tendon_ends or {}))
     text = writer.urdf()
     key = cache.content_key("mjcf", text, *[v.tobytes() + f.tobytes() for v, f in writer.meshes.values()])
@@ -191,7 +217,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
                     writer.servo_range, writer.tip_geoms, writer.geom_types, writer.one_way,
-                    writer.tendon_ends, writer.tendon_followers)  # fmt: skip
+                    writer.tendon_ends, writer.tendons)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -332,7 +358,7 @@ class _Writer:
         #: the coupling tendons' limits asked for (``load_mjcf``'s ``tendon_ends``)
         self.ends = dict(ends or {})
         self.tendon_ends: dict[str, str] = {}
-        self.tendon_followers: dict[str, tuple[str, int]] = {}
+        self.tendons: dict[str, TendonCoupling] = {}
         self.root_name = _name(model, "body", root)
         self.bodies = _subtree(model, root)
         self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
@@ -463,8 +489,10 @@ class _Writer:
                 continue
             follower, master, mult, offset, play, sign = coupled
             held, tendon = _name(m, "jnt", follower), _name(m, "tendon", t)
-            if (master if follower < master else follower) in out:
-                continue  # coupled already (a joint equality, an earlier tendon): this tendon is not modelled
+            if (master if follower < master else follower) in out:  # coupled already (a joint equality, an
+                self.tendon_ends.pop(tendon)  # earlier tendon): this tendon is not modelled
+                self.tendons.pop(tendon)
+                continue
             if sign:
                 self.one_way[held] = sign
             end = self.tendon_ends[tendon]
@@ -542,7 +570,7 @@ class _Writer:
         ``hi`` (``f >= 0``). The follower is coupled at the end asked for (``tendon_ends``), by default the end
         that pushes it towards the far side of its range (``sign``, the torque's sign there); a range centred on
         zero: the middle, ``sign`` 0. Records the end (:attr:`tendon_ends`) and the follower
-        (:attr:`tendon_followers`).
+        (:attr:`tendons`).
         """
         m = self.m
         if len(joints) != 2 or not m.tendon_limited[t]:
@@ -564,7 +592,10 @@ class _Writer:
         default = "middle" if not sign else ("lower" if sign == at_lower else "upper")
         chosen = self.ends.get(name, default)
         sign = {"lower": at_lower, "upper": -at_lower, "middle": 0}[chosen]
-        self.tendon_ends[name], self.tendon_followers[name] = chosen, (_name(m, "jnt", follower), at_lower)
+        self.tendon_ends[name] = chosen
+        self.tendons[name] = TendonCoupling(
+            _name(m, "jnt", follower), float(cf), _name(m, "jnt", master), float(cm), lo, hi
+        )
         end = {"lower": lo, "upper": hi, "middle": 0.5 * (lo + hi)}[chosen]
         return follower, master, -cm / cf, end / cf, play, sign
 

@@ -206,6 +206,9 @@ def _tendon_ends(value: Any, mjcf: str | None) -> tuple[tuple[str, str], ...]:
     items = _named_pairs("gripper.tendon_ends", value, 'tendon = "lower" or "upper"')
     if items and not mjcf:
         raise ProblemError("gripper.tendon_ends", "only an MJCF hand ([gripper] mjcf) has tendons", value=dict(items))
+    names = [name for name, _ in items]
+    if len(set(names)) != len(names):
+        raise ProblemError("gripper.tendon_ends", f"each tendon once, got {names}", value=names)
     return tuple(sorted((name, choice(f"gripper.tendon_ends.{name}", end, TENDON_LIMITS)) for name, end in items))
 
 

@@ -54,6 +54,9 @@ class PostureResult:
             in [m], their "torque" and effort are forces in [N] (a stiffness in [N/m]).
         hold: how the posture holds the task's disturbance set (None without one); a passive
             hold's setpoints are :attr:`setpoints`.
+        tendons: an MJCF hand's coupling tendons, by name: ``(the limit it rests on, its limit force)``, the
+            force >= 0 at the lower limit and <= 0 at the upper one ([N m] for a fixed tendon over revolute
+            joints; :meth:`~graspopt.hands.gripper.Gripper.tendon_forces`).
     """
 
     joint_names: tuple[str, ...]
@@ -73,6 +76,7 @@ class PostureResult:
     stiffness_Nm_per_rad: FloatArray | None = None
     prismatic: tuple[str, ...] = ()
     hold: HoldReport | None = None
+    tendons: dict[str, tuple[str, float]] = field(default_factory=dict)
 
     def unit(self, joint: str) -> tuple[str, str]:
         """``(coordinate unit, torque unit)`` of a joint: ``("m", "N")`` prismatic, ``("rad", "N m")`` revolute."""
@@ -189,6 +193,8 @@ class PostureResult:
             out["setpoints"] = self.setpoints
         if self.prismatic:
             out["prismatic"] = list(self.prismatic)
+        if self.tendons:
+            out["tendons"] = {t: {"limit": limit, "force": force} for t, (limit, force) in self.tendons.items()}
         if self.hold is not None:
             out["hold"] = self.hold.to_dict(self.joint_names)
             out["disturbances"] = [load.to_dict(self.joint_names) for load in self.hold.loads]
@@ -225,6 +231,7 @@ class PostureResult:
             stiffness_Nm_per_rad=stiffness,
             prismatic=tuple(str(n) for n in d.get("prismatic", ())),
             hold=None if "hold" not in d else HoldReport.from_dict(d["hold"], d.get("disturbances", []), names),
+            tendons={str(t): (str(v["limit"]), float(v["force"])) for t, v in d.get("tendons", {}).items()},
         )
 
 

@@ -74,8 +74,8 @@ from ..checks.contacts import (
     equilibrium_residual,
     inside_problems,
 )
-from ..errors import GripperError, ResultError
-from ..model.problem import GripperSpec, Problem
+from ..errors import GripperError, ResultError, UnsupportedJoint, URDFError
+from ..model.problem import TENDON_LIMITS, GripperSpec, Problem
 from ..rotations import pose_from_zyx
 from .contact_set import ContactSet
 from .grasp import GRASP_SOURCES, REASON_CODES, STATUSES, Grasp, GraspResult, to_jsonable
@@ -500,6 +500,14 @@ def _posture_structure(f: _Fields, p: Mapping[str, Any], field: str, n: int) -> 
     f.numbers(f.get(p, "manipulability", f"{field}.manipulability"), f"{field}.manipulability", len(order))
     for key in ("objective", "time_s", "max_abs_torque", "max_effort_use"):
         f.number(f.get(p, key, f"{field}.{key}"), f"{field}.{key}")
+    tendons = f.table(p, "tendons", f"{field}.tendons", optional=True)
+    for name, t in tendons.items():
+        f.text(
+            f.get(t, "limit", f"{field}.tendons.{name}.limit"),
+            f"{field}.tendons.{name}.limit",
+            (*TENDON_LIMITS, "middle"),
+        )
+        f.number(f.get(t, "force", f"{field}.tendons.{name}.force"), f"{field}.tendons.{name}.force")
     if "hold" in p or "disturbances" in p:
         _hold_structure(f, p, field, n, actuated)
 
@@ -750,25 +758,32 @@ _HANDS: dict[GripperSpec, Gripper] = {}
 HANDS_KEPT = 16
 
 
-def _hand(spec: GripperSpec) -> tuple[Gripper | None, str]:
-    """The file's hand (loaded once per spec), or None and why it cannot be loaded here."""
+def _hand(spec: GripperSpec) -> tuple[Gripper | None, str, bool]:
+    """The file's hand (loaded once per spec), or None, why, and whether that refuses the file.
+
+    A hand file missing here, a package not installed or a model graspopt cannot load leaves the postures
+    unverified; a hand the file's own ``[gripper]`` table does not describe (a fingertip, a joint or a tendon it
+    names that the model has not) refuses them.
+    """
     if spec in _HANDS:
-        return _HANDS[spec], ""
+        return _HANDS[spec], "", False
     path = Path(spec.mjcf) if spec.mjcf else spec.urdf_path
     if not path.is_file():
-        return None, f"the hand's {'MJCF' if spec.mjcf else 'URDF'} {str(path)!r} is not on this machine"
+        return None, f"the hand's {'MJCF' if spec.mjcf else 'URDF'} {str(path)!r} is not on this machine", False
     try:
         from ..hands.gripper import Gripper
 
         gripper = Gripper.from_spec(spec)
     except ImportError as exc:
-        return None, f"{exc.name or exc} is not installed"
+        return None, f"{exc.name or exc} is not installed", False
+    except (URDFError, UnsupportedJoint) as exc:
+        return None, f"the hand cannot be loaded here: {exc}", False
     except GripperError as exc:
-        return None, f"the hand cannot be loaded here: {exc}"
+        return None, f"the file's [gripper] table does not describe its hand: {exc}", True
     if len(_HANDS) >= HANDS_KEPT:
         _HANDS.pop(next(iter(_HANDS)))
     _HANDS[spec] = gripper
-    return gripper, ""
+    return gripper, "", False
 
 
 def _posture_claims(result: GraspResult, prefix: str = "", *, capability: bool = True) -> list[Claim]:
@@ -781,10 +796,11 @@ def _posture_claims(result: GraspResult, prefix: str = "", *, capability: bool =
     """
     if not result.postures or result.contacts is None:
         return []
-    gripper, why = _hand(result.problem.gripper)
+    gripper, why, refused = _hand(result.problem.gripper)
     names = [f"{prefix}postures[{k}]" for k in range(len(result.postures))]
     if gripper is None:
-        out = [Claim(name, None, detail=f"fingertips, clearance, torques: {why}", field=name) for name in names]
+        ok = False if refused else None
+        out = [Claim(name, ok, detail=f"fingertips, clearance, torques: {why}", field=name) for name in names]
         if capability and result.capability is not None and result.capability.status == "success":
             out.append(Claim("capability.torques", None, detail=why, field="capability.torques"))
         return out
@@ -919,6 +935,27 @@ def _clearance_claim(name: str, post: PostureResult, chk: Any) -> Claim:
     return _checked(f"{name}.clearance", clr, f">= {-HAND_ENTRY_TOL_M:g} m", problems, stored)
 
 
+def _tendon_problems(
+    stored: dict[str, tuple[str, float]], recomputed: dict[str, tuple[str, float]], tol: float
+) -> list[str]:
+    """The stored coupling tendons (limit, force) against the hand's limits and the forces ``J^T w`` needs.
+
+    A file without them (written before results reported them) has no tendon figure to check.
+    """
+    if not stored:
+        return []
+    if set(stored) != set(recomputed):
+        return [f"the stored tendons {sorted(stored)} are not the hand's coupling tendons {sorted(recomputed)}"]
+    out = []
+    for name, (limit, force) in recomputed.items():
+        s_limit, s_force = stored[name]
+        if s_limit != limit:
+            out.append(f"tendon {name} stored at its {s_limit} limit; the hand rests it on its {limit} one")
+        elif abs(s_force - force) > tol:
+            out.append(f"tendon {name}'s force stored {s_force:.6g}, recomputed {force:.6g}")
+    return out
+
+
 def _torque_claims(
     name: str, post: PostureResult, result: GraspResult, gripper: Gripper, tau: FloatArray
 ) -> list[Claim]:
@@ -934,9 +971,11 @@ def _torque_claims(
         own = gripper.pin_joint_torques(post.base_transform, post.q, c.wrenches[o], c.points_m[o])
         mimic = np.array([own[gripper.model_joint_names.index(mj.name)] for mj in post.mimic])
         gap = max(gap, float(np.abs(post.mimic_tau_Nm - mimic).max(initial=0.0)))
+    tendons = gripper.tendon_forces(post.base_transform, post.q, c.wrenches[o], c.points_m[o])
     s2 = result.problem.solve.stage2
     objective = float(np.abs(tau).max(initial=0.0)) if s2.objective == "max_torque" else float(np.sum(tau**2))
     problems = [f"the stored torques are {gap:.3g} N m from J^T w"] if gap > TORQUE_RTOL * scale else []
+    problems += _tendon_problems(post.tendons, tendons, TORQUE_RTOL * scale)
     if abs(objective - post.objective) > FIGURE_ATOL + FIGURE_RTOL * abs(objective):
         problems.append(f"objective stored {post.objective:.6g}, recomputed {objective:.6g}")
     detail = "; ".join(problems)

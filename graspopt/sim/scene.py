@@ -11,7 +11,10 @@ already loaded:
   meshes as MuJoCo meshes, which MuJoCo collides as their convex hulls). The
   hand's root body is fixed to the world at the returned base pose (the base
   held). A mimic joint is an equality constraint ``q_j = multiplier q_m +
-  offset``. The hand's parts do not collide with each other (the plan already
+  offset``; an MJCF hand's coupling tendon is the hand's own tendon instead
+  (:class:`~graspopt.hands.mjcf.TendonCoupling`: its joints, coefficients and
+  limits, the limit as stiff as the contacts), so the coupled joint moves across
+  the play where its load turns the other way. The hand's parts do not collide with each other (the plan already
   keeps fingers apart), only with the object.
 * **The actuators**, one per actuated joint, either *torque* motors limited to
   the joint's effort (the protocols command torques), or, given a stiffness,
@@ -520,15 +523,10 @@ def build_scene(
     spec.compiler.balanceinertia = True
     spec.compiler.boundmass, spec.compiler.boundinertia = 1e-4, 1e-9
     _hand(mj, spec, gripper, np.asarray(base_T, float))
-    for mm in gripper.mimic:  # q_mimic = offset + multiplier q_master (MuJoCo's joint polynomial)
-        eq = spec.add_equality(type=mj.mjtEq.mjEQ_JOINT, name1=mm.name, name2=mm.master)
-        coef = np.zeros(len(eq.data))
-        coef[0], coef[1] = mm.offset, mm.multiplier
-        eq.data = coef.tolist()
-        eq.solref = [options.solref_s, 1.0]  # as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open)
+    coupled = _couplings(mj, spec, gripper, options)
     _actuators(mj, spec, gripper, kp)
     patches = _patch_vertices(shape, contacts_m, normals)
-    notes = _object(mj, spec, shape, options, patches)
+    notes = coupled + _object(mj, spec, shape, options, patches)
     try:
         model = spec.compile()
     except ValueError as exc:
@@ -542,6 +540,34 @@ def build_scene(
     if kp is not None:
         _position_damping(mj, scene, kp)
     return scene
+
+
+def _couplings(mj: Any, spec: Any, gripper: Gripper, options: SimOptions) -> list[str]:
+    """Each mimic joint's equality ``q_mimic = offset + multiplier q_master``, or the hand's own tendon with play.
+
+    Both as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open). Returns the note on the tendons.
+    """
+    by_pair = {frozenset((t.follower, t.master)): (name, t) for name, t in gripper.tendons.items()}
+    tendons: list[str] = []
+    for mm in gripper.mimic:
+        tendon = by_pair.get(frozenset((mm.name, mm.master)))
+        if tendon is not None:
+            name, t = tendon
+            fixed = spec.add_tendon(name=name, range=[t.lower, t.upper], limited=mj.mjtLimited.mjLIMITED_TRUE)
+            fixed.solref_limit = [options.solref_s, 1.0]
+            fixed.wrap_joint(t.follower, t.follower_coef)
+            fixed.wrap_joint(t.master, t.master_coef)
+            tendons.append(f"{name} ({t.lower:.4g} <= {t.follower_coef:.4g} {t.follower} + {t.master_coef:.4g} "
+                           f"{t.master} <= {t.upper:.4g})")  # fmt: skip
+            continue
+        eq = spec.add_equality(type=mj.mjtEq.mjEQ_JOINT, name1=mm.name, name2=mm.master)
+        coef = np.zeros(len(eq.data))
+        coef[0], coef[1] = mm.offset, mm.multiplier
+        eq.data = coef.tolist()
+        eq.solref = [options.solref_s, 1.0]
+    if not tendons:
+        return []
+    return [f"the hand's own coupling tendons, each coupled joint free across its play: {'; '.join(tendons)}"]
 
 
 def _checked_stiffness(stiffness: FloatArray, gripper: Gripper) -> FloatArray:
