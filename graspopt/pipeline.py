@@ -94,15 +94,34 @@ class GraspSolver:
         return self._answer(problem, None, other_ends=False)
 
     def _answer(self, problem: Problem, warm_start: GraspResult | None, other_ends: bool) -> GraspResult:
-        """Both stages (:meth:`_solve`); ``other_ends``: then other tendon ends (:meth:`_other_tendon_ends`)."""
+        """Both stages (:meth:`_solve`); ``other_ends``: then other tendon ends (:meth:`_other_tendon_ends`).
+
+        A warm start whose hand rested its tendons on other ends than the problem's defaults (an answer of that
+        search) is tried with those ends first.
+        """
         with console.phase(log, f"solve ({problem.object.kind})", short="solve") as ph:
-            res = self._solve(problem, warm_start)
-            if other_ends:
-                res = self._other_tendon_ends(res)
+            res, tried, warm_ends = None, None, self._warm_ends(problem, warm_start) if other_ends else None
+            if warm_ends is not None:
+                tried = self._solve(warm_ends, warm_start)
+                res = tried if tried.status == "success" else None
+            if res is None:
+                res = self._solve(problem, warm_start)
+                if tried is not None:
+                    self._spent(res, tried)
+                if other_ends:
+                    res = self._other_tendon_ends(res)
             if problem.solve.stage2.hold is not None and res.status in ("unreachable", "failed"):
                 self._blame_the_set(res)
             ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
         return res
+
+    @staticmethod
+    def _warm_ends(problem: Problem, warm_start: GraspResult | None) -> Problem | None:
+        """``problem`` with the tendon ends of ``warm_start``'s hand, when it is this hand with other ends."""
+        if warm_start is None or problem.gripper.tendon_ends or not warm_start.problem.gripper.tendon_ends:
+            return None
+        warm = warm_start.problem.gripper
+        return replace(problem, gripper=warm) if replace(warm, tendon_ends=()) == problem.gripper else None
 
     def _other_tendon_ends(self, result: GraspResult) -> GraspResult:
         """When an MJCF hand's tendons at their default ends give no grasp: other ends, tried.

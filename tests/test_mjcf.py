@@ -321,6 +321,9 @@ def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fin
         GraspResult.from_json(data)  # refused, not left unverified
     if res.problem.gripper.tendon_ends:
         assert "tendons rest on these limits" in res.message
+        again = solver.solve(problem, warm_start=res)  # a planner's re-solve starts at the answer's own ends
+        assert again.status == "success" and again.problem.gripper.tendon_ends == res.problem.gripper.tendon_ends
+        assert "at their default ends" not in again.message  # no search for them again
         data = res.to_dict()
         del data["problem"]["gripper"]["tendon_ends"]
         with pytest.raises(GraspoptError, match=r"postures\[0\]\.fingertip_error"):  # the joints elsewhere
