@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -247,6 +248,12 @@ def test_parquet_holds_the_flat_fields(reference, tmp_path):
     assert table[0]["shape"] == "sphere" and table[0]["force_y_N"] == 10.0 and table[0]["n_postures"] == 0
     assert table[1]["status"] == "failed" and table[1]["objective"] is None
     assert set(table[0]) == set(flat_fields(rec))
+    assert (table[0]["gripper"], table[0]["tendon_ends"]) == ("two_finger", "")
+    record = json.loads(json.dumps(rec.result))  # an MJCF hand's answer, its tendons on other ends
+    record["problem"]["gripper"] = {"preset": "shadow_right", "mjcf": "/x/reach.xml",
+                                    "tendon_ends": {"robot0:T_MFJ1c": "upper", "robot0:T_FFJ1c": "upper"}}  # fmt: skip
+    row = flat_fields(replace(rec, result=record))
+    assert (row["gripper"], row["tendon_ends"]) == ("shadow_right", "robot0:T_FFJ1c=upper;robot0:T_MFJ1c=upper")
 
 
 @pytest.fixture(scope="module")

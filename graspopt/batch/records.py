@@ -255,6 +255,7 @@ FLAT_FIELDS: dict[str, str] = {
     "contact_model": "string",
     "mu": "float64",
     "gripper": "string",
+    "tendon_ends": "string",
     "n_contacts": "int64",
     "seed": "int64",
     "force_x_N": "float64",
@@ -292,9 +293,9 @@ def flat_fields(record: Record) -> dict[str, Any]:
         return out
     p, s1, postures = r["problem"], r["stage1"], r["postures"]
     out.update(shape=p["object"]["shape"], mass_kg=p["object"]["mass"], contact_model=p["contact"]["model"])
-    out.update(
-        mu=p["contact"]["mu"], gripper=Path(p["gripper"].get("urdf", "")).stem, n_contacts=p["solve"]["contacts"]
-    )
+    hand = p["gripper"]
+    out.update(mu=p["contact"]["mu"], gripper=_hand_name(hand), n_contacts=p["solve"]["contacts"])
+    out.update(tendon_ends=";".join(f"{t}={e}" for t, e in sorted(hand.get("tendon_ends", {}).items())))
     out.update(seed=p["solve"]["seed"])
     out.update(zip(("force_x_N", "force_y_N", "force_z_N"), p["task"]["force"], strict=True))
     out.update(zip(("moment_x_Nm", "moment_y_Nm", "moment_z_Nm"), p["task"]["moment"], strict=True))
@@ -305,6 +306,11 @@ def flat_fields(record: Record) -> dict[str, Any]:
     if sim := r.get("simulation"):
         out.update(sim_held=sim["held"], sim_max_displacement_m=max(t["max_displacement"] for t in sim["trials"]))
     return out
+
+
+def _hand_name(hand: dict[str, Any]) -> str:
+    """A record's hand: its preset, else its URDF's or MJCF's file name without the suffix."""
+    return str(hand.get("preset") or Path(hand.get("urdf") or hand.get("mjcf") or "").stem)
 
 
 def write_parquet(records: Iterable[Record], path: str | Path) -> int:
