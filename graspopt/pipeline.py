@@ -104,6 +104,9 @@ class GraspSolver:
             if warm_ends is not None:
                 tried = self._solve(warm_ends, warm_start)
                 res = tried if tried.status == "success" else None
+                if res is not None:
+                    named = ", ".join(f"{t} {e}" for t, e in warm_ends.gripper.tendon_ends)
+                    res.message = f"the hand's tendons rest on these limits: {named} (the warm start's)"
             if res is None:
                 res = self._solve(problem, warm_start)
                 if tried is not None:

@@ -315,6 +315,9 @@ def test_the_shadow_hand_holds_a_50_mm_sphere_with_three_and_five_fingertips(fin
     data["postures"][0]["tendons"][tendon]["force"] += 0.01
     with pytest.raises(GraspoptError, match=rf"tendon {tendon}'s force stored"):
         GraspResult.from_json(data)
+    data["postures"][0]["tendons"][tendon] = 1.0  # not a table: a clear error, no traceback
+    with pytest.raises(GraspoptError, match=rf"postures\[0\]\.tendons\.{tendon}"):
+        GraspResult.from_json(data)
     data = res.to_dict()
     data["problem"]["gripper"].setdefault("tendon_ends", {})["robot0:T_nope"] = "upper"
     with pytest.raises(GraspoptError, match=r"does not describe its hand: .*'robot0:T_nope' is not a coupling"):

@@ -692,8 +692,8 @@ class Gripper:
 
         ``F = tau_f / c`` (Pinocchio's own torque of the follower, its coefficient in the tendon): >= 0 at the
         lower limit and <= 0 at the upper one when the coupling is loaded its way
-        (:func:`~graspopt.checks.posture.coupling_problems`). In the tendon's units: [N m] per unit of a fixed
-        tendon's length over revolute joints.
+        (:func:`~graspopt.checks.posture.coupling_problems`). In the tendon's force unit: [N] for a length in
+        [m] (the Shadow hand's coefficients are [m/rad]), [N m] for a dimensionless tendon over revolute joints.
         """
         if not self.tendons:
             return {}

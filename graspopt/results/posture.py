@@ -55,8 +55,8 @@ class PostureResult:
         hold: how the posture holds the task's disturbance set (None without one); a passive
             hold's setpoints are :attr:`setpoints`.
         tendons: an MJCF hand's coupling tendons, by name: ``(the limit it rests on, its limit force)``, the
-            force >= 0 at the lower limit and <= 0 at the upper one ([N m] for a fixed tendon over revolute
-            joints; :meth:`~graspopt.hands.gripper.Gripper.tendon_forces`).
+            force >= 0 at the lower limit and <= 0 at the upper one (in the tendon's force unit: [N] for a length
+            in [m]; :meth:`~graspopt.hands.gripper.Gripper.tendon_forces`).
     """
 
     joint_names: tuple[str, ...]

@@ -501,7 +501,8 @@ def _posture_structure(f: _Fields, p: Mapping[str, Any], field: str, n: int) -> 
     for key in ("objective", "time_s", "max_abs_torque", "max_effort_use"):
         f.number(f.get(p, key, f"{field}.{key}"), f"{field}.{key}")
     tendons = f.table(p, "tendons", f"{field}.tendons", optional=True)
-    for name, t in tendons.items():
+    for name in tendons:
+        t = f.table(tendons, name, f"{field}.tendons.{name}")
         f.text(
             f.get(t, "limit", f"{field}.tendons.{name}.limit"),
             f"{field}.tendons.{name}.limit",
@@ -754,6 +755,8 @@ def _capability_claims(result: GraspResult) -> list[Claim]:
 
 # -- stage 2 -------------------------------------------------------------------------------------------------
 _HANDS: dict[GripperSpec, Gripper] = {}
+#: the ``[gripper]`` keys whose values name the hand's joints or tendons: a name the hand has not refuses the file
+TABLE_FIELDS = frozenset({"gripper.effort", "gripper.stiffness", "gripper.tendon_ends"})
 #: hands kept loaded (one per GripperSpec)
 HANDS_KEPT = 16
 
@@ -762,8 +765,8 @@ def _hand(spec: GripperSpec) -> tuple[Gripper | None, str, bool]:
     """The file's hand (loaded once per spec), or None, why, and whether that refuses the file.
 
     A hand file missing here, a package not installed or a model graspopt cannot load leaves the postures
-    unverified; a hand the file's own ``[gripper]`` table does not describe (a fingertip, a joint or a tendon it
-    names that the model has not) refuses them.
+    unverified; a hand the file's own ``[gripper]`` table does not describe (an effort, a stiffness or a tendon
+    end it names for a joint or tendon the model has not: :data:`TABLE_FIELDS`) refuses them.
     """
     if spec in _HANDS:
         return _HANDS[spec], "", False
@@ -776,10 +779,10 @@ def _hand(spec: GripperSpec) -> tuple[Gripper | None, str, bool]:
         gripper = Gripper.from_spec(spec)
     except ImportError as exc:
         return None, f"{exc.name or exc} is not installed", False
-    except (URDFError, UnsupportedJoint) as exc:
-        return None, f"the hand cannot be loaded here: {exc}", False
     except GripperError as exc:
-        return None, f"the file's [gripper] table does not describe its hand: {exc}", True
+        if exc.field in TABLE_FIELDS and not isinstance(exc, (URDFError, UnsupportedJoint)):
+            return None, f"the file's [gripper] table does not describe its hand: {exc}", True
+        return None, f"the hand cannot be loaded here: {exc}", False
     if len(_HANDS) >= HANDS_KEPT:
         _HANDS.pop(next(iter(_HANDS)))
     _HANDS[spec] = gripper

@@ -545,12 +545,18 @@ def build_scene(
 def _couplings(mj: Any, spec: Any, gripper: Gripper, options: SimOptions) -> list[str]:
     """Each mimic joint's equality ``q_mimic = offset + multiplier q_master``, or the hand's own tendon with play.
 
-    Both as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open). Returns the note on the tendons.
+    Both as stiff as the contacts (MuJoCo's default 20 ms lets a jaw open). The tendon for a coupling whose
+    follower is the mimic joint (the URDF's master the hand's actuated joint), at any end of its play (a
+    follower graspopt couples at the middle is free across the whole play there, as on the hand). Returns the
+    note on the tendons.
     """
-    by_pair = {frozenset((t.follower, t.master)): (name, t) for name, t in gripper.tendons.items()}
+    # a coupling whose tendon's follower comes first in the tree drives the follower in graspopt's model (its
+    # URDF mimic is inverted) where the hand drives the other joint: through its play that would move, so it
+    # stays an equality
+    by_pair = {(t.follower, t.master): (name, t) for name, t in gripper.tendons.items()}
     tendons: list[str] = []
     for mm in gripper.mimic:
-        tendon = by_pair.get(frozenset((mm.name, mm.master)))
+        tendon = by_pair.get((mm.name, mm.master))
         if tendon is not None:
             name, t = tendon
             fixed = spec.add_tendon(name=name, range=[t.lower, t.upper], limited=mj.mjtLimited.mjLIMITED_TRUE)
