@@ -580,7 +580,7 @@ def test_the_shadow_hand_s_tendons_carry_graspopt_s_coupled_torques_in_mujoco():
         assert np.abs(total[hand_dofs]).max() < 1e-2 * scale  # soft limits: about 4e-3 here
         rows = [g.full_model.joints[g.full_model.getJointId(n)].idx_q for n in g.model_joint_names]
         np.testing.assert_allclose(g.mimic_matrix[rows].T @ d.qfrc_actuator[hand_dofs], tau, atol=1e-9)
-        forces = g.tendon_forces(base_T, q, W, P)
+        forces = g.tendon_forces(own)
         for tendon, coupling in g.tendons.items():
             joint, coefficient = coupling.follower, coupling.follower_coef
             t = own[g.model_joint_names.index(joint)]

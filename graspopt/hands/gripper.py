@@ -575,17 +575,13 @@ class Gripper:
         prismatic joints (whose "torques" are forces in [N]) and each coupling tendon's limit and force
         (:meth:`tendon_forces`).
         """
-        if self.mimic:
-            tau = self.pin_joint_torques(base_T, q, wrenches, points_m)
-            own = np.array([tau[self.model_joint_names.index(mj.name)] for mj in self.mimic])
-        else:
-            own = np.zeros(0)
-        return {
+        tau = self.pin_joint_torques(base_T, q, wrenches, points_m) if self.mimic else np.zeros(0)
+        return {  # a coupling tendon couples its joints as a mimic: no tendons without one
             "mimic": self.mimic,
-            "mimic_tau_Nm": own,
+            "mimic_tau_Nm": np.array([tau[self.model_joint_names.index(mj.name)] for mj in self.mimic]),
             "stiffness_Nm_per_rad": self.stiffness,
             "prismatic": self.prismatic_joints,
-            "tendons": self.tendon_forces(base_T, q, wrenches, points_m),
+            "tendons": self.tendon_forces(tau) if self.tendons else {},
         }
 
     # -- numeric reference (Pinocchio) --------------------------------------------------------
@@ -678,28 +674,23 @@ class Gripper:
         """
         own = self.pin_joint_torques(base_T, q, wrenches, points_m)
         tol = 1e-9 + 1e-6 * float(np.abs(own).max(initial=0.0))
-        out = {}
-        for name, tendon in self.tendons.items():
-            t = float(own[self.model_joint_names.index(tendon.follower)])
-            if abs(t) > tol:
-                out[name] = "lower" if t * tendon.follower_coef > 0 else "upper"
-        return out
+        return {  # F c is the follower's torque, and F >= 0 pushes at the lower limit
+            name: "lower" if force > 0 else "upper"
+            for name, (_, force) in self.tendon_forces(own).items()
+            if abs(force * self.tendons[name].follower_coef) > tol
+        }
 
-    def tendon_forces(
-        self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
-    ) -> dict[str, tuple[str, float]]:
+    def tendon_forces(self, own_Nm: FloatArray) -> dict[str, tuple[str, float]]:
         """Per coupling tendon, ``(the limit it rests on, its limit force F)`` that carries its follower's torque.
 
-        ``F = tau_f / c`` (Pinocchio's own torque of the follower, its coefficient in the tendon): >= 0 at the
-        lower limit and <= 0 at the upper one when the coupling is loaded its way
-        (:func:`~graspopt.checks.posture.coupling_problems`). In the tendon's force unit: [N] for a length in
-        [m] (the Shadow hand's coefficients are [m/rad]), [N m] for a dimensionless tendon over revolute joints.
+        ``own_Nm``: every joint's own torque (:meth:`pin_joint_torques`). ``F = tau_f / c`` (the follower's own
+        torque over its coefficient in the tendon): >= 0 at the lower limit and <= 0 at the upper one when the
+        coupling is loaded its way (:func:`~graspopt.checks.posture.coupling_problems`). In the tendon's force
+        unit: [N] for a length in [m] (the Shadow hand's coefficients are [m/rad]), [N m] for a dimensionless
+        tendon over revolute joints.
         """
-        if not self.tendons:
-            return {}
-        own = self.pin_joint_torques(base_T, q, wrenches, points_m)
         return {
-            name: (self.tendon_ends[name], float(own[self.model_joint_names.index(t.follower)]) / t.follower_coef)
+            name: (self.tendon_ends[name], float(own_Nm[self.model_joint_names.index(t.follower)]) / t.follower_coef)
             for name, t in self.tendons.items()
         }
 

@@ -120,8 +120,6 @@ class MjcfHand:
         tip_geoms: per colliding sphere or capsule geom of the hand, by name, the fingertip it makes (on its
             body's link, named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
         geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
-        one_way: per joint a tendon holds at one end of its play, the sign of the torque that tendon can carry
-            on it (+1 or -1).
         tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
             for a follower whose range is centred on zero: the play's middle, not modelled).
         tendons: per coupling tendon, by name, its joints, coefficients and limits (:class:`TendonCoupling`).
@@ -136,9 +134,22 @@ class MjcfHand:
     servo_range: dict[str, tuple[float, float]] = field(default_factory=dict)
     tip_geoms: dict[str, FingertipSpec] = field(default_factory=dict)
     geom_types: dict[str, str] = field(default_factory=dict)
-    one_way: dict[str, int] = field(default_factory=dict)
     tendon_ends: dict[str, str] = field(default_factory=dict)
     tendons: dict[str, TendonCoupling] = field(default_factory=dict)
+
+    @property
+    def one_way(self) -> dict[str, int]:
+        """Per joint a tendon holds at one end of its play, the sign of the torque that tendon can carry on it.
+
+        A coupling tendon's follower at its lower or upper limit: the sign of the tendon's push there (+1 or
+        -1); a follower at the middle of its play has none.
+        """
+        push = {"lower": 1, "upper": -1}
+        return {
+            t.follower: push[self.tendon_ends[name]] * int(np.sign(t.follower_coef))
+            for name, t in self.tendons.items()
+            if self.tendon_ends[name] in push
+        }
 
 
 class TendonCoupling(NamedTuple):
@@ -216,8 +227,8 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
     for note in writer.notes:
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
-                    writer.servo_range, writer.tip_geoms, writer.geom_types, writer.one_way,
-                    writer.tendon_ends, writer.tendons)  # fmt: skip
+                    writer.servo_range, writer.tip_geoms, writer.geom_types, writer.tendon_ends,
+                    writer.tendons)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -369,7 +380,6 @@ class _Writer:
         self.servo_range: dict[str, tuple[float, float]] = {}
         self.tip_geoms: dict[str, FingertipSpec] = {}
         self.geom_types: dict[str, str] = {}
-        self.one_way: dict[str, int] = {}
         #: per coordinate, the joint range its fixed tendons imply (set with the couplings)
         self._limits: dict[int, tuple[float, float]] = {}
         self.robot = ET.Element("robot", {"name": _robot_name(_name(model, "body", root))})
@@ -493,8 +503,6 @@ class _Writer:
                 self.tendon_ends.pop(tendon)  # earlier tendon): this tendon is not modelled
                 self.tendons.pop(tendon)
                 continue
-            if sign:
-                self.one_way[held] = sign
             end = self.tendon_ends[tendon]
             where = (f"at its {end} limit, the end of its +-{play:.3g} rad of play that holds {held} towards "
                      f"{'+-'[sign < 0]}: it carries only {'positive' if sign > 0 else 'negative'} torque on it"

@@ -970,11 +970,12 @@ def _torque_claims(
     o = post.assignment
     scale = max(1.0, float(np.abs(tau).max(initial=0.0)))
     gap = float(np.abs(post.tau_Nm - tau).max(initial=0.0))
-    if post.mimic:
+    tendons: dict[str, tuple[str, float]] = {}
+    if post.mimic or gripper.tendons:
         own = gripper.pin_joint_torques(post.base_transform, post.q, c.wrenches[o], c.points_m[o])
         mimic = np.array([own[gripper.model_joint_names.index(mj.name)] for mj in post.mimic])
         gap = max(gap, float(np.abs(post.mimic_tau_Nm - mimic).max(initial=0.0)))
-    tendons = gripper.tendon_forces(post.base_transform, post.q, c.wrenches[o], c.points_m[o])
+        tendons = gripper.tendon_forces(own)
     s2 = result.problem.solve.stage2
     objective = float(np.abs(tau).max(initial=0.0)) if s2.objective == "max_torque" else float(np.sum(tau**2))
     problems = [f"the stored torques are {gap:.3g} N m from J^T w"] if gap > TORQUE_RTOL * scale else []
