@@ -7,8 +7,9 @@ first solve of each case is not counted), its status, and how it was found
 Allegro with 4 contacts under 3 s (aim 1 s), the Panda hand under 0.5 s, an
 unreachable answer under 5 s.
 
-Needs the ``hands`` extra (``pip install "graspopt[hands]"``: the preset hands' URDFs) and, for the Shadow
-hand, ``mjcf-hands`` (gymnasium-robotics' MJCF).
+Needs the ``hands`` extra (``pip install "graspopt[hands]"``: the preset hands' URDFs), for the Shadow
+hand ``mjcf-hands`` (gymnasium-robotics' MJCF), and for R2D2's claw (pybullet_data's ``r2d2.urdf``: two
+fingers of one joint each, declared points on their pads' proximal rims, or mid-pad) ``assets``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,28 @@ import time
 CONTACT = {"model": "soft", "mu": 0.9, "torsion": 0.005, "safety": 1.25}
 SPHERE45 = {"shape": "sphere", "radius": 0.045, "weight": 3.0}
 
-#: name -> (object, gripper table, contacts)
+
+def _r2d2(x_m: float) -> dict:
+    """R2D2's claw (pybullet_data), its fingertips declared points at ``x_m`` along the pads (0.0885: the rim)."""
+    import os
+
+    import pybullet_data
+
+    return {
+        "urdf": os.path.join(pybullet_data.getDataPath(), "r2d2.urdf"),
+        "root_link": "gripper_pole",
+        "fingertips": [
+            {"link": "left_tip", "point": [x_m, -0.011, 0.0], "normal": [0.0, -1.0, 0.0]},
+            {"link": "right_tip", "point": [x_m, 0.0208, 0.0], "normal": [0.0, 1.0, 0.0]},
+        ],
+    }
+
+
+def _cube(side_m: float) -> dict:
+    return {"shape": "box", "size": [side_m] * 3, "mass": 0.1}
+
+
+#: name -> (object, gripper table (or what makes it), contacts)
 CASES = {
     "allegro 2 (thumb-index), sphere 45 mm": (SPHERE45, {"preset": "allegro_right", "fingers": ["thumb", "index"]}, 2),
     "allegro 3, sphere 45 mm": (SPHERE45, {"preset": "allegro_right", "fingers": ["thumb", "index", "middle"]}, 3),
@@ -58,6 +80,10 @@ CASES = {
     ),
     "shadow 5, sphere 50 mm": ({"shape": "sphere", "radius": 0.025, "weight": 1.0}, {"preset": "shadow_right"}, 5),
     "shadow 5, sphere 70 mm": ({"shape": "sphere", "radius": 0.035, "weight": 1.0}, {"preset": "shadow_right"}, 5),
+    "r2d2 claw, cube 20 mm, points on the rims": (_cube(0.02), lambda: _r2d2(0.0885), 2),
+    "r2d2 claw, cube 40 mm, points on the rims": (_cube(0.04), lambda: _r2d2(0.0885), 2),
+    "r2d2 claw, cube 60 mm, points on the rims": (_cube(0.06), lambda: _r2d2(0.0885), 2),
+    "unreachable: r2d2 claw, cube 40 mm, mid-pad": (_cube(0.04), lambda: _r2d2(0.105), 2),
     "unreachable: dex3 3, sphere 30 mm": (
         {"shape": "sphere", "radius": 0.03, "weight": 3.0},
         {"preset": "dex3_right"},
@@ -89,7 +115,8 @@ def main() -> None:
     for name, (obj, gripper, n) in CASES.items():
         if args.only not in name:
             continue
-        p = Problem.from_dict({"object": obj, "contact": CONTACT, "gripper": gripper, "solve": {"contacts": n}})
+        hand = gripper() if callable(gripper) else gripper
+        p = Problem.from_dict({"object": obj, "contact": CONTACT, "gripper": hand, "solve": {"contacts": n}})
         t0 = time.perf_counter()
         res = solver.solve(p)  # builds everything
         first = time.perf_counter() - t0

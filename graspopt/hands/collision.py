@@ -49,6 +49,7 @@ stays within that allowance (a smooth row for the optimiser).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import logging
 import math
 from collections.abc import Sequence
@@ -74,8 +75,12 @@ __all__ = [
     "TouchCone",
     "collision_samples",
     "hand_samples",
+    "inside_link",
+    "link_gap_m",
+    "link_radius_m",
     "mesh_cover",
     "mesh_triangles",
+    "near_hull",
     "point_gaps",
     "sphere_cover",
     "touch_cones",
@@ -373,18 +378,10 @@ def touch_cones(
     out = []
     dirs = _fibonacci(directions)
     for f, rho in zip(tip_ids, tip_radii, strict=True):
-        frame = model.frames[f]
-        j, M = frame.parentJoint, frame.placement
-        pts, placed = [], []
-        for obj in geometry_model.geometryObjects:
-            if obj.parentJoint == j:
-                G = M.actInv(obj.placement)  # the geometry in the fingertip frame
-                pts.append(_support_points(obj.geometry) @ np.asarray(G.rotation).T + np.asarray(G.translation))
-                placed.append((obj.geometry, coal.Transform3s(np.asarray(G.rotation), np.asarray(G.translation))))
-        if not pts:
+        P, placed = _link_points(model, geometry_model, f)
+        if not len(P):
             out.append(TouchCone(np.array([0.0, 0.0, 1.0]), -1.0, allowance_m))
             continue
-        P = np.concatenate(pts)
         entry = (dirs @ P.T).max(axis=1) - float(rho)
         ok = (entry <= allowance_m) & (entry >= -standoff_m)
         ok[ok] = point_gaps(placed, float(rho) * dirs[ok]) <= TOUCH_REACH_M
@@ -396,4 +393,122 @@ def touch_cones(
         nearest_bad = (dirs[ok] @ dirs[~ok].T).max(axis=1)
         best = int(np.argmin(nearest_bad))
         out.append(TouchCone(dirs[ok][best], float(nearest_bad[best]), allowance_m))
+    return out
+
+
+def _link_points(model: Any, geometry_model: Any, frame_id: int) -> tuple[FloatArray, list[tuple[Any, Any]]]:
+    """A fingertip's own link: its geometries' support points (M, 3) and the geometries, in the fingertip frame."""
+    frame = model.frames[frame_id]
+    j, M = frame.parentJoint, frame.placement
+    pts, placed = [], []
+    for obj in geometry_model.geometryObjects:
+        if obj.parentJoint == j:
+            G = M.actInv(obj.placement)  # the geometry in the fingertip frame
+            pts.append(_support_points(obj.geometry) @ np.asarray(G.rotation).T + np.asarray(G.translation))
+            placed.append((obj.geometry, coal.Transform3s(np.asarray(G.rotation), np.asarray(G.translation))))
+    return (np.concatenate(pts) if pts else np.zeros((0, 3))), placed
+
+
+def near_hull(model: Any, geometry_model: Any, frame_id: int, reach_m: float) -> FloatArray:
+    """(K, 3) the vertices of the convex hull of a fingertip's own link within ``reach_m`` of it, in its frame [m].
+
+    The link's support points (mesh vertices, box corners, points on round shapes) no farther than
+    ``reach_m`` from the fingertip's reference point; the least of a linear function over them (a
+    height over a plane) is the least over their hull's vertices.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    P, _ = _link_points(model, geometry_model, frame_id)
+    P = P[np.linalg.norm(P, axis=1) <= reach_m]
+    if len(P) < 5:
+        return np.asarray(P, float)
+    try:
+        return np.asarray(P[ConvexHull(P).vertices], float)
+    except QhullError:  # flat or degenerate: every point
+        return np.asarray(P, float)
+
+
+def link_radius_m(geometry_model: Any, joint: int) -> float:
+    """How far the collision geometry of a joint's link reaches from the joint's origin [m] (its support points)."""
+    r = 0.0
+    for obj in geometry_model.geometryObjects:
+        if obj.parentJoint == joint:
+            P = _support_points(obj.geometry) @ np.asarray(obj.placement.rotation).T + np.asarray(
+                obj.placement.translation
+            )
+            r = max(r, float(np.linalg.norm(P, axis=1).max(initial=0.0)))
+    return r
+
+
+def link_gap_m(model: Any, geometry_model: Any, joint_a: int, joint_b: int, qs: FloatArray) -> FloatArray:
+    """(M,) the least distance between the collision geometries of two joints' links at each posture [m] (coal).
+
+    Args:
+        model: the hand's Pinocchio model.
+        geometry_model: its collision geometry.
+        joint_a: one link's joint.
+        joint_b: the other's.
+        qs: (M, nq) postures.
+    """
+    import pinocchio as pin
+
+    data, gdata = model.createData(), pin.GeometryData(geometry_model)
+    objs = list(enumerate(geometry_model.geometryObjects))
+    A = [(k, o.geometry) for k, o in objs if o.parentJoint == joint_a]
+    B = [(k, o.geometry) for k, o in objs if o.parentJoint == joint_b]
+    req, out = coal.DistanceRequest(), np.full(len(qs), math.inf)
+    for m, q in enumerate(qs):
+        pin.updateGeometryPlacements(model, data, geometry_model, gdata, np.asarray(q, float))
+        for (ka, ga), (kb, gb) in itertools.product(A, B):
+            Ma, Mb = gdata.oMg[ka], gdata.oMg[kb]
+            Ta, Tb = (coal.Transform3s(np.asarray(M.rotation), np.asarray(M.translation)) for M in (Ma, Mb))
+            out[m] = min(out[m], float(coal.distance(ga, Ta, gb, Tb, req, coal.DistanceResult())))
+    return out
+
+
+def _first_hit_exits(V: FloatArray, F: IntArray, origins: FloatArray, direction: FloatArray) -> NDArray[np.bool_]:
+    """Per origin, whether a ray along ``direction`` first meets the mesh from its inside (a face turned along it)."""
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    e1, e2 = B - A, C - A
+    facing = np.cross(e1, e2) @ direction  # > 0: the face's normal along the ray (the ray leaves through it)
+    pvec = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    ok = np.abs(det) > 1e-18
+    out = np.zeros(len(origins), bool)
+    for m, o in enumerate(origins):
+        t_vec = o - A
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.einsum("ij,ij->i", t_vec, pvec) / det
+            qv = np.cross(t_vec, e1)
+            v = (qv @ direction) / det
+            t = np.einsum("ij,ij->i", e2, qv) / det
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        if hit.any():
+            out[m] = bool(facing[hit][np.argmin(t[hit])] > 0)
+    return out
+
+
+def inside_link(model: Any, geometry_model: Any, frame_id: int, points: FloatArray) -> NDArray[np.bool_]:
+    """(M,) whether each point (in a fingertip's frame) lies inside its own link's collision geometry.
+
+    A primitive by coal's signed distance; a mesh (which may be open) by rays along three directions, a point
+    being inside when at least two first meet the mesh from within.
+    """
+    frame = model.frames[frame_id]
+    tiny, req = coal.Sphere(1e-9), coal.DistanceRequest()
+    out = np.zeros(len(points), bool)
+    dirs = np.array([[0.6, 0.48, 0.64], [-0.48, 0.8, -0.36], [0.0, -0.6, 0.8]])
+    for obj in geometry_model.geometryObjects:
+        if obj.parentJoint != frame.parentJoint:
+            continue
+        G = frame.placement.actInv(obj.placement)  # the geometry in the fingertip frame
+        local = (np.asarray(points, float) - np.asarray(G.translation)) @ np.asarray(G.rotation)
+        if hasattr(obj.geometry, "tri_indices"):
+            V, F = mesh_triangles(obj.geometry)
+            votes = sum(_first_hit_exits(V, F, local, d / np.linalg.norm(d)).astype(int) for d in dirs)
+            out |= votes >= 2
+            continue
+        for m, p in enumerate(local):
+            T = coal.Transform3s(np.eye(3), p)
+            out[m] |= coal.distance(obj.geometry, coal.Transform3s(), tiny, T, req, coal.DistanceResult()) < 0
     return out

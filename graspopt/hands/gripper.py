@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 from ..errors import FrameNotFound, GripperError, UnsupportedJoint, URDFError
 from ..model.hand import (
     DEFAULT_DEFLECTION_RAD,
+    DEFAULT_POINT_CONE_DEG,
     FingertipSpec,
     MimicJoint,
     PreparedURDF,
@@ -406,6 +407,11 @@ class Gripper:
             j = m.frames[fid].parentJoint
             self.finger_joints.append(sorted({self.coupling[k][0] for k in m.supports[j] if k > 0}))
         self.reach_m = [self._chain_length(fid) for fid in self.tip_ids]
+        #: per fingertip, the half angle [rad] within which a declared point's normal must oppose the contact's
+        #: (:data:`~graspopt.model.hand.DEFAULT_POINT_CONE_DEG` on a finger of fewer than 3 joints); 0: exactly
+        self.tip_cones_rad = np.array(
+            [_normal_cone_rad(t, len(js)) for t, js in zip(self.fingertips, self.finger_joints, strict=True)]
+        )
         self.size_m = max(self.reach_m) + max(
             float(np.linalg.norm(m.jointPlacements[fj0].translation))
             for fj0 in (m.supports[m.frames[f].parentJoint][1] for f in self.tip_ids)
@@ -499,6 +505,22 @@ class Gripper:
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
         return [i for i, t in enumerate(self.fingertips) if t.kind in ("point", "pad")]
+
+    def normal_problems(self, angle_rad: FloatArray) -> list[str]:
+        """What is wrong with the tips' normals, given each one's angle to its contact's inward normal [rad].
+
+        A point's or pad's normal must oppose the contact's within its cone (:attr:`tip_cones_rad`) plus
+        :data:`NORMAL_TOL_RAD`.
+        """
+        out = []
+        for i in self.oriented_tips:
+            cone = float(self.tip_cones_rad[i])
+            if angle_rad[i] > cone + NORMAL_TOL_RAD:
+                within = f" (its cone: {math.degrees(cone):.3g} deg)" if cone > 0 else ""
+                out.append(
+                    f"fingertip {self.fingertip_names[i]}'s normal {angle_rad[i]:.3g} rad off the contact's{within}"
+                )
+        return out
 
     def contact_targets(
         self, base_T: FloatArray, q: FloatArray, points_m: FloatArray, normals: FloatArray
@@ -781,6 +803,15 @@ def _servo_stiffness(gripper: Gripper, given: Mapping[str, float], by_user: bool
     user = "; [gripper] stiffness where given" if by_user else ""
     motors = f"; the others effort / {DEFAULT_DEFLECTION_RAD:g} rad" if missing.any() else ""
     gripper.stiffness_source = f"the MJCF's position servos (kp gear^2){user}{motors}"
+
+
+def _normal_cone_rad(tip: FingertipSpec, joints: int) -> float:
+    """A tip's normal cone [rad]: a point's stated ``cone``, else the default on a finger of fewer than 3 joints."""
+    if tip.kind != "point":
+        return 0.0
+    if tip.cone_deg is not None:
+        return math.radians(tip.cone_deg)
+    return math.radians(DEFAULT_POINT_CONE_DEG) if joints < 3 else 0.0
 
 
 def torque_limits_Nm(gripper: Gripper, options: PostureOptions) -> FloatArray:

@@ -16,7 +16,11 @@ Fingertips (the ``[gripper] fingertips`` list) come in five kinds:
   the contact;
 * ``{ link = "...", point = [...], normal = [...] }``, a declared **point** with its
   outward normal (in the link's frame): the point touches the contact and the
-  normal opposes the object's;
+  normal opposes the object's. With ``cone = deg`` the object's inward normal
+  need only lie within ``deg`` degrees of the declared normal (at most
+  :data:`MAX_POINT_CONE_DEG`); a point on a finger of fewer than 3 joints, which
+  cannot turn its tip to every face, gets :data:`DEFAULT_POINT_CONE_DEG` unless
+  its table says otherwise (``cone = 0``: exactly opposed);
 * ``{ link = "...", point = [...], normal = [...], size = [w, h] }``, a flat **pad**:
   the ``w`` x ``h`` rectangle centred at ``point`` whose normal opposes the
   object's; the contact may lie anywhere on it. Its first side ``w`` runs along
@@ -54,7 +58,9 @@ from .validate import ranged, ranged_vector, vector
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "DEFAULT_POINT_CONE_DEG",
     "FINGERTIP_KINDS",
+    "MAX_POINT_CONE_DEG",
     "FingertipSpec",
     "MimicJoint",
     "PreparedURDF",
@@ -66,7 +72,11 @@ __all__ = [
 
 #: the fingertip kinds, see the module docstring
 FINGERTIP_KINDS = ("frame", "sphere", "capsule", "point", "pad", "geom")
-_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis", "length", "geom")
+_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis", "length", "geom", "cone")
+#: a declared point's normal cone [deg] on a finger with fewer than 3 joints, when its table gives no ``cone``
+DEFAULT_POINT_CONE_DEG = 20.0
+#: the widest normal cone a declared point may state [deg]
+MAX_POINT_CONE_DEG = 60.0
 
 
 def _unit(field: str, value: Any) -> tuple[float, float, float]:
@@ -94,6 +104,8 @@ class FingertipSpec:
         axis: the direction of a pad's ``w`` side (None: chosen as documented), or of a capsule's segment.
         length_m: a capsule's segment length [m] (0 for the other kinds).
         geom: a ``geom`` tip's MJCF geom (``""`` for the other kinds).
+        cone_deg: a point's normal cone [deg] as its table states it (None: the default, see
+            :data:`DEFAULT_POINT_CONE_DEG`; None for the other kinds).
         name: the label ``fingers`` uses (default: the frame or link).
     """
 
@@ -108,6 +120,7 @@ class FingertipSpec:
     length_m: float = 0.0
     name: str = ""
     geom: str = ""
+    cone_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind == "capsule" and self.axis is not None:  # a unit axis, as parsed (an MJCF geom's to 1e-16)
@@ -130,6 +143,12 @@ class FingertipSpec:
             raise ProblemError("gripper.fingertips", f"inconsistent {self.kind} fingertip on {self.where!r}")
         if (self.kind == "pad") != (self.size_m is not None):
             raise ProblemError("gripper.fingertips", f"a pad needs a size, and only a pad has one ({self.where!r})")
+        if self.cone_deg is not None and (self.kind != "point" or not 0.0 <= self.cone_deg <= MAX_POINT_CONE_DEG):
+            raise ProblemError(
+                "gripper.fingertips",
+                f"a normal cone is a declared point's, from 0 to {MAX_POINT_CONE_DEG:g} deg ({self.where!r})",
+                value=self.cone_deg,
+            )
 
     @property
     def where(self) -> str:
@@ -174,6 +193,8 @@ class FingertipSpec:
             "point_m": (float(pt[0]), float(pt[1]), float(pt[2])),
             "name": t.get("name", ""),
         }
+        if "cone" in t and ("normal" not in t or "radius" in t):
+            raise ProblemError(f"{field}.cone", "only a declared point (a normal, no size) has a normal cone")
         if "radius" in t:
             return cls._rounded(field, t, common)
         if "length" in t:
@@ -186,7 +207,9 @@ class FingertipSpec:
         if "size" not in t:
             if "axis" in t:
                 raise ProblemError(f"{field}.axis", "only a pad (with a size) has an axis")
-            return cls(kind="point", normal=normal, **common)
+            return cls(kind="point", normal=normal, cone_deg=_cone(f"{field}.cone", t), **common)
+        if "cone" in t:
+            raise ProblemError(f"{field}.cone", "only a declared point (a normal, no size) has a normal cone")
         size = ranged_vector(f"{field}.size", t["size"], 2, "gripper.fingertips[i].size")
         axis = None
         if "axis" in t:
@@ -251,7 +274,19 @@ class FingertipSpec:
             out["size"] = list(self.size_m)
         if self.axis is not None:
             out["axis"] = list(self.axis)
+        if self.cone_deg is not None:
+            out["cone"] = self.cone_deg
         return out
+
+
+def _cone(field: str, t: Mapping[str, Any]) -> float | None:
+    """A declared point's ``cone`` [deg] (None when its table gives none)."""
+    if "cone" not in t:
+        return None
+    v = t["cone"]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= float(v) <= MAX_POINT_CONE_DEG:
+        raise ProblemError(field, f"expected an angle from 0 to {MAX_POINT_CONE_DEG:g} deg, got {v!r}", value=v)
+    return float(v)
 
 
 def as_fingertip(value: str | FingertipSpec, field: str = "gripper.fingertips") -> FingertipSpec:

@@ -833,14 +833,12 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
     if mismatch is not None:
         return [mismatch]
     from ..checks.posture import FINGERTIP_TOL_M, check_posture
-    from ..hands.gripper import NORMAL_TOL_RAD
 
     c, problem = result.contacts, result.problem
     assert c is not None
     o = post.assignment
     T, points = post.base_transform, c.points_m[o]
     targets, angles = gripper.contact_targets(T, post.q, points, c.normals[o])
-    angle = float(angles.max(initial=0.0))
     chk = check_posture(
         gripper, problem.object, T, post.q, targets, c.wrenches[o], points_m=points, manipulability_floor=0.0,
         effort_Nm=None,
@@ -849,8 +847,7 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
     problems = []
     if chk.fingertip_error_m > FINGERTIP_TOL_M:
         problems.append(f"a fingertip {chk.fingertip_error_m:.3g} m from its contact > {FINGERTIP_TOL_M:g} m")
-    if angle > NORMAL_TOL_RAD:
-        problems.append(f"a tip's normal {angle:.3g} rad off its contact's > {NORMAL_TOL_RAD:g}")
+    problems += gripper.normal_problems(angles)
     problems += _disagrees(post.fingertip_error_m, chk.fingertip_error_m, FINGERTIP_AGREE_M, "m")
     limit = f"<= {FINGERTIP_TOL_M:g} m"
     out.append(_checked(f"{name}.fingertip_error", chk.fingertip_error_m, limit, problems, post.fingertip_error_m))

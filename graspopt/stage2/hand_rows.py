@@ -10,6 +10,19 @@
   direction give no row; nor do pads, whose normal rows already hold them flat
   on the object, nor capsules, whose own rows say which side touches (the
   re-check by coal answers for the rest of their link).
+* **Tangent planes.** A declared point with a normal cone (a finger of fewer
+  than 3 joints, :attr:`~graspopt.hands.gripper.Gripper.tip_cones_rad`) tilts
+  its link against the object, and the spheres covering that link stand out of
+  a flat pad by millimetres. Its own link within :data:`PLANE_REACH_M` of the
+  point is held by rows instead: each vertex ``v`` of that part's convex hull
+  (:func:`graspopt.hands.collision.near_hull`) keeps ``n . (R_tip v) >= -a``
+  above the contact's tangent plane, ``a`` :data:`PLANE_NEAR_M` within
+  :data:`PLANE_ZONE_M` of the point and :data:`PLANE_FAR_M` beyond (the
+  re-check's touch zone and hand allowances, less a margin). On a convex object
+  the tangent plane bounds it, so the rows are exact on a flat face and
+  conservative on a curved one; the link's spheres whose centres lie within
+  that reach are left out of the clearance rows (the re-check by coal answers
+  for every part on any object).
 * **Fingers apart.** Each link of a finger (a branch below the hand's root) is
   enclosed in at most :data:`COARSE_PER_LINK` spheres, each holding a slice
   (about 1.5 collision radii long) of its collision spheres and centred on the
@@ -20,7 +33,10 @@
   posture (the hand's construction, e.g. a parallel jaw's guides), and pairs of
   links that only prismatic joints move (a parallel jaw's fingers: its joint limits
   keep them from crossing, and their enclosing spheres overlap long before the
-  fingers touch a thin object) give no row. The re-check tests the fingers'
+  fingers touch a thin object) give no row; nor do two links moved by one
+  revolute joint each (a claw's fingers) whose real geometry (coal) stays
+  :data:`PAIR_MARGIN_M` apart over those joints' whole range (a branch and
+  bound over the two joints, :func:`_claws_apart`). The re-check tests the fingers'
   real geometry against each other (coal) in every case.
 """
 
@@ -36,7 +52,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..hands.collision import touch_cones
+from ..hands.collision import link_gap_m, link_radius_m, near_hull, touch_cones
 from ..hands.gripper import Gripper
 from .seeding import random_postures
 
@@ -45,9 +61,17 @@ FloatArray = NDArray[np.float64]
 __all__ = [
     "COARSE_PER_LINK",
     "FINGER_SOFTMIN_M",
+    "FLAT_TILT_DEG",
     "MIN_CONE_DEG",
     "PAIR_MARGIN_M",
+    "PLANE_FAR_M",
+    "PLANE_NEAR_M",
+    "PLANE_REACH_M",
+    "PLANE_ZONE_M",
     "finger_rows",
+    "plane_rows",
+    "plane_spheres",
+    "tilt_limits_rad",
     "touch_rows",
 ]
 
@@ -63,6 +87,20 @@ FINGER_SOFTMIN_M = 5e-4
 PAIR_MARGIN_M = 0.005
 #: random postures the pairs are screened on
 SCREEN_POSTURES = 600
+#: a coned point's own link is held above its contact's tangent plane this far from the point [m]
+PLANE_REACH_M = 0.03
+#: how far the link may cross the plane within :data:`PLANE_ZONE_M` of the point [m] (the re-check: 0.5 mm)
+PLANE_NEAR_M = 4.5e-4
+#: how far the link may cross the plane farther from the point [m] (the re-check: 0.2 mm)
+PLANE_FAR_M = 1.8e-4
+#: the soft minimum's length scale of a tip's tangent-plane row [m]
+PLANE_SOFTMIN_M = 3e-5
+#: the widest tilt :func:`tilt_limits_rad` looks for [deg]
+TILT_SCAN_DEG = 30.0
+#: a coned point whose normal can turn less than this in every direction lies inside a flat face [deg]
+FLAT_TILT_DEG = 2.0
+#: the re-check's touch zone about a point [m] (:data:`graspopt.checks.posture.TOUCH_ZONE_MARGIN_M`)
+PLANE_ZONE_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -94,6 +132,86 @@ def touch_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
         a = R_tips[:, 3 * c.tip : 3 * c.tip + 3] @ ca.DM(c.axis)
         rows.append(-ca.dot(a, normals[:, c.tip]) - c.cos_half_angle)
     return ca.vertcat(*rows)
+
+
+@dataclass(frozen=True)
+class _Hull:
+    """A coned point's tangent-plane rows: tip ``i``, its link's hull vertices near it (tip frame), allowances."""
+
+    tip: int
+    points: FloatArray
+    allowance_m: FloatArray
+
+
+def planar_tips(gripper: Gripper) -> list[int]:
+    """The fingertips whose own link the tangent-plane rows hold: declared points with a normal cone."""
+    return [i for i in gripper.oriented_tips if gripper.tip_cones_rad[i] > 0]
+
+
+@functools.lru_cache(maxsize=16)
+def _hulls(gripper: Gripper) -> tuple[_Hull, ...]:
+    out = []
+    for i in planar_tips(gripper):
+        V = near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M)
+        near = np.linalg.norm(V, axis=1) <= PLANE_ZONE_M
+        out.append(_Hull(i, V, np.where(near, PLANE_NEAR_M, PLANE_FAR_M)))
+    return tuple(out)
+
+
+def plane_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
+    """``(n . (R_tip v) + a) / G`` per hull vertex of each coned point's link (>= 0): above the tangent plane.
+
+    ``R_tips`` (3, 3 N) the tips' ``world_R_tip``, ``normals`` (3, N) the contacts' outward normals; the
+    point itself is at its contact (the fingertip rows), so ``R_tip v`` is the vertex less the contact.
+    """
+    rows = []
+    for h in _hulls(gripper):
+        if not len(h.points):
+            continue
+        up = R_tips[:, 3 * h.tip : 3 * h.tip + 3].T @ normals[:, h.tip]  # the normal in the tip frame
+        d = ca.DM(h.points) @ up + ca.DM(h.allowance_m)
+        m = ca.mmin(d)
+        rows.append((m - PLANE_SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(d - m) / PLANE_SOFTMIN_M)))) / gripper.size_m)
+    return ca.vertcat(*rows) if rows else ca.SX(0, 1)
+
+
+@functools.lru_cache(maxsize=16)
+def tilt_limits_rad(gripper: Gripper) -> dict[int, float]:
+    """Per coned point, how far its contact normal can turn from the declared one, the most in any direction [rad].
+
+    The largest tilt ``t`` (to :data:`TILT_SCAN_DEG`, in steps of 0.05 deg, over 72 tangent directions ``d``)
+    with every tangent-plane row held: ``-(cos t n + sin t d) . v + a >= 0`` for the hull vertices ``v`` in the
+    tip frame (``n`` the declared normal). A point inside a flat face of its link gets a fraction of a degree:
+    that link touches the object flat, or not at all.
+    """
+    out = {}
+    tilts = np.radians(np.arange(0.0, TILT_SCAN_DEG + 1e-9, 0.05))
+    for h in _hulls(gripper):
+        if not len(h.points):
+            continue
+        n = np.asarray(gripper.tip_normals_local[h.tip], float)
+        u, v = (np.asarray(a, float) for a in gripper.fingertips[h.tip].pad_axes())
+        best = 0.0
+        for phi in np.radians(np.arange(0.0, 360.0, 5.0)):
+            d = math.cos(phi) * u + math.sin(phi) * v
+            rows = -(np.cos(tilts)[:, None] * (h.points @ n) + np.sin(tilts)[:, None] * (h.points @ d)) + h.allowance_m
+            held = np.all(rows >= 0.0, axis=1)
+            k = int(np.argmin(held)) if not held.all() else len(tilts)
+            best = max(best, float(tilts[k - 1]) if k > 0 else 0.0)
+        out[h.tip] = best
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def plane_spheres(gripper: Gripper) -> frozenset[int]:
+    """Indices into ``gripper.samples`` of the spheres the tangent-plane rows replace (centres within reach)."""
+    out = set()
+    for i in planar_tips(gripper):
+        fr = gripper.model.frames[gripper.tip_ids[i]]
+        for k, smp in enumerate(gripper.samples):
+            if smp.joint == fr.parentJoint and np.linalg.norm(smp.point_m - fr.placement.translation) <= PLANE_REACH_M:
+                out.add(k)
+    return frozenset(out)
 
 
 @dataclass(frozen=True)
@@ -158,7 +276,46 @@ def _pairs(gripper: Gripper) -> tuple[tuple[_Coarse, _Coarse], ...]:
         gap = np.linalg.norm(C[:, :, a] - C[:, :, b], axis=0) - ca_.radius_m - cb.radius_m
         if gap[0] >= 0 and gap.min() < PAIR_MARGIN_M:
             out.append((ca_, cb))
-    return tuple(out)
+    apart = {link for link in {(a.joint, b.joint) for a, b in out} if _claws_apart(gripper, *link)}
+    return tuple((a, b) for a, b in out if (a.joint, b.joint) not in apart)
+
+
+def _claws_apart(gripper: Gripper, joint_a: int, joint_b: int) -> bool:
+    """Whether two links that one revolute joint each moves stay :data:`PAIR_MARGIN_M` apart over those joints' range.
+
+    A branch and bound on their real geometry (coal) over the two joints' box: a cell is cleared when the
+    distance at its centre, less how far either link's geometry can move within the cell (its reach from its
+    joint times the cell's half width), exceeds the margin; other cells are halved down to 1/256 of the range,
+    where a distance within the margin says they come close. Links moved by more joints, or by a prismatic one,
+    are not screened so (False).
+    """
+    chains = [[int(j) for j in gripper.model.supports[int(joint)] if int(j) > 0] for joint in (joint_a, joint_b)]
+    if any(len(c) != 1 for c in chains) or chains[0] == chains[1]:
+        return False
+    names = [gripper.model.names[c[0]] for c in chains]
+    if any(n not in gripper.joint_names or n in gripper.prismatic_joints for n in names):
+        return False
+    cols = [gripper.joint_names.index(n) for n in names]
+    lo, hi = gripper.lower[cols], gripper.upper[cols]
+    if not np.all(np.isfinite([lo, hi])):
+        return False
+    reach = np.array([link_radius_m(gripper.geometry, j) for j in (joint_a, joint_b)])
+    mid, least = 0.5 * (gripper.lower + gripper.upper), (hi - lo) / 512.0
+    cells = [(np.array([a, b]), (hi - lo) / 8.0) for a in lo[0] + (hi[0] - lo[0]) * (np.arange(4) + 0.5) / 4
+             for b in lo[1] + (hi[1] - lo[1]) * (np.arange(4) + 0.5) / 4]  # fmt: skip
+    while cells:
+        qs = np.tile(mid, (len(cells), 1))
+        qs[:, cols] = np.array([c for c, _ in cells])
+        gaps = link_gap_m(gripper.model, gripper.geometry, joint_a, joint_b, qs)
+        nxt = []
+        for (c, half), d in zip(cells, gaps, strict=True):
+            if d - float(reach @ half) > PAIR_MARGIN_M:
+                continue
+            if np.all(half <= least):
+                return False
+            nxt += [(c + half * np.array(s) / 2, half / 2) for s in itertools.product((-1, 1), repeat=2)]
+        cells = nxt
+    return True
 
 
 def finger_rows(gripper: Gripper, S: ca.SX) -> ca.SX:

@@ -27,7 +27,10 @@ cap's contact faces away from the segment (the complementarity of the segment's
 nearest point; the result verifier checks the nearest point itself).
 A point's or pad's normal ``n_t`` opposes the contact's outward normal ``n``
 through ``u . n = v . n = 0`` (its in-plane axes) and ``n_t . n <= 0``: two
-equations, not three, so that the constraint Jacobian keeps full rank.
+equations, not three, so that the constraint Jacobian keeps full rank. A declared
+point with a normal cone (:attr:`~graspopt.hands.gripper.Gripper.tip_cones_rad`:
+by default on a finger of fewer than 3 joints, which could not meet two
+equations more per contact) has the one row ``n_t . n <= -cos(cone)`` instead.
 
 On a mesh IPOPT takes a limited-memory (L-BFGS) Hessian: the exact one, over
 every pair of the hand's spheres and the mesh's cover spheres, took 80 % of each
@@ -65,7 +68,7 @@ from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..objects.symbolic import symbolic
-from .hand_rows import finger_rows, touch_rows
+from .hand_rows import finger_rows, plane_rows, plane_spheres, touch_rows
 
 FloatArray = NDArray[np.float64]
 
@@ -112,12 +115,14 @@ class Reach:
 
     Attributes:
         tip_err: (3N) fingertip minus target over the gripper size (= 0).
-        align: (2 per point or pad) the tip's in-plane axes along the contact normal (= 0).
-        facing: (1 per point or pad) the tip's normal along the contact normal, (2 per capsule)
+        align: (2 per point or pad without a normal cone) the tip's in-plane axes along the contact normal (= 0).
+        facing: (1 per point or pad) the tip's normal along the contact normal (plus ``cos(cone)`` with a
+            normal cone), (2 per capsule)
             ``(1 + s) d`` and ``-(1 - s) d`` (<= 0).
         clear: swept-sphere clearance margins over the gripper size (>= 0).
-        touch: per touch cone, how far the contact's direction lies inside it (>= 0,
-            :func:`~graspopt.stage2.hand_rows.touch_rows`).
+        touch: per touch cone, how far the contact's direction lies inside it, and per hull vertex of a
+            coned point's link its height over the tangent plane (>= 0, :func:`~graspopt.stage2.hand_rows.touch_rows`,
+            :func:`~graspopt.stage2.hand_rows.plane_rows`).
         fingers: per pair of enclosing spheres on different fingers, their gap (>= 0,
             :func:`~graspopt.stage2.hand_rows.finger_rows`).
         manip: each finger's normalised manipulability (>= the floor).
@@ -198,6 +203,10 @@ def reach_constraints(
             raise GripperError("stage 2: fingertips with a normal or a slide (points, pads, capsules) need normals")
         nt, uv = kin.tip_normals(T, q), kin.tip_axes(T, q)
         for i in gripper.oriented_tips:
+            cone = float(gripper.tip_cones_rad[i])
+            if cone > 0:  # within its cone: n_t . n <= -cos(cone), one row
+                facing.append(ca.dot(nt[:, i], normals[:, i]) + math.cos(cone))
+                continue
             align += [ca.dot(uv[:, 2 * i], normals[:, i]), ca.dot(uv[:, 2 * i + 1], normals[:, i])]
             facing.append(ca.dot(nt[:, i], normals[:, i]))
         cols = [tips[:, i] for i in range(tips.size2())]
@@ -215,11 +224,18 @@ def reach_constraints(
         ca.vertcat(*align),
         ca.vertcat(*facing),
         _clearance_rows(gripper, shape_cls, S, sp, L, clearance, _contact_planes(gripper, targets, normals)),
-        touch_rows(gripper, kin.tip_rotations(T, q), normals) if normals is not None else ca.SX(0, 1),
+        _touch(gripper, kin.tip_rotations(T, q), normals),
         finger_rows(gripper, S),
         kin.manipulability(T, q),
         environment_rows(gripper, T, S, L, env) if env is not None else ca.SX(0, 1),
     )
+
+
+def _touch(gripper: Gripper, R_tips: ca.SX, normals: ca.SX | None) -> ca.SX:
+    """The touch-cone rows and the coned points' tangent-plane rows (>= 0; none without normals)."""
+    if normals is None:
+        return ca.SX(0, 1)
+    return ca.vertcat(touch_rows(gripper, R_tips, normals), plane_rows(gripper, R_tips, normals))
 
 
 def environment_rows(gripper: Gripper, T: ca.SX, S: ca.SX, L: ca.SX, env: ca.SX) -> ca.SX:
@@ -293,8 +309,11 @@ def _clearance_rows(
     if not ns:
         return ca.SX(0, 1)
     sdf = symbolic(shape_cls).signed_distance
-    dist = []
+    dist, held = [], plane_spheres(gripper)
     for k in range(ns):
+        if k in held:  # a coned point's link near it: the tangent-plane rows hold it
+            dist.append(ca.SX(1.0))
+            continue
         d = L * sdf(S[:, k] / L, sp)
         finger = gripper.samples[k].finger
         if planes is not None and finger is not None:

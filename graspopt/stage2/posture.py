@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from .. import console
 from ..checks.posture import EFFORT_RTOL, check_posture
-from ..hands.gripper import NORMAL_TOL_RAD, Gripper
+from ..hands.gripper import Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
 from ..model.problem import Problem
@@ -48,6 +48,7 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
+from .hand_rows import FLAT_TILT_DEG, tilt_limits_rad
 from .hold import hold_posture
 from .nlp import PostureProblem, torque_limits_Nm
 from .seeding import aligned_seeds, rigid_fit_cost
@@ -136,15 +137,10 @@ def contact_targets(
 ) -> tuple[FloatArray, list[str]]:
     """Each fingertip's target for its contact (:meth:`Gripper.contact_targets`), and what is wrong.
 
-    A point's or pad's normal must oppose the contact's within :data:`NORMAL_TOL_RAD`.
+    A point's or pad's normal must oppose the contact's within its cone (:meth:`Gripper.normal_problems`).
     """
     targets, angle = gripper.contact_targets(base_T, q, points_m, normals)
-    problems = [
-        f"fingertip {gripper.fingertip_names[i]}'s normal {angle[i]:.3g} rad off the contact's"
-        for i in gripper.oriented_tips
-        if angle[i] > NORMAL_TOL_RAD
-    ]
-    return targets, problems
+    return targets, gripper.normal_problems(angle)
 
 
 def verify_posture(
@@ -610,10 +606,24 @@ class PostureSolver:
             "no_posture",
             (
                 "no posture puts the fingertips on the contacts within the joint limits, clearance and manipulability "
-                f"floor ({tried})"
+                f"floor ({tried}){flat_note(gripper)}"
             ),
             [],
         )
+
+
+def flat_note(gripper: Gripper) -> str:
+    """Why a coned point inside a flat face of its link may reach nothing: ``"; ..."`` naming it, or ``""``."""
+    flat = [(i, t) for i, t in tilt_limits_rad(gripper).items() if t < math.radians(FLAT_TILT_DEG)]
+    if not flat:
+        return ""
+    names = ", ".join(f"{gripper.fingertip_names[i]} ({math.degrees(t):.2g} deg)" for i, t in flat)
+    return (
+        f"; the declared point of {names} lies inside a flat face of its link, whose normal can turn only that far "
+        "from the declared one before the face crosses the contact's tangent plane: stage 2 holds the face to that "
+        "plane (it looks for no grasp where the face overhangs an edge of the object), and a finger of fewer than 3 "
+        "joints turns its face flat on a contact at few openings (a point on the face's edge touches tilted)"
+    )
 
 
 def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:

@@ -1,0 +1,145 @@
+"""Whether two fingertips with declared normals can ever face each other enough for a grasp.
+
+Two contacts hold an object in force closure only if the segment between them
+lies in both friction cones, so their inward normals are at least
+``pi - 2 atan(mu)`` apart. A declared point's outward normal lies within its
+normal cone ``alpha`` (:attr:`~graspopt.hands.gripper.Gripper.tip_cones_rad`) of
+its contact's inward normal, a pad's exactly on it, so the two fingertips'
+normals must open at least ``pi - 2 atan(mu) - alpha_1 - alpha_2`` apart at some
+posture. The base turns both alike, so only the joints count: each finger's
+normals are sampled over its own joints' range (a grid of :data:`GRID_STEPS`
+steps per joint), and the largest angle between the two sets, plus the most a
+normal can turn within half a grid step of each joint (1 rad per rad of a
+revolute joint, none for a prismatic one), bounds the angle any posture
+reaches. When that bound falls short, no opening of the hand brings the
+fingertips within their cones of two contacts in force closure on any object,
+and :func:`check_opposable` says so (a :class:`~graspopt.errors.GripperError`,
+exit 2) before anything is solved.
+
+Only two-fingertip hands whose fingers share no joint and have at most
+:data:`MAX_JOINTS` joints each are checked; any other hand passes.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import GripperError
+from .collision import inside_link
+from .gripper import Gripper
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "ANGLE_TOL_RAD",
+    "GRID_STEPS",
+    "MAX_JOINTS",
+    "PROBE_M",
+    "check_normals_outward",
+    "check_opposable",
+    "widest_opening_rad",
+]
+
+#: grid steps per joint of a finger
+GRID_STEPS = 41
+#: fingers with more joints than this are not sampled
+MAX_JOINTS = 2
+#: rounding allowed in the comparison [rad] (two pads exactly opposed, frictionless)
+ANGLE_TOL_RAD = 1e-6
+#: how far along a declared normal :func:`check_normals_outward` looks [m]
+PROBE_M = (0.002, 0.004, 0.006)
+
+
+def _normals(gripper: Gripper, tip: int, others: FloatArray) -> tuple[FloatArray, float]:
+    """A tip's outward normals (M, 3) in the base frame over its joints' grid, and the grid's turning bound [rad]."""
+    joints = gripper.finger_joints[tip]
+    axes = [np.linspace(gripper.lower[j], gripper.upper[j], GRID_STEPS) for j in joints]
+    bound = sum(
+        0.0 if gripper.prismatic_mask[j] else 0.5 * (gripper.upper[j] - gripper.lower[j]) / (GRID_STEPS - 1)
+        for j in joints
+    )
+    out = []
+    for values in itertools.product(*axes):
+        q = others.copy()
+        q[joints] = values
+        out.append(gripper.pin_tip_normals(np.eye(4), q)[tip])
+    return np.asarray(out), bound
+
+
+@functools.lru_cache(maxsize=16)
+def widest_opening_rad(gripper: Gripper) -> float | None:
+    """An upper bound on the angle between the two fingertips' normals over the joints' range [rad].
+
+    None when the hand is not one this module checks (see the module docstring).
+    """
+    if len(gripper.tip_ids) != 2 or any(gripper.fingertips[i].kind not in ("point", "pad") for i in (0, 1)):
+        return None
+    a, b = (set(gripper.finger_joints[i]) for i in (0, 1))
+    if a & b or max(len(a), len(b)) > MAX_JOINTS or not np.all(np.isfinite([gripper.lower, gripper.upper])):
+        return None
+    mid = 0.5 * (np.asarray(gripper.lower, float) + np.asarray(gripper.upper, float))
+    (na, ba), (nb, bb) = _normals(gripper, 0, mid), _normals(gripper, 1, mid)
+    cos = float(np.clip((na @ nb.T).min(), -1.0, 1.0))
+    return min(math.pi, math.acos(cos) + ba + bb)
+
+
+def check_opposable(gripper: Gripper, mu: float) -> None:
+    """Raise when the two fingertips' normals can never open wide enough for two contacts in force closure.
+
+    Args:
+        gripper: the hand.
+        mu: the friction coefficient the contacts' cones use (``mu / safety``; 0 frictionless).
+
+    Raises:
+        GripperError: ``gripper.fingertips``, naming both fingertips, the widest angle their normals reach, the
+            angle force closure needs and the cones.
+    """
+    widest = widest_opening_rad(gripper)
+    if widest is None:
+        return
+    cones = [float(gripper.tip_cones_rad[i]) for i in (0, 1)]
+    need = math.pi - 2.0 * math.atan(mu) - sum(cones)
+    if widest + ANGLE_TOL_RAD >= need:
+        return
+    a, b = gripper.fingertip_names
+    raise GripperError(
+        f"gripper.fingertips: no opening of the hand turns {a!r} and {b!r} towards each other: their normals open "
+        f"at most {math.degrees(widest):.1f} deg apart over the joints' range, and two contacts in force closure "
+        f"need {math.degrees(need):.1f} deg (180 less twice atan(mu = {mu:.3g}) less the normal cones, "
+        f"{math.degrees(cones[0]):.3g} and {math.degrees(cones[1]):.3g} deg): is a declared normal reversed?",
+        field="gripper.fingertips",
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _into_link(gripper: Gripper) -> tuple[str, ...]:
+    names = []
+    for i in gripper.oriented_tips:
+        n = np.asarray(gripper.tip_normals_local[i], float)
+        if inside_link(gripper.model, gripper.geometry, gripper.tip_ids[i], np.outer(PROBE_M, n)).all():
+            names.append(gripper.fingertip_names[i])
+    return tuple(names)
+
+
+def check_normals_outward(gripper: Gripper) -> None:
+    """Raise when a declared point's or pad's outward normal points into its own link.
+
+    The points 2, 4 and 6 mm along the normal (:data:`PROBE_M`) all lie inside the link's collision geometry
+    (:func:`~graspopt.hands.collision.inside_link`): the normal is reversed, and no contact can oppose it.
+
+    Raises:
+        GripperError: ``gripper.fingertips``, naming the fingertips.
+    """
+    into = _into_link(gripper)
+    if into:
+        raise GripperError(
+            f"gripper.fingertips: the declared normal of {', '.join(repr(n) for n in into)} points into its own "
+            f"link ({', '.join(f'{d * 1e3:g}' for d in PROBE_M)} mm along it lie inside the link's collision "
+            "geometry): a fingertip's normal points out of its link, towards the object",
+            field="gripper.fingertips",
+        )
