@@ -84,7 +84,8 @@ class GraspSolver:
         """
         if problem.solve.posture or problem.task.maximize_force is not None:
             check_normals_outward(self.gripper(problem.gripper))
-            check_opposable(self.gripper(problem.gripper), problem.contact.mu_eff)
+            if problem.solve.stage1.stability == "force_closure":  # an equilibrium may cradle the object
+                check_opposable(self.gripper(problem.gripper), problem.contact.mu_eff)
         if problem.task.maximize_force is not None:
             with console.phase(log, "capability synthesis (task.maximize_force)") as ph:
                 res = self.synthesis.synthesize(problem, self.gripper(problem.gripper), self._on_its_hand)

@@ -75,12 +75,12 @@ __all__ = [
     "TouchCone",
     "collision_samples",
     "hand_samples",
-    "inside_link",
     "link_gap_m",
+    "link_points",
     "link_radius_m",
     "mesh_cover",
     "mesh_triangles",
-    "near_hull",
+    "near_hulls",
     "point_gaps",
     "sphere_cover",
     "touch_cones",
@@ -396,6 +396,14 @@ def touch_cones(
     return out
 
 
+def link_points(model: Any, geometry_model: Any, frame_id: int) -> FloatArray:
+    """(M, 3) the support points of a fingertip's own link (mesh vertices, box corners, points on round shapes).
+
+    In the fingertip frame [m], every collision geometry of the link the frame is fixed to.
+    """
+    return _link_points(model, geometry_model, frame_id)[0]
+
+
 def _link_points(model: Any, geometry_model: Any, frame_id: int) -> tuple[FloatArray, list[tuple[Any, Any]]]:
     """A fingertip's own link: its geometries' support points (M, 3) and the geometries, in the fingertip frame."""
     frame = model.frames[frame_id]
@@ -409,23 +417,57 @@ def _link_points(model: Any, geometry_model: Any, frame_id: int) -> tuple[FloatA
     return (np.concatenate(pts) if pts else np.zeros((0, 3))), placed
 
 
-def near_hull(model: Any, geometry_model: Any, frame_id: int, reach_m: float) -> FloatArray:
-    """(K, 3) the vertices of the convex hull of a fingertip's own link within ``reach_m`` of it, in its frame [m].
+def _crossings(V: FloatArray, F: IntArray, radius_m: float) -> FloatArray:
+    """(K, 3) where the triangles' edges cross the sphere of ``radius_m`` about the origin."""
+    E = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    a, b = V[E[:, 0]], V[E[:, 1]]
+    ra, rb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+    cut = (ra - radius_m) * (rb - radius_m) < 0
+    a, d = a[cut], b[cut] - a[cut]
+    A, B, C = np.einsum("ij,ij->i", d, d), 2 * np.einsum("ij,ij->i", a, d), np.einsum("ij,ij->i", a, a) - radius_m**2
+    root = np.sqrt(np.maximum(B * B - 4 * A * C, 0.0))
+    t = np.where((-B + root) / (2 * A) <= 1.0, (-B + root) / (2 * A), (-B - root) / (2 * A))
+    t = np.where((t >= 0) & (t <= 1), t, (-B - root) / (2 * A))
+    return np.asarray(a + np.clip(t, 0.0, 1.0)[:, None] * d)
 
-    The link's support points (mesh vertices, box corners, points on round shapes) no farther than
-    ``reach_m`` from the fingertip's reference point; the least of a linear function over them (a
-    height over a plane) is the least over their hull's vertices.
-    """
+
+def _hull(P: FloatArray) -> FloatArray:
+    """The vertices of the convex hull of ``P`` (all of them when fewer than 5 or flat)."""
     from scipy.spatial import ConvexHull, QhullError
 
-    P, _ = _link_points(model, geometry_model, frame_id)
-    P = P[np.linalg.norm(P, axis=1) <= reach_m]
     if len(P) < 5:
         return np.asarray(P, float)
     try:
         return np.asarray(P[ConvexHull(P).vertices], float)
     except QhullError:  # flat or degenerate: every point
         return np.asarray(P, float)
+
+
+def near_hulls(
+    model: Any, geometry_model: Any, frame_id: int, zone_m: float, reach_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """A fingertip's own link about it, clipped to two balls, as the vertices of two convex hulls (its frame) [m].
+
+    The link's support points (mesh vertices, box corners, points on round shapes) and, on meshes, where their
+    edges cross the spheres of ``zone_m`` and ``reach_m`` about the fingertip's reference point: the hull of
+    those within ``zone_m``, and the hull of those from ``zone_m`` to ``reach_m``. The least of a linear
+    function (a height over a plane) over the link's surface within each ball is the least over its hull's
+    vertices; a primitive's edges are not clipped.
+
+    Returns:
+        ``(near (K1, 3), far (K2, 3))``.
+    """
+    P, placed = _link_points(model, geometry_model, frame_id)
+    extra = []
+    for geometry, T in placed:
+        if hasattr(geometry, "tri_indices"):
+            V, F = mesh_triangles(geometry)
+            V = V @ np.asarray(T.getRotation()).T + np.asarray(T.getTranslation())
+            extra += [_crossings(V, F, zone_m), _crossings(V, F, reach_m)]
+    P = np.concatenate([P, *extra]) if extra else P
+    r = np.linalg.norm(P, axis=1)
+    tol = 1e-9
+    return _hull(P[r <= zone_m + tol]), _hull(P[(r >= zone_m - tol) & (r <= reach_m + tol)])
 
 
 def link_radius_m(geometry_model: Any, joint: int) -> float:
@@ -463,52 +505,4 @@ def link_gap_m(model: Any, geometry_model: Any, joint_a: int, joint_b: int, qs: 
             Ma, Mb = gdata.oMg[ka], gdata.oMg[kb]
             Ta, Tb = (coal.Transform3s(np.asarray(M.rotation), np.asarray(M.translation)) for M in (Ma, Mb))
             out[m] = min(out[m], float(coal.distance(ga, Ta, gb, Tb, req, coal.DistanceResult())))
-    return out
-
-
-def _first_hit_exits(V: FloatArray, F: IntArray, origins: FloatArray, direction: FloatArray) -> NDArray[np.bool_]:
-    """Per origin, whether a ray along ``direction`` first meets the mesh from its inside (a face turned along it)."""
-    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    e1, e2 = B - A, C - A
-    facing = np.cross(e1, e2) @ direction  # > 0: the face's normal along the ray (the ray leaves through it)
-    pvec = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, pvec)
-    ok = np.abs(det) > 1e-18
-    out = np.zeros(len(origins), bool)
-    for m, o in enumerate(origins):
-        t_vec = o - A
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.einsum("ij,ij->i", t_vec, pvec) / det
-            qv = np.cross(t_vec, e1)
-            v = (qv @ direction) / det
-            t = np.einsum("ij,ij->i", e2, qv) / det
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        if hit.any():
-            out[m] = bool(facing[hit][np.argmin(t[hit])] > 0)
-    return out
-
-
-def inside_link(model: Any, geometry_model: Any, frame_id: int, points: FloatArray) -> NDArray[np.bool_]:
-    """(M,) whether each point (in a fingertip's frame) lies inside its own link's collision geometry.
-
-    A primitive by coal's signed distance; a mesh (which may be open) by rays along three directions, a point
-    being inside when at least two first meet the mesh from within.
-    """
-    frame = model.frames[frame_id]
-    tiny, req = coal.Sphere(1e-9), coal.DistanceRequest()
-    out = np.zeros(len(points), bool)
-    dirs = np.array([[0.6, 0.48, 0.64], [-0.48, 0.8, -0.36], [0.0, -0.6, 0.8]])
-    for obj in geometry_model.geometryObjects:
-        if obj.parentJoint != frame.parentJoint:
-            continue
-        G = frame.placement.actInv(obj.placement)  # the geometry in the fingertip frame
-        local = (np.asarray(points, float) - np.asarray(G.translation)) @ np.asarray(G.rotation)
-        if hasattr(obj.geometry, "tri_indices"):
-            V, F = mesh_triangles(obj.geometry)
-            votes = sum(_first_hit_exits(V, F, local, d / np.linalg.norm(d)).astype(int) for d in dirs)
-            out |= votes >= 2
-            continue
-        for m, p in enumerate(local):
-            T = coal.Transform3s(np.eye(3), p)
-            out[m] |= coal.distance(obj.geometry, coal.Transform3s(), tiny, T, req, coal.DistanceResult()) < 0
     return out

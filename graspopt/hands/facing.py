@@ -9,9 +9,9 @@ normals must open at least ``pi - 2 atan(mu) - alpha_1 - alpha_2`` apart at some
 posture. The base turns both alike, so only the joints count: each finger's
 normals are sampled over its own joints' range (a grid of :data:`GRID_STEPS`
 steps per joint), and the largest angle between the two sets, plus the most a
-normal can turn within half a grid step of each joint (1 rad per rad of a
-revolute joint, none for a prismatic one), bounds the angle any posture
-reaches. When that bound falls short, no opening of the hand brings the
+normal can turn within half a grid step of each joint (1 rad per rad of each
+revolute joint of the chain it drives, times its coupling's scale; none for a
+prismatic one), bounds the angle any posture reaches. When that bound falls short, no opening of the hand brings the
 fingertips within their cones of two contacts in force closure on any object,
 and :func:`check_opposable` says so (a :class:`~graspopt.errors.GripperError`,
 exit 2) before anything is solved.
@@ -30,16 +30,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
-from .collision import inside_link
+from .collision import link_points
 from .gripper import Gripper
+from .kinematics import joint_axis
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
     "ANGLE_TOL_RAD",
+    "BEHIND_M",
+    "FRONT_M",
     "GRID_STEPS",
     "MAX_JOINTS",
-    "PROBE_M",
+    "NEAR_M",
     "check_normals_outward",
     "check_opposable",
     "widest_opening_rad",
@@ -51,18 +54,25 @@ GRID_STEPS = 41
 MAX_JOINTS = 2
 #: rounding allowed in the comparison [rad] (two pads exactly opposed, frictionless)
 ANGLE_TOL_RAD = 1e-6
-#: how far along a declared normal :func:`check_normals_outward` looks [m]
-PROBE_M = (0.002, 0.004, 0.006)
+#: :func:`check_normals_outward`: the link's geometry within this of the point counts [m]
+NEAR_M = 0.03
+#: ... a normal is reversed when none of it lies more than this behind the point [m]
+BEHIND_M = 5e-4
+#: ... and some lies more than this in front [m]
+FRONT_M = 2e-3
 
 
 def _normals(gripper: Gripper, tip: int, others: FloatArray) -> tuple[FloatArray, float]:
     """A tip's outward normals (M, 3) in the base frame over its joints' grid, and the grid's turning bound [rad]."""
     joints = gripper.finger_joints[tip]
     axes = [np.linspace(gripper.lower[j], gripper.upper[j], GRID_STEPS) for j in joints]
-    bound = sum(
-        0.0 if gripper.prismatic_mask[j] else 0.5 * (gripper.upper[j] - gripper.lower[j]) / (GRID_STEPS - 1)
-        for j in joints
-    )
+    chain = [int(k) for k in gripper.model.supports[gripper.model.frames[gripper.tip_ids[tip]].parentJoint] if k > 0]
+    turn = {j: 0.0 for j in joints}  # how fast the normal can turn per unit of each coordinate [rad/rad or rad/m]
+    for k in chain:  # every revolute joint of the chain, a coupled one at its coupling's scale
+        c, scale, _ = gripper.coupling[k]
+        if joint_axis(gripper.model.joints[k])[0] == "revolute":
+            turn[c] += abs(scale)
+    bound = sum(turn[j] * 0.5 * (gripper.upper[j] - gripper.lower[j]) / (GRID_STEPS - 1) for j in joints)
     out = []
     for values in itertools.product(*axes):
         q = others.copy()
@@ -118,10 +128,12 @@ def check_opposable(gripper: Gripper, mu: float) -> None:
 
 @functools.lru_cache(maxsize=16)
 def _into_link(gripper: Gripper) -> tuple[str, ...]:
+    """The oriented fingertips whose own link near them lies wholly in front of them along their normal."""
     names = []
     for i in gripper.oriented_tips:
-        n = np.asarray(gripper.tip_normals_local[i], float)
-        if inside_link(gripper.model, gripper.geometry, gripper.tip_ids[i], np.outer(PROBE_M, n)).all():
+        P = link_points(gripper.model, gripper.geometry, gripper.tip_ids[i])
+        h = P[np.linalg.norm(P, axis=1) <= NEAR_M] @ np.asarray(gripper.tip_normals_local[i], float)
+        if len(h) and h.min() > -BEHIND_M and h.max() > FRONT_M:
             names.append(gripper.fingertip_names[i])
     return tuple(names)
 
@@ -129,8 +141,11 @@ def _into_link(gripper: Gripper) -> tuple[str, ...]:
 def check_normals_outward(gripper: Gripper) -> None:
     """Raise when a declared point's or pad's outward normal points into its own link.
 
-    The points 2, 4 and 6 mm along the normal (:data:`PROBE_M`) all lie inside the link's collision geometry
-    (:func:`~graspopt.hands.collision.inside_link`): the normal is reversed, and no contact can oppose it.
+    The link's collision geometry within :data:`NEAR_M` of the point (its support points: mesh vertices, box
+    corners, points on round shapes) lies wholly in front of it along the normal: nothing more than
+    :data:`BEHIND_M` behind the point, something more than :data:`FRONT_M` ahead. A correct normal has the link
+    behind the point; one reversed has it in front, and no contact can oppose it. (Independent of how a mesh's
+    triangles are wound, and of holes in it.)
 
     Raises:
         GripperError: ``gripper.fingertips``, naming the fingertips.
@@ -139,7 +154,8 @@ def check_normals_outward(gripper: Gripper) -> None:
     if into:
         raise GripperError(
             f"gripper.fingertips: the declared normal of {', '.join(repr(n) for n in into)} points into its own "
-            f"link ({', '.join(f'{d * 1e3:g}' for d in PROBE_M)} mm along it lie inside the link's collision "
-            "geometry): a fingertip's normal points out of its link, towards the object",
+            f"link (its collision geometry within {NEAR_M * 1e3:g} mm lies in front of the point along the normal, "
+            f"up to more than {FRONT_M * 1e3:g} mm, and none of it behind): a fingertip's normal points out of its "
+            "link, towards the object",
             field="gripper.fingertips",
         )

@@ -14,11 +14,14 @@
   than 3 joints, :attr:`~graspopt.hands.gripper.Gripper.tip_cones_rad`) tilts
   its link against the object, and the spheres covering that link stand out of
   a flat pad by millimetres. Its own link within :data:`PLANE_REACH_M` of the
-  point is held by rows instead: each vertex ``v`` of that part's convex hull
-  (:func:`graspopt.hands.collision.near_hull`) keeps ``n . (R_tip v) >= -a``
-  above the contact's tangent plane, ``a`` :data:`PLANE_NEAR_M` within
-  :data:`PLANE_ZONE_M` of the point and :data:`PLANE_FAR_M` beyond (the
-  re-check's touch zone and hand allowances, less a margin). On a convex object
+  point is held by a row instead: each vertex ``v`` of that part's convex hulls
+  (:func:`graspopt.hands.collision.near_hulls`: the link clipped to the ball of
+  :data:`PLANE_ZONE_M`, and to the shell from there to the reach) keeps
+  ``n . (R_tip v) >= -a`` above the contact's tangent plane, ``a``
+  :data:`PLANE_NEAR_M` in the ball and :data:`PLANE_FAR_M` in the shell (the
+  re-check's touch zone and hand allowances, less a margin), as one soft
+  minimum per fingertip (never above the least; its scale at most 0.3
+  :data:`PLANE_FAR_M` over ``log K`` for ``K`` vertices). On a convex object
   the tangent plane bounds it, so the rows are exact on a flat face and
   conservative on a curved one; the link's spheres whose centres lie within
   that reach are left out of the clearance rows (the re-check by coal answers
@@ -52,7 +55,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..hands.collision import link_gap_m, link_radius_m, near_hull, touch_cones
+from ..hands.collision import link_gap_m, link_radius_m, near_hulls, touch_cones
 from ..hands.gripper import Gripper
 from .seeding import random_postures
 
@@ -69,6 +72,7 @@ __all__ = [
     "PLANE_REACH_M",
     "PLANE_ZONE_M",
     "finger_rows",
+    "planar_tips",
     "plane_rows",
     "plane_spheres",
     "tilt_limits_rad",
@@ -150,11 +154,12 @@ def planar_tips(gripper: Gripper) -> list[int]:
 
 @functools.lru_cache(maxsize=16)
 def _hulls(gripper: Gripper) -> tuple[_Hull, ...]:
+    """Per coned point, its link's hull vertices near it, each with its allowance (see the module docstring)."""
     out = []
     for i in planar_tips(gripper):
-        V = near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M)
-        near = np.linalg.norm(V, axis=1) <= PLANE_ZONE_M
-        out.append(_Hull(i, V, np.where(near, PLANE_NEAR_M, PLANE_FAR_M)))
+        near, far = near_hulls(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_ZONE_M, PLANE_REACH_M)
+        allowance = np.concatenate([np.full(len(near), PLANE_NEAR_M), np.full(len(far), PLANE_FAR_M)])
+        out.append(_Hull(i, np.concatenate([near, far]).reshape(-1, 3), allowance))
     return tuple(out)
 
 
@@ -171,7 +176,8 @@ def plane_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
         up = R_tips[:, 3 * h.tip : 3 * h.tip + 3].T @ normals[:, h.tip]  # the normal in the tip frame
         d = ca.DM(h.points) @ up + ca.DM(h.allowance_m)
         m = ca.mmin(d)
-        rows.append((m - PLANE_SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(d - m) / PLANE_SOFTMIN_M)))) / gripper.size_m)
+        s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it
+        rows.append((m - s * ca.log(ca.sum1(ca.exp(-(d - m) / s)))) / gripper.size_m)
     return ca.vertcat(*rows) if rows else ca.SX(0, 1)
 
 
@@ -206,8 +212,10 @@ def tilt_limits_rad(gripper: Gripper) -> dict[int, float]:
 def plane_spheres(gripper: Gripper) -> frozenset[int]:
     """Indices into ``gripper.samples`` of the spheres the tangent-plane rows replace (centres within reach)."""
     out = set()
-    for i in planar_tips(gripper):
-        fr = gripper.model.frames[gripper.tip_ids[i]]
+    for h in _hulls(gripper):
+        if not len(h.points):  # no rows hold it: its spheres stay
+            continue
+        fr = gripper.model.frames[gripper.tip_ids[h.tip]]
         for k, smp in enumerate(gripper.samples):
             if smp.joint == fr.parentJoint and np.linalg.norm(smp.point_m - fr.placement.translation) <= PLANE_REACH_M:
                 out.add(k)

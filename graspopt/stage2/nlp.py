@@ -257,12 +257,16 @@ def environment_rows(gripper: Gripper, T: ca.SX, S: ca.SX, L: ca.SX, env: ca.SX)
     return ca.vertcat(*rows)
 
 
-def _per_link(gripper: Gripper, d: ca.SX) -> ca.SX:
-    """Per-sphere margins, or their soft minimum per link when the hand has more than :data:`PER_LINK_ABOVE`."""
+def _per_link(gripper: Gripper, d: ca.SX, samples: list[int] | None = None) -> ca.SX:
+    """Per-sphere margins, or their soft minimum per link when there are more than :data:`PER_LINK_ABOVE`.
+
+    ``samples``: which of ``gripper.samples`` the margins ``d`` are of (None: all, in order).
+    """
     if d.numel() <= PER_LINK_ABOVE:
         return d
     rows = []
-    joints = np.array([s.joint for s in gripper.samples])
+    chosen = range(len(gripper.samples)) if samples is None else samples
+    joints = np.array([gripper.samples[k].joint for k in chosen])
     for j in np.unique(joints):
         dj = d[[int(k) for k in np.flatnonzero(joints == j)]]
         m = ca.mmin(dj)
@@ -309,19 +313,20 @@ def _clearance_rows(
     if not ns:
         return ca.SX(0, 1)
     sdf = symbolic(shape_cls).signed_distance
-    dist, held = [], plane_spheres(gripper)
-    for k in range(ns):
-        if k in held:  # a coned point's link near it: the tangent-plane rows hold it
-            dist.append(ca.SX(1.0))
-            continue
+    held = plane_spheres(gripper)  # a coned point's link near it: the tangent-plane rows hold it
+    kept = [k for k in range(ns) if k not in held]
+    if not kept:
+        return ca.SX(0, 1)
+    dist = []
+    for k in kept:
         d = L * sdf(S[:, k] / L, sp)
         finger = gripper.samples[k].finger
         if planes is not None and finger is not None:
             P, nrm = planes
             d = ca.fmax(d, ca.dot(nrm[:, finger], S[:, k] - P[:, finger]))
         dist.append(d)
-    d = ca.vertcat(*dist) - ca.DM(kin.sample_radii) - clearance
-    return _per_link(gripper, d) / G
+    d = ca.vertcat(*dist) - ca.DM(np.asarray(kin.sample_radii, float)[kept]) - clearance
+    return _per_link(gripper, d, kept) / G
 
 
 def slide_offsets(gripper: Gripper, base: ca.SX, q: ca.SX, points: ca.SX) -> ca.SX:

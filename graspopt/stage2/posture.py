@@ -407,7 +407,7 @@ class PostureSolver:
         nlp, build = self.problem(gripper, shape, options.objective)
         attempt = _Attempt(gripper, shape, contacts, options, nlp, environment)
         if warm_start is not None and len(warm_start.assignment) == n:
-            order = list(warm_start.assignment)
+            order = _nearest_order(gripper, contacts, warm_start)
             x0 = np.concatenate([warm_start.base_position_m / nlp.G, warm_start.base_zyx_rad, warm_start.q])
             if attempt.start(x0, attempt.parameters(order), order) is not None or warm_only:
                 return Stage2Result(attempt.found, "", time.perf_counter() - t0, build, outcomes=attempt.outcomes)
@@ -624,6 +624,27 @@ def flat_note(gripper: Gripper) -> str:
         "plane (it looks for no grasp where the face overhangs an edge of the object), and a finger of fewer than 3 "
         "joints turns its face flat on a contact at few openings (a point on the face's edge touches tilted)"
     )
+
+
+def _nearest_order(gripper: Gripper, contacts: ContactSet, warm: PostureResult) -> list[int]:
+    """The contact each fingertip of a warm posture takes: the assignment that puts the tips nearest their targets.
+
+    A new task's contact set may list its contacts in another order than the warm posture's (a symmetric
+    object's optimum is one of a family), so the warm posture's own assignment can send each tip across the
+    object; the least sum of distances from the tips (Pinocchio, at the warm posture) to the targets they would
+    take (:meth:`Gripper.tip_targets`) keeps each where it is.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    tips = gripper.pin_tip_positions(warm.base_transform, np.clip(warm.q, gripper.lower, gripper.upper))
+    n = len(tips)
+    cost = np.array([
+        [float(np.linalg.norm(tips[i] - gripper.tip_targets(contacts.points_m[[j] * n], contacts.normals[[j] * n])[i]))
+         for j in range(contacts.n_contacts)] for i in range(n)
+    ])  # fmt: skip
+    rows, cols = linear_sum_assignment(cost)
+    order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
+    return order if cost[range(n), order].sum() < cost[range(n), warm.assignment].sum() else list(warm.assignment)
 
 
 def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
