@@ -493,7 +493,7 @@ def test_passive_stiffer_joints_need_proportionally_smaller_offsets(grasp, paper
     assert max(ld.translation_m for ld in base.loads) < 0.9 * MAX_TRANSLATION_M
     assert max(ld.rotation_deg for ld in base.loads) < 0.9 * MAX_ROTATION_DEG
     assert stiff.contact_stiffness.normal_N_per_m == pytest.approx(10 * base.contact_stiffness.normal_N_per_m)
-    # the offsets to Clarabel's accuracy over two programs (1e-5 of the largest seen), as the displacements below
+    # the offsets to Clarabel's accuracy over two programs (1.4e-5 of the largest seen; allowed 1e-4, as below)
     assert np.allclose(stiff.setpoints, base.setpoints / 10, atol=1e-4 * np.abs(base.setpoints).max())
     assert relative_change(stiff, base) < 1e-5  # the same optimum, to Clarabel's tolerance over two programs
     for a, b in zip(stiff.loads, base.loads, strict=True):

@@ -26,7 +26,7 @@ from graspopt.cli import main
 from graspopt.hands.gripper import Gripper
 from graspopt.model.hand import DEFAULT_POINT_CONE_DEG, FingertipSpec
 from graspopt.results.verify import ResultRefused
-from graspopt.stage2.hand_rows import PLANE_FAR_M, PLANE_NEAR_M, PLANE_REACH_M, plane_rows, tilt_limits_rad
+from graspopt.stage2.hand_rows import PLANE_FAR_M, PLANE_REACH_M, plane_rows, tilt_limits_rad
 from graspopt.stage2.posture import flat_note
 
 R2D2 = os.path.join(pybullet_data.getDataPath(), "r2d2.urdf")
@@ -130,8 +130,8 @@ def test_a_tampered_cone_is_refused(claw_grasp):
         GraspResult.from_json(d)
 
 
-def test_the_plane_rows_are_the_least_height_of_every_vertex_within_reach():
-    """The rows keep the hull's vertices only: their least height equals the least over every mesh vertex."""
+def test_the_plane_rows_hold_the_link_s_parts_within_reach_above_the_plane():
+    """The hull of the whole triangles that reach within 30 mm: its least height is theirs, at most the surface's."""
     import casadi as ca
 
     g = Gripper.from_spec(_problem().gripper)
@@ -143,11 +143,17 @@ def test_the_plane_rows_are_the_least_height_of_every_vertex_within_reach():
     normals /= np.linalg.norm(normals, axis=0)
     rows = np.asarray(plane_rows(g, ca.DM(R_tips), ca.DM(normals))).ravel() * g.size_m
     for i in (0, 1):
-        V = np.asarray(_link_mesh(g, np.eye(4), q, i).vertices) - tips[i]
-        dist = np.linalg.norm(V, axis=1)
-        V, dist = V[dist <= PLANE_REACH_M], dist[dist <= PLANE_REACH_M]
-        exact = float((V @ normals[:, i] + np.where(dist <= 0.005, PLANE_NEAR_M, PLANE_FAR_M)).min())
-        assert exact - 3e-4 <= rows[i] <= exact + 1e-12  # the soft minimum: never above the least
+        link = _link_mesh(g, np.eye(4), q, i)
+        # never above the least height of the surface within the reach (sampled) ...
+        S = np.asarray(trimesh.sample.sample_surface_even(link, 20000, seed=1)[0]) - tips[i]
+        surface = float((S[np.linalg.norm(S, axis=1) <= PLANE_REACH_M] @ normals[:, i]).min()) + PLANE_FAR_M
+        assert rows[i] <= surface + 1e-12
+        # ... nor below the least over the whole triangles that reach into it, by more than the soft minimum's
+        near = trimesh.triangles.closest_point(link.triangles, np.tile(tips[i], (len(link.faces), 1)))
+        whole = np.linalg.norm(near - tips[i], axis=1) <= PLANE_REACH_M
+        V = np.asarray(link.vertices)[np.unique(link.faces[whole])] - tips[i]
+        exact = float((V @ normals[:, i]).min()) + PLANE_FAR_M
+        assert exact - 1e-4 <= rows[i] <= exact + 1e-12
 
 
 def test_a_point_inside_its_flat_pad_can_barely_tilt_and_the_answer_says_so():

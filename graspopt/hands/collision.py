@@ -80,7 +80,8 @@ __all__ = [
     "link_radius_m",
     "mesh_cover",
     "mesh_triangles",
-    "near_hulls",
+    "near_hull",
+    "near_points",
     "point_gaps",
     "sphere_cover",
     "touch_cones",
@@ -417,20 +418,6 @@ def _link_points(model: Any, geometry_model: Any, frame_id: int) -> tuple[FloatA
     return (np.concatenate(pts) if pts else np.zeros((0, 3))), placed
 
 
-def _crossings(V: FloatArray, F: IntArray, radius_m: float) -> FloatArray:
-    """(K, 3) where the triangles' edges cross the sphere of ``radius_m`` about the origin."""
-    E = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
-    a, b = V[E[:, 0]], V[E[:, 1]]
-    ra, rb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
-    cut = (ra - radius_m) * (rb - radius_m) < 0
-    a, d = a[cut], b[cut] - a[cut]
-    A, B, C = np.einsum("ij,ij->i", d, d), 2 * np.einsum("ij,ij->i", a, d), np.einsum("ij,ij->i", a, a) - radius_m**2
-    root = np.sqrt(np.maximum(B * B - 4 * A * C, 0.0))
-    t = np.where((-B + root) / (2 * A) <= 1.0, (-B + root) / (2 * A), (-B - root) / (2 * A))
-    t = np.where((t >= 0) & (t <= 1), t, (-B - root) / (2 * A))
-    return np.asarray(a + np.clip(t, 0.0, 1.0)[:, None] * d)
-
-
 def _hull(P: FloatArray) -> FloatArray:
     """The vertices of the convex hull of ``P`` (all of them when fewer than 5 or flat)."""
     from scipy.spatial import ConvexHull, QhullError
@@ -443,31 +430,54 @@ def _hull(P: FloatArray) -> FloatArray:
         return np.asarray(P, float)
 
 
-def near_hulls(
-    model: Any, geometry_model: Any, frame_id: int, zone_m: float, reach_m: float
-) -> tuple[FloatArray, FloatArray]:
-    """A fingertip's own link about it, clipped to two balls, as the vertices of two convex hulls (its frame) [m].
+def _triangle_distances(V: FloatArray, F: IntArray) -> FloatArray:
+    """(T,) each triangle's least distance from the origin [m] (vertices, edges, or its face)."""
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
 
-    The link's support points (mesh vertices, box corners, points on round shapes) and, on meshes, where their
-    edges cross the spheres of ``zone_m`` and ``reach_m`` about the fingertip's reference point: the hull of
-    those within ``zone_m``, and the hull of those from ``zone_m`` to ``reach_m``. The least of a linear
-    function (a height over a plane) over the link's surface within each ball is the least over its hull's
-    vertices; a primitive's edges are not clipped.
+    def segment(P: FloatArray, Q: FloatArray) -> FloatArray:
+        d = Q - P
+        t = np.clip(-np.einsum("ij,ij->i", P, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-30), 0.0, 1.0)
+        return np.asarray(np.linalg.norm(P + t[:, None] * d, axis=1))
 
-    Returns:
-        ``(near (K1, 3), far (K2, 3))``.
+    best = np.minimum(np.minimum(segment(A, B), segment(B, C)), segment(C, A))
+    n = np.cross(B - A, C - A)
+    nn = np.linalg.norm(n, axis=1)
+    ok = nn > 1e-30
+    n[ok] /= nn[ok, None]
+    h = np.einsum("ij,ij->i", A, n)  # the origin's height below the face's plane
+    X = h[:, None] * n  # its projection on that plane
+    inside = ok.copy()
+    for P, Q in ((A, B), (B, C), (C, A)):
+        inside &= np.einsum("ij,ij->i", np.cross(Q - P, X - P), n) >= 0
+    return np.where(inside, np.minimum(best, np.abs(h)), best)
+
+
+def near_points(model: Any, geometry_model: Any, frame_id: int, reach_m: float) -> FloatArray:
+    """(K, 3) the support points of the parts of a fingertip's own link that come within ``reach_m`` of it [m].
+
+    In the fingertip frame: every vertex of a mesh triangle whose least distance from the fingertip's
+    reference point is within ``reach_m``, and every support point of a primitive (box corners, points on
+    round shapes) that comes within it (coal). The parts are whole, so the least of a linear function over
+    these points (a height over a plane) is at most its least over the link's surface within the ball.
     """
-    P, placed = _link_points(model, geometry_model, frame_id)
-    extra = []
+    _, placed = _link_points(model, geometry_model, frame_id)
+    out, tiny, req = [], coal.Sphere(1e-9), coal.DistanceRequest()
     for geometry, T in placed:
+        R, t = np.asarray(T.getRotation()), np.asarray(T.getTranslation())
         if hasattr(geometry, "tri_indices"):
             V, F = mesh_triangles(geometry)
-            V = V @ np.asarray(T.getRotation()).T + np.asarray(T.getTranslation())
-            extra += [_crossings(V, F, zone_m), _crossings(V, F, reach_m)]
-    P = np.concatenate([P, *extra]) if extra else P
-    r = np.linalg.norm(P, axis=1)
-    tol = 1e-9
-    return _hull(P[r <= zone_m + tol]), _hull(P[(r >= zone_m - tol) & (r <= reach_m + tol)])
+            V = V @ R.T + t
+            out.append(V[np.unique(F[_triangle_distances(V, F) <= reach_m])])
+            continue
+        d = coal.distance(geometry, T, tiny, coal.Transform3s(), req, coal.DistanceResult())
+        if d <= reach_m:
+            out.append(_support_points(geometry) @ R.T + t)
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def near_hull(model: Any, geometry_model: Any, frame_id: int, reach_m: float) -> FloatArray:
+    """(K, 3) the convex hull's vertices of :func:`near_points` (the least of a linear function over them) [m]."""
+    return _hull(near_points(model, geometry_model, frame_id, reach_m))
 
 
 def link_radius_m(geometry_model: Any, joint: int) -> float:

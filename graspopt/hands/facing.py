@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
-from .collision import link_points
+from .collision import near_points
 from .gripper import Gripper
 from .kinematics import joint_axis
 
@@ -70,7 +70,7 @@ def _normals(gripper: Gripper, tip: int, others: FloatArray) -> tuple[FloatArray
     turn = {j: 0.0 for j in joints}  # how fast the normal can turn per unit of each coordinate [rad/rad or rad/m]
     for k in chain:  # every revolute joint of the chain, a coupled one at its coupling's scale
         c, scale, _ = gripper.coupling[k]
-        if joint_axis(gripper.model.joints[k])[0] == "revolute":
+        if joint_axis(gripper.full_model.joints[k])[0] == "revolute":  # (the coupled model's are mimic joints)
             turn[c] += abs(scale)
     bound = sum(turn[j] * 0.5 * (gripper.upper[j] - gripper.lower[j]) / (GRID_STEPS - 1) for j in joints)
     out = []
@@ -131,8 +131,8 @@ def _into_link(gripper: Gripper) -> tuple[str, ...]:
     """The oriented fingertips whose own link near them lies wholly in front of them along their normal."""
     names = []
     for i in gripper.oriented_tips:
-        P = link_points(gripper.model, gripper.geometry, gripper.tip_ids[i])
-        h = P[np.linalg.norm(P, axis=1) <= NEAR_M] @ np.asarray(gripper.tip_normals_local[i], float)
+        P = near_points(gripper.model, gripper.geometry, gripper.tip_ids[i], NEAR_M)
+        h = P @ np.asarray(gripper.tip_normals_local[i], float)
         if len(h) and h.min() > -BEHIND_M and h.max() > FRONT_M:
             names.append(gripper.fingertip_names[i])
     return tuple(names)
@@ -141,8 +141,9 @@ def _into_link(gripper: Gripper) -> tuple[str, ...]:
 def check_normals_outward(gripper: Gripper) -> None:
     """Raise when a declared point's or pad's outward normal points into its own link.
 
-    The link's collision geometry within :data:`NEAR_M` of the point (its support points: mesh vertices, box
-    corners, points on round shapes) lies wholly in front of it along the normal: nothing more than
+    The parts of the link's collision geometry that come within :data:`NEAR_M` of the point (whole mesh
+    triangles and primitives, :func:`~graspopt.hands.collision.near_points`) lie wholly in front of it along
+    the normal: nothing more than
     :data:`BEHIND_M` behind the point, something more than :data:`FRONT_M` ahead. A correct normal has the link
     behind the point; one reversed has it in front, and no contact can oppose it. (Independent of how a mesh's
     triangles are wound, and of holes in it.)

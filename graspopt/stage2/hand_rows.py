@@ -14,18 +14,18 @@
   than 3 joints, :attr:`~graspopt.hands.gripper.Gripper.tip_cones_rad`) tilts
   its link against the object, and the spheres covering that link stand out of
   a flat pad by millimetres. Its own link within :data:`PLANE_REACH_M` of the
-  point is held by a row instead: each vertex ``v`` of that part's convex hulls
-  (:func:`graspopt.hands.collision.near_hulls`: the link clipped to the ball of
-  :data:`PLANE_ZONE_M`, and to the shell from there to the reach) keeps
-  ``n . (R_tip v) >= -a`` above the contact's tangent plane, ``a``
-  :data:`PLANE_NEAR_M` in the ball and :data:`PLANE_FAR_M` in the shell (the
-  re-check's touch zone and hand allowances, less a margin), as one soft
-  minimum per fingertip (never above the least; its scale at most 0.3
-  :data:`PLANE_FAR_M` over ``log K`` for ``K`` vertices). On a convex object
+  point is held by a row instead: each vertex ``v`` of the convex hull of its
+  link's parts that come within that reach (:func:`graspopt.hands.collision.near_hull`,
+  whole triangles and primitives) keeps ``n . (R_tip v) >= -a`` above the
+  contact's tangent plane, ``a`` :data:`PLANE_FAR_M` (the re-check lets no part
+  of the hand enter by more than 0.2 mm outside a fingertip's touch zone, 0.5 mm
+  in it), as one soft minimum per fingertip (never above the least; its scale at
+  most 0.3 :data:`PLANE_FAR_M` over ``log K`` for ``K`` vertices). On a convex object
   the tangent plane bounds it, so the rows are exact on a flat face and
   conservative on a curved one; the link's spheres whose centres lie within
   that reach are left out of the clearance rows (the re-check by coal answers
-  for every part on any object).
+  for every part on any object, those the spheres left out beyond the reach
+  among them).
 * **Fingers apart.** Each link of a finger (a branch below the hand's root) is
   enclosed in at most :data:`COARSE_PER_LINK` spheres, each holding a slice
   (about 1.5 collision radii long) of its collision spheres and centred on the
@@ -55,7 +55,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..hands.collision import link_gap_m, link_radius_m, near_hulls, touch_cones
+from ..hands.collision import link_gap_m, link_radius_m, near_hull, touch_cones
 from ..hands.gripper import Gripper
 from .seeding import random_postures
 
@@ -68,9 +68,7 @@ __all__ = [
     "MIN_CONE_DEG",
     "PAIR_MARGIN_M",
     "PLANE_FAR_M",
-    "PLANE_NEAR_M",
     "PLANE_REACH_M",
-    "PLANE_ZONE_M",
     "finger_rows",
     "planar_tips",
     "plane_rows",
@@ -93,9 +91,7 @@ PAIR_MARGIN_M = 0.005
 SCREEN_POSTURES = 600
 #: a coned point's own link is held above its contact's tangent plane this far from the point [m]
 PLANE_REACH_M = 0.03
-#: how far the link may cross the plane within :data:`PLANE_ZONE_M` of the point [m] (the re-check: 0.5 mm)
-PLANE_NEAR_M = 4.5e-4
-#: how far the link may cross the plane farther from the point [m] (the re-check: 0.2 mm)
+#: how far the link may cross the plane [m] (the re-check: 0.2 mm outside a touch zone)
 PLANE_FAR_M = 1.8e-4
 #: the soft minimum's length scale of a tip's tangent-plane row [m]
 PLANE_SOFTMIN_M = 3e-5
@@ -103,8 +99,6 @@ PLANE_SOFTMIN_M = 3e-5
 TILT_SCAN_DEG = 30.0
 #: a coned point whose normal can turn less than this in every direction lies inside a flat face [deg]
 FLAT_TILT_DEG = 2.0
-#: the re-check's touch zone about a point [m] (:data:`graspopt.checks.posture.TOUCH_ZONE_MARGIN_M`)
-PLANE_ZONE_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -157,9 +151,8 @@ def _hulls(gripper: Gripper) -> tuple[_Hull, ...]:
     """Per coned point, its link's hull vertices near it, each with its allowance (see the module docstring)."""
     out = []
     for i in planar_tips(gripper):
-        near, far = near_hulls(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_ZONE_M, PLANE_REACH_M)
-        allowance = np.concatenate([np.full(len(near), PLANE_NEAR_M), np.full(len(far), PLANE_FAR_M)])
-        out.append(_Hull(i, np.concatenate([near, far]).reshape(-1, 3), allowance))
+        V = near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M).reshape(-1, 3)
+        out.append(_Hull(i, V, np.full(len(V), PLANE_FAR_M)))
     return tuple(out)
 
 

@@ -632,10 +632,13 @@ def _nearest_order(gripper: Gripper, contacts: ContactSet, warm: PostureResult) 
     A new task's contact set may list its contacts in another order than the warm posture's (a symmetric
     object's optimum is one of a family), so the warm posture's own assignment can send each tip across the
     object; the least sum of distances from the tips (Pinocchio, at the warm posture) to the targets they would
-    take (:meth:`Gripper.tip_targets`) keeps each where it is.
+    take (:meth:`Gripper.tip_targets`) keeps each where it is. A hand with a fixed assignment keeps it.
     """
     from scipy.optimize import linear_sum_assignment
 
+    own = list(warm.assignment)
+    if gripper.assignment is not None or len(warm.q) != gripper.nq:  # a fixed assignment, or another hand's
+        return own
     tips = gripper.pin_tip_positions(warm.base_transform, np.clip(warm.q, gripper.lower, gripper.upper))
     n = len(tips)
     cost = np.array([
@@ -644,7 +647,7 @@ def _nearest_order(gripper: Gripper, contacts: ContactSet, warm: PostureResult) 
     ])  # fmt: skip
     rows, cols = linear_sum_assignment(cost)
     order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
-    return order if cost[range(n), order].sum() < cost[range(n), warm.assignment].sum() else list(warm.assignment)
+    return order if cost[range(n), order].sum() < cost[range(n), own].sum() - 1e-9 else own  # ties: its own
 
 
 def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
