@@ -118,8 +118,8 @@ class GraspSolver:
                 res = self._solve(problem, warm_start)
                 if tried is not None:
                     self._spent(res, tried)
-                if other_ends:
-                    res = self._other_tendon_ends(res)
+                if other_ends:  # not the warm start's ends again
+                    res = self._other_tendon_ends(res, warm_ends.gripper.tendon_ends if warm_ends else ())
             if problem.solve.stage2.hold is not None and res.status in ("unreachable", "failed"):
                 self._blame_the_set(res)
             ph.outcome = res.status + (f" [{res.reason_code}]" if res.reason_code else "")
@@ -133,8 +133,10 @@ class GraspSolver:
         warm = warm_start.problem.gripper
         return replace(problem, gripper=warm) if replace(warm, tendon_ends=()) == problem.gripper else None
 
-    def _other_tendon_ends(self, result: GraspResult) -> GraspResult:
+    def _other_tendon_ends(self, result: GraspResult, solved: tuple[tuple[str, str], ...] = ()) -> GraspResult:
         """When an MJCF hand's tendons at their default ends give no grasp: other ends, tried.
+
+        ``solved``: tendon ends already solved (a warm start's, which gave no grasp): not solved again.
 
         A coupling tendon pushes its distal joint one way at each limit (:mod:`graspopt.hands.mjcf`); which
         limit a grasp rests it on depends on how the contacts load that joint. Two choices are tried, each a
@@ -160,11 +162,11 @@ class GraspSolver:
                 relaxed, loose = self._relaxed_ends(problem, gripper)
                 self._spent(result, loose)
                 ends = {**default, **relaxed}
-            if ends == default or ends in tried:
+            pinned = tuple(sorted((t, e) for t, e in ends.items() if e != "middle"))
+            if ends == default or ends in tried or (solved and pinned == tuple(sorted(solved))):
                 continue
             tried.append(ends)
             named = ", ".join(f"{t} {e}" for t, e in ends.items() if e != "middle")
-            pinned = tuple((t, e) for t, e in ends.items() if e != "middle")
             with console.phase(log, f"the tendons at {named}", short="tendons") as ph:
                 answer = self._solve(replace(problem, gripper=replace(spec, tendon_ends=pinned)), None)
                 ph.outcome = answer.status

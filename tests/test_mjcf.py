@@ -590,3 +590,28 @@ def test_the_shadow_hand_s_tendons_carry_graspopt_s_coupled_torques_in_mujoco():
             assert limit == g.tendon_ends[tendon] and force * coefficient == pytest.approx(t, rel=1e-12)
             assert (force >= 0.0) if limit == "lower" else (force <= 0.0)  # the limit pushes one way
     assert seen == {"lower", "upper"}
+
+
+@needs_gym
+def test_tendon_ends_a_warm_start_already_tried_are_not_solved_again():
+    """The search after a failed warm start at other ends skips those ends (only the solves are counted here)."""
+    problem = Problem.from_dict({
+        "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
+        "gripper": {"preset": "shadow_right"},
+        "solve": {"contacts": 5},
+    })  # fmt: skip
+    ends: list[tuple[tuple[str, str], ...]] = []
+
+    class Counting(GraspSolver):
+        def _solve(self, p, warm_start, hand=None):
+            ends.append(p.gripper.tendon_ends)
+            return GraspResult(status="unreachable", message="", problem=p, reason_code="no_posture")
+
+    solver = Counting()
+    upper = tuple(sorted((t, "upper") for t in solver.gripper(problem.gripper).tendons))
+    unreachable = GraspResult(status="unreachable", message="", problem=problem, reason_code="no_posture")
+    solver._other_tendon_ends(unreachable)
+    assert upper in ends  # every tendon at its other limit: tried
+    ends.clear()
+    solver._other_tendon_ends(unreachable, upper)
+    assert upper not in ends  # the warm start's: not again
