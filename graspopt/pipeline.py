@@ -17,7 +17,7 @@ from .capability.coupled import CapabilitySynthesizer
 from .capability.fixed import CapabilitySolver
 from .errors import ProblemError
 from .grasps.search import HandFirst, HandFirstResult, distinct_from
-from .hands.facing import check_normals_outward, check_opposable
+from .hands.facing import check_normals_outward, check_opposable, check_points_on_links
 from .hands.gripper import Gripper
 from .model.problem import GripperSpec, Problem
 from .objects.mesh import MeshShape
@@ -78,11 +78,13 @@ class GraspSolver:
             passed the independent checks of :mod:`graspopt.checks`.
 
         Raises:
-            GripperError: the gripper cannot be loaded, a declared normal points into its link
+            GripperError: the gripper cannot be loaded, a point fingertip lies off its link
+                (:func:`~graspopt.hands.facing.check_points_on_links`), a declared normal points into its link
                 (:func:`~graspopt.hands.facing.check_normals_outward`), or two fingertips can never face each
                 other enough for a grasp (:func:`~graspopt.hands.facing.check_opposable`), before any solving.
         """
         if problem.solve.posture or problem.task.maximize_force is not None:
+            check_points_on_links(self.gripper(problem.gripper))
             check_normals_outward(self.gripper(problem.gripper))
             if problem.solve.stage1.stability == "force_closure":  # an equilibrium may cradle the object
                 check_opposable(self.gripper(problem.gripper), problem.contact.mu_eff)

@@ -169,10 +169,14 @@ def test_a_point_inside_its_flat_pad_can_barely_tilt_and_the_answer_says_so():
     ("tips", "says"),
     [
         (_tips(sign=-1.0), "the declared normal of 'left_tip', 'right_tip' points into its own link"),
-        (  # both out of the pads' +z sides: parallel at every opening
+        (  # 19 mm in front of the left pad: no posture can touch with it
+            [{**_tips()[0], "point": [MIDDLE_X_M, -0.03, 0.0]}, _tips()[1]],
+            "the point of 'left_tip' (19 mm) lies off its own link's collision geometry",
+        ),
+        (  # both on the pads' +z sides (0.4 mm off them), normals along +z: parallel at every opening
             [
-                {"link": n, "point": [MIDDLE_X_M, 0.0, 0.0115], "normal": [0.0, 0.0, 1.0]}
-                for n in ("left_tip", "right_tip")
+                {"link": n, "point": [MIDDLE_X_M, y, 0.0095], "normal": [0.0, 0.0, 1.0]}
+                for n, y in (("left_tip", 0.0), ("right_tip", 0.0098))
             ],
             "no opening of the hand turns 'left_tip' and 'right_tip' towards each other",
         ),

@@ -83,6 +83,7 @@ __all__ = [
     "near_hull",
     "near_points",
     "point_gaps",
+    "reference_gap_m",
     "sphere_cover",
     "touch_cones",
     "touch_extents_m",
@@ -403,6 +404,15 @@ def link_points(model: Any, geometry_model: Any, frame_id: int) -> FloatArray:
     In the fingertip frame [m], every collision geometry of the link the frame is fixed to.
     """
     return _link_points(model, geometry_model, frame_id)[0]
+
+
+def reference_gap_m(model: Any, geometry_model: Any, frame_id: int) -> float:
+    """How far a fingertip's reference point lies from its own link's collision geometry [m] (0 on or in it).
+
+    NaN for a link without collision geometry.
+    """
+    placed = _link_points(model, geometry_model, frame_id)[1]
+    return float(point_gaps(placed, np.zeros((1, 3)))[0]) if placed else math.nan
 
 
 def _link_points(model: Any, geometry_model: Any, frame_id: int) -> tuple[FloatArray, list[tuple[Any, Any]]]:

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError
-from .collision import near_points
+from .collision import near_points, reference_gap_m
 from .gripper import Gripper
 from .kinematics import joint_axis
 
@@ -43,8 +43,10 @@ __all__ = [
     "GRID_STEPS",
     "MAX_JOINTS",
     "NEAR_M",
+    "ON_LINK_M",
     "check_normals_outward",
     "check_opposable",
+    "check_points_on_links",
     "widest_opening_rad",
 ]
 
@@ -54,6 +56,8 @@ GRID_STEPS = 41
 MAX_JOINTS = 2
 #: rounding allowed in the comparison [rad] (two pads exactly opposed, frictionless)
 ANGLE_TOL_RAD = 1e-6
+#: how far a point fingertip may lie from its own link (the verifier's reach tolerance) [m]
+ON_LINK_M = 1e-3
 #: :func:`check_normals_outward`: the link's geometry within this of the point counts [m]
 NEAR_M = 0.03
 #: ... a normal is reversed when none of it lies more than this behind the point [m]
@@ -158,5 +162,31 @@ def check_normals_outward(gripper: Gripper) -> None:
             f"link (its collision geometry within {NEAR_M * 1e3:g} mm lies in front of the point along the normal, "
             f"up to more than {FRONT_M * 1e3:g} mm, and none of it behind): a fingertip's normal points out of its "
             "link, towards the object",
+            field="gripper.fingertips",
+        )
+
+
+def check_points_on_links(gripper: Gripper) -> None:
+    """Raise when a point fingertip (a frame's point or a declared point) lies off its own link.
+
+    Such a tip's contact is that point, fixed to the link, so its distance from the link's collision geometry
+    is the same at every posture; the verifier wants every contact within :data:`ON_LINK_M` of its fingertip's
+    link (:data:`graspopt.checks.posture.TIP_REACH_TOL_M`), so a point farther off can never give a grasp.
+    A link without collision geometry is not checked.
+
+    Raises:
+        GripperError: ``gripper.fingertips``, naming the fingertips and their distances.
+    """
+    off = []
+    for i, tip in enumerate(gripper.fingertips):
+        if tip.kind in ("frame", "point"):
+            gap = reference_gap_m(gripper.model, gripper.geometry, gripper.tip_ids[i])
+            if gap > ON_LINK_M:  # NaN (no geometry): not checked
+                off.append(f"{gripper.fingertip_names[i]!r} ({gap * 1e3:.3g} mm)")
+    if off:
+        raise GripperError(
+            f"gripper.fingertips: the point of {', '.join(off)} lies off its own link's collision geometry; a "
+            f"point fingertip touches with that point, which must lie on the link (within {ON_LINK_M * 1e3:g} mm, "
+            "as the verifier checks every contact), at every posture alike",
             field="gripper.fingertips",
         )
