@@ -76,7 +76,6 @@ __all__ = [
     "collision_samples",
     "hand_samples",
     "link_gap_m",
-    "link_points",
     "link_radius_m",
     "mesh_cover",
     "mesh_triangles",
@@ -396,14 +395,6 @@ def touch_cones(
         best = int(np.argmin(nearest_bad))
         out.append(TouchCone(dirs[ok][best], float(nearest_bad[best]), allowance_m))
     return out
-
-
-def link_points(model: Any, geometry_model: Any, frame_id: int) -> FloatArray:
-    """(M, 3) the support points of a fingertip's own link (mesh vertices, box corners, points on round shapes).
-
-    In the fingertip frame [m], every collision geometry of the link the frame is fixed to.
-    """
-    return _link_points(model, geometry_model, frame_id)[0]
 
 
 def reference_gap_m(model: Any, geometry_model: Any, frame_id: int) -> float:

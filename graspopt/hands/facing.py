@@ -1,4 +1,7 @@
-"""Whether two fingertips with declared normals can ever face each other enough for a grasp.
+"""Fingertips that can never touch as declared, refused before solving: off their link, facing into it, or apart.
+
+:func:`check_points_on_links` and :func:`check_normals_outward` read a fingertip's own link (their docstrings);
+:func:`check_opposable` asks whether two fingertips can ever face each other enough for a grasp.
 
 Two contacts hold an object in force closure only if the segment between them
 lies in both friction cones, so their inward normals are at least
@@ -11,13 +14,13 @@ normals are sampled over its own joints' range (a grid of :data:`GRID_STEPS`
 steps per joint), and the largest angle between the two sets, plus the most a
 normal can turn within half a grid step of each joint (1 rad per rad of each
 revolute joint of the chain it drives, times its coupling's scale; none for a
-prismatic one), bounds the angle any posture reaches. When that bound falls short, no opening of the hand brings the
-fingertips within their cones of two contacts in force closure on any object,
-and :func:`check_opposable` says so (a :class:`~graspopt.errors.GripperError`,
+prismatic one), bounds the angle any posture reaches. When that bound falls
+short, no opening of the hand brings the fingertips within their cones of two
+contacts in force closure on any object, and :func:`check_opposable` says so (a :class:`~graspopt.errors.GripperError`,
 exit 2) before anything is solved.
 
-Only two-fingertip hands whose fingers share no joint and have at most
-:data:`MAX_JOINTS` joints each are checked; any other hand passes.
+That last check covers two-fingertip hands whose fingers share no joint and have at
+most :data:`MAX_JOINTS` joints each; any other hand passes it.
 """
 
 from __future__ import annotations
@@ -166,6 +169,18 @@ def check_normals_outward(gripper: Gripper) -> None:
         )
 
 
+@functools.lru_cache(maxsize=16)
+def _off_links(gripper: Gripper) -> tuple[str, ...]:
+    """The point fingertips farther than :data:`ON_LINK_M` from their own link, named with that distance."""
+    off = []
+    for i, tip in enumerate(gripper.fingertips):
+        if tip.kind in ("frame", "point"):
+            gap = reference_gap_m(gripper.model, gripper.geometry, gripper.tip_ids[i])
+            if gap > ON_LINK_M:  # NaN (no geometry): not checked
+                off.append(f"{gripper.fingertip_names[i]!r} ({gap * 1e3:.3g} mm)")
+    return tuple(off)
+
+
 def check_points_on_links(gripper: Gripper) -> None:
     """Raise when a point fingertip (a frame's point or a declared point) lies off its own link.
 
@@ -177,12 +192,7 @@ def check_points_on_links(gripper: Gripper) -> None:
     Raises:
         GripperError: ``gripper.fingertips``, naming the fingertips and their distances.
     """
-    off = []
-    for i, tip in enumerate(gripper.fingertips):
-        if tip.kind in ("frame", "point"):
-            gap = reference_gap_m(gripper.model, gripper.geometry, gripper.tip_ids[i])
-            if gap > ON_LINK_M:  # NaN (no geometry): not checked
-                off.append(f"{gripper.fingertip_names[i]!r} ({gap * 1e3:.3g} mm)")
+    off = _off_links(gripper)
     if off:
         raise GripperError(
             f"gripper.fingertips: the point of {', '.join(off)} lies off its own link's collision geometry; a "

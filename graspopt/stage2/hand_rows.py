@@ -134,11 +134,10 @@ def touch_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
 
 @dataclass(frozen=True)
 class _Hull:
-    """A coned point's tangent-plane rows: tip ``i``, its link's hull vertices near it (tip frame), allowances."""
+    """A coned point's tangent-plane row: tip ``i`` and its link's hull vertices near it (tip frame)."""
 
     tip: int
     points: FloatArray
-    allowance_m: FloatArray
 
 
 def planar_tips(gripper: Gripper) -> list[int]:
@@ -148,16 +147,15 @@ def planar_tips(gripper: Gripper) -> list[int]:
 
 @functools.lru_cache(maxsize=16)
 def _hulls(gripper: Gripper) -> tuple[_Hull, ...]:
-    """Per coned point, its link's hull vertices near it, each with its allowance (see the module docstring)."""
-    out = []
-    for i in planar_tips(gripper):
-        V = near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M).reshape(-1, 3)
-        out.append(_Hull(i, V, np.full(len(V), PLANE_FAR_M)))
-    return tuple(out)
+    """Per coned point, its link's hull vertices near it (see the module docstring)."""
+    return tuple(
+        _Hull(i, near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M).reshape(-1, 3))
+        for i in planar_tips(gripper)
+    )
 
 
 def plane_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
-    """``(n . (R_tip v) + a) / G`` per hull vertex of each coned point's link (>= 0): above the tangent plane.
+    """Per coned point, the soft minimum of ``(n . (R_tip v) + a) / G`` over its link's hull vertices (>= 0).
 
     ``R_tips`` (3, 3 N) the tips' ``world_R_tip``, ``normals`` (3, N) the contacts' outward normals; the
     point itself is at its contact (the fingertip rows), so ``R_tip v`` is the vertex less the contact.
@@ -167,7 +165,7 @@ def plane_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
         if not len(h.points):
             continue
         up = R_tips[:, 3 * h.tip : 3 * h.tip + 3].T @ normals[:, h.tip]  # the normal in the tip frame
-        d = ca.DM(h.points) @ up + ca.DM(h.allowance_m)
+        d = ca.DM(h.points) @ up + PLANE_FAR_M
         m = ca.mmin(d)
         s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it
         rows.append((m - s * ca.log(ca.sum1(ca.exp(-(d - m) / s)))) / gripper.size_m)
@@ -193,7 +191,7 @@ def tilt_limits_rad(gripper: Gripper) -> dict[int, float]:
         best = 0.0
         for phi in np.radians(np.arange(0.0, 360.0, 5.0)):
             d = math.cos(phi) * u + math.sin(phi) * v
-            rows = -(np.cos(tilts)[:, None] * (h.points @ n) + np.sin(tilts)[:, None] * (h.points @ d)) + h.allowance_m
+            rows = -(np.cos(tilts)[:, None] * (h.points @ n) + np.sin(tilts)[:, None] * (h.points @ d)) + PLANE_FAR_M
             held = np.all(rows >= 0.0, axis=1)
             k = int(np.argmin(held)) if not held.all() else len(tilts)
             best = max(best, float(tilts[k - 1]) if k > 0 else 0.0)

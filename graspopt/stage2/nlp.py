@@ -120,9 +120,9 @@ class Reach:
             normal cone), (2 per capsule)
             ``(1 + s) d`` and ``-(1 - s) d`` (<= 0).
         clear: swept-sphere clearance margins over the gripper size (>= 0).
-        touch: per touch cone, how far the contact's direction lies inside it, and per hull vertex of a
-            coned point's link its height over the tangent plane (>= 0, :func:`~graspopt.stage2.hand_rows.touch_rows`,
-            :func:`~graspopt.stage2.hand_rows.plane_rows`).
+        touch: per touch cone, how far the contact's direction lies inside it, and per coned point the least
+            height of its link's hull vertices over the tangent plane (>= 0, a soft minimum:
+            :func:`~graspopt.stage2.hand_rows.touch_rows`, :func:`~graspopt.stage2.hand_rows.plane_rows`).
         fingers: per pair of enclosing spheres on different fingers, their gap (>= 0,
             :func:`~graspopt.stage2.hand_rows.finger_rows`).
         manip: each finger's normalised manipulability (>= the floor).

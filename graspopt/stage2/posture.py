@@ -641,12 +641,10 @@ def _nearest_order(gripper: Gripper, contacts: ContactSet, warm: PostureResult) 
         return own
     tips = gripper.pin_tip_positions(warm.base_transform, np.clip(warm.q, gripper.lower, gripper.upper))
     n = len(tips)
-    cost = np.array([
-        [float(np.linalg.norm(tips[i] - gripper.tip_targets(contacts.points_m[[j] * n], contacts.normals[[j] * n])[i]))
-         for j in range(contacts.n_contacts)] for i in range(n)
-    ])  # fmt: skip
-    rows, cols = linear_sum_assignment(cost)
-    order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
+    on = zip(contacts.points_m, contacts.normals, strict=True)
+    targets = np.stack([gripper.tip_targets(np.tile(p, (n, 1)), np.tile(nv, (n, 1))) for p, nv in on], axis=1)
+    cost = np.linalg.norm(tips[:, None, :] - targets, axis=2)  # [i, j]: tip i to its target on contact j
+    order = [int(c) for c in linear_sum_assignment(cost)[1]]  # its rows come sorted: tip i takes order[i]
     return order if cost[range(n), order].sum() < cost[range(n), own].sum() - 1e-9 else own  # ties: its own
 
 
