@@ -78,6 +78,7 @@ class GraspSolver:
             passed the independent checks of :mod:`graspopt.checks`.
 
         Raises:
+            ProblemError: a passive hold (``[solve] hold``) of a hand with joint springs.
             GripperError: the gripper cannot be loaded, a point fingertip lies off its link
                 (:func:`~graspopt.hands.facing.check_points_on_links`), a declared normal points into its link
                 (:func:`~graspopt.hands.facing.check_normals_outward`), or two fingertips can never face each
@@ -86,6 +87,7 @@ class GraspSolver:
         if problem.solve.posture or problem.task.maximize_force is not None:
             check_points_on_links(self.gripper(problem.gripper))
             check_normals_outward(self.gripper(problem.gripper))
+            _check_passive_springs(problem, self.gripper(problem.gripper))
             if problem.solve.stage1.stability == "force_closure":  # an equilibrium may cradle the object
                 check_opposable(self.gripper(problem.gripper), problem.contact.mu_eff)
         if problem.task.maximize_force is not None:
@@ -562,6 +564,21 @@ def _main_reason(reasons: list[tuple[str, str]]) -> tuple[str, str]:
 
 
 _DEFAULT: GraspSolver | None = None
+
+
+def _check_passive_springs(problem: Problem, gripper: Gripper) -> None:
+    """Raise when a passive hold is asked of a hand with joint springs (the passive model has none).
+
+    Raises:
+        ProblemError: ``solve.hold``, naming the springs.
+    """
+    hold = problem.solve.stage2.hold
+    if problem.solve.posture and hold is not None and hold.mode == "passive" and gripper.has_springs:
+        raise ProblemError(
+            "solve.hold",
+            f"a passive hold does not model joint springs, and this hand has them ({', '.join(gripper.springs_named)});"
+            ' hold = "reactive" holds its loads with the springs in the statics',
+        )
 
 
 def solve(problem: Problem) -> GraspResult:

@@ -258,7 +258,7 @@ def test_a_jaw_driven_through_a_tendon_with_its_follower_first(tmp_path):
 
 def test_loops_roots_without_joints_and_springs_are_named(hand_xml, tmp_path):
     """A connect (a four-bar linkage's) is refused, not dropped; a root with nothing below is refused at once; joint
-    springs are named in the notes."""
+    springs are the hand's, named in the notes."""
     loop = tmp_path / "loop.xml"
     loop.write_text(HAND.replace("</equality>", '<connect name="bar" body1="a_tip" body2="b_tip" anchor="0 0 0"/>'
                                  "</equality>"))  # fmt: skip
@@ -268,7 +268,9 @@ def test_loops_roots_without_joints_and_springs_are_named(hand_xml, tmp_path):
         load_mjcf(hand_xml, "a_tip")
     sprung = tmp_path / "sprung.xml"
     sprung.write_text(HAND.replace('name="a_yaw" type="hinge"', 'name="a_yaw" type="hinge" stiffness="0.5"'))
-    assert any("joint springs not modelled" in n and "a_yaw" in n for n in load_mjcf(sprung).notes)
+    hand = load_mjcf(sprung)
+    assert any("joint springs, in the statics" in n and "a_yaw" in n for n in hand.notes)
+    assert hand.springs == {"a_yaw": (0.5, 0.0)}
 
 
 # -- the Shadow hand of gymnasium-robotics -------------------------------------------------------------------
@@ -385,19 +387,28 @@ def test_geom_tips_are_the_hand_s_spheres_and_capsules_where_mujoco_puts_them(tm
         _gripper(xml, tips=({"geom": "a_ball", "radius": 0.01}, "b_end"))
 
 
-def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_forces(tmp_path):
+#: joint springs on an actuated hinge, a coupled hinge and an actuated slide (their rest off the postures)
+SPRINGS = {"a_yaw": (0.3, 0.4), "a_distal": (0.05, -0.2), "b_slide": (20.0, 0.01)}
+
+
+@pytest.mark.parametrize("springs", [False, True], ids=["rigid", "springs"])
+def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_forces(tmp_path, springs):
     """Contact wrenches at the tips, every servo at graspopt's setpoint ``q + tau / K``: MuJoCo's own model is then
     in equilibrium (qacc = 0), its ``qfrc_actuator`` is graspopt's actuator torques and its ``qfrc_constraint`` on
     each coupled joint graspopt's coupled-joint torque (both couplings as stiff joint equalities: a tendon's play
-    would leave the follower free)."""
+    would leave the follower free). With joint springs too (their ``qfrc_passive``: the torques hold them)."""
     stiff = 'solref="0.0002 1" solimp="0.99999 0.99999 0.001 0.5 2"'
     xml = tmp_path / "coupled.xml"
-    xml.write_text(
+    text = (
         HAND.replace('polycoef="0.1 5 0 0 0"/>', f'polycoef="0.1 5 0 0 0" {stiff}/>'
                      f'<joint joint1="a_distal" joint2="a_pitch" polycoef="0.2 0.8 0 0 0" {stiff}/>')
         .replace('<fixed name="couple"', '<fixed name="free"').replace('limited="true" range="-0.0005 0.0005"', "")
     )  # fmt: skip
+    for name, (k, ref) in SPRINGS.items() if springs else ():
+        text = text.replace(f'name="{name}" type=', f'name="{name}" stiffness="{k}" springref="{ref}" type=')
+    xml.write_text(text)
     g = _gripper(xml)
+    assert g.has_springs == springs and set(g.springs_named) == (set(SPRINGS) if springs else set())
     m = mujoco.MjModel.from_xml_path(str(xml))
     m.opt.gravity[:] = 0.0
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # the hand's own geoms touch at some postures
@@ -426,6 +437,7 @@ def test_at_static_equilibrium_the_torques_are_mujoco_s_actuator_and_coupling_fo
             gear = float(m.actuator_gear[a, 0])
             d.ctrl[a] = gear * setpoints[j] if m.actuator_biastype[a] else tau[j] / gear  # a servo, a motor
         mujoco.mj_forward(m, d)
+        assert (np.abs(d.qfrc_passive).max() > 1e-3) == springs  # the springs pull, comparable to the contacts
         total = d.qfrc_actuator + d.qfrc_constraint + d.qfrc_applied + d.qfrc_passive - d.qfrc_bias
         assert np.abs(total).max() < 1e-3 * np.abs(d.qfrc_applied).max(), total  # soft equalities: 1e-4 here
         for name, t in zip(g.model_joint_names, own, strict=True):
@@ -615,3 +627,63 @@ def test_tendon_ends_a_warm_start_already_tried_are_not_solved_again():
     ends.clear()
     solver._other_tendon_ends(unreachable, upper)
     assert upper not in ends  # the warm start's: not again
+
+
+# -- joint springs ---------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sprung_shadow(tmp_path_factory) -> Path:
+    """gymnasium-robotics' Shadow hand with a spring (0.02 N m/rad about 0) on every finger joint, written by MuJoCo."""
+    assert ASSETS is not None
+    src = ASSETS / "hand" / "reach.xml"
+    spec = mujoco.MjSpec.from_file(str(src))
+    spec.meshdir = str((src.parent / spec.meshdir).resolve())
+    spec.texturedir = str((src.parent / spec.texturedir).resolve())
+    for joint in spec.joints:
+        if joint.name.endswith(("J1", "J2", "J3")) and not joint.name.startswith("robot0:WR"):
+            joint.stiffness = [0.02, 0.0, 0.0]
+            joint.springref = 0.0
+    path = tmp_path_factory.mktemp("sprung") / "sprung_shadow.xml"
+    path.write_text(spec.to_xml())
+    return path
+
+
+@needs_gym
+def test_joint_springs_are_in_the_statics_of_a_verified_grasp_held_in_mujoco(sprung_shadow):
+    """A hand with springs on its finger joints: the answer's torques hold the contacts and the springs (in
+    CasADi as in Pinocchio), the file verifies, the grasp holds in MuJoCo (whose joints have the springs), the
+    capability's torques include the springs, and a passive hold, which has no springs, is refused."""
+    from graspopt.model.presets import preset
+
+    tips = [{"link": t.link, "point": list(t.point_m), "radius": t.radius_m, "name": t.name}
+            for t in preset("shadow_right").fingertips[:3]]  # fmt: skip
+    table = {
+        "object": {"shape": "sphere", "radius": 0.025, "mass": 0.1},
+        "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
+        "gripper": {"mjcf": str(sprung_shadow), "root_link": "robot0:palm", "fingertips": tips},
+        "solve": {"contacts": 3},
+    }
+    solver = GraspSolver()
+    res = solver.solve(Problem.from_dict(table))
+    assert res.status == "success", res.message
+    g, post, c = solver.gripper(res.problem.gripper), res.postures[0], res.contacts
+    assert len(g.springs_named) == 15 and any("joint springs, in the statics" in n for n in g.notes)
+    springs, o = g.spring_torques(post.q), post.assignment
+    assert np.abs(springs).max() > 0.3 * np.abs(post.tau_Nm).max()  # the springs matter here
+    Js = g.pin_jacobians(post.base_transform, post.q, c.points_m[o])
+    contact = sum(J.T @ w for J, w in zip(Js, c.wrenches[o], strict=True))
+    np.testing.assert_allclose(post.tau_Nm, contact + springs, atol=1e-9)
+    casadi = g.kinematics.torques_at(post.base_transform, post.q, c.wrenches[o].T, c.points_m[o].T)
+    np.testing.assert_allclose(np.asarray(casadi).ravel(), post.tau_Nm, atol=1e-9)
+    assert GraspResult.from_json(res.to_dict()).status == "success"
+    assert simulate(res, gripper=g).held
+    cap = CapabilitySolver().at_posture(g, c, post, res.external_wrench, (1.0, 0.0, 0.0))
+    assert cap.status == "success", cap.solver_status
+    W = np.concatenate([cap.forces_N, cap.torsions_Nm[:, None] * c.normals], axis=1)[o]
+    tau = g.pin_torques(post.base_transform, post.q, W, c.points_m[o])
+    np.testing.assert_allclose(cap.tau_Nm, tau, atol=1e-7)
+    usable = np.isfinite(g.effort) & (g.effort > 0)
+    assert np.all(np.abs(tau[usable]) <= g.effort[usable] * (1 + 1e-6))
+    table["task"] = {"disturbances": "shake"}
+    table["solve"] = {"contacts": 3, "hold": "passive"}
+    with pytest.raises(ProblemError, match="passive hold does not model joint springs"):
+        solver.solve(Problem.from_dict(table))

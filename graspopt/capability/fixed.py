@@ -9,7 +9,10 @@ normalised) is the largest ``alpha`` such that the external wrench
     maximise    alpha
     subject to  sum_i [f_i; p_i x f_i + t_i n_i] + w0 + alpha d = 0
                 (f_i, t_i) in the contact model's shrunk cone
-                |tau_j| <= tau_max_j,   tau = sum_i J_i^T [f_i; t_i n_i]
+                |tau_j| <= tau_max_j,   tau = sum_i J_i^T [f_i; t_i n_i] + tau_s
+
+(``tau_s`` the torques that hold the hand's joint springs at the posture,
+:meth:`~graspopt.hands.gripper.Gripper.spring_torques`; zero without springs.)
 
 ``w0`` is the problem's own external wrench (its weight and task force), so
 ``alpha`` is the force the grasp holds on top of the task. With the posture and
@@ -123,11 +126,13 @@ def _program(
     d: FloatArray,
     tau_min: FloatArray | None = None,
     one_way: list[FloatArray] | None = None,
+    one_way_Nm: FloatArray | None = None,
 ) -> tuple[ConicProgram, _Layout]:
     """The SOCP in scaled variables ``[y, a] = [x, alpha] / F_s``; maximise ``a``.
 
     The torques within ``[tau_min, tau_max]`` on the limited joints (``tau_min`` None: ``-tau_max``), and with
-    ``one_way`` (per contact, k x 6: each one-way coupling's signed own-torque row) every ``sign tau_own >= 0``.
+    ``one_way`` (per contact, k x 6: each one-way coupling's signed own-torque row) every ``sign tau_own >= 0``,
+    ``one_way_Nm`` (k,) the signed own torques at zero force (the springs').
     """
     model, n = contacts.model, contacts.n_contacts
     B = np.concatenate(list(model.wrench_basis(contacts.points_m, contacts.normals)), axis=1)  # 6 x n nv
@@ -146,10 +151,13 @@ def _program(
     T = torque_map[limited] / size[:, None] * F_s  # rows: tau_j / size_j per unit y
     cones = cone_rows(model, contacts.normals)
     pad = np.zeros((len(T), 1))
-    held = np.zeros((0, T.shape[1]))  # sign tau_own >= 0: -held y <= 0
+    held, held_b = np.zeros((0, T.shape[1])), np.zeros(0)  # sign tau_own >= 0: -held y <= held_b
     if one_way is not None and len(one_way) and one_way[0].shape[0]:
         held = np.concatenate([one_way[i] @ local[i] for i in range(n)], axis=1)
-        held = held / np.maximum(np.abs(held).max(axis=1, keepdims=True), 1e-12)
+        size_held = np.maximum(np.abs(held).max(axis=1), 1e-12)
+        held = held / size_held[:, None]
+        at_zero = np.zeros(len(held)) if one_way_Nm is None else np.asarray(one_way_Nm, float)
+        held_b = at_zero / (size_held * F_s)
     A = np.vstack(
         [
             np.column_stack([B, d]),  # B y + a d = -w0 / F_s
@@ -159,7 +167,7 @@ def _program(
             np.column_stack([cones.A, np.zeros(len(cones.A))]),
         ]
     )
-    b = np.concatenate([-w0 / F_s, upper, lower, np.zeros(len(held)), np.zeros(len(cones.A))])
+    b = np.concatenate([-w0 / F_s, upper, lower, held_b, np.zeros(len(cones.A))])
     kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(2 * len(T) + len(held)), *cones.cones]
     q = np.zeros(A.shape[1])
     q[-1] = -1.0
@@ -176,6 +184,7 @@ def capability(
     com_m: Any = None,
     tau_min_Nm: FloatArray | None = None,
     one_way: list[FloatArray] | None = None,
+    one_way_Nm: FloatArray | None = None,
 ) -> Capability:
     """The largest ``alpha`` held along ``direction`` on top of ``w0`` (see the module docstring).
 
@@ -191,13 +200,16 @@ def capability(
             near the end of its range holds less one way, :meth:`~graspopt.hands.gripper.Gripper.torque_range_at`).
         one_way: per contact, ``(k, 6)`` the signed rows of each one-way coupling's own torque in the fingertip's
             wrench (:meth:`~graspopt.hands.gripper.Gripper.pin_one_way_rows`): each must stay >= 0.
+        one_way_Nm: (k,) those signed own torques at zero force (the springs',
+            :meth:`~graspopt.hands.gripper.Gripper.one_way_spring_Nm`; None: zero).
 
     Raises:
         ProblemError: ``direction`` or ``w0`` is not a valid wrench.
     """
     t0 = time.perf_counter()
     d, w = direction_wrench(direction, com_m), _wrench(w0)
-    prog, layout = _program(contacts, jacobians, np.asarray(tau_max_Nm, float), w, d, tau_min_Nm, one_way)
+    tau_max = np.asarray(tau_max_Nm, float)
+    prog, layout = _program(contacts, jacobians, tau_max, w, d, tau_min_Nm, one_way, one_way_Nm)
     sol = solve_conic(prog)
     names = tuple(joint_names)
     if not sol.solved:
@@ -273,13 +285,17 @@ class CapabilitySolver:
         for tip, k in enumerate(posture.assignment):
             by_contact[k] = Js[tip]
         lower, upper = gripper.torque_range_at(posture.q)
+        springs = gripper.spring_torques(posture.q)  # the contacts' torques may use what the springs leave
         one_way = None
         if gripper.one_way:
             rows = gripper.pin_one_way_rows(posture.base_transform, posture.q, contacts.points_m[posture.assignment])
             one_way = [np.zeros((len(gripper.one_way), 6))] * contacts.n_contacts
             for tip, k in enumerate(posture.assignment):
                 one_way[k] = rows[tip]
-        return capability(contacts, by_contact, upper, gripper.joint_names, w0, direction, com_m, lower, one_way)
+        cap = capability(contacts, by_contact, upper - springs, gripper.joint_names, w0, direction, com_m,
+                         lower - springs, one_way, gripper.one_way_spring_Nm(posture.q))  # fmt: skip
+        cap.tau_Nm = cap.tau_Nm + springs
+        return cap
 
     def profile(
         self,

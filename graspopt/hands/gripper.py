@@ -185,6 +185,9 @@ class Gripper:
         assignment: the contact each fingertip takes (None: any).
         one_way: per coupled joint a tendon holds at one end of its play, the sign of the torque it can carry
             on it (+1 or -1; an MJCF hand's, :attr:`~graspopt.hands.mjcf.MjcfHand.one_way`).
+        springs: per joint with a passive spring (coupled joints too), ``(stiffness, rest position)``
+            [N m/rad, rad] ([N/m, m] prismatic; an MJCF hand's, :attr:`~graspopt.hands.mjcf.MjcfHand.springs`):
+            its torque ``-k (q_j - q_ref)`` is in the statics (:meth:`spring_torques`).
 
     Raises:
         URDFError: missing or unparsable file, a missing package or mesh.
@@ -205,6 +208,7 @@ class Gripper:
         stiffness: Mapping[str, float] | None = None,
         assignment: Sequence[int] | None = None,
         one_way: Mapping[str, int] | None = None,
+        springs: Mapping[str, tuple[float, float]] | None = None,
     ) -> None:
         self.prepared = prepare_urdf(urdf_path, package_dirs, root_link)
         self.urdf_path, self.urdf_xml, self.root_link = self.prepared.path, self.prepared.xml, self.prepared.root_link
@@ -239,6 +243,9 @@ class Gripper:
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
             raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
+        #: per joint of the model (coupled ones included, in :attr:`model_joint_names` order): its spring's
+        #: stiffness [N m/rad] ([N/m] prismatic; 0: none) and rest position [rad] ([m])
+        self.spring_stiffness, self.spring_ref = self._springs(springs or {})
         self._fingers()
         self.geometry = self._geometry(pin.GeometryType.COLLISION)
         self.samples: list[CollisionSample] = hand_samples(
@@ -269,7 +276,8 @@ class Gripper:
             effort, stiffness = spec.effort_Nm, spec.stiffness_Nm_per_rad
         tips = geom_tips(spec.fingertips, hand)
         gripper = cls(path, tips, package_dirs=dirs, root_link=root, effort=effort, stiffness=stiffness,
-                      assignment=spec.assignment, one_way=hand.one_way if hand else None, **kwargs)  # fmt: skip
+                      assignment=spec.assignment, one_way=hand.one_way if hand else None,
+                      springs=hand.springs if hand else None, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes, gripper.tendon_ends = hand.notes, hand.tendon_ends
             gripper.tendons = hand.tendons
@@ -380,6 +388,60 @@ class Gripper:
             a, z = sorted(((lo - b) / s, (hi - b) / s))
             if max(a, self.lower[c]) < min(z, self.upper[c]):
                 self.lower[c], self.upper[c] = max(a, self.lower[c]), min(z, self.upper[c])
+
+    def _springs(self, springs: Mapping[str, tuple[float, float]]) -> tuple[FloatArray, FloatArray]:
+        """The springs' stiffness and rest position per joint of the model (:attr:`spring_stiffness`)."""
+        k, ref = np.zeros(len(self.model_joint_names)), np.zeros(len(self.model_joint_names))
+        for name, (stiffness, rest) in springs.items():
+            if name not in self.model_joint_names:
+                raise GripperError(
+                    f"gripper: a spring on unknown joint {name!r}; the joints: {', '.join(self.model_joint_names)}",
+                    field="gripper",
+                )
+            if not (math.isfinite(stiffness) and stiffness >= 0.0 and math.isfinite(rest)):
+                raise GripperError(f"gripper: joint {name!r}'s spring ({stiffness!r}, {rest!r}) is not a finite "
+                                   "stiffness >= 0 and a finite rest position", field="gripper")  # fmt: skip
+            j = self.model_joint_names.index(name)
+            k[j], ref[j] = float(stiffness), float(rest)
+        return k, ref
+
+    @property
+    def has_springs(self) -> bool:
+        """Whether any joint has a passive spring."""
+        return bool(np.any(self.spring_stiffness))
+
+    @property
+    def springs_named(self) -> tuple[str, ...]:
+        """The joints with a spring."""
+        return tuple(n for n, k in zip(self.model_joint_names, self.spring_stiffness, strict=True) if k)
+
+    def spring_joint_torques(self, q: FloatArray) -> FloatArray:
+        """Every joint's torque against its spring, ``k (q_j - q_ref)`` (:attr:`model_joint_names` order) [N m].
+
+        What the joint's actuator (or coupling) must add to the contacts' ``J^T w`` at posture ``q``: the
+        spring itself pulls with ``-k (q_j - q_ref)``.
+        """
+        return np.asarray(self.spring_stiffness * (self.model_q(q)[self._joint_rows] - self.spring_ref))
+
+    @functools.cached_property
+    def _joint_rows(self) -> list[int]:
+        """Each joint of :attr:`model_joint_names`'s index in the free model's ``q``."""
+        return [self.full_model.joints[j].idx_q for j in range(1, self.full_model.njoints)]
+
+    def spring_torques(self, q: FloatArray) -> FloatArray:
+        """(nq,) the actuator torques that hold the springs at posture ``q`` [N m] (zeros without springs).
+
+        The joints' :meth:`spring_joint_torques` through the couplings (a coupled joint's adds, times its
+        multiplier, to its actuator's).
+        """
+        if not self.has_springs:
+            return np.zeros(self.nq)
+        return np.asarray(self.mimic_matrix[self._joint_rows].T @ self.spring_joint_torques(q))
+
+    def one_way_spring_Nm(self, q: FloatArray) -> FloatArray:
+        """Per joint of :attr:`one_way`, ``sign * k (q_j - q_ref)``: its spring's share of the signed own torque."""
+        own = self.spring_joint_torques(q)
+        return np.array([s * own[self.model_joint_names.index(n)] for n, s in self.one_way.items()], float)
 
     def _joint_values(self, field: str, values: Mapping[str, float], base: FloatArray) -> FloatArray:
         """``base`` with the given joints' values set (actuated joints only)."""
@@ -647,25 +709,26 @@ class Gripper:
     def pin_torques(
         self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
     ) -> FloatArray:
-        """Actuator torques ``tau = sum_i J_i(p_i)^T w_i`` by Pinocchio; ``wrenches`` (N, 6) = [f; m] per fingertip.
+        """Actuator torques ``tau = sum_i J_i(p_i)^T w_i`` (plus :meth:`spring_torques`) by Pinocchio.
 
-        ``points_m``: where each force acts (the contacts; default the tips' reference points).
+        ``wrenches`` (N, 6) = [f; m] per fingertip; ``points_m``: where each force acts (the contacts; default the
+        tips' reference points).
         """
         Js = self.pin_jacobians(base_T, q, points_m)
-        return np.asarray(sum(J.T @ w for J, w in zip(Js, wrenches, strict=True)))
+        return np.asarray(sum(J.T @ w for J, w in zip(Js, wrenches, strict=True))) + self.spring_torques(q)
 
     def pin_joint_torques(
         self, base_T: FloatArray, q: FloatArray, wrenches: FloatArray, points_m: FloatArray | None = None
     ) -> FloatArray:
         """Every joint's own torque (coupled joints included, in :attr:`model_joint_names` order), by Pinocchio.
 
-        Computed on the model without the coupling at :meth:`model_q`; the
-        actuator torques are ``mimic_matrix.T @`` these.
+        Computed on the model without the coupling at :meth:`model_q`, the springs' torques
+        (:meth:`spring_joint_torques`) included; the actuator torques are ``mimic_matrix.T @`` these.
         """
         full = self.full_model
         Js = self._free_jacobians(base_T, q, points_m)
         tau = sum((J.T @ np.asarray(w, float) for J, w in zip(Js, wrenches, strict=True)), np.zeros(full.nv))
-        return np.array([tau[full.joints[j].idx_v] for j in range(1, full.njoints)])
+        return np.array([tau[full.joints[j].idx_v] for j in range(1, full.njoints)]) + self.spring_joint_torques(q)
 
     def pin_one_way_rows(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray) -> list[FloatArray]:
         """Per fingertip, ``(k, 6)``: ``sign * tau_own`` of each joint of :attr:`one_way` per unit of its wrench.

@@ -15,7 +15,9 @@ and their Jacobian columns add to the actuator's: torques are actuator torques.
 * ``jacobians(world_T_base, q) -> (6, N nq)`` the fingertips' LOCAL_WORLD_ALIGNED
   Jacobians at those points, side by side;
 * ``torques(world_T_base, q, W) -> (nq,)`` ``tau = sum_i J_i^T W_i`` for contact
-  wrenches ``W`` (6, N) applied at those points;
+  wrenches ``W`` (6, N) applied at those points, plus the torques that hold the
+  joints' springs (:meth:`~graspopt.hands.gripper.Gripper.spring_torques`; the
+  same in every torque function);
 * ``jacobians_at(world_T_base, q, P) -> (6, N nq)`` and ``torques_at(world_T_base,
   q, W, P) -> (nq,)`` the same with each force applied at ``P[:, i]`` (world), a
   point rigidly attached to fingertip ``i``'s link (a sphere tip's contact), and
@@ -144,7 +146,7 @@ class HandKinematics:
         self.tip_centres = self.fk_tips
         self.jacobians = ca.Function("jacobians", [T, q], [ca.horzcat(*jacs)], ["world_T_base", "q"], ["J"], opts)
         W = ca.SX.sym("W", 6, n)
-        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
+        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), _spring_torques(gripper, q))
         self.torques = ca.Function("torques", [T, q, W], [tau], ["world_T_base", "q", "W"], ["tau"], opts)
         self._at_points(gripper, T, q, W)
         S = ca.horzcat(*samples) if samples else ca.SX(3, 0)
@@ -168,9 +170,14 @@ class HandKinematics:
         self.jacobians_at = ca.Function(
             "jacobians_at", [T, q, P], [ca.horzcat(*jacs)], ["world_T_base", "q", "P"], ["J"], opts
         )
-        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), ca.SX.zeros(gripper.nq))
+        tau = sum((jacs[i].T @ W[:, i] for i in range(n)), _spring_torques(gripper, q))
         self.torques_at = ca.Function("torques_at", [T, q, W, P], [tau], ["world_T_base", "q", "W", "P"], ["tau"], opts)
-        own = [self._frames.own_torque(gripper.full_model.getJointId(name), W, P) for name in gripper.one_way]
+        springs = _spring_joint_torques(gripper, q)
+        own = [
+            self._frames.own_torque(gripper.full_model.getJointId(name), W, P)
+            + springs[gripper.model_joint_names.index(name)]
+            for name in gripper.one_way
+        ]
         self.one_way_torques_at = ca.Function(
             "one_way_torques_at", [T, q, W, P], [ca.vertcat(*own) if own else ca.SX(0, 1)],
             ["world_T_base", "q", "W", "P"], ["tau"], opts,
@@ -197,6 +204,23 @@ class HandKinematics:
         For the thousands of random postures stage 2's seeding evaluates at once.
         """
         return self._fk_tips_compiled.function
+
+
+def _spring_joint_torques(gripper: Gripper, q: ca.SX) -> ca.SX:
+    """Every joint's torque against its spring (``Gripper.spring_joint_torques``, CasADi), model joint order."""
+    full = gripper.full_model
+    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
+    qm = ca.DM(gripper.mimic_matrix[rows]) @ q + ca.DM(gripper.mimic_offset[rows])
+    return ca.DM(gripper.spring_stiffness) * (qm - ca.DM(gripper.spring_ref))
+
+
+def _spring_torques(gripper: Gripper, q: ca.SX) -> ca.SX:
+    """(nq,) the actuator torques that hold the springs (``Gripper.spring_torques``, CasADi; zeros without)."""
+    if not gripper.has_springs:
+        return ca.SX.zeros(gripper.nq)
+    full = gripper.full_model
+    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
+    return ca.DM(gripper.mimic_matrix[rows].T) @ _spring_joint_torques(gripper, q)
 
 
 class _Frames:

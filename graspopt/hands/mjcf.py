@@ -49,11 +49,15 @@ model, as a URDF with:
   distal joints the contact pushes the other way rests its tendons there
   (:meth:`graspopt.pipeline.GraspSolver.solve` tries those ends when the default ones
   give no grasp). Other tendons are
-  not modelled; the notes name them, and joint springs. A coupled joint's own
+  not modelled; the notes name them. A coupled joint's own
   actuators count on its master (effort times the multiplier, stiffness times its
   square). A connect or weld equality on the hand (a closed linkage, e.g. a
   four-bar), a tendon equality or a nonlinear joint equality is refused: the hand
   would be a different mechanism.
+
+**Joint springs** (a joint's ``stiffness`` about its ``springref``, MuJoCo's ``qpos_spring``) are
+:attr:`MjcfHand.springs`: their torque ``-k (q - q_ref)`` enters the statics, so the actuators hold
+``J^T w + k (q - q_ref)`` (:meth:`graspopt.hands.gripper.Gripper.spring_torques`).
 
 A hand joint with neither an actuator nor a coupling is refused (graspopt would
 treat it as free to carry any torque), as is an actuator on a tendon over several
@@ -123,6 +127,8 @@ class MjcfHand:
         tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
             for a follower whose range is centred on zero: the play's middle, not modelled).
         tendons: per coupling tendon, by name, its joints, coefficients and limits (:class:`TendonCoupling`).
+        springs: per joint with a spring, by name, ``(stiffness, springref)``: MuJoCo's ``jnt_stiffness``
+            [N m/rad] ([N/m] slide) and ``qpos_spring`` [rad] ([m]), in the joint's coordinate (``q`` is qpos).
     """
 
     urdf_path: Path
@@ -136,6 +142,7 @@ class MjcfHand:
     geom_types: dict[str, str] = field(default_factory=dict)
     tendon_ends: dict[str, str] = field(default_factory=dict)
     tendons: dict[str, TendonCoupling] = field(default_factory=dict)
+    springs: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def one_way(self) -> dict[str, int]:
@@ -228,7 +235,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
                     writer.servo_range, writer.tip_geoms, writer.geom_types, writer.tendon_ends,
-                    writer.tendons)  # fmt: skip
+                    writer.tendons, writer.springs)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -375,6 +382,7 @@ class _Writer:
         self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
         self.meshes: dict[str, tuple[FloatArray, NDArray[np.int32]]] = {}
         self.notes: list[str] = []
+        self.springs: dict[str, tuple[float, float]] = {}
         self.effort: dict[str, float] = {}
         self.stiffness: dict[str, float] = {}
         self.servo_range: dict[str, tuple[float, float]] = {}
@@ -664,11 +672,13 @@ class _Writer:
                 span = servo_setpoints(self.mj, m, own[0])
                 if span is not None:
                     self.servo_range[_name(m, "jnt", j)] = span
-        springs = [_name(m, "jnt", j) for j in self.joints if float(m.jnt_stiffness[j]) != 0.0]
-        if springs:
-            self.notes.append(
-                f"joint springs not modelled (their torques are not in the statics): {', '.join(springs)}"
-            )
+        for j in self.joints:
+            if float(m.jnt_stiffness[j]) != 0.0:
+                ref = float(m.qpos_spring[int(m.jnt_qposadr[j])])
+                self.springs[_name(m, "jnt", j)] = (float(m.jnt_stiffness[j]), ref)
+        if self.springs:
+            listed = ", ".join(f"{n} (k {k:.4g} about {ref:.4g})" for n, (k, ref) in self.springs.items())
+            self.notes.append(f"joint springs, in the statics: {listed}")
 
     def _tendon_drive(self, t: int, mimic: dict[int, tuple[int, float, float]]) -> tuple[int, float] | None:
         """``(coordinate, |dL/dq|)`` of a fixed tendon whose hand joints all follow one coordinate, else None."""

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..conic import ConicSolution, cone_rows, floor_rows
+from ..errors import ProblemError
 from ..results.hold import ContactStiffness, HoldReport, LoadHold
 from .reactive import (
     HELD_TOL,
@@ -130,7 +131,13 @@ def passive_hold(
     Returns:
         A :class:`HoldReport` (mode ``passive``): setpoints ``q_touch + delta``, both stiffnesses and per
         load its forces, torsions, torques, effort use, predicted twist and whether it is held.
+
+    Raises:
+        ProblemError: ``solve.hold``, a hand with joint springs (``inputs.spring_Nm`` not zero).
     """
+    if np.any(inputs.springs):
+        raise ProblemError("solve.hold", "a passive hold does not model joint springs (their torques and stiffness "
+                           "act beside the servos'); hold = \"reactive\" holds such a hand's loads")  # fmt: skip
     Kq = np.asarray(Kq, float)
     contact = contact or default_contact_stiffness(inputs, Kq)
     sm = StiffnessModel.build(inputs, Kq, contact)

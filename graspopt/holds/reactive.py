@@ -237,7 +237,7 @@ def _reactive_load(inputs: HoldInputs, Jc: FloatArray, name: str, w: FloatArray)
         rhs.append(np.full(n, -inputs.min_normal_N / F_s))
         cones.append(clarabel.NonnegativeConeT(n))
     A0, b0 = np.vstack(blocks), np.concatenate(rhs)
-    sol = least_effort(A0, b0, cones, [(Jc.T * Dx[None, :], np.zeros(inputs.nq))], inputs.effort_limit_Nm)
+    sol = least_effort(A0, b0, cones, [(Jc.T * Dx[None, :], inputs.springs)], inputs.effort_limit_Nm)
     if sol.primal_infeasible:
         return unheld_load(inputs, name, w, NO_FORCES)
     if not sol.solved or not np.all(np.isfinite(sol.x)):
@@ -247,7 +247,7 @@ def _reactive_load(inputs: HoldInputs, Jc: FloatArray, name: str, w: FloatArray)
     x_hat = x_hat - np.linalg.pinv(G_hat, rcond=1e-12) @ (G_hat @ x_hat + w_hat)  # exact equilibrium
     x = Dx * x_hat
     forces, torsions = model.split(x.reshape(n, nv), normals)
-    tau = Jc.T @ x
+    tau = Jc.T @ x + inputs.springs  # the actuators' torques: the forces' and the springs'
     use, joint = effort_use(tau, inputs.effort_limit_Nm)
     reason = "" if use <= 1.0 + HELD_TOL else effort_reason(inputs, tau, use, joint)
     if not cones_hold(inputs, forces, torsions, F_s):

@@ -129,6 +129,8 @@ class HoldInputs:
         joint_names: the actuators' names (reasons name joints by them; empty: ``joint j``).
         length_m: the characteristic length L of the unit coordinates [m] (None: the largest distance of a
             contact from the centre of mass, at least 1 mm).
+        spring_Nm: (nq,) the actuator torques that hold the hand's joint springs at the posture, on top of
+            ``J^T`` of the forces [N m] (:meth:`~graspopt.hands.gripper.Gripper.spring_torques`; None: zero).
     """
 
     model: ContactModel
@@ -140,6 +142,7 @@ class HoldInputs:
     min_normal_N: float = 0.0
     joint_names: tuple[str, ...] = ()
     length_m: float | None = field(default=None)
+    spring_Nm: FloatArray | None = field(default=None)
 
     def __post_init__(self) -> None:
         for name in ("points_m", "normals", "com_m", "effort_limit_Nm"):
@@ -152,6 +155,14 @@ class HoldInputs:
         if self.length_m is None:
             arm = float(np.linalg.norm(self.points_m - self.com_m, axis=1).max(initial=0.0))
             object.__setattr__(self, "length_m", max(arm, 1e-3))
+        springs = np.zeros(self.nq) if self.spring_Nm is None else np.array(self.spring_Nm, dtype=float)
+        object.__setattr__(self, "spring_Nm", springs.reshape(self.nq))
+
+    @property
+    def springs(self) -> FloatArray:
+        """(nq,) :attr:`spring_Nm`, resolved."""
+        assert self.spring_Nm is not None
+        return self.spring_Nm
 
     @property
     def nq(self) -> int:

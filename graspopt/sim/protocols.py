@@ -203,11 +203,13 @@ class TorqueDrive:
     """The torque model: feed-forward torques and the capped posture PD (module docstring).
 
     Attributes:
-        tau: (nq,) the feed-forward torques at the full load [N m] ([N] prismatic).
+        tau: (nq,) the contacts' feed-forward torques at the full load [N m] ([N] prismatic), the springs' apart.
         kp: (nq,) the PD's stiffness [N m/rad].
         kd: (nq,) its damping [N m s/rad].
         cap: (nq,) the PD's cap [N m].
         effort: (nq,) the joints' effort limits [N m].
+        springs: (nq,) the part of the planned torques that holds the hand's joint springs at the posture, fed
+            in full from the start (the ramp and ``torque_scale`` act on the rest, the contacts'); None: none.
     """
 
     tau: FloatArray
@@ -215,21 +217,33 @@ class TorqueDrive:
     kd: FloatArray
     cap: FloatArray
     effort: FloatArray
+    springs: FloatArray | None = None
     actuation = "torque"
 
     @classmethod
-    def of(cls, tau_Nm: FloatArray, effort_Nm: FloatArray, options: ServoOptions | None = None) -> TorqueDrive:
-        """The drive feeding ``tau_Nm`` forward, its servo capped at a share of ``max |tau_Nm|``."""
+    def of(
+        cls,
+        tau_Nm: FloatArray,
+        effort_Nm: FloatArray,
+        options: ServoOptions | None = None,
+        springs_Nm: FloatArray | None = None,
+    ) -> TorqueDrive:
+        """The drive feeding ``tau_Nm`` forward, its servo capped at a share of ``max |tau_Nm|``.
+
+        ``springs_Nm``: the part of ``tau_Nm`` that holds the joint springs (:attr:`springs`).
+        """
         options = options or ServoOptions()
-        tau = np.asarray(tau_Nm, float) * options.torque_scale
+        springs = np.zeros(len(tau_Nm)) if springs_Nm is None else np.asarray(springs_Nm, float)
+        tau = (np.asarray(tau_Nm, float) - springs) * options.torque_scale
         cap = np.full(len(tau), options.share * float(np.abs(tau_Nm).max()))
         kp = cap / options.saturation_rad
-        return cls(tau, kp, kp * options.damping_s, cap, np.asarray(effort_Nm, float))
+        return cls(tau, kp, kp * options.damping_s, cap, np.asarray(effort_Nm, float), springs)
 
     def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
         """The motors' torques [N m] at ramp ``s`` in [0, 1], posture ``q0``, joints ``q`` [rad], ``qd`` [rad/s]."""
         pd = np.clip(self.kp * (q0 - q) - self.kd * qd, -self.cap, self.cap)
-        return np.asarray(np.clip(s * self.tau + pd, -self.effort, self.effort))
+        held = 0.0 if self.springs is None else self.springs
+        return np.asarray(np.clip(held + s * self.tau + pd, -self.effort, self.effort))
 
 
 @dataclass

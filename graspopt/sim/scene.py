@@ -11,7 +11,8 @@ already loaded:
   meshes as MuJoCo meshes, which MuJoCo collides as their convex hulls). The
   hand's root body is fixed to the world at the returned base pose (the base
   held). A mimic joint is an equality constraint ``q_j = multiplier q_m +
-  offset``; an MJCF hand's coupling tendon is the hand's own tendon instead
+  offset``; a joint spring (an MJCF hand's) is the joint's own ``stiffness``
+  about its ``springref``; an MJCF hand's coupling tendon is the hand's own tendon instead
   (:class:`~graspopt.hands.mjcf.TendonCoupling`: its joints, coefficients and
   limits, the limit as stiff as the contacts), so the coupled joint moves across
   the play where its load turns the other way. The hand's parts do not collide with each other (the plan already
@@ -233,6 +234,8 @@ def _hand(mj: Any, spec: Any, gripper: Gripper, base_T: FloatArray) -> None:
             limited=mj.mjtLimited.mjLIMITED_TRUE if limited else mj.mjtLimited.mjLIMITED_FALSE,
             damping=1e-3,
             armature=1e-5,
+            stiffness=float(gripper.spring_stiffness[j - 1]),  # the hand's own springs (MJCF), 0 without
+            springref=float(gripper.spring_ref[j - 1]),
         )
         bodies.append(body)
     for k, obj in enumerate(gripper.geometry.geometryObjects):

@@ -226,7 +226,8 @@ def _plan(
     if post.hold is not None and post.hold.mode == "passive":
         stiffness, setpoints, notes = _passive(post, gripper)
         return _Plan(loads, [PositionDrive(setpoints)] * len(loads), stiffness=stiffness, notes=notes)
-    return _Plan(loads, [TorqueDrive.of(post.tau_Nm, gripper.effort, servo)] * len(loads))
+    springs = gripper.spring_torques(post.q)
+    return _Plan(loads, [TorqueDrive.of(post.tau_Nm, gripper.effort, servo, springs)] * len(loads))
 
 
 def _disturbances(result: GraspResult, post: PostureResult, gripper: Gripper, servo: ServoOptions | None) -> _Plan:
@@ -258,7 +259,8 @@ def _disturbances(result: GraspResult, post: PostureResult, gripper: Gripper, se
     if hold.mode == "passive":
         stiffness, setpoints, notes = _passive(post, gripper)
         return _Plan(loads, [PositionDrive(setpoints)] * len(loads), stiffness=stiffness, notes=notes)
-    return _Plan(loads, [TorqueDrive.of(lh.tau_Nm, gripper.effort, servo) for lh in hold.loads])
+    springs = gripper.spring_torques(post.q)
+    return _Plan(loads, [TorqueDrive.of(lh.tau_Nm, gripper.effort, servo, springs) for lh in hold.loads])
 
 
 def _passive(post: PostureResult, gripper: Gripper) -> tuple[FloatArray, FloatArray, list[str]]:

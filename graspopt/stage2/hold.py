@@ -54,6 +54,7 @@ def hold_posture(
         effort_limit_Nm=torque_limits_Nm(gripper, options),
         min_normal_N=contacts.normal_floor_N,
         joint_names=tuple(gripper.joint_names),
+        spring_Nm=gripper.spring_torques(q),
     )
     if spec.mode == "reactive":
         report = reactive_hold(inputs, spec.wrenches())
