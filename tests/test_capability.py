@@ -323,3 +323,22 @@ def test_readme_states_the_capability_optimal_grasp(coupled):
     stated = re.findall(r"grasp holds (\d+\.\d) N along \+Y, at the joint torque limits", text)
     assert stated, "the README no longer states the capability-optimal grasp's force"
     assert float(stated[0]) == pytest.approx(coupled[0].capability.alpha, abs=0.051)
+
+
+@pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
+def test_a_one_way_row_of_an_untouched_finger_with_a_spring_leaves_alpha_unchanged(case_results, direction):
+    """A one-way coupling on a finger that touches nothing (a zero row) whose spring alone loads it its own way
+    is always met: alpha is the program's without it, to 1e-9 (the row is scaled by its spring's torque too,
+    not blown up to 1e12)."""
+    from graspopt.capability.fixed import capability
+
+    res, gripper, _ = case_results["case2_weight_only"]
+    post, c = res.postures[0], res.contacts
+    Js = gripper.pin_jacobians(post.base_transform, post.q, c.points_m[post.assignment])
+    by_contact = [Js[post.assignment.index(k)] for k in range(c.n_contacts)]
+    lower, upper = gripper.torque_range_at(post.q)
+    args = (c, by_contact, upper, gripper.joint_names, res.external_wrench, direction, None, lower)
+    plain = capability(*args)
+    held = capability(*args, [np.zeros((1, 6))] * c.n_contacts, np.array([5.0]))
+    assert plain.status == held.status == "success"
+    assert held.alpha == pytest.approx(plain.alpha, rel=1e-9)

@@ -632,16 +632,17 @@ def test_tendon_ends_a_warm_start_already_tried_are_not_solved_again():
 # -- joint springs ---------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def sprung_shadow(tmp_path_factory) -> Path:
-    """gymnasium-robotics' Shadow hand with a spring (0.02 N m/rad about 0) on every finger joint, written by MuJoCo."""
+    """gymnasium-robotics' Shadow hand with a spring (0.02 N m/rad about 0.1 rad) on every finger joint (the coupled
+    distal ones too), written by MuJoCo."""
     assert ASSETS is not None
     src = ASSETS / "hand" / "reach.xml"
     spec = mujoco.MjSpec.from_file(str(src))
     spec.meshdir = str((src.parent / spec.meshdir).resolve())
     spec.texturedir = str((src.parent / spec.texturedir).resolve())
     for joint in spec.joints:
-        if joint.name.endswith(("J1", "J2", "J3")) and not joint.name.startswith("robot0:WR"):
+        if joint.name.endswith(("J0", "J1", "J2", "J3")) and not joint.name.startswith("robot0:WR"):
             joint.stiffness = [0.02, 0.0, 0.0]
-            joint.springref = 0.0
+            joint.springref = 0.1
     path = tmp_path_factory.mktemp("sprung") / "sprung_shadow.xml"
     path.write_text(spec.to_xml())
     return path
@@ -666,8 +667,12 @@ def test_joint_springs_are_in_the_statics_of_a_verified_grasp_held_in_mujoco(spr
     res = solver.solve(Problem.from_dict(table))
     assert res.status == "success", res.message
     g, post, c = solver.gripper(res.problem.gripper), res.postures[0], res.contacts
-    assert len(g.springs_named) == 15 and any("joint springs, in the statics" in n for n in g.notes)
+    assert len(g.springs_named) == 20 and any("joint springs, in the statics" in n for n in g.notes)
     springs, o = g.spring_torques(post.q), post.assignment
+    bound = g.spring_torque_bound_Nm()  # what stage 2's failure reasons count on: over the whole joint box
+    box = np.random.default_rng(5).uniform(g.lower, g.upper, (200, g.nq))
+    worst = np.max([np.abs(g.spring_torques(q)) for q in [*box, g.lower, g.upper]], axis=0)
+    assert np.all(worst <= bound + 1e-12) and np.all(worst >= 0.5 * bound)
     assert np.abs(springs).max() > 0.3 * np.abs(post.tau_Nm).max()  # the springs matter here
     Js = g.pin_jacobians(post.base_transform, post.q, c.points_m[o])
     contact = sum(J.T @ w for J, w in zip(Js, c.wrenches[o], strict=True))

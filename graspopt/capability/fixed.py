@@ -154,9 +154,9 @@ def _program(
     held, held_b = np.zeros((0, T.shape[1])), np.zeros(0)  # sign tau_own >= 0: -held y <= held_b
     if one_way is not None and len(one_way) and one_way[0].shape[0]:
         held = np.concatenate([one_way[i] @ local[i] for i in range(n)], axis=1)
-        size_held = np.maximum(np.abs(held).max(axis=1), 1e-12)
-        held = held / size_held[:, None]
         at_zero = np.zeros(len(held)) if one_way_Nm is None else np.asarray(one_way_Nm, float)
+        size_held = np.maximum(np.maximum(np.abs(held).max(axis=1), np.abs(at_zero) / F_s), 1e-12)
+        held = held / size_held[:, None]
         held_b = at_zero / (size_held * F_s)
     A = np.vstack(
         [

@@ -438,6 +438,20 @@ class Gripper:
             return np.zeros(self.nq)
         return np.asarray(self.mimic_matrix[self._joint_rows].T @ self.spring_joint_torques(q))
 
+    def spring_torque_bound_Nm(self) -> FloatArray:
+        """(nq,) an upper bound of each ``|spring_torques(q)|`` over the joint limits [N m] (zeros without springs).
+
+        Each joint's ``k max |q_j - q_ref|`` over the range its coupling gives it, summed through the couplings'
+        ``|multiplier|``.
+        """
+        if not self.has_springs:
+            return np.zeros(self.nq)
+        M, off = self.mimic_matrix[self._joint_rows], self.mimic_offset[self._joint_rows]
+        lo = np.minimum(M * self.lower, M * self.upper).sum(axis=1) + off
+        hi = np.maximum(M * self.lower, M * self.upper).sum(axis=1) + off
+        far = np.maximum(np.abs(lo - self.spring_ref), np.abs(hi - self.spring_ref))
+        return np.asarray(np.abs(M).T @ (self.spring_stiffness * far))
+
     def one_way_spring_Nm(self, q: FloatArray) -> FloatArray:
         """Per joint of :attr:`one_way`, ``sign * k (q_j - q_ref)``: its spring's share of the signed own torque."""
         own = self.spring_joint_torques(q)

@@ -169,9 +169,9 @@ def cones_hold(inputs: HoldInputs, forces: FloatArray, torsions: FloatArray, F_s
 
 
 def unheld_load(inputs: HoldInputs, name: str, w: FloatArray, reason: str) -> LoadHold:
-    """A load held by no forces: zero forces and torques, effort use inf, ``reason``."""
+    """A load held by no forces: zero forces, the springs' torques alone, effort use inf, ``reason``."""
     n = len(inputs.points_m)
-    return LoadHold(name, w, np.zeros((n, 3)), np.zeros(n), np.zeros(inputs.nq), math.inf, False, reason=reason)
+    return LoadHold(name, w, np.zeros((n, 3)), np.zeros(n), inputs.springs.copy(), math.inf, False, reason=reason)
 
 
 def reactive_hold(inputs: HoldInputs, loads: list[tuple[str, FloatArray]]) -> HoldReport:

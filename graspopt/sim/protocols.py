@@ -228,14 +228,14 @@ class TorqueDrive:
         options: ServoOptions | None = None,
         springs_Nm: FloatArray | None = None,
     ) -> TorqueDrive:
-        """The drive feeding ``tau_Nm`` forward, its servo capped at a share of ``max |tau_Nm|``.
+        """The drive feeding ``tau_Nm`` forward, its servo capped at a share of the contacts' ``max |tau|``.
 
         ``springs_Nm``: the part of ``tau_Nm`` that holds the joint springs (:attr:`springs`).
         """
         options = options or ServoOptions()
         springs = np.zeros(len(tau_Nm)) if springs_Nm is None else np.asarray(springs_Nm, float)
         tau = (np.asarray(tau_Nm, float) - springs) * options.torque_scale
-        cap = np.full(len(tau), options.share * float(np.abs(tau_Nm).max()))
+        cap = np.full(len(tau), options.share * float(np.abs(np.asarray(tau_Nm, float) - springs).max()))
         kp = cap / options.saturation_rad
         return cls(tau, kp, kp * options.damping_s, cap, np.asarray(effort_Nm, float), springs)
 

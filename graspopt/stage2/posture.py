@@ -653,7 +653,8 @@ def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
 
     A fingertip at most ``L`` (its chain's length from the root) from any joint's
     axis, with the largest contact force ``f`` and moment ``m``, loads a revolute
-    joint by at most ``f L + m`` and a prismatic one by at most ``f``.
+    joint by at most ``f L + m`` and a prismatic one by at most ``f``; the joint
+    springs add at most :meth:`~graspopt.hands.gripper.Gripper.spring_torque_bound_Nm`.
     """
     model = gripper.model
     f = float(np.linalg.norm(contacts.wrenches[:, :3], axis=1).max())
@@ -678,7 +679,7 @@ def _torque_bound_Nm(gripper: Gripper, contacts: ContactSet) -> FloatArray:
         )
         for j in joints:
             bound[j] += gain * (f if j in prismatic else f * chain + m)
-    return bound
+    return bound + gripper.spring_torque_bound_Nm()
 
 
 def _over_effort_message(postures: list[PostureResult], limit_Nm: FloatArray) -> str:
