@@ -299,6 +299,10 @@ def _with(key: str, v: float) -> tuple[dict, str]:
             tip.update(radius=0.01, axis=[1.0, 0.0, 0.0], length=v)
         if what == "size":
             tip.update(normal=[0.0, 1.0, 0.0], size=[v, v])
+        if what == "radii":
+            tip["radii"] = [v, v, v]
+        if what == "rpy":
+            tip.update(radii=[0.01] * 3, rpy=[v, v, v])
         d["gripper"], field = {"fingertips": [tip, "finger_2_tip"]}, f"gripper.fingertips[0].{what}"
     elif section == "gripper":
         d["gripper"], field = {name: {"finger_1_joint_1": v}}, f"{key}.finger_1_joint_1"

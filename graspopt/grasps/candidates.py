@@ -106,8 +106,17 @@ def tip_gap_range_m(gripper: Gripper) -> tuple[float, float]:
     fingertips' distance less their radii (a jaw's closed gap). Two-fingertip hands only.
     """
     _, _, dist = random_postures(gripper, 0, 2000)
-    lo = float(np.maximum(dist[:, 0] - gripper.tip_radii[0] - gripper.tip_radii[1], 0.0).min())
+    r = _round_radii(gripper)
+    lo = float(np.maximum(dist[:, 0] - r[0] - r[1], 0.0).min())
     return lo, float(fingertip_spans(gripper)[0, 1])
+
+
+def _round_radii(gripper: Gripper) -> FloatArray:
+    """Per fingertip, how far its surface stands out of its reference point at least [m].
+
+    A sphere's or capsule's radius, an ellipsoid's smallest semi-axis, 0 for the other kinds.
+    """
+    return np.maximum(gripper.tip_radii, gripper.tip_semi_axes.min(axis=1))
 
 
 def _usable_gap_m(gripper: Gripper, min_distance_m: float) -> tuple[float, float]:
@@ -295,7 +304,7 @@ def _closings(shape: Shape, gripper: Gripper, Qs: list[FloatArray], Rs: FloatArr
     Ws, sds, firsts, goods = [], [], [], []
     for Qv in Qs:
         Wv = np.einsum("pij,snj->psni", Rs, base_frame_tips(gripper, Qv)) + t[:, None, None, :]  # (P, S, N, 3)
-        sdv = shape.signed_distance(Wv.reshape(-1, 3)).reshape(Wv.shape[:3]) - gripper.tip_radii
+        sdv = shape.signed_distance(Wv.reshape(-1, 3)).reshape(Wv.shape[:3]) - _round_radii(gripper)
         touch = sdv <= 0.0
         first = np.argmax(touch, axis=1)  # (P, N) the first touching step
         Ws.append(Wv)

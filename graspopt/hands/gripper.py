@@ -23,10 +23,12 @@ torque, both from a second Pinocchio model without the coupling.
 
 **Fingertips** (:class:`~graspopt.model.hand.FingertipSpec`): every fingertip
 becomes a Pinocchio frame at its reference point (a frame's own origin, a
-sphere tip's centre, a declared point, a pad's centre), so ``tip_ids`` are
-frames for every kind. A sphere tip's centre is at ``contact + radius * n``
-(:meth:`Gripper.tip_targets`) and its force acts at the contact: pass the
-contact points to :meth:`Gripper.pin_torques` to get ``sum_i J_i(p_i)^T w_i``.
+sphere tip's centre, a declared point, a pad's centre; an ellipsoid's centre, the
+frame turned to its axes), so ``tip_ids`` are frames for every kind. A sphere
+tip's centre is at ``contact + radius * n`` (:meth:`Gripper.tip_targets`), an
+ellipsoid's at ``contact + R A^2 R^T n / |A R^T n|`` (:func:`ellipsoid_offset`,
+``R`` its axes in the world at the posture), and the force acts at the contact:
+pass the contact points to :meth:`Gripper.pin_torques` to get ``sum_i J_i(p_i)^T w_i``.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["NORMAL_TOL_RAD", "Gripper", "mesh_vertices", "torque_limits_Nm"]
+__all__ = ["NORMAL_TOL_RAD", "Gripper", "ellipsoid_offset", "mesh_vertices", "torque_limits_Nm"]
 
 #: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
 #: (what :meth:`Gripper.contact_targets` measures; stage 2 and the result verification both hold to it)
@@ -153,7 +155,7 @@ def _tip_placement(model: pin.Model, tip: FingertipSpec) -> tuple[int, pin.SE3]:
                 field="gripper.fingertips",
             )
         fid = model.getFrameId(tip.link, pin.FrameType.BODY)
-    return fid, model.frames[fid].placement * pin.SE3(np.eye(3), np.asarray(tip.point_m, float))
+    return fid, model.frames[fid].placement * pin.SE3(tip.rotation, np.asarray(tip.point_m, float))
 
 
 def mesh_vertices(gripper: Gripper, link: str) -> FloatArray:
@@ -305,7 +307,7 @@ class Gripper:
                     f"is fixed to the root link {self.root_link!r}: no joint moves it",
                     field="gripper.fingertips",
                 )
-            if tip.frame and not any(tip.point_m):
+            if tip.frame and not any(tip.point_m) and tip.rpy_rad is None:
                 ids.append(fid)
                 continue
             name = f"{tip.label}#tip"
@@ -503,10 +505,16 @@ class Gripper:
         #: per fingertip, how far its reference point may slide along each of its two axes [m]: a pad's half
         #: sides, a capsule's half segment (and 0), 0 for the other kinds
         self.tip_slides_m = np.array([_tip_slides(t) for t in self.fingertips]).reshape(-1, 2)
-        #: per fingertip, its extent about its reference point [m] (:func:`~graspopt.hands.collision.touch_extents_m`)
-        self.tip_extents_m = touch_extents_m(
-            self.tip_radii, self.tip_sizes, np.array([t.length_m for t in self.fingertips])
+        #: per fingertip, an ellipsoid's semi-axes along its frame's axes [m] (zeros for the other kinds)
+        self.tip_semi_axes = np.array(
+            [t.radii_m if t.radii_m is not None else (0.0, 0.0, 0.0) for t in self.fingertips]
         )
+        #: per fingertip, its extent about its reference point [m] (:func:`~graspopt.hands.collision.touch_extents_m`;
+        #: an ellipsoid's largest semi-axis)
+        self.tip_extents_m = touch_extents_m(
+            np.maximum(self.tip_radii, self.tip_semi_axes.max(axis=1)), self.tip_sizes,
+            np.array([t.length_m for t in self.fingertips]),
+        )  # fmt: skip
 
     def _chain_length(self, fid: int) -> float:
         """Sum of the link offsets from the finger's first joint to the fingertip [m]."""
@@ -553,9 +561,16 @@ class Gripper:
     def tip_targets(self, points_m: FloatArray, normals: FloatArray) -> FloatArray:
         """(N, 3) where each fingertip's reference point goes for contacts at ``points_m`` with outward ``normals``.
 
-        A sphere tip's centre is ``p + radius * n``; the other kinds' points are the contact itself.
+        A sphere tip's centre is ``p + radius * n``; the other kinds' points are the contact itself, an
+        ellipsoid's too: its centre's offset from the contact depends on how the tip is turned, which stage 2's
+        rows (:func:`~graspopt.stage2.nlp.reach_constraints`) and :meth:`contact_targets` add.
         """
         return np.asarray(points_m, float) + self.tip_radii[:, None] * np.asarray(normals, float)
+
+    @functools.cached_property
+    def ellipsoid_tips(self) -> list[int]:
+        """The ellipsoid fingertips."""
+        return [i for i, t in enumerate(self.fingertips) if t.kind == "ellipsoid"]
 
     @functools.cached_property
     def prismatic_joints(self) -> tuple[str, ...]:
@@ -603,7 +618,8 @@ class Gripper:
     ) -> tuple[FloatArray, FloatArray]:
         """Where each fingertip's reference point must be for its contact at a posture, by Pinocchio.
 
-        A sphere tip's centre at ``p + r n``, a frame or point at ``p``, and a pad's
+        A sphere tip's centre at ``p + r n``, an ellipsoid's at ``p`` plus :func:`ellipsoid_offset` of its
+        axes at the posture, a frame or point at ``p``, and a pad's
         centre where the contact's projection on its plane, clipped to the pad's
         rectangle, puts it: the distance from the pad's centre to that target is the
         contact's distance from the pad. A capsule's centre goes where ``p + r n``
@@ -625,10 +641,13 @@ class Gripper:
         """
         targets = self.tip_targets(points_m, normals)
         angle = np.zeros(len(targets))
-        if not self.oriented_tips and not self.slides:
+        if not self.oriented_tips and not self.slides and not self.ellipsoid_tips:
             return targets, angle
         self.pin_forward(q)
         R, t = base_T[:3, :3], base_T[:3, 3]
+        for i in self.ellipsoid_tips:  # its centre where its surface, turned as it is, touches with normal -n
+            axes = R @ self.data.oMf[self.tip_ids[i]].rotation
+            targets[i] = points_m[i] + ellipsoid_offset(axes, self.tip_semi_axes[i], normals[i])
         for i in self.oriented_tips:
             n_t = R @ self.data.oMf[self.tip_ids[i]].rotation @ self.tip_normals_local[i]
             angle[i] = math.atan2(float(np.linalg.norm(np.cross(n_t, -normals[i]))), float(n_t @ -normals[i]))
@@ -705,10 +724,16 @@ class Gripper:
     def pin_contact_points(self, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
         """(N, 3) where each tip touches an object whose outward normals there are ``normals``: ``centre - r n``.
 
-        For sphere tips (and points, pads and frames: their reference points); a capsule's contact depends on
-        where along its segment it lies, which the normal alone does not say (:meth:`contact_targets`).
+        For sphere tips (and points, pads and frames: their reference points), an ellipsoid's centre less
+        :func:`ellipsoid_offset`; a capsule's contact depends on where along its segment it lies, which the
+        normal alone does not say (:meth:`contact_targets`).
         """
-        return self.pin_tip_positions(base_T, q) - self.tip_radii[:, None] * np.asarray(normals, float)
+        normals = np.asarray(normals, float)
+        points = self.pin_tip_positions(base_T, q) - self.tip_radii[:, None] * normals
+        for i in self.ellipsoid_tips:
+            axes = base_T[:3, :3] @ self.data.oMf[self.tip_ids[i]].rotation
+            points[i] -= ellipsoid_offset(axes, self.tip_semi_axes[i], normals[i])
+        return points
 
     def pin_jacobians(self, base_T: FloatArray, q: FloatArray, points_m: FloatArray | None = None) -> list[FloatArray]:
         """6 x nq LOCAL_WORLD_ALIGNED fingertip Jacobians in the world, by Pinocchio.
@@ -822,8 +847,21 @@ def _world_jacobians(
     return out
 
 
+def ellipsoid_offset(axes: FloatArray, semi_axes_m: FloatArray, normal: FloatArray) -> FloatArray:
+    """From an ellipsoid's point of outward normal ``-normal`` to its centre: ``R A^2 R^T n / |A R^T n|`` [m].
+
+    Args:
+        axes: 3x3 ``R``, the ellipsoid's axes (columns) in the world.
+        semi_axes_m: ``(a, b, c)`` along them [m] (``A = diag(a, b, c)``).
+        normal: the object's outward unit normal ``n`` at the contact (the ellipsoid's is ``-n`` there).
+    """
+    A = np.asarray(semi_axes_m, float)
+    local = A * (np.asarray(axes, float).T @ np.asarray(normal, float))
+    return np.asarray(axes @ (A * local) / np.linalg.norm(local))
+
+
 def geom_tips(tips: Sequence[FingertipSpec], hand: MjcfHand | None) -> list[FingertipSpec]:
-    """The fingertips with each ``geom`` tip made the sphere or capsule tip of its MJCF geom.
+    """The fingertips with each ``geom`` tip made the sphere, capsule or ellipsoid tip of its MJCF geom.
 
     Raises:
         GripperError: a geom tip on a URDF hand, a geom the hand does not have (the valid ones listed) or of
@@ -837,12 +875,13 @@ def geom_tips(tips: Sequence[FingertipSpec], hand: MjcfHand | None) -> list[Fing
         field = "gripper.fingertips"
         if hand is None:
             raise GripperError(f"{field}: geom tip {tip.geom!r}: geoms name fingertips of MJCF hands only "
-                               "(for a URDF, give radius, and axis and length for a capsule)", field=field)  # fmt: skip
+                               "(for a URDF, give radius, and axis and length for a capsule; radii and rpy for an "
+                               "ellipsoid)", field=field)  # fmt: skip
         made = hand.tip_geoms.get(tip.geom)
         if made is None:
             kind = hand.geom_types.get(tip.geom)
             why = f"is a {kind}" if kind else "is not a geom of the hand"
-            raise GripperError(f"{field}: geom {tip.geom!r} {why}; a geom tip is a sphere or a capsule: "
+            raise GripperError(f"{field}: geom {tip.geom!r} {why}; a geom tip is a sphere, capsule or ellipsoid: "
                                f"{', '.join(sorted(hand.tip_geoms)) or 'none'}", field=field)  # fmt: skip
         if (tip.frame or tip.link) not in ("", made.link):
             raise GripperError(f"{field}: geom {tip.geom!r} is on {made.link!r}, not {tip.frame or tip.link!r}",

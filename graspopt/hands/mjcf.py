@@ -121,7 +121,7 @@ class MjcfHand:
         source: the MJCF file.
         servo_range: per joint driven by one position servo of its own with a control range, the setpoints
             ``q + tau / kp`` it can command, in the joint's coordinate [rad] ([m] prismatic).
-        tip_geoms: per colliding sphere or capsule geom of the hand, by name, the fingertip it makes (on its
+        tip_geoms: per colliding sphere, capsule or ellipsoid geom of the hand, by name, the fingertip it makes (on its
             body's link, named after the geom): what a ``{ geom = "..." }`` fingertip becomes.
         geom_types: every geom of the hand by name, its MuJoCo type (``sphere``, ``capsule``, ``box``, ...).
         tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
@@ -731,7 +731,7 @@ class _Writer:
                 ET.SubElement(ET.SubElement(el, "geometry"), tag, attrs)
 
     def _tip_geom(self, body: str, g: int, kind: int, size: FloatArray, pos: FloatArray, R: FloatArray) -> None:
-        """The fingertip a sphere or capsule geom makes (:attr:`MjcfHand.tip_geoms`), and every geom's type."""
+        """The tip a sphere, capsule or ellipsoid geom makes (:attr:`MjcfHand.tip_geoms`), and every geom's type."""
         name, G = _name(self.m, "geom", g), self.mj.mjtGeom
         self.geom_types[name] = G(kind).name.removeprefix("mjGEOM_").lower()
         if not (self.m.geom_contype[g] or self.m.geom_conaffinity[g]):
@@ -744,6 +744,11 @@ class _Writer:
             axis = (float(R[0, 2]), float(R[1, 2]), float(R[2, 2]))
             self.tip_geoms[name] = FingertipSpec(kind="capsule", link=body, point_m=point, radius_m=float(size[0]),
                                                  axis=axis, length_m=2 * float(size[1]), name=name)  # fmt: skip
+        elif kind == int(G.mjGEOM_ELLIPSOID):
+            rpy = tuple(float(a) for a in rpy_from_rotation(R))
+            radii = (float(size[0]), float(size[1]), float(size[2]))
+            self.tip_geoms[name] = FingertipSpec(kind="ellipsoid", link=body, point_m=point, radii_m=radii,
+                                                 rpy_rad=rpy, name=name)  # type: ignore[arg-type]  # fmt: skip
 
     def _mesh_file(self, g: int, kind: int, size: FloatArray) -> str:
         """The geom's mesh as an STL beside the URDF (an ellipsoid: a scaled icosphere); its file name."""

@@ -1,6 +1,6 @@
 """A hand's description: its fingertips, its coupled joints, and its URDF made ready for Pinocchio.
 
-Fingertips (the ``[gripper] fingertips`` list) come in five kinds:
+Fingertips (the ``[gripper] fingertips`` list) come in six kinds:
 
 * ``"link_3.0_tip"`` or ``{ frame = "link_3.0_tip" }``, a plain point: the frame's
   origin (plus ``point``) touches the contact and the force acts there;
@@ -14,6 +14,12 @@ Fingertips (the ``[gripper] fingertips`` list) come in five kinds:
   (its side or either end cap): the segment's point ``point + s (length / 2)
   axis``, ``s`` in [-1, 1], is at ``contact + radius * n``, and the force acts at
   the contact;
+* ``{ link = "...", point = [...], radii = [a, b, c], rpy = [r, p, y] }``, an
+  **ellipsoid** tip centred at ``point`` with semi-axes ``a, b, c`` along its own
+  axes, which are the link frame's turned by the URDF angles ``rpy`` [rad]
+  (default none); the contact may lie anywhere on its surface: where its outward
+  normal is ``-n``, ``c - R A^2 R^T n / |A R^T n|`` (``A = diag(a, b, c)``, ``R``
+  its axes in the world), and the force acts there;
 * ``{ link = "...", point = [...], normal = [...] }``, a declared **point** with its
   outward normal (in the link's frame): the point touches the contact and the
   normal opposes the object's. With ``cone = deg`` the object's inward normal
@@ -28,7 +34,8 @@ Fingertips (the ``[gripper] fingertips`` list) come in five kinds:
   normal, made orthogonal to it), its second along ``normal x axis``.
 
 An MJCF hand's fingertip may also be one of its geoms, ``{ geom = "..." }``: a
-sphere geom becomes a sphere tip, a capsule geom a capsule tip, on the geom's body
+sphere geom becomes a sphere tip, a capsule geom a capsule tip, an ellipsoid geom an
+ellipsoid tip, on the geom's body
 (:mod:`graspopt.hands.mjcf`); ``frame`` or ``link``, if given, must be that body.
 
 Every table may give a ``name`` (default: the frame or link) that ``fingers``
@@ -71,8 +78,10 @@ __all__ = [
 ]
 
 #: the fingertip kinds, see the module docstring
-FINGERTIP_KINDS = ("frame", "sphere", "capsule", "point", "pad", "geom")
-_TIP_KEYS = ("name", "frame", "link", "point", "radius", "normal", "size", "axis", "length", "geom", "cone")
+FINGERTIP_KINDS = ("frame", "sphere", "capsule", "ellipsoid", "point", "pad", "geom")
+_TIP_KEYS = (
+    "name", "frame", "link", "point", "radius", "normal", "size", "axis", "length", "geom", "cone", "radii", "rpy",
+)  # fmt: skip
 #: a declared point's normal cone [deg] on a finger with fewer than 3 joints, when its table gives no ``cone``
 DEFAULT_POINT_CONE_DEG = 20.0
 #: the widest normal cone a declared point may state [deg]
@@ -92,12 +101,12 @@ class FingertipSpec:
     """One fingertip of a hand (see the module docstring for the kinds).
 
     Attributes:
-        kind: ``frame``, ``sphere``, ``capsule``, ``point``, ``pad``, or ``geom`` (an MJCF hand's geom, which
-            loading the hand turns into a sphere or capsule tip).
+        kind: ``frame``, ``sphere``, ``capsule``, ``ellipsoid``, ``point``, ``pad``, or ``geom`` (an MJCF hand's
+            geom, which loading the hand turns into a sphere, capsule or ellipsoid tip).
         frame: the frame it is fixed to (``""`` when given by ``link``).
         link: the link it is fixed to (``""`` when given by ``frame``).
         point_m: the tip's reference point in that frame [m]: the plain point, the
-            sphere's centre, the capsule's centre, the declared point or the pad's centre.
+            sphere's, capsule's or ellipsoid's centre, the declared point or the pad's centre.
         radius_m: the sphere's or capsule's radius [m] (0 for the other kinds).
         normal: unit outward normal of a point or pad in that frame (None otherwise).
         size_m: a pad's ``(w, h)`` [m] (None otherwise).
@@ -107,6 +116,8 @@ class FingertipSpec:
         cone_deg: a point's normal cone [deg] as its table states it (None: the default, see
             :data:`DEFAULT_POINT_CONE_DEG`; None for the other kinds).
         name: the label ``fingers`` uses (default: the frame or link).
+        radii_m: an ellipsoid's semi-axes ``(a, b, c)`` along its own axes [m] (None for the other kinds).
+        rpy_rad: an ellipsoid's axes in that frame as URDF roll, pitch, yaw [rad] (None: the frame's own).
     """
 
     kind: str = "frame"
@@ -121,6 +132,8 @@ class FingertipSpec:
     name: str = ""
     geom: str = ""
     cone_deg: float | None = None
+    radii_m: tuple[float, float, float] | None = None
+    rpy_rad: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.kind == "capsule" and self.axis is not None:  # a unit axis, as parsed (an MJCF geom's to 1e-16)
@@ -141,6 +154,13 @@ class FingertipSpec:
             or (capsule and self.axis is None)
         ):
             raise ProblemError("gripper.fingertips", f"inconsistent {self.kind} fingertip on {self.where!r}")
+        ellipsoid = self.kind == "ellipsoid"
+        if ellipsoid != (self.radii_m is not None) or (self.rpy_rad is not None and not ellipsoid):
+            raise ProblemError("gripper.fingertips", f"only an ellipsoid tip has radii and rpy ({self.where!r})")
+        if ellipsoid and not all(r > 0 for r in self.radii_m or ()):
+            raise ProblemError(
+                "gripper.fingertips", f"an ellipsoid's radii are > 0 ({self.where!r})", value=self.radii_m
+            )
         if (self.kind == "pad") != (self.size_m is not None):
             raise ProblemError("gripper.fingertips", f"a pad needs a size, and only a pad has one ({self.where!r})")
         if self.cone_deg is not None and (self.kind != "point" or not 0.0 <= self.cone_deg <= MAX_POINT_CONE_DEG):
@@ -195,6 +215,8 @@ class FingertipSpec:
         }
         if "cone" in t and ("normal" not in t or "radius" in t):
             raise ProblemError(f"{field}.cone", "only a declared point (a normal, no size) has a normal cone")
+        if "radii" in t or "rpy" in t:
+            return cls._ellipsoid(field, t, common)
         if "radius" in t:
             return cls._rounded(field, t, common)
         if "length" in t:
@@ -243,6 +265,29 @@ class FingertipSpec:
         length = ranged(f"{field}.length", t["length"], "gripper.fingertips[i].length")
         return cls(kind="capsule", radius_m=radius, axis=axis, length_m=length, **common)
 
+    @classmethod
+    def _ellipsoid(cls, field: str, t: Mapping[str, Any], common: dict[str, Any]) -> FingertipSpec:
+        """An ellipsoid tip (``radii``, optionally ``rpy``)."""
+        extra = sorted(set(t) & {"radius", "normal", "size", "axis", "length", "cone"})
+        if extra:
+            raise ProblemError(f"{field}.{extra[0]}", "an ellipsoid tip (radii, rpy) has no " + extra[0])
+        if "radii" not in t:
+            raise ProblemError(f"{field}.radii", "missing; an ellipsoid tip (rpy) needs its three semi-axes")
+        radii = ranged_vector(f"{field}.radii", t["radii"], 3, "gripper.fingertips[i].radii")
+        rpy = None
+        if "rpy" in t:
+            angles = ranged_vector(f"{field}.rpy", t["rpy"], 3, "gripper.fingertips[i].rpy")
+            rpy = (float(angles[0]), float(angles[1]), float(angles[2]))
+        return cls(kind="ellipsoid", radii_m=(float(radii[0]), float(radii[1]), float(radii[2])), rpy_rad=rpy,
+                   **common)  # fmt: skip
+
+    @property
+    def rotation(self) -> FloatArray:
+        """The tip's own axes in its frame (an ellipsoid's, from :attr:`rpy_rad`; the identity otherwise)."""
+        from ..rotations import rotation_rpy
+
+        return np.eye(3) if self.rpy_rad is None else rotation_rpy(np.asarray(self.rpy_rad, float))
+
     def pad_axes(self) -> tuple[FloatArray, FloatArray]:
         """A pad's (or point's) in-plane unit axes ``(u, v)`` in its frame: ``u`` along ``w``, ``v = n x u``."""
         if self.normal is None:
@@ -276,6 +321,10 @@ class FingertipSpec:
             out["axis"] = list(self.axis)
         if self.cone_deg is not None:
             out["cone"] = self.cone_deg
+        if self.radii_m is not None:
+            out["radii"] = list(self.radii_m)
+        if self.rpy_rad is not None:
+            out["rpy"] = list(self.rpy_rad)
         return out
 
 

@@ -260,6 +260,9 @@ def _describe(tip: FingertipSpec) -> str:
     if tip.kind == "capsule":
         length = f"{1000 * tip.length_m:.1f} mm long"
         return f"{tip.label} (capsule r={1000 * tip.radius_m:.2f} mm, {length}, on {tip.where})"
+    if tip.kind == "ellipsoid" and tip.radii_m is not None:
+        radii = "x".join(f"{1000 * r:.2f}" for r in tip.radii_m)
+        return f"{tip.label} (ellipsoid {radii} mm on {tip.where})"
     if tip.kind == "pad" and tip.size_m is not None:
         return f"{tip.label} (pad {1000 * tip.size_m[0]:.1f}x{1000 * tip.size_m[1]:.1f} mm on {tip.where})"
     return f"{tip.label} ({tip.kind})" if tip.label == tip.where else f"{tip.label} ({tip.kind} {tip.where})"

@@ -133,6 +133,8 @@ RANGES: dict[str, Range] = {
     "gripper.fingertips[i].length": LENGTH,
     "gripper.fingertips[i].point": POSITION,
     "gripper.fingertips[i].size": Range(1e-4, 10.0, "m", per="component"),
+    "gripper.fingertips[i].radii": Range(1e-4, 10.0, "m", per="component"),
+    "gripper.fingertips[i].rpy": ANGLE,
     "gripper.effort": Range(1e-4, 1e5, "N m (prismatic: N)"),
     "gripper.stiffness": Range(1e-3, 1e7, "N m/rad (prismatic: N/m)"),
     # [solve]

@@ -117,7 +117,7 @@ def _cones(gripper: Gripper) -> tuple[_Cone, ...]:
     out = []
     for i, cone in enumerate(cones):
         wide = -1.0 < cone.cos_half_angle <= math.cos(math.radians(MIN_CONE_DEG))
-        if gripper.fingertips[i].kind in ("pad", "capsule") or not wide:  # a pad or capsule: its own rows
+        if gripper.fingertips[i].kind in ("pad", "capsule", "ellipsoid") or not wide:  # their own rows
             continue
         out.append(_Cone(i, np.asarray(cone.axis, float), float(cone.cos_half_angle)))
     return tuple(out)

@@ -18,7 +18,9 @@ over its half length). For a fixed assignment of fingertips to contacts:
                 each finger's normalised manipulability >= a floor
 
 "On its contact", by fingertip kind (:mod:`graspopt.model.hand`): a frame or a
-declared point at the contact; a sphere tip's centre at ``p + r n``; a pad's
+declared point at the contact; a sphere tip's centre at ``p + r n``, an
+ellipsoid's at ``p + R A^2 R^T n / |A R^T n|`` (``R`` its axes at the posture:
+the point of its surface whose outward normal is ``-n``); a pad's
 point ``c + a u + b v`` at the contact, with ``|a| <= w / 2``, ``|b| <= h / 2``;
 a capsule's segment point ``c + s h u`` (``|s| <= 1``, ``h`` half its length) at
 ``p + r n``, touching with its side or an end cap: with ``d = u . n``,
@@ -77,6 +79,7 @@ __all__ = [
     "PostureProblem",
     "Reach",
     "ServoRows",
+    "ellipsoid_offset",
     "inverse_limits",
     "one_way_rows",
     "posture_bounds",
@@ -217,6 +220,13 @@ def reach_constraints(
                 d = ca.dot(uv[:, 2 * i], normals[:, i])
                 facing += [(1 + sj) * d, -(1 - sj) * d]
         tips = ca.horzcat(*cols)
+    if gripper.ellipsoid_tips:  # an ellipsoid's centre sits R A^2 R^T n / |A R^T n| out from its contact
+        if normals is None:
+            raise GripperError("stage 2: ellipsoid fingertips need the contacts' normals")
+        R_all, cols = kin.tip_rotations(T, q), [tips[:, i] for i in range(tips.size2())]
+        for i in gripper.ellipsoid_tips:
+            cols[i] = cols[i] - ellipsoid_offset(R_all[:, 3 * i : 3 * i + 3], gripper.tip_semi_axes[i], normals[:, i])
+        tips = ca.horzcat(*cols)
     tip_err = ca.vec(tips - targets) / G
     S = kin.sample_points(T, q)
     return Reach(
@@ -229,6 +239,17 @@ def reach_constraints(
         kin.manipulability(T, q),
         environment_rows(gripper, T, S, L, env) if env is not None else ca.SX(0, 1),
     )
+
+
+def ellipsoid_offset(axes: ca.SX, semi_axes_m: FloatArray, normal: ca.SX) -> ca.SX:
+    """From an ellipsoid's point of outward normal ``-n`` to its centre, ``R A^2 R^T n / |A R^T n|`` (CasADi).
+
+    :func:`graspopt.hands.gripper.ellipsoid_offset`'s expression: ``axes`` the 3x3 ``R``, ``semi_axes_m`` the
+    diagonal of ``A`` [m], ``normal`` the object's outward normal.
+    """
+    A = ca.DM(np.asarray(semi_axes_m, float))
+    local = A * (axes.T @ normal)
+    return axes @ (A * local) / ca.sqrt(ca.sumsqr(local))
 
 
 def _touch(gripper: Gripper, R_tips: ca.SX, normals: ca.SX | None) -> ca.SX:

@@ -12,7 +12,9 @@ samples; cached per gripper.
 For a convex object a sphere or capsule tip's contacts are never farther apart than
 its centre-line points (``c_i = p_i + r n_i`` and ``(p_1 - p_2) . (n_1 - n_2) >= 0``), so
 contacts farther apart than the span of the fingertips taking them cannot be
-reached (:func:`assignment_fits`).
+reached (:func:`assignment_fits`). An ellipsoid's contact lies off the normal
+through its centre, so a pair with one counts both tips' reach beyond their
+regions.
 """
 
 from __future__ import annotations
@@ -74,10 +76,13 @@ def fingertip_spans(gripper: Gripper) -> FloatArray:
     """(N, N) the largest distance between the contacts of each pair of fingertips over the joint limits [m].
 
     A sphere tip's region is its centre, a point its point, a pad its rectangle, a capsule its segment
-    (see the module docstring). Cached per gripper (read-only).
+    (see the module docstring); a pair with an ellipsoid tip adds both tips' reach from their regions (the
+    ellipsoid's largest semi-axis, a sphere's radius): its contact need not lie along the normal from its
+    centre. Cached per gripper (read-only).
     """
     n = len(gripper.tip_ids)
     sp = _SpanProblem(gripper)
+    reach = np.maximum(gripper.tip_radii, gripper.tip_semi_axes.max(axis=1))  # a contact's distance from its region
     qs, _, dist = random_postures(gripper, 0, 2000)
     spans = np.zeros((n, n))
     for k, (i, j) in enumerate(itertools.combinations(range(n), 2)):
@@ -95,6 +100,8 @@ def fingertip_spans(gripper: Gripper) -> FloatArray:
             for cand in (x, x0):
                 R = np.asarray(sp.regions(cand))
                 best = max(best, float(np.linalg.norm(R[:, i] - R[:, j])))
+        if {i, j} & set(gripper.ellipsoid_tips):  # its contact is up to its largest semi-axis off its centre
+            best += float(reach[i] + reach[j])
         spans[i, j] = spans[j, i] = best
     spans.setflags(write=False)
     return spans
