@@ -73,6 +73,11 @@ CASES = {
         {"preset": "dex3_right"},
         3,
     ),
+    "dex3 3 (knuckle edges), sphere 60 mm": (
+        {"shape": "sphere", "radius": 0.03, "weight": 3.0},
+        {"preset": "dex3_right", "fingers": ["thumb_pad", "index_edge", "middle_edge"]},
+        3,
+    ),
     "shadow 3 (th-ff-mf), sphere 50 mm": (
         {"shape": "sphere", "radius": 0.025, "weight": 1.0},
         {"preset": "shadow_right", "fingers": ["th", "ff", "mf"]},

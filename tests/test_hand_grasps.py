@@ -51,6 +51,12 @@ CASES = {
     # stage 1 puts the contacts on the 50 x 60 faces, 100 mm apart: farther than the jaw opens
     "panda_tall_box": ({"shape": "box", "size": [0.05, 0.06, 0.1], "weight": 3.0}, {"preset": "panda_hand"}, 2),
     "dex3_2": (SPHERE30, {"preset": "dex3_right", "fingers": ["thumb", "index"]}, 2),
+    # a ball wider than the palmar tips reach (issue 23): it rests on the knuckles' inner edges
+    "dex3_3_60mm": (
+        {"shape": "sphere", "radius": 0.03, "weight": 3.0},
+        {"preset": "dex3_right", "fingers": ["thumb_pad", "index_edge", "middle_edge"]},
+        3,
+    ),
     "baxter_box": ({"shape": "box", "size": [0.04, 0.03, 0.05], "weight": 3.0}, {"preset": "baxter_gripper"}, 2),
     # every face pair at least 90 mm apart: beyond the Panda's pads
     "panda_too_big": ({"shape": "box", "size": [0.09, 0.1, 0.11], "weight": 3.0}, {"preset": "panda_hand"}, 2),

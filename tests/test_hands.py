@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspopt import GripperError, Problem, URDFError
+from graspopt import GripperError, Problem, ProblemError, URDFError
 from graspopt.hands.collision import touch_cones
 from graspopt.hands.gripper import Gripper
 from graspopt.model.hand import FingertipSpec, example_robot_data_dir
@@ -225,6 +225,27 @@ def test_dex3_tip_spheres_match_their_palmar_sides(side):
         cone_axis = np.asarray(g.model.frames[fid].placement.rotation) @ cone.axis
         assert np.degrees(np.arccos(cone.cos_half_angle)) >= 10.0
         assert np.degrees(np.arccos(np.clip(cone_axis @ u0, -1, 1))) <= 15.0, tip.name
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_dex3_s_other_tips_lie_on_its_meshes_and_fingers_picks_them(side):
+    """The knuckle-edge and thumb-pad points (``other_tips``) lie on their links' STL meshes (trimesh, to 0.01 mm),
+    each normal pointing out of the mesh there; ``fingers`` picks them, and a ``fingertips`` list of one's own
+    does not offer them."""
+    trimesh = pytest.importorskip("trimesh")
+    preset = PRESETS[f"dex3_{side}"]
+    assert [t.name for t in preset.other_tips] == ["thumb_pad", "index_edge", "middle_edge"]
+    for tip in preset.other_tips:
+        mesh = trimesh.load(ROBOTS / "g1_description" / "meshes" / f"{tip.link}.STL")
+        p, n = np.asarray(tip.point_m), np.asarray(tip.normal)
+        assert float(np.abs(trimesh.proximity.signed_distance(mesh, [p])[0])) <= 1e-5, tip.name
+        inside = mesh.contains([p - 2e-3 * n, p + 2e-3 * n])
+        assert inside[0] and not inside[1], tip.name  # behind the point the link, in front of it the object
+    table = {"preset": f"dex3_{side}", "fingers": ["thumb_pad", "index_edge", "middle_edge"]}
+    assert [t.name for t in spec(table).fingertips] == ["thumb_pad", "index_edge", "middle_edge"]
+    own = {**table, "fingertips": [t.to_value() for t in preset.fingertips]}
+    with pytest.raises(ProblemError, match=r"no fingertip 'thumb_pad'; fingertips: thumb, index, middle"):
+        spec(own)
 
 
 @pytest.mark.parametrize(("name", "gap_m"), [("panda_hand", (0.0, 0.08)), ("baxter_gripper", (0.016, 0.057666))])

@@ -24,7 +24,14 @@ How each fingertip was measured, from the URDF's own collision geometry:
   left/right thumb). Within the touch cone that gives (the contact directions
   where the mesh stays within 0.4 mm of the sphere either way, about 12 degrees
   about the palmar normal) the contact lies on the palmar patch 10-45 mm from
-  the joint; the end of the finger is not a tip in this preset.
+  the joint; the end of the finger is not a tip in this preset. A ball wider
+  than those tips reach (60 mm) rests on the inner palmar edges of the index's
+  and middle's knuckles (the meshes' edges at ``y = -+7 mm``, ``z`` -12.9 and
+  +13.1 mm on the left hand, -13.1 and +12.9 mm on the right, 17 mm from the
+  joint) and on the thumb's palmar pad (a hull vertex 41.3 mm from its joint):
+  the preset's ``other_tips`` ``thumb_pad``, ``index_edge``, ``middle_edge``,
+  declared points with normals tilted 31 degrees inwards (cones of 10 and 20
+  degrees), which ``fingers`` picks.
 * **Panda hand** (cut out of ``panda.urdf`` at ``panda_hand``; the second finger
   is the first's mimic): each finger's "rubber tip" collision box (17.5 x 15.2 x
   18.5 mm at ``(0, +-7.58, 45.25) mm``) gives a flat pad: its inner face, 17.5 mm
@@ -72,6 +79,8 @@ class HandPreset:
         root_link: where the hand is cut out of the URDF (None: its root).
         fingertips: the fingertips, named.
         mjcf: the hand is an MJCF file of gymnasium-robotics' assets (``urdf`` is its path there).
+        other_tips: more named fingertips, for other grasps, that ``fingers`` may pick besides
+            :attr:`fingertips` (not used unless named).
     """
 
     name: str
@@ -80,6 +89,7 @@ class HandPreset:
     root_link: str | None
     fingertips: tuple[FingertipSpec, ...]
     mjcf: bool = False
+    other_tips: tuple[FingertipSpec, ...] = ()
 
     @property
     def bundled(self) -> bool:
@@ -139,6 +149,13 @@ DEX3_TIP_RADIUS_M = 0.0499
 _DEX3_ALONG_M, _DEX3_BEHIND_M = 0.0253, 0.0414
 
 
+def _point(name: str, link: str, point_m: tuple[float, float, float], normal: tuple[float, float, float],
+           cone_deg: float) -> FingertipSpec:  # fmt: skip
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    return FingertipSpec(kind="point", link=link, point_m=point_m, normal=(float(n[0]), float(n[1]), float(n[2])),
+                         cone_deg=cone_deg, name=name)  # fmt: skip
+
+
 def _dex3(side: str) -> HandPreset:
     s = 1.0 if side == "left" else -1.0  # the right hand is the left one mirrored in y
     thumb = (-_DEX3_BEHIND_M, -s * _DEX3_ALONG_M, 0.0)  # along -s y, palm side +x
@@ -148,12 +165,25 @@ def _dex3(side: str) -> HandPreset:
         _link_sphere("index", f"{side}_hand_index_1_link", finger, DEX3_TIP_RADIUS_M),
         _link_sphere("middle", f"{side}_hand_middle_1_link", finger, DEX3_TIP_RADIUS_M),
     )
+    # the knuckle's inner palmar edges (index and middle) and a point of the thumb's palmar pad: where a ball too
+    # wide for the palmar tips rests (module docstring); the meshes' edges lie at z -12.9 / +13.1 mm on the left
+    # hand, -13.1 / +12.9 mm on the right
+    inner = (-0.0129, 0.0131) if side == "left" else (-0.0131, 0.0129)
+    edges = (
+        _point("thumb_pad", f"{side}_hand_thumb_2_link", (0.00611, -s * 0.04133, -0.00039 if s > 0 else -0.00049),
+               (0.96, -s * 0.28, 0.0), 10.0),
+        _point("index_edge", f"{side}_hand_index_1_link", (0.0170, -s * 0.0070, inner[0]), (0.0, -s * 0.8571, -0.5151),
+               20.0),
+        _point("middle_edge", f"{side}_hand_middle_1_link", (0.0171, -s * 0.0070, inner[1]), (0.0, -s * 0.8571, 0.5151),
+               20.0),
+    )  # fmt: skip
     return HandPreset(
         f"dex3_{side}",
         f"Unitree Dex3-1 hand ({side}) of the G1 humanoid, 7 joints, three fingers (palmar tips)",
         "g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf",
         f"{side}_hand_palm_link",
         tips,
+        other_tips=edges,
     )
 
 
@@ -284,6 +314,8 @@ def hands_table() -> str:
         lines.append(f"{p.name}: {p.description}")
         lines.append(f"    {source}{root}")
         lines.append("    fingertips: " + ", ".join(_describe(t) for t in p.fingertips))
+        if p.other_tips:
+            lines.append("    other fingertips (by fingers): " + ", ".join(_describe(t) for t in p.other_tips))
     return "\n".join(lines)
 
 

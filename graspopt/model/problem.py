@@ -569,8 +569,9 @@ def _gripper(gt: Mapping[str, Any], base_dir: Path | None) -> GripperSpec:
     if isinstance(tips, str) or not isinstance(tips, (list, tuple)) or len(tips) < 2:
         raise ProblemError("gripper.fingertips", f"expected a list of at least 2 fingertips, got {tips!r}", value=tips)
     parsed = [as_fingertip(t, f"gripper.fingertips[{i}]") for i, t in enumerate(tips)]
-    if "fingers" in gt:
-        parsed = _fingers(gt["fingers"], parsed)
+    if "fingers" in gt:  # a preset's other tips too, when its own fingertips are used
+        others = list(preset(name).other_tips) if name is not None and "fingertips" not in gt else []
+        parsed = _fingers(gt["fingers"], parsed + others)
     return GripperSpec(
         urdf,
         tuple(parsed),
