@@ -92,6 +92,11 @@ def _parser() -> argparse.ArgumentParser:
         help="the task's load; the weight along +-x, +-y, +-z; the result's disturbance set with its hold; the "
         "grasp-dataset benchmark (default: disturbances when the posture holds a set, else task)",
     )
+    m.add_argument(
+        "--own-model",
+        action="store_true",
+        help="an MJCF hand in its own MuJoCo model, its own actuators holding the planned torques",
+    )
     m.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the simulation report ('-': stdout)")
     m.add_argument("--plot", metavar="OUT.png", help="plot the object's displacement over time (graspopt[viz])")
     m.add_argument("--html", metavar="OUT.html", help="a standalone Meshcat page of the object moving (first trial)")
@@ -411,7 +416,7 @@ def _simulate(args: argparse.Namespace) -> int:
     protocol = args.protocol or default_protocol(res, args.posture)
     with _quiet(args), console.phase(log, f"simulation: MuJoCo, {protocol} protocol") as ph:
         gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
-        report = simulate(res, posture=args.posture, protocol=protocol, gripper=gripper)
+        report = simulate(res, posture=args.posture, protocol=protocol, gripper=gripper, own_model=args.own_model)
         ph.outcome = "held" if report.held else "fell"
     d = report.to_dict()
     if not args.quiet:

@@ -242,6 +242,8 @@ class Gripper:
         #: (:class:`~graspopt.hands.mjcf.TendonCoupling`; set by from_spec)
         self.tendon_ends: dict[str, str] = {}
         self.tendons: dict[str, TendonCoupling] = {}
+        #: an MJCF hand's own file (set by from_spec; None for a URDF hand)
+        self.mjcf_source: Path | None = None
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
             raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
@@ -282,7 +284,7 @@ class Gripper:
                       springs=hand.springs if hand else None, **kwargs)  # fmt: skip
         if hand is not None:
             gripper.notes, gripper.tendon_ends = hand.notes, hand.tendon_ends
-            gripper.tendons = hand.tendons
+            gripper.tendons, gripper.mjcf_source = hand.tendons, hand.source
             _servo_stiffness(gripper, stiffness, bool(spec.stiffness))
             for j, name in enumerate(gripper.joint_names):  # the servo's own range, where its own kp holds
                 if name in hand.servo_range and name not in spec.stiffness_Nm_per_rad:

@@ -57,6 +57,7 @@ __all__ = [
     "HOLD_ROTATION_DEG",
     "Drive",
     "Load",
+    "OwnDrive",
     "PositionDrive",
     "ServoOptions",
     "TorqueDrive",
@@ -262,8 +263,28 @@ class PositionDrive:
         return np.asarray(self.setpoints, float)
 
 
+@dataclass
+class OwnDrive:
+    """An MJCF hand's own actuators' controls (:func:`graspopt.sim.own_model.own_controls`), ramped with the load.
+
+    Attributes:
+        ctrl: (nu,) every actuator's control at the full load, in the hand's own units.
+        rest: (nu,) the controls at the ramp's start (the posture held against its springs alone, as the torque
+            model's feed-forward; None: ``ctrl`` throughout, as the position model's setpoints).
+    """
+
+    ctrl: FloatArray
+    rest: FloatArray | None = None
+    actuation = "own"
+
+    def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """The controls at ramp ``s`` in [0, 1] (the state is the actuators' own to answer)."""
+        full = np.asarray(self.ctrl, float)
+        return full if self.rest is None else self.rest + s * (full - self.rest)
+
+
 #: a trial's actuators' command
-Drive = TorqueDrive | PositionDrive
+Drive = TorqueDrive | PositionDrive | OwnDrive
 
 
 def _rotation_deg(q0: FloatArray, q: FloatArray) -> float:

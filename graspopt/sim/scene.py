@@ -177,7 +177,7 @@ class SimScene:
     kv: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
-def _quat(R: FloatArray) -> list[float]:
+def quat_wxyz(R: FloatArray) -> list[float]:
     """MuJoCo's (w, x, y, z) quaternion of a rotation matrix."""
     q = pin.Quaternion(np.asarray(R, float))
     return [float(q.w), float(q.x), float(q.y), float(q.z)]
@@ -185,7 +185,7 @@ def _quat(R: FloatArray) -> list[float]:
 
 def _add_geom(mj: Any, spec: Any, body: Any, g: Any, M: pin.SE3, name: str) -> None:
     """A hand collision geometry (coal) as a MuJoCo geom at ``M`` in its body."""
-    kw: dict[str, Any] = {"name": name, "pos": M.translation.tolist(), "quat": _quat(M.rotation)}
+    kw: dict[str, Any] = {"name": name, "pos": M.translation.tolist(), "quat": quat_wxyz(M.rotation)}
     kw.update(contype=_HAND_BITS, conaffinity=0, density=0.0)
     G = mj.mjtGeom
     if isinstance(g, coal.Sphere):
@@ -208,13 +208,13 @@ def _add_geom(mj: Any, spec: Any, body: Any, g: Any, M: pin.SE3, name: str) -> N
 def _hand(mj: Any, spec: Any, gripper: Gripper, base_T: FloatArray) -> None:
     """The hand's bodies (one per Pinocchio joint), joints and geoms, its root fixed at ``base_T``."""
     full = gripper.full_model
-    root = spec.worldbody.add_body(name="hand_root", pos=base_T[:3, 3].tolist(), quat=_quat(base_T[:3, :3]))
+    root = spec.worldbody.add_body(name="hand_root", pos=base_T[:3, 3].tolist(), quat=quat_wxyz(base_T[:3, :3]))
     root.mass, root.inertia = 1.0, [1e-3, 1e-3, 1e-3]
     bodies = [root]
     for j in range(1, full.njoints):
         M = full.jointPlacements[j]
         body = bodies[full.parents[j]].add_body(
-            name=f"hand_{full.names[j]}", pos=M.translation.tolist(), quat=_quat(M.rotation)
+            name=f"hand_{full.names[j]}", pos=M.translation.tolist(), quat=quat_wxyz(M.rotation)
         )
         link = full.inertias[j]
         body.mass = max(float(link.mass), 1e-4)
@@ -283,7 +283,7 @@ def _object_geoms(
     base: Shape = shape.base if isinstance(shape, PlacedShape) else shape
     pose = (shape.rotation, shape.translation_m) if isinstance(shape, PlacedShape) else None
     if pose is not None:
-        kw.update(pos=pose[1].tolist(), quat=_quat(pose[0]))
+        kw.update(pos=pose[1].tolist(), quat=quat_wxyz(pose[0]))
     if isinstance(base, Sphere):
         body.add_geom(name="object", type=G.mjGEOM_SPHERE, size=[base.radius_m, 0, 0], **kw)
     elif isinstance(base, Box):
@@ -330,7 +330,7 @@ def _mesh_pieces(
     return notes
 
 
-def _patch_vertices(shape: Shape, contacts_m: FloatArray | None, normals: FloatArray | None) -> list[FloatArray]:
+def patch_vertices(shape: Shape, contacts_m: FloatArray | None, normals: FloatArray | None) -> list[FloatArray]:
     """Per planned contact, the vertices of its contact patch in the mesh's frame (module docstring).
 
     A patch is a disk in the tangent plane at the surface point nearest the contact, normal to ``normals`` (the
@@ -361,18 +361,17 @@ def _patch_vertices(shape: Shape, contacts_m: FloatArray | None, normals: FloatA
     return out
 
 
-def _patch_filters(model: Any, object_geoms: list[int], touching: list[list[int]]) -> None:
+def patch_filters(model: Any, object_geoms: list[int], touching: list[list[int]]) -> None:
     """With contact patches: each fingertip's touching geometry collides with its own patch only (module docstring).
 
     Args:
         model: the compiled scene.
         object_geoms: the object's geoms.
-        touching: per fingertip, the indices ``k`` of its ``hand_geom_k`` that touch its contact.
+        touching: per fingertip, the ids of its geoms that touch its contact.
     """
     names = [model.geom(g).name for g in object_geoms]
     for i, geoms in enumerate(touching):
-        for k in geoms:
-            g = model.geom(f"hand_geom_{k}").id
+        for g in geoms:
             bits = int(model.geom_contype[g])
             model.geom_contype[g] = (bits if bits != _HAND_BITS else 0) | _tip_bit(i)
     for g, name in zip(object_geoms, names, strict=True):
@@ -468,7 +467,7 @@ def _coacd_version() -> str:
         return "unknown"
 
 
-def _contact_parameters(model: Any, contact: ContactModel, options: SimOptions, object_geoms: list[int]) -> None:
+def contact_parameters(model: Any, contact: ContactModel, options: SimOptions, object_geoms: list[int]) -> None:
     """The problem's true friction on the object's geoms (they set each contact's parameters by priority)."""
     condim = {"frictionless": 1, "hard": 3, "soft": 4}[contact.effective_kind]
     mu = contact.mu * options.friction_scale
@@ -512,6 +511,30 @@ def build_scene(
     """
     mj, options = mujoco_module(), options or SimOptions()
     kp = None if stiffness is None else _checked_stiffness(stiffness, gripper)
+    spec = new_spec(mj, options, implicit=kp is not None)
+    _hand(mj, spec, gripper, np.asarray(base_T, float))
+    coupled = _couplings(mj, spec, gripper, options)
+    _actuators(mj, spec, gripper, kp)
+    patches = patch_vertices(shape, contacts_m, normals)
+    notes = coupled + add_object(mj, spec, shape, options, patches)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise SimulationError(f"simulation: MuJoCo cannot compile the scene ({exc})", what="scene") from None
+    object_body = model.body("object").id
+    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
+    contact_parameters(model, contact, options, object_geoms)
+    if contacts_m is not None and any(model.geom(g).name.startswith("patch_") for g in object_geoms):
+        touching = _touching_geoms(gripper, base_T, q, contacts_m)
+        patch_filters(model, object_geoms, [[model.geom(f"hand_geom_{k}").id for k in ks] for ks in touching])
+    scene = _scene(mj, model, gripper, q, object_body, notes)
+    if kp is not None:
+        _position_damping(mj, scene, kp)
+    return scene
+
+
+def new_spec(mj: Any, options: SimOptions, implicit: bool) -> Any:
+    """An empty scene with the solver's settings (``implicit``: the actuators' damping implicit, module docstring)."""
     spec = mj.MjSpec()
     spec.option.timestep, spec.option.iterations = options.timestep_s, options.iterations
     spec.option.gravity = [0.0, 0.0, 0.0]
@@ -520,29 +543,12 @@ def build_scene(
     spec.option.tolerance = 1e-10
     spec.option.impratio = options.impratio
     spec.option.noslip_iterations = options.noslip_iterations
-    if kp is not None:  # the actuators' damping implicit (module docstring)
+    if implicit:
         spec.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
     spec.compiler.degree = False  # ranges in radians
     spec.compiler.balanceinertia = True
     spec.compiler.boundmass, spec.compiler.boundinertia = 1e-4, 1e-9
-    _hand(mj, spec, gripper, np.asarray(base_T, float))
-    coupled = _couplings(mj, spec, gripper, options)
-    _actuators(mj, spec, gripper, kp)
-    patches = _patch_vertices(shape, contacts_m, normals)
-    notes = coupled + _object(mj, spec, shape, options, patches)
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise SimulationError(f"simulation: MuJoCo cannot compile the scene ({exc})", what="scene") from None
-    object_body = model.body("object").id
-    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
-    _contact_parameters(model, contact, options, object_geoms)
-    if contacts_m is not None and any(model.geom(g).name.startswith("patch_") for g in object_geoms):
-        _patch_filters(model, object_geoms, _touching_geoms(gripper, base_T, q, contacts_m))
-    scene = _scene(mj, model, gripper, q, object_body, notes)
-    if kp is not None:
-        _position_damping(mj, scene, kp)
-    return scene
+    return spec
 
 
 def _couplings(mj: Any, spec: Any, gripper: Gripper, options: SimOptions) -> list[str]:
@@ -611,7 +617,7 @@ def _actuators(mj: Any, spec: Any, gripper: Gripper, kp: FloatArray | None) -> N
         act.forcerange = [-effort, effort]
 
 
-def _object(mj: Any, spec: Any, shape: Shape, options: SimOptions, patches: list[FloatArray]) -> list[str]:
+def add_object(mj: Any, spec: Any, shape: Shape, options: SimOptions, patches: list[FloatArray]) -> list[str]:
     """The object's free body: the problem's mass and centre of mass, the solid's inertia, its geoms (notes)."""
     obj = spec.worldbody.add_body(name="object")
     obj.add_freejoint(name="object_free")
@@ -639,7 +645,24 @@ def _position_damping(mj: Any, scene: SimScene, kp: FloatArray) -> None:
     scene.actuation, scene.kp, scene.kv = "position", kp.copy(), kv
 
 
-def _initial_overlap_m(model: Any, data: Any, object_body: int) -> float:
+def overlap_notes(model: Any, data: Any, object_body: int, notes: list[str]) -> list[str]:
+    """``notes``, and one on the hand and the object overlapping at the start by more than :data:`OVERLAP_NOTE_M`."""
+    overlap = initial_overlap_m(model, data, object_body)
+    if overlap <= OVERLAP_NOTE_M:
+        return notes
+    what = f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm"
+    why = "a mesh's convex pieces bulge past the surface the plan touched"
+    return [*notes, f"{what} ({why}); MuJoCo pushes them apart"]
+
+
+def hand_against_object(model: Any, geoms: list[int]) -> None:
+    """The hand's colliding ``geoms`` collide with the object only (not with each other), as the scene's own."""
+    for g in geoms:
+        if model.geom_contype[g] or model.geom_conaffinity[g]:
+            model.geom_contype[g], model.geom_conaffinity[g] = _HAND_BITS, 0
+
+
+def initial_overlap_m(model: Any, data: Any, object_body: int) -> float:
     """The deepest penetration [m] between the hand and the object at the returned state (0: none)."""
     depth = 0.0
     for i in range(data.ncon):
@@ -659,11 +682,7 @@ def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: in
     obj_adr = int(model.joint("object_free").qposadr[0])
     data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     mj.mj_forward(model, data)
-    overlap = _initial_overlap_m(model, data, object_body)
-    if overlap > OVERLAP_NOTE_M:
-        what = f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm"
-        why = "a mesh's convex pieces bulge past the surface the plan touched"
-        notes = [*notes, f"{what} ({why}); MuJoCo pushes them apart"]
+    notes = overlap_notes(model, data, object_body, notes)
     joint_qpos = np.array([model.joint(n).qposadr[0] for n in gripper.joint_names], np.int64)
     joint_dof = np.array([model.joint(n).dofadr[0] for n in gripper.joint_names], np.int64)
     actuators = np.array([model.actuator(f"motor_{n}").id for n in gripper.joint_names], np.int64)

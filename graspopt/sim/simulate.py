@@ -35,10 +35,12 @@ from ..holds import DEFAULT_STIFFNESS_RAD
 from ..holds.stiffness import default_deflections, default_stiffness_text
 from ..results.grasp import GraspResult
 from ..results.posture import PostureResult
+from .own_model import build_own_scene, own_controls
 from .protocols import (
     BENCHMARK,
     Drive,
     Load,
+    OwnDrive,
     PositionDrive,
     ServoOptions,
     TorqueDrive,
@@ -75,8 +77,9 @@ class SimReport:
             (a trial's own load's are :attr:`Trial.planned_forces_N`).
         notes: what the scene approximated.
         time_s: wall time [s].
-        actuation: ``torque`` (motors, feed-forward torques and the capped servo) or ``position``
-            (position actuators holding ``setpoints``).
+        actuation: ``torque`` (motors, feed-forward torques and the capped servo), ``position``
+            (position actuators holding ``setpoints``) or ``own`` (an MJCF hand's own actuators,
+            :mod:`graspopt.sim.own_model`).
         setpoints: (nq,) position: the joint setpoints [rad] ([m] prismatic); empty for torque.
         kp: (nq,) position: the actuators' stiffness [N m/rad] ([N/m]); empty for torque.
         kv: (nq,) position: their damping [N m s/rad] ([N s/m]); empty for torque.
@@ -140,6 +143,7 @@ def simulate(
     options: SimOptions | None = None,
     servo: ServoOptions | None = None,
     gripper: Gripper | None = None,
+    own_model: bool = False,
 ) -> SimReport:
     """Simulate a returned grasp's posture under ``protocol`` (module docstring).
 
@@ -150,10 +154,12 @@ def simulate(
         options: the scene's settings.
         servo: the torque model's servo (unused by the position model).
         gripper: the result's hand, when already loaded.
+        own_model: an MJCF hand in its own MuJoCo model, its own actuators holding each trial's planned
+            torques (:mod:`graspopt.sim.own_model`), instead of graspopt's scene of the hand.
 
     Raises:
         SimulationError: no posture to simulate, an unknown protocol, ``disturbances`` without a set or a
-            hold, or MuJoCo missing.
+            hold, MuJoCo missing, or ``own_model`` for a URDF hand.
     """
     t0 = time.perf_counter()
     if protocol is not None and protocol not in PROTOCOLS:
@@ -172,10 +178,16 @@ def simulate(
     plan = _plan(result, post, protocol, gripper, servo)
     order = list(post.assignment)
     points = c.points_m[order]
-    scene = build_scene(
-        gripper, problem.object, problem.contact, post.base_transform, post.q, options, plan.stiffness, points,
-        c.normals[order],
-    )  # fmt: skip
+    if own_model:
+        scene = build_own_scene(
+            gripper, problem.object, problem.contact, post.base_transform, post.q, options, points, c.normals[order]
+        )
+        plan = _own_drives(plan, scene, gripper, post)
+    else:
+        scene = build_scene(
+            gripper, problem.object, problem.contact, post.base_transform, post.q, options, plan.stiffness, points,
+            c.normals[order],
+        )  # fmt: skip
     trials = _run(scene, plan, points, protocol)
     setpoints = plan.drives[0].setpoints if isinstance(plan.drives[0], PositionDrive) else np.zeros(0)
     return SimReport(
@@ -190,6 +202,30 @@ def simulate(
         scene.kp,
         scene.kv,
     )
+
+
+def _own_drives(plan: _Plan, scene: SimScene, gripper: Gripper, post: PostureResult) -> _Plan:
+    """The plan's drives as the hand's own actuators' controls, each holding its trial's planned torques.
+
+    A torque drive's are its feed-forward torques at the full load (the springs' with them), ramped with the
+    load from the springs' alone; a position drive's ``K (setpoint - q)``, with the plan's stiffness ``K``,
+    constant.
+    """
+    drives: list[Drive] = []
+    notes = list(plan.notes)
+    for drive in plan.drives:
+        rest = None
+        if isinstance(drive, TorqueDrive):
+            springs = np.zeros(gripper.nq) if drive.springs is None else drive.springs
+            tau = drive.tau + springs
+            rest, _ = own_controls(scene, gripper, springs)
+        else:
+            assert isinstance(drive, PositionDrive) and plan.stiffness is not None
+            tau = plan.stiffness * (np.asarray(drive.setpoints, float) - post.q)
+        ctrl, more = own_controls(scene, gripper, tau)
+        drives.append(OwnDrive(ctrl, rest))
+        notes += [n for n in more if n not in notes]
+    return _Plan(plan.loads, drives, plan.options, None, notes)
 
 
 def _run(scene: SimScene, plan: _Plan, planned_points_m: FloatArray, protocol: str) -> list[Trial]:
