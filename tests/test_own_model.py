@@ -71,3 +71,41 @@ def test_a_urdf_hand_has_no_own_model(case_results):
     res, _, _ = case_results["case2_weight_only"]
     with pytest.raises(SimulationError, match="the hand's own model is an MJCF hand's"):
         simulate(res, own_model=True)
+
+
+def test_the_own_scene_places_a_turned_root_and_finds_tips_on_welded_bodies(tmp_path):
+    """The root's euler is dropped with its pose (the hand sits at the base pose: every site where Pinocchio puts
+    it); a fingertip geom on a jointless child body is its link's (its patch's and its forces' body); the hand's
+    own contact priority and margin do not mix into the problem's friction."""
+    import pinocchio as pin
+    from test_mjcf import HAND
+
+    from graspopt.hands.gripper import Gripper
+    from graspopt.rotations import rotation_rpy
+
+    xml = HAND.replace('<geom type="sphere" size="0.006" pos="0 0 0.02"/>',
+                       '<body name="a_pad" pos="0 0 0.02"><geom name="pad" type="sphere" size="0.006" priority="2" '
+                       'friction="3 0.1 0.01" margin="0.002"/></body>')  # fmt: skip
+    path = tmp_path / "hand.xml"
+    path.write_text(xml)
+    problem = Problem.from_dict({"object": {"shape": "sphere", "radius": 0.02, "mass": 0.1},
+                                 "gripper": {"mjcf": str(path), "fingertips": ["a_end", "b_end"]}})  # fmt: skip
+    g = Gripper.from_spec(problem.gripper)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rotation_rpy(np.array([0.2, -0.4, 0.7])), [0.05, -0.03, 0.08]
+    q = (g.lower + g.upper) / 2
+    scene = build_own_scene(g, problem.object, problem.contact, T, q)
+    m, d = scene.model, scene.data
+    pin.framesForwardKinematics(g.full_model, g.full_data, g.model_q(q))
+    for s in ("a_end", "b_end"):
+        oMf = g.full_data.oMf[g.full_model.getFrameId(s)]
+        np.testing.assert_allclose(d.site_xpos[m.site(PREFIX + s).id], T[:3, :3] @ oMf.translation + T[:3, 3],
+                                   atol=1e-12)  # fmt: skip
+    pad = m.geom(PREFIX + "pad").id
+    assert m.body_weldid[m.geom_bodyid[pad]] == scene.tip_bodies[0]
+    assert (m.geom_priority[pad], m.geom_margin[pad]) == (0, 0.0)
+    # the object pressed onto the pad: its contact is fingertip a's, with the problem's friction
+    d.qpos[scene.object_qpos : scene.object_qpos + 3] = d.geom_xpos[pad] + [0.0, 0.0, 0.0259]
+    mujoco.mj_forward(m, d)
+    mine = [d.contact[k] for k in range(d.ncon) if pad in (d.contact[k].geom1, d.contact[k].geom2)]
+    assert mine and all(c.friction[0] == pytest.approx(problem.contact.mu) for c in mine)

@@ -21,14 +21,13 @@ their control (an integrator) or gains other than fixed are refused.
 
 from __future__ import annotations
 
+import contextlib
 import logging
-import warnings
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import console
 from ..errors import SimulationError
 from ..hands.gripper import Gripper
 from ..model.contact import ContactModel
@@ -86,15 +85,13 @@ def build_own_scene(
     frame = spec.worldbody.add_frame(pos=T[:3, 3].tolist(), quat=quat_wxyz(T[:3, :3]))
     root = hand.body(gripper.root_link)
     root.pos, root.quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]  # the root's frame is the hand's base
-    with warnings.catch_warnings(), console.captured(log, "mujoco"):  # its options differ from the scene's, kept
-        warnings.simplefilter("ignore")
-        frame.attach_body(root, PREFIX, "")
+    root.alt.type = mj.mjtOrientation.mjORIENTATION_QUAT  # an euler, axisangle, xyaxes or zaxis would win over quat
+    _take_settings(hand, spec)
+    frame.attach_body(root, PREFIX, "")
     patches = patch_vertices(shape, contacts_m, normals)
     notes = add_object(mj, spec, shape, options, patches)
-    try:  # (MuJoCo warns of those again)
-        with warnings.catch_warnings(), console.captured(log, "mujoco"):
-            warnings.simplefilter("ignore")
-            model = spec.compile()
+    try:
+        model = spec.compile()
     except ValueError as exc:
         raise SimulationError(f"simulation: MuJoCo cannot compile the hand's own scene ({exc})", what="scene") from None
     object_body = model.body("object").id
@@ -108,6 +105,19 @@ def build_own_scene(
     notes = [f"{what}{model.neq} equalities){left_out}", *notes]
     scene.notes = overlap_notes(model, scene.data, object_body, notes)
     return scene
+
+
+def _take_settings(hand: Any, spec: Any) -> None:
+    """The scene's options and sizes in the hand's spec: the scene keeps its own, and attaching then warns of none.
+
+    (MuJoCo writes each attach conflict to ``MUJOCO_LOG.TXT`` in the working folder.)
+    """
+    for name in (a for a in dir(spec.option) if not a.startswith("_")):
+        with contextlib.suppress(AttributeError, TypeError):  # read-only fields and methods
+            setattr(hand.option, name, getattr(spec.option, name))
+    for name in (a for a in dir(spec) if a.startswith(("nuser_", "njmax", "nconmax", "nstack", "memory"))):
+        with contextlib.suppress(AttributeError, TypeError):
+            setattr(hand, name, getattr(spec, name))
 
 
 def _prune(mj: Any, hand: Any, root: str) -> str:
@@ -202,9 +212,13 @@ def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: in
 
 
 def _tip_body(model: Any, gripper: Gripper, fid: int) -> int:
-    """The scene's body that carries fingertip frame ``fid``: the body of the joint that moves it."""
+    """The scene's body that carries fingertip frame ``fid``: the body of the joint that moves it.
+
+    Its geoms may sit on bodies welded to it (children without joints, which Pinocchio merges into its link):
+    :func:`_touching` and the trials' tip forces take every body whose ``body_weldid`` is this one.
+    """
     joint = gripper.model.names[gripper.model.frames[fid].parentJoint]
-    return int(model.jnt_bodyid[model.joint(PREFIX + joint).id])
+    return int(model.body_weldid[model.jnt_bodyid[model.joint(PREFIX + joint).id]])
 
 
 def _touching(mj: Any, scene: SimScene, object_geoms: list[int]) -> list[list[int]]:
@@ -213,7 +227,11 @@ def _touching(mj: Any, scene: SimScene, object_geoms: list[int]) -> list[list[in
     out = []
     for i, body in enumerate(scene.tip_bodies):
         patch = next(g for g in object_geoms if m.geom(g).name == f"patch_{i}")
-        own = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        own = [
+            g
+            for g in range(m.ngeom)
+            if m.body_weldid[m.geom_bodyid[g]] == body and (m.geom_contype[g] or m.geom_conaffinity[g])
+        ]
         gaps = {g: float(mj.mj_geomDistance(m, d, g, patch, 0.05, None)) for g in own}
         near = [g for g, gap in gaps.items() if gap <= TOUCH_M]
         out.append(near or ([min(gaps, key=lambda g: gaps[g])] if gaps else []))

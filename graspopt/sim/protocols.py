@@ -300,7 +300,8 @@ def _tip_forces(mj: Any, scene: SimScene) -> tuple[FloatArray, FloatArray]:
     local = np.zeros(6)
     for k in range(d.ncon):
         c = d.contact[k]
-        b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+        # a geom's rigid body: a body welded to its parent (an MJCF fingertip's jointless child) counts as it
+        b1, b2 = (int(m.body_weldid[m.geom_bodyid[g]]) for g in (c.geom1, c.geom2))
         hand = b1 if b2 == scene.object_body else b2 if b1 == scene.object_body else -1
         if hand not in scene.tip_bodies:
             continue

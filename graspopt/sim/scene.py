@@ -656,10 +656,17 @@ def overlap_notes(model: Any, data: Any, object_body: int, notes: list[str]) -> 
 
 
 def hand_against_object(model: Any, geoms: list[int]) -> None:
-    """The hand's colliding ``geoms`` collide with the object only (not with each other), as the scene's own."""
+    """The hand's colliding ``geoms`` collide with the object only (not with each other), as the scene's own.
+
+    Their own contact priority, margin and gap go too: the object's geoms (priority 1) then set every contact's
+    friction, condim, solref and solimp alone (:func:`contact_parameters`), and a contact is made at touch, as in
+    graspopt's scene (a hand file's ``priority="1"`` would mix its friction in, a higher one replace the problem's;
+    its ``margin`` would push the object before it is touched).
+    """
     for g in geoms:
         if model.geom_contype[g] or model.geom_conaffinity[g]:
             model.geom_contype[g], model.geom_conaffinity[g] = _HAND_BITS, 0
+            model.geom_priority[g], model.geom_margin[g], model.geom_gap[g] = 0, 0.0, 0.0
 
 
 def initial_overlap_m(model: Any, data: Any, object_body: int) -> float:
