@@ -692,3 +692,73 @@ def test_joint_springs_are_in_the_statics_of_a_verified_grasp_held_in_mujoco(spr
     table["solve"] = {"contacts": 3, "hold": "passive"}
     with pytest.raises(ProblemError, match="passive hold does not model joint springs"):
         solver.solve(Problem.from_dict(table))
+
+
+# -- tendon limits over several coordinates ---------------------------------------------------------------------
+def test_a_limited_tendon_over_two_actuated_joints_is_a_joint_space_inequality(hand_xml, tmp_path):
+    """A limited fixed tendon over two actuated joints (not a coupling) is a TendonLimit: its length is MuJoCo's
+    ``ten_length`` at every posture (in numpy and in stage 2's CasADi rows), and a posture beyond it is refused."""
+    import casadi as ca
+
+    from graspopt.checks.posture import tendon_problems
+    from graspopt.stage2.nlp import tendon_rows
+
+    xml = tmp_path / "tendon.xml"
+    xml.write_text(HAND.replace("</tendon>", '<fixed name="span" limited="true" range="-0.2 0.3"><joint joint="a_yaw" '
+                                'coef="0.5"/><joint joint="a_pitch" coef="-0.25"/></fixed></tendon>'))  # fmt: skip
+    hand = load_mjcf(xml)
+    span = hand.tendon_limits["span"]
+    assert span.joints == ("a_yaw", "a_pitch") and span.coefs == (0.5, -0.25)
+    assert any("tendon limits as joint-space inequalities: span" in n for n in hand.notes)
+    g = _gripper(xml)
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    q_sx = ca.SX.sym("q", g.nq)
+    rows = ca.Function("rows", [q_sx], [tendon_rows(g, q_sx)])
+    rng = np.random.default_rng(4)
+    seen = set()
+    for _ in range(40):
+        q = rng.uniform(g.lower, g.upper)
+        qf = g.model_q(q)
+        for j in range(1, g.full_model.njoints):
+            d.qpos[m.joint(g.full_model.names[j]).qposadr[0]] = qf[g.full_model.joints[j].idx_q]
+        mujoco.mj_forward(m, d)
+        length = float(d.ten_length[m.tendon("span").id])
+        assert g.tendon_lengths(q)[0] == pytest.approx(length, abs=1e-12)
+        np.testing.assert_allclose(np.asarray(rows(q)).ravel(), [(length + 0.2) / 0.75, (0.3 - length) / 0.75],
+                                   atol=1e-12)  # fmt: skip
+        inside = -0.2 <= length <= 0.3
+        seen.add(inside)
+        assert (tendon_problems(g, q) == []) == inside
+    assert seen == {True, False}
+
+
+@needs_gym
+def test_the_adroit_hand_s_grasp_keeps_its_distal_tendons_in_range_and_holds_in_its_own_model():
+    """The Adroit hand's distal tendons (T_*J1c: |0.00705 J0 - 0.00805 J1| <= 0.001, both joints actuated) are
+    joint-space inequalities: its 3-finger grasp keeps every limited tendon of MuJoCo's own model in range at the
+    returned posture, verifies from its file, and holds in the hand's own model (which has those tendons)."""
+    assert ASSETS is not None
+    path = ASSETS / "adroit_hand" / "adroit_relocate.xml"
+    problem = Problem.from_dict({
+        "object": {"shape": "sphere", "radius": 0.03, "mass": 0.1},
+        "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
+        "gripper": {"mjcf": str(path), "root_link": "palm",
+                    "fingertips": [{"geom": "C_ffdistal"}, {"geom": "C_mfdistal"}, {"geom": "C_thdistal"}]},
+        "solve": {"contacts": 3},
+    })  # fmt: skip
+    solver = GraspSolver()
+    res = solver.solve(problem)
+    assert res.status == "success", res.message
+    g = solver.gripper(res.problem.gripper)
+    assert {"T_FFJ1c", "T_MFJ1c", "T_RFJ1c", "T_LFJ1c"} <= set(g.tendon_limits)
+    assert GraspResult.from_json(res.to_dict()).status == "success"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    for name, value in g.joint_values(res.postures[0].q).items():
+        d.qpos[m.joint(name).qposadr[0]] = value
+    mujoco.mj_forward(m, d)
+    for t in (m.tendon(name).id for name in g.tendon_limits):
+        lo, hi = m.tendon_range[t]
+        assert lo - 1e-9 <= d.ten_length[t] <= hi + 1e-9, m.tendon(t).name
+    assert simulate(res, gripper=g, own_model=True).held

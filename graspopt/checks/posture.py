@@ -94,6 +94,7 @@ __all__ = [
     "object_geometry",
     "reach_problems",
     "servo_problems",
+    "tendon_problems",
     "tip_reach_m",
     "touch_depths",
 ]
@@ -714,7 +715,7 @@ def check_posture(
     if effort_Nm is not None:
         over = np.flatnonzero(np.abs(tau) > effort_Nm * (1 + EFFORT_RTOL))
         problems += [f"joint {gripper.joint_names[j]} needs {abs(tau[j]):.4g} N m > {effort_Nm[j]:.4g}" for j in over]
-    problems += servo_problems(gripper, q, tau)
+    problems += servo_problems(gripper, q, tau) + tendon_problems(gripper, q)
     problems += coupling_problems(gripper, base_T, q, wrenches, points_m)
     if points_m is not None:
         problems += reach_problems(gripper, base_T, q, points_m)
@@ -723,6 +724,25 @@ def check_posture(
     return PostureCheck(
         not problems, tips, err, tau, clr.hand_m, manip, problems, list(clr.touch_m), float(finger_clearance)
     )
+
+
+def tendon_problems(gripper: Gripper, q: FloatArray) -> list[str]:
+    """The limited tendons over several coordinates (an MJCF hand's) whose length ``q`` puts out of range, in words.
+
+    Each :attr:`~graspopt.hands.gripper.Gripper.tendon_limits` length within its range to :data:`LIMIT_TOL` times
+    the sum of its coefficients (the joint limits' tolerance, in the tendon's unit).
+    """
+    if not gripper.tendon_limits:
+        return []
+    lengths = gripper.tendon_lengths(q)
+    out = []
+    for (name, limit), length in zip(gripper.tendon_limits.items(), lengths, strict=True):
+        tol = LIMIT_TOL * sum(abs(c) for c in limit.coefs)
+        if not limit.lower - tol <= length <= limit.upper + tol:
+            out.append(
+                f"tendon {name}'s length {length:.6g} is outside its range [{limit.lower:.6g}, {limit.upper:.6g}]"
+            )
+    return out
 
 
 def servo_problems(gripper: Gripper, q: FloatArray, tau_Nm: FloatArray) -> list[str]:

@@ -68,7 +68,7 @@ from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 if TYPE_CHECKING:
     from ..model.options import PostureOptions
     from ..model.problem import GripperSpec
-    from .mjcf import MjcfHand, TendonCoupling
+    from .mjcf import MjcfHand, TendonCoupling, TendonLimit
 
 FloatArray = NDArray[np.float64]
 
@@ -244,6 +244,8 @@ class Gripper:
         self.tendons: dict[str, TendonCoupling] = {}
         #: an MJCF hand's own file (set by from_spec; None for a URDF hand)
         self.mjcf_source: Path | None = None
+        #: an MJCF hand's limited tendons over several coordinates: joint-space inequalities (set by from_spec)
+        self.tendon_limits: dict[str, TendonLimit] = {}
         unknown = sorted(set(self.one_way) - set(self.model_joint_names))
         if unknown:
             raise GripperError(f"gripper: one-way couplings of unknown joints {unknown}", field="gripper")
@@ -285,6 +287,7 @@ class Gripper:
         if hand is not None:
             gripper.notes, gripper.tendon_ends = hand.notes, hand.tendon_ends
             gripper.tendons, gripper.mjcf_source = hand.tendons, hand.source
+            gripper.tendon_limits = hand.tendon_limits
             _servo_stiffness(gripper, stiffness, bool(spec.stiffness))
             for j, name in enumerate(gripper.joint_names):  # the servo's own range, where its own kp holds
                 if name in hand.servo_range and name not in spec.stiffness_Nm_per_rad:
@@ -441,6 +444,19 @@ class Gripper:
         if not self.has_springs:
             return np.zeros(self.nq)
         return np.asarray(self.mimic_matrix[self._joint_rows].T @ self.spring_joint_torques(q))
+
+    def tendon_lengths(self, q: FloatArray) -> FloatArray:
+        """Each of :attr:`tendon_limits`' lengths ``sum_i c_i q_i`` at posture ``q`` (its joints coupled or not)."""
+        return np.asarray(self.tendon_matrix @ self.model_q(q)[self._joint_rows])
+
+    @functools.cached_property
+    def tendon_matrix(self) -> FloatArray:
+        """(tendons, joints of the model): each of :attr:`tendon_limits`' coefficients on :attr:`model_joint_names`."""
+        C = np.zeros((len(self.tendon_limits), len(self.model_joint_names)))
+        for t, limit in enumerate(self.tendon_limits.values()):
+            for name, c in zip(limit.joints, limit.coefs, strict=True):
+                C[t, self.model_joint_names.index(name)] += c
+        return C
 
     def spring_torque_bound_Nm(self) -> FloatArray:
         """(nq,) an upper bound of each ``|spring_torques(q)|`` over the joint limits [N m] (zeros without springs).

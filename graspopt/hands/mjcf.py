@@ -48,8 +48,11 @@ model, as a URDF with:
   (:attr:`MjcfHand.tendons` says which way each pushes); a grasp whose
   distal joints the contact pushes the other way rests its tendons there
   (:meth:`graspopt.pipeline.GraspSolver.solve` tries those ends when the default ones
-  give no grasp). Other tendons are
-  not modelled; the notes name them. A coupled joint's own
+  give no grasp). Other
+  limited fixed tendons over several coordinates (two actuated joints) are
+  joint-space inequalities ``lower <= sum c_i q_i <= upper`` stage 2 and the
+  verifier hold (:class:`TendonLimit`); others are not modelled, and the notes
+  name them. A coupled joint's own
   actuators count on its master (effort times the multiplier, stiffness times its
   square). A connect or weld equality on the hand (a closed linkage, e.g. a
   four-bar), a tendon equality or a nonlinear joint equality is refused: the hand
@@ -95,6 +98,7 @@ __all__ = [
     "TENDON_PLAY_RAD",
     "MjcfHand",
     "TendonCoupling",
+    "TendonLimit",
     "actuator_effort",
     "load_mjcf",
     "servo_setpoints",
@@ -127,6 +131,8 @@ class MjcfHand:
         tendon_ends: per coupling tendon, by name, the limit it rests on (``lower``, ``upper``, or ``middle``
             for a follower whose range is centred on zero: the play's middle, not modelled).
         tendons: per coupling tendon, by name, its joints, coefficients and limits (:class:`TendonCoupling`).
+        tendon_limits: per limited fixed tendon over several coordinates (not a coupling), by name, its joints,
+            coefficients and range (:class:`TendonLimit`).
         springs: per joint with a spring, by name, ``(stiffness, springref)``: MuJoCo's ``jnt_stiffness``
             [N m/rad] ([N/m] slide) and ``qpos_spring`` [rad] ([m]), in the joint's coordinate (``q`` is qpos).
     """
@@ -143,6 +149,7 @@ class MjcfHand:
     tendon_ends: dict[str, str] = field(default_factory=dict)
     tendons: dict[str, TendonCoupling] = field(default_factory=dict)
     springs: dict[str, tuple[float, float]] = field(default_factory=dict)
+    tendon_limits: dict[str, TendonLimit] = field(default_factory=dict)
 
     @property
     def one_way(self) -> dict[str, int]:
@@ -157,6 +164,19 @@ class MjcfHand:
             for name, t in self.tendons.items()
             if self.tendon_ends[name] in push
         }
+
+
+class TendonLimit(NamedTuple):
+    """A limited fixed tendon ``L = sum_i c_i q_i`` in ``[lower, upper]`` over joints no coupling accounts for.
+
+    Over several coordinates (two actuated joints: the Adroit hand's distal tendons), a joint-space inequality
+    stage 2 and the verifier hold the posture to (:meth:`graspopt.hands.gripper.Gripper.tendon_lengths`).
+    """
+
+    joints: tuple[str, ...]
+    coefs: tuple[float, ...]
+    lower: float
+    upper: float
 
 
 class TendonCoupling(NamedTuple):
@@ -235,7 +255,7 @@ def load_mjcf(path: str | Path, root_body: str | None = None, tendon_ends: Mappi
         log.info("gripper.mjcf: %s", note)
     return MjcfHand(urdf, writer.root_name, writer.effort, writer.stiffness, tuple(writer.notes), path,
                     writer.servo_range, writer.tip_geoms, writer.geom_types, writer.tendon_ends,
-                    writer.tendons, writer.springs)  # fmt: skip
+                    writer.tendons, writer.springs, writer.tendon_limits)  # fmt: skip
 
 
 def _folder(key: str) -> Path:
@@ -377,6 +397,7 @@ class _Writer:
         self.ends = dict(ends or {})
         self.tendon_ends: dict[str, str] = {}
         self.tendons: dict[str, TendonCoupling] = {}
+        self.tendon_limits: dict[str, TendonLimit] = {}
         self.root_name = _name(model, "body", root)
         self.bodies = _subtree(model, root)
         self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
@@ -529,9 +550,13 @@ class _Writer:
                 field="gripper.tendon_ends",
             )
         self._limits, limiting = self._tendon_limits(skipped, out)
-        left = [_name(m, "tendon", t) for t in skipped if t not in limiting and m.tendon_limited[t]]
+        left = [t for t in skipped if t not in limiting and m.tendon_limited[t]]
+        for t in left:  # over several coordinates: a joint-space inequality of its own
+            lo, hi = (float(x) for x in m.tendon_range[t])
+            names = tuple(_name(m, "jnt", j) for j, _ in skipped[t])
+            self.tendon_limits[_name(m, "tendon", t)] = TendonLimit(names, tuple(c for _, c in skipped[t]), lo, hi)
         if left:
-            self.notes.append(f"tendons not modelled (their limits are not checked): {', '.join(left)}")
+            self.notes.append(f"tendon limits as joint-space inequalities: {', '.join(self.tendon_limits)}")
         return out
 
     def _tendon_limits(

@@ -878,14 +878,21 @@ def _mechanism_claim(
 ) -> Claim:
     """The hand can do what the posture asks (:mod:`graspopt.checks.posture`).
 
-    Its servo setpoints in their range, its one-way couplings loaded their way, every contact on its fingertip's
-    own link.
+    Its servo setpoints in their range, its tendons within their length limits, its one-way couplings loaded their
+    way, every contact on its fingertip's own link.
     """
-    from ..checks.posture import TIP_REACH_TOL_M, coupling_problems, reach_problems, servo_problems
+    from ..checks.posture import TIP_REACH_TOL_M, coupling_problems, reach_problems, servo_problems, tendon_problems
 
-    bad = servo_problems(gripper, q, tau) + coupling_problems(gripper, T, q, wrenches, points)
+    bad = (
+        servo_problems(gripper, q, tau)
+        + tendon_problems(gripper, q)
+        + coupling_problems(gripper, T, q, wrenches, points)
+    )
     bad += reach_problems(gripper, T, q, points)
-    limit = f"servo setpoints in range, couplings loaded their way, contacts within {TIP_REACH_TOL_M:g} m of the hand"
+    limit = (
+        f"servo setpoints and tendons in range, couplings loaded their way, contacts within {TIP_REACH_TOL_M:g} m "
+        "of the hand"
+    )
     return Claim(f"{name}.mechanism", not bad, None, limit, "; ".join(bad), name)
 
 

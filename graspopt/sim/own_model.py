@@ -14,9 +14,12 @@ couplings, are graspopt's coordinate torques ``tau`` (the springs' included), an
 each actuator's control the one that gives its force at rest
 (``gain ctrl + bias(length)``: a position servo's setpoint ``length + F / kp``,
 ``q + tau / kp`` for a servo of its own on a joint; a motor's ``F / gain``). The
-controls are constant over a trial: the servos' own stiffness and damping resist
-what moves the object. Actuators with activation dynamics that do not settle to
-their control (an integrator) or gains other than fixed are refused.
+controls are constant over a trial, from its first step (the position model's
+way: a hand's own servos may lag a ramped squeeze behind the load): the servos'
+own stiffness and damping resist what moves the object. A joint's limit margin
+in the file is dropped (a joint planned at its limit stays there). Actuators with
+activation dynamics that do not settle to their control (an integrator) or gains
+other than fixed are refused.
 """
 
 from __future__ import annotations
@@ -97,6 +100,7 @@ def build_own_scene(
     object_body = model.body("object").id
     object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
     hand_against_object(model, [g for g in range(model.ngeom) if model.geom_bodyid[g] != object_body])
+    model.jnt_margin[:] = 0.0  # a joint planned at its limit is there (a file's margin would push it back)
     contact_parameters(model, contact, options, object_geoms)
     scene = _scene(mj, model, gripper, q, object_body)
     if contacts_m is not None and any(model.geom(g).name.startswith("patch_") for g in object_geoms):

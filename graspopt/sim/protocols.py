@@ -265,22 +265,18 @@ class PositionDrive:
 
 @dataclass
 class OwnDrive:
-    """An MJCF hand's own actuators' controls (:func:`graspopt.sim.own_model.own_controls`), ramped with the load.
+    """An MJCF hand's own actuators: constant controls (:func:`graspopt.sim.own_model.own_controls`).
 
     Attributes:
-        ctrl: (nu,) every actuator's control at the full load, in the hand's own units.
-        rest: (nu,) the controls at the ramp's start (the posture held against its springs alone, as the torque
-            model's feed-forward; None: ``ctrl`` throughout, as the position model's setpoints).
+        ctrl: (nu,) every actuator's control, in the hand's own units (a position servo's setpoint).
     """
 
     ctrl: FloatArray
-    rest: FloatArray | None = None
     actuation = "own"
 
     def command(self, s: float, q0: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
-        """The controls at ramp ``s`` in [0, 1] (the state is the actuators' own to answer)."""
-        full = np.asarray(self.ctrl, float)
-        return full if self.rest is None else self.rest + s * (full - self.rest)
+        """The controls, whatever the ramp and the state (the actuators' own dynamics answer the state)."""
+        return np.asarray(self.ctrl, float)
 
 
 #: a trial's actuators' command

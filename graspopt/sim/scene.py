@@ -651,7 +651,7 @@ def overlap_notes(model: Any, data: Any, object_body: int, notes: list[str]) -> 
     if overlap <= OVERLAP_NOTE_M:
         return notes
     what = f"at the start the object's collision geometry overlaps the hand by {1e3 * overlap:.2g} mm"
-    why = "a mesh's convex pieces bulge past the surface the plan touched"
+    why = "a fingertip's own link may enter by 0.5 mm near its contact; a mesh's convex pieces bulge past its surface"
     return [*notes, f"{what} ({why}); MuJoCo pushes them apart"]
 
 

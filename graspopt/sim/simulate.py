@@ -207,23 +207,20 @@ def simulate(
 def _own_drives(plan: _Plan, scene: SimScene, gripper: Gripper, post: PostureResult) -> _Plan:
     """The plan's drives as the hand's own actuators' controls, each holding its trial's planned torques.
 
-    A torque drive's are its feed-forward torques at the full load (the springs' with them), ramped with the
-    load from the springs' alone; a position drive's ``K (setpoint - q)``, with the plan's stiffness ``K``,
-    constant.
+    A torque drive's are its feed-forward torques at the full load (the springs' with them), a position drive's
+    ``K (setpoint - q)`` with the plan's stiffness ``K``: constant from the first step, as the position model's
+    setpoints (the hand's own servos may lag a ramped squeeze behind the load).
     """
     drives: list[Drive] = []
     notes = list(plan.notes)
     for drive in plan.drives:
-        rest = None
         if isinstance(drive, TorqueDrive):
-            springs = np.zeros(gripper.nq) if drive.springs is None else drive.springs
-            tau = drive.tau + springs
-            rest, _ = own_controls(scene, gripper, springs)
+            tau = drive.tau + (0.0 if drive.springs is None else drive.springs)
         else:
             assert isinstance(drive, PositionDrive) and plan.stiffness is not None
             tau = plan.stiffness * (np.asarray(drive.setpoints, float) - post.q)
         ctrl, more = own_controls(scene, gripper, tau)
-        drives.append(OwnDrive(ctrl, rest))
+        drives.append(OwnDrive(ctrl))
         notes += [n for n in more if n not in notes]
     return _Plan(plan.loads, drives, plan.options, None, notes)
 

@@ -86,6 +86,7 @@ __all__ = [
     "reach_constraints",
     "servo_rows",
     "slide_offsets",
+    "tendon_rows",
     "torque_limits_Nm",
 ]
 
@@ -130,6 +131,8 @@ class Reach:
             :func:`~graspopt.stage2.hand_rows.finger_rows`).
         manip: each finger's normalised manipulability (>= the floor).
         env: the table's margins and the approach cone's (>= 0, :func:`environment_rows`).
+        tendons: per limited tendon over several coordinates (an MJCF hand's), its length above its lower limit
+            and below its upper one, over the sum of its coefficients (>= 0, :func:`tendon_rows`).
     """
 
     tip_err: ca.SX
@@ -140,15 +143,17 @@ class Reach:
     fingers: ca.SX
     manip: ca.SX
     env: ca.SX
+    tendons: ca.SX
 
     def constraints(self, floor: ca.SX) -> tuple[ca.SX, FloatArray, FloatArray]:
         """``(g, lbg, ubg)`` of every reach row."""
         eq = self.tip_err.numel() + self.align.numel()
         n_f = self.facing.numel()
-        ineq = sum(e.numel() for e in (self.clear, self.touch, self.fingers, self.manip, self.env))
+        ineq = sum(e.numel() for e in (self.clear, self.touch, self.fingers, self.manip, self.env, self.tendons))
         g = ca.vertcat(
-            self.tip_err, self.align, self.facing, self.clear, self.touch, self.fingers, self.manip - floor, self.env
-        )
+            self.tip_err, self.align, self.facing, self.clear, self.touch, self.fingers, self.manip - floor, self.env,
+            self.tendons,
+        )  # fmt: skip
         lb = np.concatenate([np.zeros(eq), np.full(n_f, -np.inf), np.zeros(ineq)])
         ub = np.concatenate([np.zeros(eq + n_f), np.full(ineq, np.inf)])
         return g, lb, ub
@@ -157,7 +162,7 @@ class Reach:
         """The violation of every row, squared and weighted (the DE surrogate's part)."""
         return (
             100.0 * (ca.sumsqr(self.tip_err) + ca.sumsqr(self.align) + ca.sumsqr(ca.fmax(self.facing, 0.0)))
-            + 100.0 * ca.sumsqr(ca.fmin(ca.vertcat(self.clear, self.fingers, self.env), 0.0))
+            + 100.0 * ca.sumsqr(ca.fmin(ca.vertcat(self.clear, self.fingers, self.env, self.tendons), 0.0))
             + 10.0 * ca.sumsqr(ca.fmin(self.touch, 0.0))
             + 10.0 * ca.sumsqr(ca.fmin(self.manip - floor, 0.0))
         )
@@ -238,7 +243,26 @@ def reach_constraints(
         finger_rows(gripper, S),
         kin.manipulability(T, q),
         environment_rows(gripper, T, S, L, env) if env is not None else ca.SX(0, 1),
+        tendon_rows(gripper, q),
     )
+
+
+def tendon_rows(gripper: Gripper, q: ca.SX) -> ca.SX:
+    """Per limited tendon over several coordinates, ``(L - lower) / s`` and ``(upper - L) / s`` (>= 0).
+
+    ``L = C (M q + b)`` its length (:attr:`~graspopt.hands.gripper.Gripper.tendon_matrix`, the couplings'
+    ``mimic_matrix``), ``s`` the sum of its coefficients' sizes: the rows in radians of its joints.
+    """
+    if not gripper.tendon_limits:
+        return ca.SX(0, 1)
+    full = gripper.full_model
+    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
+    C = gripper.tendon_matrix
+    L = ca.DM(C @ gripper.mimic_matrix[rows]) @ q + ca.DM(C @ gripper.mimic_offset[rows])
+    lo = np.array([t.lower for t in gripper.tendon_limits.values()])
+    hi = np.array([t.upper for t in gripper.tendon_limits.values()])
+    s = ca.DM(np.maximum(np.abs(C).sum(axis=1), 1e-12))
+    return ca.vertcat((L - ca.DM(lo)) / s, (ca.DM(hi) - L) / s)
 
 
 def ellipsoid_offset(axes: ca.SX, semi_axes_m: FloatArray, normal: ca.SX) -> ca.SX:
