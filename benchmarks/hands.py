@@ -85,6 +85,11 @@ CASES = {
     ),
     "shadow 5, sphere 50 mm": ({"shape": "sphere", "radius": 0.025, "weight": 1.0}, {"preset": "shadow_right"}, 5),
     "shadow 5, sphere 70 mm": ({"shape": "sphere", "radius": 0.035, "weight": 1.0}, {"preset": "shadow_right"}, 5),
+    "adroit 3 (th-ff-mf), sphere 60 mm": (
+        {"shape": "sphere", "radius": 0.03, "weight": 1.0},
+        {"preset": "adroit_right", "fingers": ["th", "ff", "mf"]},
+        3,
+    ),
     "r2d2 claw, cube 20 mm, points on the rims": (_cube(0.02), lambda: _r2d2(0.0885), 2),
     "r2d2 claw, cube 40 mm, points on the rims": (_cube(0.04), lambda: _r2d2(0.0885), 2),
     "r2d2 claw, cube 60 mm, points on the rims": (_cube(0.06), lambda: _r2d2(0.0885), 2),

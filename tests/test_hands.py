@@ -38,6 +38,7 @@ SIZES = {
     "baxter_gripper": (1, 2),
     "two_finger": (6, 6),
     "shadow_right": (18, 22),
+    "adroit_right": (22, 22),
 }
 
 

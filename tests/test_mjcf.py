@@ -743,8 +743,7 @@ def test_the_adroit_hand_s_grasp_keeps_its_distal_tendons_in_range_and_holds_in_
     problem = Problem.from_dict({
         "object": {"shape": "sphere", "radius": 0.03, "mass": 0.1},
         "contact": {"model": "soft", "mu": 0.8, "torsion": 0.005},
-        "gripper": {"mjcf": str(path), "root_link": "palm",
-                    "fingertips": [{"geom": "C_ffdistal"}, {"geom": "C_mfdistal"}, {"geom": "C_thdistal"}]},
+        "gripper": {"preset": "adroit_right", "fingers": ["ff", "mf", "th"]},
         "solve": {"contacts": 3},
     })  # fmt: skip
     solver = GraspSolver()

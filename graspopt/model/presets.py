@@ -49,6 +49,13 @@ How each fingertip was measured, from the URDF's own collision geometry:
   is the tip. The distal joints follow the middle ones through the
   ``T_*J1c`` tendons, at the end of their +-0.14 rad of play that holds them
   flexed (``J0 = 1.142 J1 - 0.142``, flexing torque only: :mod:`graspopt.hands.mjcf`).
+* **Adroit hand** (right; gymnasium-robotics' ``adroit_hand/adroit_relocate.xml``,
+  cut at ``palm``: the arm's and the wrist's joints, the ball, target and table
+  left out): the tips are the distal links' collision capsules ``C_*distal``
+  (``{ geom = ... }``: radius 7.05 mm, the thumb's 9.18 mm), the contact
+  anywhere on them. Every finger joint has an actuator of its own; the distal
+  tendons ``T_*J1c`` (``|0.00705 J0 - 0.00805 J1| <= 0.001``, over two actuated
+  joints) are joint-space inequalities.
 """
 
 from __future__ import annotations
@@ -216,6 +223,20 @@ def _shadow() -> HandPreset:
     )
 
 
+def _adroit() -> HandPreset:
+    """The Adroit hand (right) of gymnasium-robotics' Adroit environments, cut at its palm (module docstring)."""
+    tips = tuple(FingertipSpec(kind="geom", geom=f"C_{n}distal", name=n) for n in ("th", "ff", "mf", "rf", "lf"))
+    return HandPreset(
+        "adroit_right",
+        "Adroit hand (right, MJCF of gymnasium-robotics' Adroit tasks), the Shadow hand's kinematics with an "
+        "actuator on every finger joint, cut at its palm",
+        "adroit_hand/adroit_relocate.xml",
+        "palm",
+        tips,
+        mjcf=True,
+    )
+
+
 #: every preset, by name
 #: the paper's hand ends its distal links in spheres of the link radius (3 mm) centred on the tip frames
 #: (graspopt.hands.two_finger.two_finger_urdf, tip="round")
@@ -249,6 +270,7 @@ PRESETS: dict[str, HandPreset] = {
             ),
         ),
         _shadow(),
+        _adroit(),
         HandPreset(
             "two_finger",
             "the paper's two-finger hand (bundled), 6 joints, 3 mm sphere tips on the distal links' ends",
