@@ -93,9 +93,10 @@ def _parser() -> argparse.ArgumentParser:
         "grasp-dataset benchmark (default: disturbances when the posture holds a set, else task)",
     )
     m.add_argument(
-        "--own-model",
-        action="store_true",
-        help="an MJCF hand in its own MuJoCo model, its own actuators holding the planned torques",
+        "--hand-model",
+        choices=("own", "graspopt"),
+        help="an MJCF hand in its own MuJoCo model, its own actuators holding the planned torques (the default "
+        "for an MJCF hand), or graspopt's scene of the hand (the default for a URDF)",
     )
     m.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the simulation report ('-': stdout)")
     m.add_argument("--plot", metavar="OUT.png", help="plot the object's displacement over time (graspopt[viz])")
@@ -416,7 +417,8 @@ def _simulate(args: argparse.Namespace) -> int:
     protocol = args.protocol or default_protocol(res, args.posture)
     with _quiet(args), console.phase(log, f"simulation: MuJoCo, {protocol} protocol") as ph:
         gripper = Gripper.from_spec(res.problem.gripper) if res.postures else None  # the scene's and the page's
-        report = simulate(res, posture=args.posture, protocol=protocol, gripper=gripper, own_model=args.own_model)
+        own = None if args.hand_model is None else args.hand_model == "own"
+        report = simulate(res, posture=args.posture, protocol=protocol, gripper=gripper, own_model=own)
         ph.outcome = "held" if report.held else "fell"
     d = report.to_dict()
     if not args.quiet:

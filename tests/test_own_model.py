@@ -61,8 +61,9 @@ def test_the_hand_s_own_servos_hold_the_planned_torques_and_the_grasp(shadow):
         if name in g.joint_names and m.actuator_biastype[a]:
             j, kp = g.joint_names.index(name), -float(m.actuator_biasprm[a, 1])
             assert ctrl[a] == pytest.approx(post.q[j] + post.tau_Nm[j] / kp, abs=1e-9)
-    report = simulate(res, gripper=g, own_model=True)
+    report = simulate(res, gripper=g)  # an MJCF hand: its own model by default
     assert report.actuation == "own" and report.held, [t.to_dict()["max_displacement"] for t in report.trials]
+    assert simulate(res, gripper=g, own_model=False).actuation == "torque"  # graspopt's scene of it
     assert report.notes[0].startswith("the hand's own MuJoCo model (reach.xml: 18 actuators")
     assert report.to_dict()["actuation"] == "own"
 

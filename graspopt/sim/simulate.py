@@ -143,7 +143,7 @@ def simulate(
     options: SimOptions | None = None,
     servo: ServoOptions | None = None,
     gripper: Gripper | None = None,
-    own_model: bool = False,
+    own_model: bool | None = None,
 ) -> SimReport:
     """Simulate a returned grasp's posture under ``protocol`` (module docstring).
 
@@ -155,7 +155,9 @@ def simulate(
         servo: the torque model's servo (unused by the position model).
         gripper: the result's hand, when already loaded.
         own_model: an MJCF hand in its own MuJoCo model, its own actuators holding each trial's planned
-            torques (:mod:`graspopt.sim.own_model`), instead of graspopt's scene of the hand.
+            torques (:mod:`graspopt.sim.own_model`), or graspopt's scene of the hand (False). None: the own
+            model for an MJCF hand, graspopt's scene where that model cannot be simulated (the notes say why)
+            and for a URDF hand.
 
     Raises:
         SimulationError: no posture to simulate, an unknown protocol, ``disturbances`` without a set or a
@@ -178,12 +180,8 @@ def simulate(
     plan = _plan(result, post, protocol, gripper, servo)
     order = list(post.assignment)
     points = c.points_m[order]
-    if own_model:
-        scene = build_own_scene(
-            gripper, problem.object, problem.contact, post.base_transform, post.q, options, points, c.normals[order]
-        )
-        plan = _own_drives(plan, scene, gripper, post)
-    else:
+    scene, plan = _own_scene(result, post, gripper, plan, options, own_model)
+    if scene is None:
         scene = build_scene(
             gripper, problem.object, problem.contact, post.base_transform, post.q, options, plan.stiffness, points,
             c.normals[order],
@@ -202,6 +200,34 @@ def simulate(
         scene.kp,
         scene.kv,
     )
+
+
+def _own_scene(
+    result: GraspResult,
+    post: PostureResult,
+    gripper: Gripper,
+    plan: _Plan,
+    options: SimOptions | None,
+    own_model: bool | None,
+) -> tuple[SimScene | None, _Plan]:
+    """The hand's own scene and the plan's drives in it (``own_model``, :func:`simulate`); None: graspopt's scene.
+
+    Raises:
+        SimulationError: ``own_model`` True for a hand the own model cannot simulate.
+    """
+    if own_model is False or (own_model is None and gripper.mjcf_source is None):
+        return None, plan
+    problem, c, order = result.problem, result.contacts, list(post.assignment)
+    assert c is not None
+    try:
+        scene = build_own_scene(gripper, problem.object, problem.contact, post.base_transform, post.q, options,
+                                c.points_m[order], c.normals[order])  # fmt: skip
+        return scene, _own_drives(plan, scene, gripper, post)
+    except SimulationError as exc:
+        if own_model:
+            raise
+        plan.notes = [*plan.notes, f"graspopt's scene of the hand: its own model cannot be simulated ({exc})"]
+        return None, plan
 
 
 def _own_drives(plan: _Plan, scene: SimScene, gripper: Gripper, post: PostureResult) -> _Plan:
