@@ -271,6 +271,9 @@ def test_loops_roots_without_joints_and_springs_are_named(hand_xml, tmp_path):
     hand = load_mjcf(sprung)
     assert any("joint springs, in the statics" in n and "a_yaw" in n for n in hand.notes)
     assert hand.springs == {"a_yaw": (0.5, 0.0)}
+    taut = tmp_path / "taut.xml"
+    taut.write_text(HAND.replace('<fixed name="couple"', '<fixed name="couple" stiffness="3"'))
+    assert any("tendon springs not in the statics" in n and "couple" in n for n in load_mjcf(taut).notes)
 
 
 # -- the Shadow hand of gymnasium-robotics -------------------------------------------------------------------

@@ -52,7 +52,8 @@ model, as a URDF with:
   limited fixed tendons over several coordinates (two actuated joints) are
   joint-space inequalities ``lower <= sum c_i q_i <= upper`` stage 2 and the
   verifier hold (:class:`TendonLimit`); others are not modelled, and the notes
-  name them. A coupled joint's own
+  name them, as they name tendon springs (a tendon's ``stiffness``: not in the
+  statics; logged as a warning). A coupled joint's own
   actuators count on its master (effort times the multiplier, stiffness times its
   square). A connect or weld equality on the hand (a closed linkage, e.g. a
   four-bar), a tendon equality or a nonlinear joint equality is refused: the hand
@@ -704,6 +705,13 @@ class _Writer:
         if self.springs:
             listed = ", ".join(f"{n} (k {k:.4g} about {ref:.4g})" for n, (k, ref) in self.springs.items())
             self.notes.append(f"joint springs, in the statics: {listed}")
+        sprung = [_name(m, "tendon", t) for t in range(m.ntendon) if float(m.tendon_stiffness[t]) != 0.0
+                  and any(j in self.joints for j, _ in self._tendon_joints(t) or [])]  # fmt: skip
+        if sprung:
+            note = ("tendon springs not in the statics (the torques leave them out; the hand's own model, which the "
+                    f"simulation uses, has them): {', '.join(sprung)}")  # fmt: skip
+            log.warning("gripper.mjcf: %s", note)
+            self.notes.append(note)
 
     def _tendon_drive(self, t: int, mimic: dict[int, tuple[int, float, float]]) -> tuple[int, float] | None:
         """``(coordinate, |dL/dq|)`` of a fixed tendon whose hand joints all follow one coordinate, else None."""
