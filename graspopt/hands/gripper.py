@@ -428,12 +428,18 @@ class Gripper:
         What the joint's actuator (or coupling) must add to the contacts' ``J^T w`` at posture ``q``: the
         spring itself pulls with ``-k (q_j - q_ref)``.
         """
-        return np.asarray(self.spring_stiffness * (self.model_q(q)[self._joint_rows] - self.spring_ref))
+        A, b = self.joint_map
+        return np.asarray(self.spring_stiffness * (A @ np.asarray(q, float) + b - self.spring_ref))
 
     @functools.cached_property
-    def _joint_rows(self) -> list[int]:
-        """Each joint of :attr:`model_joint_names`'s index in the free model's ``q``."""
-        return [self.full_model.joints[j].idx_q for j in range(1, self.full_model.njoints)]
+    def joint_map(self) -> tuple[FloatArray, FloatArray]:
+        """``(A, b)``: every joint's value (:attr:`model_joint_names` order) is ``A q + b`` (the couplings).
+
+        The rows of :attr:`mimic_matrix` and :attr:`mimic_offset` in that order (``A`` is (joints, nq)); the
+        joints' own torques reach the actuators as ``A^T``.
+        """
+        rows = [self.full_model.joints[j].idx_q for j in range(1, self.full_model.njoints)]
+        return self.mimic_matrix[rows], self.mimic_offset[rows]
 
     def spring_torques(self, q: FloatArray) -> FloatArray:
         """(nq,) the actuator torques that hold the springs at posture ``q`` [N m] (zeros without springs).
@@ -443,11 +449,12 @@ class Gripper:
         """
         if not self.has_springs:
             return np.zeros(self.nq)
-        return np.asarray(self.mimic_matrix[self._joint_rows].T @ self.spring_joint_torques(q))
+        return np.asarray(self.joint_map[0].T @ self.spring_joint_torques(q))
 
     def tendon_lengths(self, q: FloatArray) -> FloatArray:
         """Each of :attr:`tendon_limits`' lengths ``sum_i c_i q_i`` at posture ``q`` (its joints coupled or not)."""
-        return np.asarray(self.tendon_matrix @ self.model_q(q)[self._joint_rows])
+        A, b = self.joint_map
+        return np.asarray(self.tendon_matrix @ (A @ np.asarray(q, float) + b))
 
     @functools.cached_property
     def tendon_matrix(self) -> FloatArray:
@@ -466,7 +473,7 @@ class Gripper:
         """
         if not self.has_springs:
             return np.zeros(self.nq)
-        M, off = self.mimic_matrix[self._joint_rows], self.mimic_offset[self._joint_rows]
+        M, off = self.joint_map
         lo = np.minimum(M * self.lower, M * self.upper).sum(axis=1) + off
         hi = np.maximum(M * self.lower, M * self.upper).sum(axis=1) + off
         far = np.maximum(np.abs(lo - self.spring_ref), np.abs(hi - self.spring_ref))

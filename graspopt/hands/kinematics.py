@@ -208,19 +208,15 @@ class HandKinematics:
 
 def _spring_joint_torques(gripper: Gripper, q: ca.SX) -> ca.SX:
     """Every joint's torque against its spring (``Gripper.spring_joint_torques``, CasADi), model joint order."""
-    full = gripper.full_model
-    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
-    qm = ca.DM(gripper.mimic_matrix[rows]) @ q + ca.DM(gripper.mimic_offset[rows])
-    return ca.DM(gripper.spring_stiffness) * (qm - ca.DM(gripper.spring_ref))
+    A, b = gripper.joint_map
+    return ca.DM(gripper.spring_stiffness) * (ca.DM(A) @ q + ca.DM(b) - ca.DM(gripper.spring_ref))
 
 
 def _spring_torques(gripper: Gripper, q: ca.SX) -> ca.SX:
     """(nq,) the actuator torques that hold the springs (``Gripper.spring_torques``, CasADi; zeros without)."""
     if not gripper.has_springs:
         return ca.SX.zeros(gripper.nq)
-    full = gripper.full_model
-    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
-    return ca.DM(gripper.mimic_matrix[rows].T) @ _spring_joint_torques(gripper, q)
+    return ca.DM(gripper.joint_map[0].T) @ _spring_joint_torques(gripper, q)
 
 
 class _Frames:

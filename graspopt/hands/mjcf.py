@@ -103,6 +103,7 @@ __all__ = [
     "actuator_effort",
     "load_mjcf",
     "servo_setpoints",
+    "subtree",
 ]
 
 log = logging.getLogger(__name__)
@@ -273,7 +274,7 @@ def _name(model: Any, kind: str, i: int) -> str:
     return name or f"{kind}{i}"
 
 
-def _subtree(model: Any, b: int) -> list[int]:
+def subtree(model: Any, b: int) -> list[int]:
     """Body ``b`` and its descendants, parents first."""
     out, stack = [], [b]
     while stack:
@@ -294,7 +295,7 @@ def _root(mj: Any, model: Any, root_body: str | None) -> int:
             )
         root = names.index(root_body)
         moving = (int(mj.mjtJoint.mjJNT_HINGE), int(mj.mjtJoint.mjJNT_SLIDE))
-        below = set(_subtree(model, root)[1:])
+        below = set(subtree(model, root)[1:])
         if not any(int(model.jnt_type[j]) in moving and model.jnt_bodyid[j] in below for j in range(model.njnt)):
             raise GripperError(
                 f"gripper.root_link: no hinge or slide joint below body {root_body!r}: it holds no hand "
@@ -306,8 +307,8 @@ def _root(mj: Any, model: Any, root_body: str | None) -> int:
     tops = [b for b in range(1, model.nbody) if model.body_parentid[b] == 0]
     hands = []
     for b in tops:
-        subtree = set(_subtree(model, b))
-        kinds = {int(model.jnt_type[j]) for j in range(model.njnt) if model.jnt_bodyid[j] in subtree}
+        bodies = set(subtree(model, b))
+        kinds = {int(model.jnt_type[j]) for j in range(model.njnt) if model.jnt_bodyid[j] in bodies}
         if kinds & set(moving) and free not in kinds:
             hands.append(b)
     if len(hands) != 1:
@@ -400,7 +401,7 @@ class _Writer:
         self.tendons: dict[str, TendonCoupling] = {}
         self.tendon_limits: dict[str, TendonLimit] = {}
         self.root_name = _name(model, "body", root)
-        self.bodies = _subtree(model, root)
+        self.bodies = subtree(model, root)
         self.joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] in self.bodies[1:]]
         self.meshes: dict[str, tuple[FloatArray, NDArray[np.int32]]] = {}
         self.notes: list[str] = []

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from ..errors import SimulationError
 from ..hands.gripper import Gripper
+from ..hands.mjcf import subtree
 from ..model.contact import ContactModel
 from ..objects.shapes import Shape
 from .scene import (
@@ -46,6 +47,7 @@ from .scene import (
     overlap_notes,
     patch_filters,
     patch_vertices,
+    posed_data,
     quat_wxyz,
 )
 
@@ -127,7 +129,7 @@ def _take_settings(hand: Any, spec: Any) -> None:
 def _prune(mj: Any, hand: Any, root: str) -> str:
     """Leave out of ``hand`` the root's own joints and what reaches outside the root's subtree; a note on them."""
     m = hand.compile()
-    bodies = _subtree(m, m.body(root).id)
+    bodies = set(subtree(m, m.body(root).id))
     joints = {j for j in range(m.njnt) if m.jnt_bodyid[j] in bodies and m.jnt_bodyid[j] != m.body(root).id}
     sites = {s for s in range(m.nsite) if m.site_bodyid[s] in bodies}
     tendons = {t for t in range(m.ntendon) if _tendon_inside(mj, m, t, joints, sites, bodies)}
@@ -150,14 +152,6 @@ def _prune(mj: Any, hand: Any, root: str) -> str:
     for pair in list(hand.pairs):
         hand.delete(pair)
     return f"; left out, outside the hand below {root}: {', '.join(gone)}" if gone else ""
-
-
-def _subtree(m: Any, root: int) -> set[int]:
-    out = {root}
-    for b in range(root + 1, m.nbody):
-        if int(m.body_parentid[b]) in out:
-            out.add(b)
-    return out
 
 
 def _tendon_inside(mj: Any, m: Any, t: int, joints: set[int], sites: set[int], bodies: set[int]) -> bool:
@@ -197,16 +191,7 @@ def _equality_inside(mj: Any, m: Any, e: int, joints: set[int], bodies: set[int]
 
 def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: int) -> SimScene:
     """The compiled scene at the posture, with its addresses (every actuator the hand's own)."""
-    data = mj.MjData(model)
-    full = gripper.full_model
-    q_full = gripper.model_q(np.asarray(q, float))
-    for j in range(1, full.njoints):
-        data.qpos[model.joint(PREFIX + full.names[j]).qposadr[0]] = q_full[full.joints[j].idx_q]
-    obj_adr = int(model.joint("object_free").qposadr[0])
-    data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    mj.mj_forward(model, data)
-    joint_qpos = np.array([model.joint(PREFIX + n).qposadr[0] for n in gripper.joint_names], np.int64)
-    joint_dof = np.array([model.joint(PREFIX + n).dofadr[0] for n in gripper.joint_names], np.int64)
+    data, obj_adr, joint_qpos, joint_dof = posed_data(mj, model, gripper, q, PREFIX)
     hand = [b for b in range(model.nbody) if model.body(b).name.startswith(PREFIX)]
     tips = [_tip_body(model, gripper, fid) for fid in gripper.tip_ids]
     return SimScene(
@@ -260,10 +245,8 @@ def own_controls(scene: SimScene, gripper: Gripper, tau_Nm: FloatArray) -> tuple
     for a in range(m.nu):
         adr, nnz = int(d.moment_rowadr[a]), int(d.moment_rownnz[a])
         moment[a, d.moment_colind[adr : adr + nnz]] = d.actuator_moment[adr : adr + nnz]
-    full = gripper.full_model
-    dofs = [int(m.joint(PREFIX + full.names[j]).dofadr[0]) for j in range(1, full.njoints)]
-    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
-    A = gripper.mimic_matrix[rows].T @ moment[:, dofs].T  # coordinate torque per unit actuator force
+    dofs = [int(m.joint(PREFIX + name).dofadr[0]) for name in gripper.model_joint_names]
+    A = gripper.joint_map[0].T @ moment[:, dofs].T  # coordinate torque per unit actuator force
     tau = np.asarray(tau_Nm, float)
     force = np.linalg.lstsq(A, tau, rcond=None)[0]
     gap = float(np.abs(A @ force - tau).max(initial=0.0))

@@ -81,8 +81,18 @@ __all__ = [
     "POSITION_DAMPING_RATIO",
     "SimOptions",
     "SimScene",
+    "add_object",
     "build_scene",
+    "contact_parameters",
+    "hand_against_object",
+    "initial_overlap_m",
     "mujoco_module",
+    "new_spec",
+    "overlap_notes",
+    "patch_filters",
+    "patch_vertices",
+    "posed_data",
+    "quat_wxyz",
 ]
 
 log = logging.getLogger(__name__)
@@ -645,6 +655,28 @@ def _position_damping(mj: Any, scene: SimScene, kp: FloatArray) -> None:
     scene.actuation, scene.kp, scene.kv = "position", kp.copy(), kv
 
 
+def posed_data(
+    mj: Any, model: Any, gripper: Gripper, q: FloatArray, prefix: str = ""
+) -> tuple[Any, int, NDArray[np.int64], NDArray[np.int64]]:
+    """A scene's data at the posture ``q``, the object at rest at the origin, and its addresses.
+
+    ``prefix``: the hand's joints' names in the scene (``hand/`` for an MJCF hand's own model).
+
+    Returns:
+        ``(data, the object's free joint's qpos address, per coordinate its joint's qpos and dof addresses)``.
+    """
+    data = mj.MjData(model)
+    A, b = gripper.joint_map
+    for name, value in zip(gripper.model_joint_names, A @ np.asarray(q, float) + b, strict=True):
+        data.qpos[model.joint(prefix + name).qposadr[0]] = value
+    obj_adr = int(model.joint("object_free").qposadr[0])
+    data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    mj.mj_forward(model, data)
+    joint_qpos = np.array([model.joint(prefix + n).qposadr[0] for n in gripper.joint_names], np.int64)
+    joint_dof = np.array([model.joint(prefix + n).dofadr[0] for n in gripper.joint_names], np.int64)
+    return data, obj_adr, joint_qpos, joint_dof
+
+
 def overlap_notes(model: Any, data: Any, object_body: int, notes: list[str]) -> list[str]:
     """``notes``, and one on the hand and the object overlapping at the start by more than :data:`OVERLAP_NOTE_M`."""
     overlap = initial_overlap_m(model, data, object_body)
@@ -681,17 +713,8 @@ def initial_overlap_m(model: Any, data: Any, object_body: int) -> float:
 
 def _scene(mj: Any, model: Any, gripper: Gripper, q: FloatArray, object_body: int, notes: list[str]) -> SimScene:
     """The compiled scene set at the posture, with its addresses."""
-    data = mj.MjData(model)
-    full = gripper.full_model
-    q_full = gripper.model_q(np.asarray(q, float))
-    for j in range(1, full.njoints):
-        data.qpos[model.joint(full.names[j]).qposadr[0]] = q_full[full.joints[j].idx_q]
-    obj_adr = int(model.joint("object_free").qposadr[0])
-    data.qpos[obj_adr : obj_adr + 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    mj.mj_forward(model, data)
+    data, obj_adr, joint_qpos, joint_dof = posed_data(mj, model, gripper, q)
     notes = overlap_notes(model, data, object_body, notes)
-    joint_qpos = np.array([model.joint(n).qposadr[0] for n in gripper.joint_names], np.int64)
-    joint_dof = np.array([model.joint(n).dofadr[0] for n in gripper.joint_names], np.int64)
     actuators = np.array([model.actuator(f"motor_{n}").id for n in gripper.joint_names], np.int64)
     hand = [b for b in range(model.nbody) if model.body(b).name.startswith("hand_")]
     tips = _tip_bodies(model, gripper)

@@ -250,15 +250,14 @@ def reach_constraints(
 def tendon_rows(gripper: Gripper, q: ca.SX) -> ca.SX:
     """Per limited tendon over several coordinates, ``(L - lower) / s`` and ``(upper - L) / s`` (>= 0).
 
-    ``L = C (M q + b)`` its length (:attr:`~graspopt.hands.gripper.Gripper.tendon_matrix`, the couplings'
-    ``mimic_matrix``), ``s`` the sum of its coefficients' sizes: the rows in radians of its joints.
+    ``L = C (A q + b)`` its length (:attr:`~graspopt.hands.gripper.Gripper.tendon_matrix`, the couplings'
+    :attr:`~graspopt.hands.gripper.Gripper.joint_map`), ``s`` the sum of its coefficients' sizes: the rows in
+    radians of its joints.
     """
     if not gripper.tendon_limits:
         return ca.SX(0, 1)
-    full = gripper.full_model
-    rows = [full.joints[j].idx_q for j in range(1, full.njoints)]
-    C = gripper.tendon_matrix
-    L = ca.DM(C @ gripper.mimic_matrix[rows]) @ q + ca.DM(C @ gripper.mimic_offset[rows])
+    C, (A, b) = gripper.tendon_matrix, gripper.joint_map
+    L = ca.DM(C @ A) @ q + ca.DM(C @ b)
     lo = np.array([t.lower for t in gripper.tendon_limits.values()])
     hi = np.array([t.upper for t in gripper.tendon_limits.values()])
     s = ca.DM(np.maximum(np.abs(C).sum(axis=1), 1e-12))
