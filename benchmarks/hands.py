@@ -3,7 +3,8 @@
 Run: ``python benchmarks/hands.py [--repeat 3]``. Not a test: it prints a table of
 the median wall time of ``GraspSolver.solve`` once every problem is built (the
 first solve of each case is not counted), its status, and how it was found
-(two stages, or contacts, forces and posture solved together). Targets (issue 11):
+(two stages; hand-first: contacts from the hand's own postures; coupled: contacts, forces and posture
+solved together). Targets (issue 11):
 Allegro with 4 contacts under 3 s (aim 1 s), the Panda hand under 0.5 s, an
 unreachable answer under 5 s.
 
@@ -93,7 +94,7 @@ CASES = {
     "r2d2 claw, cube 20 mm, points on the rims": (_cube(0.02), lambda: _r2d2(0.0885), 2),
     "r2d2 claw, cube 40 mm, points on the rims": (_cube(0.04), lambda: _r2d2(0.0885), 2),
     "r2d2 claw, cube 60 mm, points on the rims": (_cube(0.06), lambda: _r2d2(0.0885), 2),
-    "unreachable: r2d2 claw, cube 40 mm, mid-pad": (_cube(0.04), lambda: _r2d2(0.105), 2),
+    "r2d2 claw, cube 40 mm, mid-pad points": (_cube(0.04), lambda: _r2d2(0.105), 2),
     "unreachable: dex3 3, sphere 30 mm": (
         {"shape": "sphere", "radius": 0.03, "weight": 3.0},
         {"preset": "dex3_right"},
@@ -135,7 +136,8 @@ def main() -> None:
             t0 = time.perf_counter()
             res = solver.solve(p)
             times.append(time.perf_counter() - t0)
-        how = "coupled" if "solved together found" in res.message else "two stages"
+        source = res.grasps[0].source if res.grasps else ""
+        how = source if source in ("coupled", "hand-first") else "two stages"
         if res.problem.gripper.tendon_ends:  # an MJCF hand's tendons at other limits than their default ends
             how += ", tendons at " + ", ".join(sorted({e for _, e in res.problem.gripper.tendon_ends}))
         if res.status != "success":

@@ -50,3 +50,28 @@ def test_bad_models_name_the_field(kwargs, field):
     with pytest.raises(ProblemError) as exc:
         ContactModel(**kwargs)
     assert exc.value.field == field
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: f"{m.kind}-{m.limit_surface}")
+def test_least_forces_with_second_cones_lie_in_both_and_cost_no_less(model):
+    """A pinch across a 40 mm box under its weight, contact 0's force also in a cone tilted 12 deg (a pad's)."""
+    from graspopt.stage1.forces import least_forces
+
+    P = np.array([[-0.02, 0.0, 0.0], [0.02, 0.0, 0.0]])
+    N = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    w = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    t = np.radians(12.0)
+    also = N.copy()
+    also[0] = [-np.cos(t), 0.0, np.sin(t)]  # the pad's normal, turned towards +z
+    one = least_forces(model, P, N, w, 0.04, 0.5)
+    two = least_forces(model, P, N, w, 0.04, 0.5, also_normals=also)
+    if model.effective_kind == "frictionless":  # its variable is the push along its own normal: no second cone
+        assert two.status == one.status and np.allclose(two.forces_N, one.forces_N, atol=1e-9, equal_nan=True)
+        return
+    assert one.optimal and two.optimal
+    for normals in (N, also):
+        assert model.cone_violation(two.forces_N, two.torsions_Nm, normals).max() <= 1e-7
+    assert model.cone_violation(one.forces_N[:1], one.torsions_Nm[:1], also[:1]).max() > 1e-3  # it was outside
+    cost = lambda o: float(np.sum(o.forces_N**2))  # noqa: E731
+    assert cost(two) >= cost(one) - 1e-9
+    assert np.abs(two.forces_N.sum(axis=0) + w[:3]).max() <= 1e-9  # in equilibrium

@@ -162,3 +162,36 @@ def test_allegro_grasps_a_cylinder_mesh_with_three_fingertips_on_its_surface(tmp
         centre = post.base_transform @ np.append(data.oMf[model.getFrameId(tip.frame)].translation, 1.0)
         k = post.assignment[i]
         assert np.linalg.norm(centre[:3] - (P[k] + tip.radius_m * N[k])) < 1e-5
+
+
+def test_edge_points_end_a_flat_face_at_its_edges_and_a_curve_has_none():
+    """From a box's face point, the nearest points where the face ends are on its edges; a sphere has none."""
+    from graspopt import Box, Sphere
+    from graspopt.grasps.candidates import edge_points
+
+    box = Box([0.04, 0.06, 0.08], 0.2)
+    p, n = np.array([0.005, -0.01, 0.04]), np.array([0.0, 0.0, 1.0])  # on the +z face (patch 4)
+    hits = edge_points(box, p, n, 4)
+    assert hits, "a box's face ends at its edges"
+    first = hits[0]
+    q = first.point_m
+    assert first.patch == 4 and abs(q[2] - 0.04) <= 1e-12  # still on the face, with its normal
+    assert abs(q[0] - 0.02) <= 1e-5  # on its nearest edge, x = +20 mm, 15 mm away ...
+    assert first.distance_m == pytest.approx(0.015, abs=0.0015)
+    assert abs(first.along[1]) == pytest.approx(1.0)  # ... which runs along y
+    assert all(hits[k].distance_m <= hits[k + 1].distance_m for k in range(len(hits) - 1))
+    assert edge_points(Sphere(0.03, 0.2), np.array([0.0, 0.0, 0.03]), n, 0) == []
+
+
+def test_edge_points_on_a_box_mesh_find_its_edges(box_stl):
+    from graspopt.grasps.candidates import edge_points
+
+    shape = Problem.from_dict({"object": {"shape": "mesh", "file": str(box_stl), "mass": 0.2}}).object
+    half = np.array(BOX_MM) / 2000
+    p = np.array([0.0, 0.0, half[2]])
+    patch = int(shape.patch_of(p[None])[0])
+    hits = edge_points(shape, p, np.array([0.0, 0.0, 1.0]), patch)
+    q = hits[0].point_m
+    assert np.sum(np.abs(np.abs(q) - half) <= 2e-5) >= 2  # on an edge of the box: two coordinates at its sides
+    assert hits[0].distance_m == pytest.approx(half[0], abs=1e-3)  # the nearest: across the 31 mm side
+    assert abs(hits[0].along[1]) == pytest.approx(1.0, abs=1e-6)  # along y

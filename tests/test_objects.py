@@ -145,3 +145,32 @@ def test_casadi_signed_distance_matches_numpy(shape, rng):
     num = shape.signed_distance(pts)
     sym = np.array([float(f(x / L, shape.unit_params())) * L for x in pts])
     np.testing.assert_allclose(sym, num, atol=1e-8 * L)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        *[s for s in SHAPES if s.kind != "superquadric"],
+        place(Box([0.08, 0.05, 0.04], 0.4), [0.01, -0.02, 0.03], [0.3, -0.5, 1.1]),
+    ],
+    ids=lambda s: s.kind,
+)
+def test_casadi_lowest_is_the_least_of_d_dot_x_over_the_solid(shape, rng):
+    """``lowest(d)`` against the least of ``d . x`` over many surface samples (and never above it)."""
+    d, sp = ca.SX.sym("d", 3), ca.SX.sym("sp", len(shape.unit_params()))
+    low = symbolic(shape).lowest
+    assert low is not None
+    f = ca.Function("low", [d, sp], [low(d, sp)])
+    L = shape.characteristic_length
+    pts, _ = shape.sample(rng.uniform(size=(200000, shape.coord_dim)))
+    for u in rng.normal(size=(20, 3)):
+        u /= np.linalg.norm(u)
+        far = np.atleast_2d(shape.centre_m - 1e4 * L * u)  # projected: a box's corner that way
+        sampled = float((np.concatenate([pts, shape.project(far, shape.patch_of(far))]) @ u).min())
+        exact = float(f(u, shape.unit_params())) * L
+        assert exact <= sampled + 1e-9
+        assert sampled - exact <= 2e-3 * L  # the samples come that close to the lowest point
+
+
+def test_a_superquadric_has_no_lowest_map():
+    assert symbolic(SHAPES[2]).lowest is None

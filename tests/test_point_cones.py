@@ -165,6 +165,44 @@ def test_a_point_inside_its_flat_pad_can_barely_tilt_and_the_answer_says_so():
     assert "inside a flat face" in flat_note(middle) and "left_tip" in flat_note(middle)
 
 
+@pytest.fixture(scope="module")
+def edge_grasp() -> GraspResult:
+    res = GraspSolver().solve(_problem(width_m=0.04, tips=_tips(MIDDLE_X_M)))
+    assert res.status == "success", res.message
+    return res
+
+
+def test_a_point_inside_its_flat_pad_holds_a_box_with_the_pad_pressing_on_an_edge(edge_grasp):
+    """Mid-pad points: a pad that cannot lie flat on the box at its opening presses tilted on the box's edge.
+
+    Checked on the mesh files (trimesh, the pad's surface sampled) placed by Pinocchio: no part of the pad
+    enters the box by more than graspopt's tolerances; a tilted pad's contact lies on an edge of the box and its
+    force in the friction cone about the pad's own normal (numpy), as well as about the box face's.
+    """
+    res = edge_grasp
+    assert GraspResult.from_json(res.to_dict()).status == "success"  # every claim recomputed from the file
+    g = Gripper.from_spec(res.problem.gripper)
+    half, mu, tilted = 0.02, res.problem.contact.mu, 0
+    for post in res.postures:
+        cs = res.contacts.reordered(post.assignment)
+        n_tips = g.pin_tip_normals(post.base_transform, post.q)
+        for i in (0, 1):
+            link = _link_mesh(g, post.base_transform, post.q, i)
+            S = np.concatenate([link.vertices, trimesh.sample.sample_surface_even(link, 20000, seed=1)[0]])
+            depth = np.min(half - np.abs(S), axis=1)  # > 0: inside the box
+            near = np.linalg.norm(S - cs.points_m[i], axis=1) <= 0.005
+            assert depth[near].max(initial=0.0) <= 5e-4 and depth[~near].max(initial=0.0) <= 2e-4
+            assert float(trimesh.proximity.closest_point(link, cs.points_m[i][None, :])[1][0]) <= 1e-3
+            if math.degrees(math.acos(float(np.clip(n_tips[i] @ -cs.normals[i], -1, 1)))) < 2.0:
+                continue
+            tilted += 1
+            assert np.sum(np.abs(np.abs(cs.points_m[i]) - half) <= 1e-6) >= 2  # on an edge of the box
+            f = cs.forces_N[i]
+            fn = float(f @ n_tips[i])  # the pad pushes along its own normal ...
+            assert fn > 0 and np.linalg.norm(f - fn * n_tips[i]) <= mu * fn  # ... within its friction cone
+    assert tilted >= 1
+
+
 @pytest.mark.parametrize(
     ("tips", "says"),
     [

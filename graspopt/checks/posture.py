@@ -60,6 +60,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..hands.collision import point_gaps
+from ..hands.gripper import FACE_TOL_M
 from ..model.environment import Environment
 from ..objects.mesh import MeshShape
 from ..objects.placed import PlacedShape
@@ -67,6 +68,7 @@ from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
 
 if TYPE_CHECKING:
     from ..hands.gripper import Gripper
+    from ..model.contact import ContactModel
 
 FloatArray = NDArray[np.float64]
 
@@ -86,6 +88,8 @@ __all__ = [
     "PostureCheck",
     "check_posture",
     "coupling_problems",
+    "face_cone_problems",
+    "face_normals",
     "finger_distances",
     "geometry_clearances",
     "geometry_distances",
@@ -724,6 +728,63 @@ def check_posture(
     return PostureCheck(
         not problems, tips, err, tau, clr.hand_m, manip, problems, list(clr.touch_m), float(finger_clearance)
     )
+
+
+#: the cone about a flat face's normal may be exceeded by this much of the largest force [N / N]
+FACE_CONE_TOL = 1e-6
+
+
+def face_normals(gripper: Gripper, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
+    """(N, 3) per fingertip the outward normal of its contact's cone: the face's own where it presses on an edge.
+
+    A point on a flat face of its link (:attr:`~graspopt.hands.gripper.Gripper.face_tips`) whose link, at this
+    posture, crosses the contact's tangent plane by more than
+    :data:`~graspopt.hands.gripper.FACE_TOL_M` (Pinocchio, its :attr:`~graspopt.hands.gripper.Gripper.tip_hulls`)
+    touches, where it does not enter the object, an edge or a corner of it with that face: the contact's
+    normal is the face's, and the opposite of the face's normal is returned. ``normals`` (fingertip order,
+    the objects' outward normals) for every other fingertip.
+    """
+    out = np.array(normals, float)
+    faces = sorted(gripper.face_tips)
+    if not faces:
+        return out
+    gripper.pin_forward(q)
+    R = base_T[:3, :3]
+    for i in faces:
+        R_tip = R @ gripper.data.oMf[gripper.tip_ids[i]].rotation
+        height = float((gripper.tip_hulls[i] @ (R_tip.T @ out[i])).min())  # the link over the tangent plane
+        if height < -FACE_TOL_M:
+            out[i] = -(R_tip @ gripper.tip_normals_local[i])
+    return out
+
+
+def face_cone_problems(
+    gripper: Gripper,
+    base_T: FloatArray,
+    q: FloatArray,
+    normals: FloatArray,
+    forces_N: FloatArray,
+    torsions_Nm: FloatArray,
+    model: ContactModel,
+) -> list[str]:
+    """The fingertips pressing a flat face on an edge whose force leaves the cone about the face's normal.
+
+    Where :func:`face_normals` gives a fingertip the face's own normal, the force (fingertip order, ``forces_N``
+    (N, 3), ``torsions_Nm`` (N,)) must lie in the contact model's cone about it, as it lies about the
+    object's normal (``normals``). In words.
+    """
+    cone = face_normals(gripper, base_T, q, normals)
+    tilted = [i for i in range(len(cone)) if np.linalg.norm(cone[i] - normals[i]) > 1e-12]
+    if not tilted:
+        return []
+    viol = model.cone_violation(forces_N[tilted], torsions_Nm[tilted], cone[tilted])
+    scale = max(1.0, float(np.abs(forces_N).max(initial=0.0)))
+    return [
+        f"fingertip {gripper.fingertip_names[i]}'s force leaves the cone about its face's normal by {v:.3g} N "
+        "(the face, tilted, presses on an edge of the object)"
+        for i, v in zip(tilted, viol, strict=True)
+        if v > FACE_CONE_TOL * scale
+    ]
 
 
 def tendon_problems(gripper: Gripper, q: FloatArray) -> list[str]:

@@ -28,11 +28,14 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..conic import tangent_basis
 from ..hands.gripper import Gripper
 from ..objects.shapes import Shape
 from ..rotations import rotation_about, rotation_between, zyx_from_matrix
@@ -46,9 +49,12 @@ IntArray = NDArray[np.int64]
 __all__ = [
     "SURFACE_SAMPLES",
     "Candidate",
+    "EdgePoint",
     "antipodal_candidates",
     "closing_candidates",
     "closing_path",
+    "edge_candidates",
+    "edge_points",
     "pad_candidates",
     "tip_gap_range_m",
 ]
@@ -73,6 +79,15 @@ PAD_OVERLAP = 0.8
 PAD_LIFT_M = 5e-4
 #: a pair's gap stays this far inside the fingertips' range (a jaw neither fully open nor closed)
 GAP_MARGIN = 0.05
+#: :func:`edge_points`: tangent directions searched, steps over twice L, how far off the object a point of
+#: the tangent plane is beyond an edge [m], to what accuracy [m], the least slope at which the surface
+#: falls away (probed this far beyond [m]), and how far apart the edge points are [m]
+EDGE_DIRECTIONS, EDGE_STEPS, EDGE_OFF_M, EDGE_TOL_M = 16, 100, 2e-5, 2e-6
+EDGE_SLOPE, EDGE_PROBE_M, EDGE_APART_M = 0.25, 2e-3, 2e-3
+#: an edge point's patch is the one this far before it, its other face's this far beyond and below [m]
+EDGE_BACK_M = 1e-5
+#: two edges are parallel when their directions' cosine is at least this
+EDGE_PARALLEL = 0.999
 
 
 @dataclass(frozen=True)
@@ -170,6 +185,139 @@ def antipodal_candidates(
             if len(out) == k:
                 break
     return out
+
+
+class EdgePoint(NamedTuple):
+    """Where a flat region of the surface ends in a convex edge (:func:`edge_points`).
+
+    Attributes:
+        distance_m: how far from the contact it lies [m].
+        point_m: the point, on the surface [m].
+        patch: its patch.
+        towards: the direction from the contact it was met along.
+        along: the edge's direction there (unit; the cross product of the two faces' normals).
+    """
+
+    distance_m: float
+    point_m: FloatArray
+    patch: int
+    towards: FloatArray
+    along: FloatArray
+
+
+def edge_points(
+    shape: Shape, point_m: FloatArray, normal: FloatArray, patch: int, directions: FloatArray | None = None
+) -> list[EdgePoint]:
+    """Where the flat region of the surface around a contact ends in a convex edge, nearest first.
+
+    Along each direction of the contact's tangent plane (``directions`` (M, 3), turned into that plane;
+    None: :data:`EDGE_DIRECTIONS` of them), the first point the object leaves by :data:`EDGE_OFF_M` (the
+    plane stays on its surface until then: no hollow, to :data:`EDGE_OFF_M`), found to :data:`EDGE_TOL_M`,
+    where the surface falls away at least as steeply as :data:`EDGE_SLOPE` (a crease, not a curve); each
+    projected on the contact's own patch where it lies on it (a box's face up to its edge), otherwise on the
+    one it lies on just before the edge (a mesh's triangle there). The edge's direction is the cross product
+    of the contact's normal and the normal of the surface just beyond and below the edge.
+    """
+    n = np.asarray(normal, float)
+    if directions is None:
+        t1, t2 = tangent_basis(n)
+        a = np.linspace(0.0, 2 * math.pi, EDGE_DIRECTIONS, endpoint=False)
+        directions = np.cos(a)[:, None] * t1 + np.sin(a)[:, None] * t2
+    dirs = directions - (directions @ n)[:, None] * n
+    keep = np.linalg.norm(dirs, axis=1) > 1e-6
+    dirs = dirs[keep] / np.linalg.norm(dirs[keep], axis=1)[:, None]
+    steps = np.linspace(0.0, 2.0 * shape.characteristic_length, EDGE_STEPS + 1)[1:]
+    d = shape.signed_distance((point_m + steps[None, :, None] * dirs[:, None, :]).reshape(-1, 3))
+    found = []
+    for u, row in zip(dirs, d.reshape(len(dirs), len(steps)), strict=True):
+        off = np.flatnonzero(row > EDGE_OFF_M)
+        if not len(off) or off[0] == 0 or (row[: off[0]] < -EDGE_OFF_M).any():
+            continue
+        hit = _edge_along(shape, point_m, n, patch, u, float(steps[off[0] - 1]), float(steps[off[0]]))
+        if hit is not None:
+            found.append(hit)
+    return sorted(found, key=lambda f: f.distance_m)
+
+
+def _edge_along(
+    shape: Shape, point_m: FloatArray, n: FloatArray, patch: int, u: FloatArray, lo: float, hi: float
+) -> EdgePoint | None:
+    """The edge between ``lo`` and ``hi`` along ``u`` (bisection), or None where the surface only curves away."""
+    while hi - lo > EDGE_TOL_M:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if float(shape.signed_distance((point_m + mid * u)[None])[0]) > EDGE_OFF_M else (mid, hi)
+    if float(shape.signed_distance((point_m + (lo + EDGE_PROBE_M) * u)[None])[0]) < EDGE_SLOPE * EDGE_PROBE_M:
+        return None
+    p = point_m + lo * u
+    inside = int(shape.patch_of((p - EDGE_BACK_M * u)[None])[0])  # the patch just before the edge
+    on = [(float(np.linalg.norm(shape.project(p[None], np.array([k]))[0] - p)), j, k) for j, k in
+          enumerate((patch, inside))]  # fmt: skip
+    k = min(on)[2]  # the patch it lies on, the contact's own first
+    side = np.atleast_2d(p + EDGE_BACK_M * (u - n))  # just beyond the edge and below the plane: the other face
+    n_side = shape.normals(shape.project(side, shape.patch_of(side)), shape.patch_of(side))[0]
+    along = np.cross(n, n_side)
+    if np.linalg.norm(along) < 1e-6:
+        return None
+    return EdgePoint(lo, shape.project(p[None], np.array([k]))[0], k, u, along / np.linalg.norm(along))
+
+
+def _slid(shape: Shape, point_m: FloatArray, patch: int, towards_m: FloatArray, along: FloatArray) -> FloatArray | None:
+    """``point_m`` moved along ``along`` level with ``towards_m`` (``(p - t) . along = 0``), on its patch; or None.
+
+    None where the patch ends before (the point would leave it): the two contacts of a claw whose joints turn
+    about the edge lie level along it.
+    """
+    moved = point_m - float((point_m - towards_m) @ along) * along
+    on = shape.project(moved[None], np.array([patch]))[0]
+    return on if float(np.linalg.norm(on - moved)) <= EDGE_TOL_M else None
+
+
+def edge_candidates(shape: Shape, gripper: Gripper, pairs: list[Candidate], per_pair: int) -> list[Candidate]:
+    """For fingertips inside flat faces, pairs with a contact moved onto the nearest edges of the object.
+
+    A flat face of a finger that cannot turn (:attr:`~graspopt.hands.gripper.Gripper.face_tips`) touches
+    tilted only on an edge or a corner of the object, turning about the edge. Per antipodal pair, for the
+    nearest edges of its first contact (:func:`edge_points`, :data:`EDGE_APART_M` apart): both contacts
+    moved the same way onto parallel edges, then the first alone, then the second alone onto its nearest;
+    the other contact slid level with the moved one along the edge (:func:`_slid`). Up to ``per_pair``
+    variants within the fingertips' gap.
+    """
+    lo, hi = tip_gap_range_m(gripper)
+    L = shape.characteristic_length
+    out: list[Candidate] = []
+    for c in pairs:
+        made = 0
+        for P, K in _edge_variants(shape, c):
+            if made == per_pair:
+                break
+            if not lo <= float(np.linalg.norm(P[1] - P[0])) <= hi:
+                continue
+            moved = float(np.linalg.norm(P - c.points_m, axis=1).sum()) / L
+            out.append(Candidate(P, shape.normals(P, K), K, c.seeds, c.cost + moved, "edge"))
+            made += 1
+    return out
+
+
+def _edge_variants(shape: Shape, c: Candidate) -> Iterator[tuple[FloatArray, IntArray]]:
+    """A pair's contacts on the object's edges (see :func:`edge_candidates`), as ``(points, patches)``."""
+    (p0, p1), (n0, n1), (k0, k1) = c.points_m, c.normals, (int(k) for k in c.patches)
+    firsts: list[EdgePoint] = []
+    for hit in edge_points(shape, p0, n0, k0):
+        if all(np.linalg.norm(hit.point_m - f.point_m) > EDGE_APART_M for f in firsts):
+            firsts.append(hit)
+    for e in firsts[:2]:
+        both = edge_points(shape, p1, n1, k1, e.towards[None])
+        if both and abs(float(both[0].along @ e.along)) >= EDGE_PARALLEL:
+            q1 = _slid(shape, both[0].point_m, both[0].patch, e.point_m, both[0].along)
+            if q1 is not None:
+                yield np.stack([e.point_m, q1]), np.array([e.patch, both[0].patch], np.int64)
+        q1 = _slid(shape, p1, k1, e.point_m, e.along)
+        if q1 is not None:
+            yield np.stack([e.point_m, q1]), np.array([e.patch, k1], np.int64)
+    for e in edge_points(shape, p1, n1, k1)[:1]:
+        q0 = _slid(shape, p0, k0, e.point_m, e.along)
+        if q0 is not None:
+            yield np.stack([q0, e.point_m]), np.array([k0, e.patch], np.int64)
 
 
 def pad_candidates(shape: Shape, gripper: Gripper, seed: int, min_distance_m: float, k: int) -> list[Candidate]:

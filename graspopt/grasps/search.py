@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from .. import console
 from ..checks.contacts import check_contact_set
+from ..checks.posture import face_normals
 from ..hands.gripper import Gripper
 from ..model.options import PostureOptions
 from ..model.problem import Problem
@@ -52,11 +53,13 @@ from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
 from ..results.posture import PostureResult
+from ..rotations import pose_from_zyx
 from ..stage1.forces import least_forces
+from ..stage2.hand_rows import inner_face_tips
 from ..stage2.hold import set_forces
-from ..stage2.posture import PostureSolver
+from ..stage2.posture import PostureSolver, verify_posture
 from ..stage2.reach import CoupledReach
-from .candidates import Candidate, antipodal_candidates, closing_candidates, pad_candidates
+from .candidates import Candidate, antipodal_candidates, closing_candidates, edge_candidates, pad_candidates
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +72,10 @@ log = logging.getLogger(__name__)
 SEARCH_SEED = 0
 #: candidates sampled, and tried in step 2 at most
 POOL, MAX_CANDIDATES = 32, 6
+#: per antipodal pair, its variants on the object's edges for fingertips inside flat faces (tried after it)
+EDGE_VARIANTS = 3
+#: stage 2's refused postures at a candidate whose forces are solved again for its flat faces' tilt, at most
+FACE_REFITS = 2
 #: candidates tried in step 3 (contacts, forces and posture together) at most
 MAX_COUPLED = 3
 #: the same two limits for a hand with more than three fingertips (each start costs several times more)
@@ -127,6 +134,14 @@ class HandFirstResult:
             f"{self.sampled} hand-first candidate(s), {self.tried} posed, {self.coupled} solved with their contacts "
             f"free: {len(self.grasps)} grasp(s)" + (f" ({why})" if why else "")
         )
+
+
+def _with_edges(shape: Shape, gripper: Gripper, pairs: list[Candidate]) -> list[Candidate]:
+    """Each antipodal pair followed by :data:`EDGE_VARIANTS` of it on the object's edges (fingertips in flat faces)."""
+    out: list[Candidate] = []
+    for c in pairs:
+        out += [*edge_candidates(shape, gripper, [c], EDGE_VARIANTS), c]
+    return out
 
 
 def _unseeded(problem: Problem) -> PostureOptions:
@@ -188,7 +203,8 @@ class HandFirst:
             return pad_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, pool)
         if len(gripper.tip_ids) == 2:
             mu = problem.contact.mu_eff if problem.contact.effective_kind != "frictionless" else 0.0
-            return antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, pool)
+            pairs = antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, pool)
+            return _with_edges(shape, gripper, pairs) if inner_face_tips(gripper) else pairs
         return closing_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, pool)
 
     def solve(self, problem: Problem, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
@@ -216,7 +232,9 @@ class HandFirst:
                 res.tried += 1
                 res.first_posed = res.first_posed or cs
                 console.step()
-                post, seeds = self._pose(problem, gripper, cs, cand, res)
+                post, seeds, refused = self._pose(problem, gripper, cs, cand, res)
+                if post is None and refused and gripper.face_tips:
+                    cs, post = self._face_forces(problem, gripper, cs, refused, res)
                 if post is not None:
                     self._keep(Grasp(cs, post, "hand-first"), found, res, problem)
                 else:
@@ -256,28 +274,67 @@ class HandFirst:
         scored.sort(key=lambda s: (s[0], s[1]))
         return [(cs, cand) for _, _, cs, cand in scored]
 
+    def _face_forces(
+        self, problem: Problem, gripper: Gripper, cs: ContactSet, refused: list[FloatArray], res: HandFirstResult
+    ) -> tuple[ContactSet, list[PostureResult] | None]:
+        """Where stage 2 reached the contacts with a fingertip's flat face tilted on an edge, forces for that tilt.
+
+        A posture stage 2 converged to but the verification refused (``refused``) may press a face on an
+        edge of the object at a tilt the least forces' cones did not know: the forces solved again in the cones
+        of both the object's and the faces' normals there (:func:`~graspopt.checks.posture.face_normals`), and
+        the posture verified with them. The contact set and the posture, or ``cs`` and None.
+        """
+        G, nq = gripper.size_m, gripper.nq
+        order = list(range(len(gripper.tip_ids)))
+        for x in refused[:FACE_REFITS]:
+            base, q = np.concatenate([x[:3] * G, x[3:6]]), x[6 : 6 + nq]
+            faces = face_normals(gripper, pose_from_zyx(base[:3], base[3:6]), q, cs.normals)
+            refit = self._forces_at(problem, cs.points_m, cs.normals, cs.patches, res, also_normals=faces)
+            if refit is None:
+                continue
+            post = verify_posture(
+                gripper, problem.object, base, q, order, refit, _unseeded(problem), problem.environment
+            )
+            if post is not None:
+                return refit, [post]
+        return cs, None
+
     def _forces(
         self, problem: Problem, cand: Candidate, res: HandFirstResult, worst: list[float] | None = None
     ) -> ContactSet | None:
         """The candidate's contact set with the least forces that hold the task, checked; None when none do."""
+        return self._forces_at(problem, cand.points_m, cand.normals, cand.patches, res, worst)
+
+    def _forces_at(
+        self,
+        problem: Problem,
+        points_m: FloatArray,
+        normals: FloatArray,
+        patches: NDArray[np.int64],
+        res: HandFirstResult,
+        worst: list[float] | None = None,
+        also_normals: FloatArray | None = None,
+    ) -> ContactSet | None:
+        """The least forces at these contacts that hold the task (in the cones of ``also_normals`` too), checked."""
         shape, model, s1 = problem.object, problem.contact, problem.solve.stage1
         w_ext = problem.external_wrench()
         floor = s1.normal_floor_N(w_ext)
-        opt = least_forces(model, cand.points_m, cand.normals, w_ext, shape.characteristic_length, floor)
+        L = shape.characteristic_length
+        opt = least_forces(model, points_m, normals, w_ext, L, floor, also_normals=also_normals)
         if not opt.optimal:
             res.notes["cannot hold the task"] = res.notes.get("cannot hold the task", 0) + 1
             return None
         cs = ContactSet(
-            cand.points_m.copy(),
-            cand.normals.copy(),
+            np.array(points_m, float),
+            np.array(normals, float),
             opt.forces_N,
             opt.torsions_Nm,
-            cand.patches.copy(),
+            np.array(patches, np.int64),
             model,
             np.asarray(w_ext, float),
             shape.characteristic_length,
-            force_status="optimal",
-            equilibrium_multiplier=opt.multiplier,
+            force_status="optimal" if also_normals is None else "",  # second cones: not the one-cone optimum
+            equilibrium_multiplier=opt.multiplier if also_normals is None else None,
             normal_floor_N=floor,
             com_m=shape.com_m,
         )
@@ -308,8 +365,12 @@ class HandFirst:
 
     def _pose(
         self, problem: Problem, gripper: Gripper, cs: ContactSet, cand: Candidate, res: HandFirstResult
-    ) -> tuple[list[PostureResult] | None, list[FloatArray]]:
-        """Stage 2 at the candidate's contacts from its own and fitted postures; the postures (None) and seeds."""
+    ) -> tuple[list[PostureResult] | None, list[FloatArray], list[FloatArray]]:
+        """Stage 2 at the candidate's contacts from its own and fitted postures.
+
+        Returns:
+            The postures (None), the closest seeds, and the converged postures the verification refused.
+        """
         s2 = self.postures.from_seeds(
             gripper,
             problem.object,
@@ -323,7 +384,7 @@ class HandFirst:
         res.answered += sum(o in ANSWERED for o in s2.outcomes)
         if s2.reason_code == "disturbance":
             res.unheld.append(s2.message)
-        return (s2.postures or None), [s.x for s in s2.seeds]
+        return (s2.postures or None), [s.x for s in s2.seeds], s2.refused
 
     def _coupled(
         self,

@@ -62,7 +62,7 @@ from ..model.hand import (
     default_deflections,
     prepare_urdf,
 )
-from .collision import CollisionSample, hand_samples, touch_extents_m
+from .collision import CollisionSample, hand_samples, near_hull, touch_extents_m
 from .kinematics import SUPPORTED_JOINTS, HandKinematics, joint_axis
 
 if TYPE_CHECKING:
@@ -72,11 +72,23 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["NORMAL_TOL_RAD", "Gripper", "ellipsoid_offset", "mesh_vertices", "torque_limits_Nm"]
+__all__ = [
+    "FACE_REACH_M",
+    "FACE_TOL_M",
+    "NORMAL_TOL_RAD",
+    "Gripper",
+    "ellipsoid_offset",
+    "mesh_vertices",
+    "torque_limits_Nm",
+]
 
 #: largest angle between a point's or pad's normal and the opposite of its contact's normal [rad]
 #: (what :meth:`Gripper.contact_targets` measures; stage 2 and the result verification both hold to it)
 NORMAL_TOL_RAD = 1e-6
+#: how far from a declared point its link is tested against the point's plane (:attr:`Gripper.face_tips`) [m]
+FACE_REACH_M = 0.03
+#: how far above the point's plane its link may stand and the point still lie inside a flat face [m]
+FACE_TOL_M = 1.8e-4
 
 log = logging.getLogger(__name__)
 
@@ -621,6 +633,34 @@ class Gripper:
     def oriented_tips(self) -> list[int]:
         """The fingertips with a surface normal (declared points and pads)."""
         return [i for i, t in enumerate(self.fingertips) if t.kind in ("point", "pad")]
+
+    @functools.cached_property
+    def tip_hulls(self) -> dict[int, FloatArray]:
+        """Per declared point with a normal cone, its link's hull vertices within :data:`FACE_REACH_M` of it.
+
+        (K, 3) in the fingertip's frame, relative to the point [m] (:func:`~graspopt.hands.collision.near_hull`);
+        a link without collision geometry gives none.
+        """
+        out = {}
+        for i in self.oriented_tips:
+            if self.tip_cones_rad[i] > 0:
+                hull = near_hull(self.model, self.geometry, self.tip_ids[i], FACE_REACH_M).reshape(-1, 3)
+                if len(hull):
+                    out[i] = hull
+        return out
+
+    @functools.cached_property
+    def face_tips(self) -> frozenset[int]:
+        """The declared points with a normal cone that lie on a flat face of their link (inside it or on its rim).
+
+        Those whose link near them (:attr:`tip_hulls`) lies below the point's declared plane to
+        :data:`FACE_TOL_M`: the face's plane separates the link from an object wholly above it. Tilted so far
+        that its link crosses the contact's tangent plane, such a face presses on an edge or a corner of the
+        object, where the contact's normal is the face's own (:func:`graspopt.checks.posture.face_normals`).
+        """
+        return frozenset(
+            i for i, hull in self.tip_hulls.items() if float((hull @ self.tip_normals_local[i]).max()) <= FACE_TOL_M
+        )
 
     def normal_problems(self, angle_rad: FloatArray) -> list[str]:
         """What is wrong with the tips' normals, given each one's angle to its contact's inward normal [rad].

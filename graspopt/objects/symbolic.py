@@ -15,7 +15,11 @@ Per shape kind a :class:`SymbolicShape` gives
   ``signed_distance`` divided by L, smoothed only where exact forms have a kink
   (by 1e-9 L);
 * ``spherical(angles, sp)`` (smooth shapes): the surface point at polar angle
-  and azimuth.
+  and azimuth;
+* ``lowest(d, sp)`` (spheres, ellipsoids, boxes, cylinders, placed or not):
+  ``min d . p_hat`` over the solid, ``-h(-d)`` with ``h`` its support function,
+  smoothed where ``|d_i|`` has a kink (by 1e-9); None for a superquadric and a
+  mesh (whose smooth model's spheres stand millimetres out of its corners).
 """
 
 from __future__ import annotations
@@ -42,12 +46,17 @@ class SymbolicShape:
     surface: Callable[[SX, SX, SX], tuple[SX, SX, SX]]
     signed_distance: Callable[[SX, SX], SX]
     spherical: Callable[[SX, SX], SX] | None = None
+    lowest: Callable[[SX, SX], SX] | None = None
 
 
 # -- smooth shapes: H(p) = 1, H homogeneous of degree 1 ---------------------------------------
 
 
-def _smooth(h: Callable[[SX, SX], SX], sdf: Callable[[SX, SX], SX] | None = None) -> SymbolicShape:
+def _smooth(
+    h: Callable[[SX, SX], SX],
+    sdf: Callable[[SX, SX], SX] | None = None,
+    lowest: Callable[[SX, SX], SX] | None = None,
+) -> SymbolicShape:
     def surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
         # differentiate on fresh symbols: p_hat may be an expression (spherical chart)
         p, s = SX.sym("p", 3), SX.sym("sp", sp.numel())
@@ -66,7 +75,12 @@ def _smooth(h: Callable[[SX, SX], SX], sdf: Callable[[SX, SX], SX] | None = None
         d = ca.vertcat(ca.sin(theta) * ca.cos(phi), ca.sin(theta) * ca.sin(phi), ca.cos(theta))
         return d / h(d, sp)
 
-    return SymbolicShape(surface, sdf or signed_distance, spherical)
+    return SymbolicShape(surface, sdf or signed_distance, spherical, lowest)
+
+
+def _abs(x: SX) -> SX:
+    """``|x|`` smoothed by :data:`_EPS`."""
+    return ca.sqrt(x * x + _EPS * _EPS) - _EPS
 
 
 def _h_superquadric(p: SX, sp: SX) -> SX:
@@ -92,6 +106,10 @@ def _box_sdf(p_hat: SX, sp: SX) -> SX:
     return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0.0)
 
 
+def _box_lowest(d: SX, sp: SX) -> SX:
+    return -(sp[0] * _abs(d[0]) + sp[1] * _abs(d[1]) + sp[2] * _abs(d[2]))
+
+
 # -- cylinders about z: side and caps as patches ----------------------------------------------------
 
 
@@ -112,6 +130,10 @@ def _cylinder_sdf(p_hat: SX, sp: SX) -> SX:
     d1 = ca.fabs(p_hat[2]) - hh
     outside = ca.sqrt(ca.fmax(d0, 0.0) ** 2 + ca.fmax(d1, 0.0) ** 2 + _EPS * _EPS) - _EPS
     return outside + ca.fmin(ca.fmax(d0, d1), 0.0)
+
+
+def _cylinder_lowest(d: SX, sp: SX) -> SX:
+    return -(sp[0] * (ca.sqrt(d[0] ** 2 + d[1] ** 2 + _EPS * _EPS) - _EPS) + sp[1] * _abs(d[2]))
 
 
 # -- meshes: triangles as patches; stage 2's smooth model a soft minimum over spheres ------------------------
@@ -139,11 +161,13 @@ def _mesh_sdf(p_hat: SX, sp: SX) -> SX:
 
 
 _SYMBOLIC: dict[str, SymbolicShape] = {
-    "sphere": _smooth(lambda p, sp: ca.norm_2(p), lambda p, sp: ca.norm_2(p) - 1.0),
-    "ellipsoid": _smooth(lambda p, sp: ca.norm_2(p / sp[0:3])),
+    "sphere": _smooth(
+        lambda p, sp: ca.norm_2(p), lambda p, sp: ca.norm_2(p) - 1.0, lambda d, sp: -ca.sqrt(ca.sumsqr(d) + _EPS**2)
+    ),
+    "ellipsoid": _smooth(lambda p, sp: ca.norm_2(p / sp[0:3]), None, lambda d, sp: -ca.norm_2(sp[0:3] * d)),
     "superquadric": _smooth(_h_superquadric),
-    "box": SymbolicShape(_box_surface, _box_sdf),
-    "cylinder": SymbolicShape(_cylinder_surface, _cylinder_sdf),
+    "box": SymbolicShape(_box_surface, _box_sdf, lowest=_box_lowest),
+    "cylinder": SymbolicShape(_cylinder_surface, _cylinder_sdf, lowest=_cylinder_lowest),
     "mesh": SymbolicShape(_triangle_surface, _mesh_sdf),
 }
 
@@ -164,7 +188,11 @@ def _placed(base: SymbolicShape) -> SymbolicShape:
         _, local, own = frame(p_hat, sp)
         return base.signed_distance(local, own)
 
-    return SymbolicShape(surface, signed_distance)
+    def lowest(d: SX, sp: SX) -> SX:
+        R = ca.reshape(sp[0:9], 3, 3).T
+        return ca.dot(d, sp[9:12]) + base.lowest(R.T @ d, sp[12:])  # type: ignore[misc]
+
+    return SymbolicShape(surface, signed_distance, lowest=lowest if base.lowest is not None else None)
 
 
 def symbolic(shape: type[Shape] | Shape) -> SymbolicShape:

@@ -23,7 +23,7 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..conic import ConicProgram, cone_rows, floor_rows, solve_conic
+from ..conic import ConeRows, ConicProgram, cone_rows, floor_rows, solve_conic
 from ..model.contact import ContactModel
 from .kkt import dual_cone_margin, refine
 
@@ -106,6 +106,7 @@ def least_forces(
     w_ext: FloatArray,
     length_m: float,
     min_normal_N: float = 0.0,
+    also_normals: FloatArray | None = None,
 ) -> ForceOptimum:
     """Solve the force problem at fixed contacts (see the module docstring).
 
@@ -127,6 +128,9 @@ def least_forces(
         min_normal_N: the squeeze margin: every contact's normal force at least this [N]. With a
             margin no contact is unloaded and the KKT polish (which knows only the cones) is not
             used: the forces are Clarabel's, to its tolerance, in exact equilibrium.
+        also_normals: (N, 3) per contact a second outward normal whose cone its force must lie in too
+            (a flat fingertip face pressed tilted on an edge of the object: the face's normal); rows equal
+            to ``normals`` add nothing. With second cones the KKT polish is not used either.
     """
     L = float(length_m)
     F_s = force_scale(w_ext, L, min_normal_N, MIN_FORCE_SCALE_N)
@@ -135,13 +139,14 @@ def least_forces(
     w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
     unit = model.in_units_of(L)
     floor = float(min_normal_N) / F_s
-    sol = solve_conic(_unit_program(unit, P_hat, N, w_hat, floor), tol=CONIC_TOL)
+    extra = _second_cones(unit, N, also_normals)
+    sol = solve_conic(_unit_program(unit, P_hat, N, w_hat, floor, extra), tol=CONIC_TOL)
     nan_f, nan_t, nan_y = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(6, np.nan)
     if sol.primal_infeasible:
         return ForceOptimum("infeasible", sol.status, nan_f, nan_t, nan_y)
     if not sol.solved or not np.all(np.isfinite(sol.x)):
         return ForceOptimum("unsolved", sol.status, nan_f, nan_t, nan_y)
-    if floor > 0.0:
+    if floor > 0.0 or extra is not None:
         x, y, exact = sol.x.reshape(n, nv).copy(), sol.z[:6], None
     else:
         x, y = _without_unloaded(unit, P_hat, N, w_hat, sol.x.reshape(n, nv), sol.z[:6])
@@ -156,16 +161,42 @@ def least_forces(
     return ForceOptimum("optimal", sol.status, f, t, multiplier, exact is not None)
 
 
+def _second_cones(unit: ContactModel, normals: FloatArray, also: FloatArray | None) -> ConeRows | None:
+    """The cone rows about ``also`` of the contacts whose second normal differs from their own; None if none.
+
+    A frictionless contact's variable is its push along its own normal: a second normal gives it no rows.
+    """
+    if also is None or unit.effective_kind == "frictionless":
+        return None
+    differ = np.linalg.norm(np.asarray(also, float) - normals, axis=1) > 1e-12
+    if not differ.any():
+        return None
+    rows = cone_rows(unit, np.where(differ[:, None], also, normals))
+    per_cone = [k for k, (i, _) in enumerate(rows.owner) if differ[i]]
+    sizes = [int(c.dim) for c in rows.cones]
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    picked = np.concatenate([np.arange(starts[k], starts[k + 1]) for k in per_cone])
+    return ConeRows(rows.A[picked], [rows.cones[k] for k in per_cone], [rows.owner[k] for k in per_cone])
+
+
 def _unit_program(
-    unit: ContactModel, points_hat: FloatArray, normals: FloatArray, w_hat: FloatArray, floor: float = 0.0
+    unit: ContactModel,
+    points_hat: FloatArray,
+    normals: FloatArray,
+    w_hat: FloatArray,
+    floor: float = 0.0,
+    extra: ConeRows | None = None,
 ) -> ConicProgram:
     """The SOCP in unit coordinates (``unit``: the model with its torsion coefficient over L).
 
-    ``floor > 0`` adds ``f_n,i = -n_i . f_i >= floor`` for every contact (unit forces).
+    ``floor > 0`` adds ``f_n,i = -n_i . f_i >= floor`` for every contact (unit forces); ``extra`` more cone
+    rows (:func:`_second_cones`).
     """
     n, nv = len(points_hat), unit.n_vars
     G = np.concatenate(list(unit.wrench_basis(points_hat, normals)), axis=1)
     rows = cone_rows(unit, normals)
+    if extra is not None:
+        rows = ConeRows(np.vstack([rows.A, extra.A]), [*rows.cones, *extra.cones], [*rows.owner, *extra.owner])
     A, b, cones = [G, rows.A], [-w_hat, np.zeros(len(rows.A))], [clarabel.ZeroConeT(6), *rows.cones]
     if floor > 0.0:  # s = -n . f - floor >= 0, i.e. A = n (on f), b = -floor
         A.append(floor_rows(unit, normals))

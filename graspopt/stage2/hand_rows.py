@@ -49,14 +49,15 @@ import functools
 import itertools
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..hands.collision import link_gap_m, link_radius_m, near_hull, touch_cones
-from ..hands.gripper import Gripper
+from ..hands.collision import link_gap_m, link_radius_m, touch_cones
+from ..hands.gripper import FACE_REACH_M, FACE_TOL_M, Gripper
 from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]
@@ -70,6 +71,7 @@ __all__ = [
     "PLANE_FAR_M",
     "PLANE_REACH_M",
     "finger_rows",
+    "inner_face_tips",
     "planar_tips",
     "plane_rows",
     "plane_spheres",
@@ -90,9 +92,9 @@ PAIR_MARGIN_M = 0.005
 #: random postures the pairs are screened on
 SCREEN_POSTURES = 600
 #: a coned point's own link is held above its contact's tangent plane this far from the point [m]
-PLANE_REACH_M = 0.03
+PLANE_REACH_M = FACE_REACH_M
 #: how far the link may cross the plane [m] (the re-check: 0.2 mm outside a touch zone)
-PLANE_FAR_M = 1.8e-4
+PLANE_FAR_M = FACE_TOL_M
 #: the soft minimum's length scale of a tip's tangent-plane row [m]
 PLANE_SOFTMIN_M = 3e-5
 #: the widest tilt :func:`tilt_limits_rad` looks for [deg]
@@ -147,29 +149,48 @@ def planar_tips(gripper: Gripper) -> list[int]:
 
 @functools.lru_cache(maxsize=16)
 def _hulls(gripper: Gripper) -> tuple[_Hull, ...]:
-    """Per coned point, its link's hull vertices near it (see the module docstring)."""
-    return tuple(
-        _Hull(i, near_hull(gripper.model, gripper.geometry, gripper.tip_ids[i], PLANE_REACH_M).reshape(-1, 3))
-        for i in planar_tips(gripper)
-    )
+    """Per coned point, its link's hull vertices near it (:attr:`~graspopt.hands.gripper.Gripper.tip_hulls`)."""
+    return tuple(_Hull(i, gripper.tip_hulls.get(i, np.zeros((0, 3)))) for i in planar_tips(gripper))
 
 
-def plane_rows(gripper: Gripper, R_tips: ca.SX, normals: ca.SX) -> ca.SX:
+def plane_rows(
+    gripper: Gripper,
+    R_tips: ca.SX,
+    normals: ca.SX,
+    points: ca.SX | None = None,
+    lowest: Callable[[ca.SX], ca.SX] | None = None,
+) -> ca.SX:
     """Per coned point, the soft minimum of ``(n . (R_tip v) + a) / G`` over its link's hull vertices (>= 0).
 
     ``R_tips`` (3, 3 N) the tips' ``world_R_tip``, ``normals`` (3, N) the contacts' outward normals; the
     point itself is at its contact (the fingertip rows), so ``R_tip v`` is the vertex less the contact.
+
+    With ``points`` (3, N) the contacts [m] and ``lowest`` (a world direction ``d`` -> ``min d . x`` over the
+    object [m]), a point inside a flat face of its link, off its rim (:func:`inner_face_tips`: its link lies
+    below that face's plane), reads ``(lowest(n_t) - n_t . p + a) / G`` instead, ``n_t`` the point's normal:
+    the whole object above the face's plane. That plane separates the two exactly (held to the tangent plane,
+    such a face could only lie flat), and the face may press tilted on an edge or a corner of the object (a
+    pad of a finger that cannot turn). A point on the face's rim keeps the tangent plane.
     """
-    rows = []
+    rows, inner = [], inner_face_tips(gripper)
     for h in _hulls(gripper):
         if not len(h.points):
             continue
-        up = R_tips[:, 3 * h.tip : 3 * h.tip + 3].T @ normals[:, h.tip]  # the normal in the tip frame
-        d = ca.DM(h.points) @ up + PLANE_FAR_M
-        m = ca.mmin(d)
+        R = R_tips[:, 3 * h.tip : 3 * h.tip + 3]
+        if lowest is not None and points is not None and h.tip in inner:  # the object above the face's plane
+            n_t = R @ ca.DM(np.asarray(gripper.tip_normals_local[h.tip], float))
+            rows.append((lowest(n_t) - ca.dot(n_t, points[:, h.tip]) + PLANE_FAR_M) / gripper.size_m)
+            continue
+        up = R.T @ normals[:, h.tip]  # the normal in the tip frame
         s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it
-        rows.append((m - s * ca.log(ca.sum1(ca.exp(-(d - m) / s)))) / gripper.size_m)
+        rows.append(_soft_min(ca.DM(h.points) @ up + PLANE_FAR_M, s) / gripper.size_m)
     return ca.vertcat(*rows) if rows else ca.SX(0, 1)
+
+
+def _soft_min(d: ca.SX, s: float) -> ca.SX:
+    """``m - s log sum exp(-(d - m) / s)``, ``m = min d``: never above the least of ``d``."""
+    m = ca.mmin(d)
+    return m - s * ca.log(ca.sum1(ca.exp(-(d - m) / s)))
 
 
 @functools.lru_cache(maxsize=16)
@@ -197,6 +218,17 @@ def tilt_limits_rad(gripper: Gripper) -> dict[int, float]:
             best = max(best, float(tilts[k - 1]) if k > 0 else 0.0)
         out[h.tip] = best
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def inner_face_tips(gripper: Gripper) -> frozenset[int]:
+    """The coned points inside a flat face of their link, off its rim.
+
+    Their normal can turn less than :data:`FLAT_TILT_DEG` (:func:`tilt_limits_rad`) before the face crosses
+    the contact's tangent plane: tilted further, the face presses on an edge or a corner of the object.
+    """
+    limits = tilt_limits_rad(gripper)
+    return frozenset(i for i in gripper.face_tips if limits.get(i, math.inf) < math.radians(FLAT_TILT_DEG))
 
 
 @functools.lru_cache(maxsize=16)

@@ -55,6 +55,7 @@ limit, or with limits off, gets ``1 / limit = 0``: its row is always satisfied).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -65,12 +66,13 @@ from ..compiled import compiled
 from ..errors import GripperError
 from ..hands.gripper import Gripper, torque_limits_Nm
 from ..hands.kinematics import zyx_pose
+from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..objects.symbolic import symbolic
-from .hand_rows import finger_rows, plane_rows, plane_spheres, touch_rows
+from .hand_rows import finger_rows, inner_face_tips, plane_rows, plane_spheres, touch_rows
 
 FloatArray = NDArray[np.float64]
 
@@ -239,12 +241,43 @@ def reach_constraints(
         ca.vertcat(*align),
         ca.vertcat(*facing),
         _clearance_rows(gripper, shape_cls, S, sp, L, clearance, _contact_planes(gripper, targets, normals)),
-        _touch(gripper, kin.tip_rotations(T, q), normals),
+        _touch(gripper, kin.tip_rotations(T, q), normals, targets, _lowest_of(shape_cls, sp, L)),
         finger_rows(gripper, S),
         kin.manipulability(T, q),
         environment_rows(gripper, T, S, L, env) if env is not None else ca.SX(0, 1),
         tendon_rows(gripper, q),
     )
+
+
+def face_cone_rows(
+    gripper: Gripper, base: ca.SX, q: ca.SX, forces: list[ca.SX], torsions: list[ca.SX], model: ContactModel,
+    mu: ca.SX, gam: ca.SX,
+) -> ca.SX:  # fmt: skip
+    """Per fingertip inside a flat face, its force in the cone about the face's own normal ``n_t`` (>= 0).
+
+    The rows of each of :func:`~graspopt.stage2.hand_rows.inner_face_tips`: ``f . n_t`` and ``mu^2 (f . n_t)^2 -
+    |f_t|^2`` (an elliptic soft contact: ``(f . n_t)^2 - |f_t|^2 / mu^2 - t^2 / gam^2``), ``f_t`` the force's
+    part across ``n_t``.
+
+    Tilted against the object, such a face presses on its edge, where the contact's normal is the face's
+    (:func:`graspopt.checks.posture.face_cone_problems` checks the same). ``forces`` and ``torsions`` per
+    fingertip, in any consistent scale; ``mu`` and ``gam`` the cone's coefficients in that scale.
+    """
+    faces = sorted(inner_face_tips(gripper))
+    if not faces:
+        return ca.SX(0, 1)
+    nt = gripper.kinematics.tip_normals(zyx_pose(base), q)
+    rows = []
+    for i in faces:
+        f, n = forces[i], nt[:, i]
+        fn = ca.dot(f, n)
+        ft2 = ca.sumsqr(f) - fn * fn
+        if model.effective_kind == "soft" and model.limit_surface == "elliptic":
+            cone = fn * fn - ft2 / (mu * mu) - torsions[i] ** 2 / (gam * gam)
+        else:
+            cone = mu * mu * fn * fn - ft2
+        rows += [fn, cone]
+    return ca.vertcat(*rows)
 
 
 def tendon_rows(gripper: Gripper, q: ca.SX) -> ca.SX:
@@ -275,11 +308,25 @@ def ellipsoid_offset(axes: ca.SX, semi_axes_m: FloatArray, normal: ca.SX) -> ca.
     return axes @ (A * local) / ca.sqrt(ca.sumsqr(local))
 
 
-def _touch(gripper: Gripper, R_tips: ca.SX, normals: ca.SX | None) -> ca.SX:
+def _touch(
+    gripper: Gripper,
+    R_tips: ca.SX,
+    normals: ca.SX | None,
+    points: ca.SX | None = None,
+    lowest: Callable[[ca.SX], ca.SX] | None = None,
+) -> ca.SX:
     """The touch-cone rows and the coned points' tangent-plane rows (>= 0; none without normals)."""
     if normals is None:
         return ca.SX(0, 1)
-    return ca.vertcat(touch_rows(gripper, R_tips, normals), plane_rows(gripper, R_tips, normals))
+    return ca.vertcat(touch_rows(gripper, R_tips, normals), plane_rows(gripper, R_tips, normals, points, lowest))
+
+
+def _lowest_of(shape_cls: type[Shape], sp: ca.SX, L: ca.SX) -> Callable[[ca.SX], ca.SX] | None:
+    """A world direction ``d`` -> ``min d . x`` over the object [m] (its CasADi map); None where it has none."""
+    low = symbolic(shape_cls).lowest
+    if low is None:
+        return None
+    return lambda d: L * low(d, sp)
 
 
 def environment_rows(gripper: Gripper, T: ca.SX, S: ca.SX, L: ca.SX, env: ca.SX) -> ca.SX:

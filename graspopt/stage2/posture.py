@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import console
-from ..checks.posture import EFFORT_RTOL, check_posture
+from ..checks.posture import EFFORT_RTOL, check_posture, face_cone_problems
 from ..hands.gripper import Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
@@ -121,6 +121,8 @@ class Stage2Result:
         build_time: time spent building CasADi problems in this call [s].
         outcomes: IPOPT statuses.
         seeds: when there are no postures, those that came closest, best first.
+        refused: when there are no postures, those IPOPT converged to that the verification refused
+            (``[t / G, yaw, pitch, roll, q]``), in the order they were found.
     """
 
     postures: list[PostureResult]
@@ -130,6 +132,7 @@ class Stage2Result:
     reason_code: str = ""
     outcomes: list[str] = field(default_factory=list)
     seeds: list[PostureSeed] = field(default_factory=list)
+    refused: list[FloatArray] = field(default_factory=list)
 
 
 def contact_targets(
@@ -179,6 +182,9 @@ def verify_posture(
         environment=environment,
     )
     problems += chk.problems
+    problems += face_cone_problems(
+        gripper, T, q, contacts.normals[order], contacts.forces_N[order], contacts.torsions_Nm[order], contacts.model
+    )
     if np.any(np.abs(q_raw - q) > 1e-9):
         problems.append("joint limit exceeded")
     if problems:
@@ -229,6 +235,7 @@ class _Attempt:
     outcomes: list[str] = field(default_factory=list)
     unheld: list[str] = field(default_factory=list)
     seeds: list[PostureSeed] = field(default_factory=list)
+    refused: list[FloatArray] = field(default_factory=list)
     _fitted: dict[tuple[int, ...], tuple[FloatArray, FloatArray]] = field(default_factory=dict)
 
     def targets(self, order: list[int]) -> FloatArray:
@@ -270,7 +277,10 @@ class _Attempt:
         if post is not None:
             post.time_s = out.solve_time
             self.found.append(post)
-        elif np.all(np.isfinite(out.x)):
+            return post
+        if out.converged:
+            self.refused.append(np.asarray(out.x[:k], float).copy())
+        if np.all(np.isfinite(out.x)):
             x = np.clip(out.x[:k], nlp.lbx[:k], nlp.ubx[:k])
             self.seeds.append(PostureSeed(tuple(order), x, float(nlp.surrogate(x[None, :], p)[0])))
         return post
@@ -481,7 +491,7 @@ class PostureSolver:
         code = "no_posture"
         if attempt.unheld:
             code, msg = "disturbance", _unheld_message(attempt.unheld)
-        return Stage2Result([], msg, elapsed, build, code, attempt.outcomes, attempt.best_seeds())
+        return Stage2Result([], msg, elapsed, build, code, attempt.outcomes, attempt.best_seeds(), attempt.refused)
 
     def least_torque_from(
         self, gripper: Gripper, problem: Problem, contacts: ContactSet, posture: PostureResult
@@ -620,9 +630,10 @@ def flat_note(gripper: Gripper) -> str:
     names = ", ".join(f"{gripper.fingertip_names[i]} ({math.degrees(t):.2g} deg)" for i, t in flat)
     return (
         f"; the declared point of {names} lies inside a flat face of its link, whose normal can turn only that far "
-        "from the declared one before the face crosses the contact's tangent plane: stage 2 holds the face to that "
-        "plane (it looks for no grasp where the face overhangs an edge of the object), and a finger of fewer than 3 "
-        "joints turns its face flat on a contact at few openings (a point on the face's edge touches tilted)"
+        "from the declared one before the face crosses the contact's tangent plane: a finger of fewer than 3 joints "
+        "turns that face flat on the object at few openings, and tilted the face touches only an edge or a corner "
+        "of the object (which the solves with their contacts free look for, the force within the cones of both the "
+        "object's and the face's normal; a point on the face's edge touches tilted anywhere)"
     )
 
 

@@ -45,6 +45,7 @@ from scipy.spatial.transform import Rotation
 
 from .. import console
 from ..checks.contacts import check_contact_set
+from ..checks.posture import face_normals
 from ..hands.gripper import Gripper
 from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
@@ -54,12 +55,14 @@ from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
+from ..rotations import pose_from_zyx
 from ..stage1.cones import closure_coefficients, n_polar, to_polar
 from ..stage1.forces import least_forces
 from ..stage1.nlp import contact_block, contact_bounds, set_in_nlp
 from ..stage1.synthesizer import force_scale, polish
 from .nlp import (
     PostureProblem,
+    face_cone_rows,
     inverse_limits,
     one_way_rows,
     posture_bounds,
@@ -167,9 +170,11 @@ class CoupledReachProblem:
         lb_use = np.concatenate([-np.ones(nq), np.zeros(n_held), servo.lower])
         ub_use = np.concatenate([np.ones(nq), np.full(n_held, np.inf), servo.upper])
         g_r, lb_r, ub_r = reach.constraints(floor)
-        g = ca.vertcat(*b.g, g_r, *uses)
-        lbg = np.concatenate([b.lb, lb_r, *[lb_use] * len(uses)])
-        ubg = np.concatenate([b.ub, ub_r, *[ub_use] * len(uses)])
+        loads = [(b.forces, b.torsions), *zip(b.load_forces, b.load_torsions, strict=True)]
+        faces = ca.vertcat(*[face_cone_rows(gripper, base, q, f, t, model, b.mu, b.gam) for f, t in loads])
+        g = ca.vertcat(*b.g, g_r, faces, *uses)
+        lbg = np.concatenate([b.lb, lb_r, np.zeros(faces.numel()), *[lb_use] * len(uses)])
+        ubg = np.concatenate([b.ub, ub_r, np.full(faces.numel(), np.inf), *[ub_use] * len(uses)])
         x = ca.vertcat(ca.vec(b.C), ca.vec(b.Z), ca.vec(b.Lam), xb, q, slide, b.extra_x)
         p = ca.vertcat(b.w, b.mu, b.gam, b.dmin, b.sp, ca.vec(b.pp), L, clearance, floor, F_s, inv_lim)
         p = ca.vertcat(p, b.mu_fc, b.gam_fc, env, ca.vec(b.ws))
@@ -484,7 +489,9 @@ def verified_coupled_answer(
     found = polish(shape, model, held_wrench, *unit_contacts, patches, F_s)
     floor = s1.normal_floor_N(held_wrench) if squeeze else 0.0
     if floor > 0.0:
-        opt = least_forces(model, found.points_m, found.normals, held_wrench, shape.characteristic_length, floor)
+        faces = face_normals(gripper, pose_from_zyx(base[:3], base[3:6]), q, found.normals)
+        L = shape.characteristic_length
+        opt = least_forces(model, found.points_m, found.normals, held_wrench, L, floor, also_normals=faces)
         if not opt.optimal:
             log.info("coupled answer rejected: no forces with the squeeze margin (%s)", opt.status)
             return None
