@@ -19,7 +19,7 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspopt import Box, Sphere
+from graspopt import Box, Cylinder, Ellipsoid, Sphere, Superquadric
 from graspopt.checks.posture import (
     FINGER_ENTRY_TOL_M,
     HAND_ENTRY_TOL_M,
@@ -34,6 +34,7 @@ from graspopt.hands.gripper import Gripper
 from graspopt.hands.two_finger import two_finger_urdf
 from graspopt.model.hand import FingertipSpec, example_robot_data_dir
 from graspopt.model.problem import Problem
+from graspopt.objects.placed import place
 
 CASE1 = "case1_force_and_weight"
 TIPS = ["finger_1_tip", "finger_2_tip"]
@@ -565,3 +566,43 @@ def test_a_fingertip_off_its_contact_is_rejected(cases):
     chk = _check(gripper, res, post, c.wrenches[k], targets=targets)
     assert chk.fingertip_error_m == pytest.approx(2e-6, abs=1e-9)
     assert any("from its contact" in p for p in chk.problems)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Sphere(0.03, 0.1),
+        Box([0.04, 0.06, 0.08], 0.1),
+        place(Box([0.04, 0.06, 0.08], 0.1), [0.01, 0.02, -0.03], [0.4, -0.2, 1.0]),
+        place(Cylinder(0.02, 0.07, 0.1), [0.0, -0.01, 0.02], [1.2, 0.3, 0.0]),
+        Ellipsoid([0.03, 0.02, 0.05], 0.1),
+    ],
+    ids=lambda s: s.kind,
+)
+def test_lowest_m_is_the_symbolic_lowest_and_never_above_the_surface(shape, rng):
+    """The numeric support function against the CasADi one, and against the surface's own points."""
+    import casadi as ca
+
+    from graspopt.checks.posture import lowest_m
+    from graspopt.objects.symbolic import symbolic
+
+    d, sp = ca.SX.sym("d", 3), ca.SX.sym("sp", len(shape.unit_params()))
+    f = ca.Function("low", [d, sp], [symbolic(shape).lowest(d, sp)])
+    pts, _ = shape.sample(rng.uniform(size=(20000, shape.coord_dim)))
+    for u in rng.normal(size=(10, 3)):
+        u /= np.linalg.norm(u)
+        exact = lowest_m(shape, u)
+        assert exact == pytest.approx(float(f(u, shape.unit_params())) * shape.characteristic_length, abs=1e-8)
+        assert exact <= float((pts @ u).min()) + 1e-12
+
+
+def test_lowest_m_of_a_mesh_is_its_least_vertex_and_a_superquadric_has_none():
+    import trimesh
+
+    from graspopt.checks.posture import lowest_m
+    from graspopt.objects.mesh import mesh_from_trimesh
+
+    tm = trimesh.creation.icosphere(2, 0.03)
+    u = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    assert lowest_m(mesh_from_trimesh(tm, mass_kg=0.1), u) == pytest.approx(float((tm.vertices @ u).min()))
+    assert lowest_m(Superquadric([0.03, 0.02, 0.04], [0.5, 0.5], 0.1), u) is None

@@ -225,3 +225,28 @@ def test_normals_that_cannot_face_the_object_are_refused_before_solving(tmp_path
     path.write_text(json.dumps(_problem(tips=tips).to_dict()))
     assert main(["solve", str(path), "-q"]) == 2
     assert says in capsys.readouterr().err
+
+
+def test_a_tilted_pad_must_rest_on_an_edge_not_on_a_face(edge_grasp):
+    """The edge grasp's posture against a box whose face runs on past the contact: the tilted pad would enter it."""
+    from graspopt import Box
+    from graspopt.checks.posture import face_cone_problems
+    from graspopt.objects.placed import place
+
+    res = edge_grasp
+    g = Gripper.from_spec(res.problem.gripper)
+    post = res.postures[0]
+    cs = res.contacts.reordered(post.assignment)
+    T, half = post.base_transform, 0.02
+    args = (cs.points_m, cs.normals, cs.forces_N, cs.torsions_Nm, cs.model)
+    assert face_cone_problems(g, res.problem.object, T, post.q, *args) == []
+    n_tips = g.pin_tip_normals(T, post.q)
+    i = max((0, 1), key=lambda k: math.acos(float(np.clip(n_tips[k] @ -cs.normals[k], -1, 1))))  # the tilted pad
+    p, n = cs.points_m[i], cs.normals[i]
+    across = [k for k in range(3) if abs(abs(p[k]) - half) <= 1e-6 and abs(n[k]) < 0.5]  # the edge's other face
+    size, centre = np.full(3, 2 * half), np.zeros(3)
+    size[across[0]] = 4 * half
+    centre[across[0]] = np.sign(p[across[0]]) * half  # the same face, running on past the edge
+    longer = place(Box(size, 0.1), centre)
+    said = face_cone_problems(g, longer, T, post.q, *args)
+    assert any("does not rest on the object" in s and g.fingertip_names[i] in s for s in said)

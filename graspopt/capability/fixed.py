@@ -33,13 +33,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
+from ..checks.posture import face_normals
 from ..conic import ConeRows, ConicProgram, ConicSolution, cone_rows, solve_conic
 from ..errors import ProblemError
 from ..hands.gripper import Gripper
@@ -279,7 +280,17 @@ class CapabilitySolver:
         direction: Any,
         com_m: Any = None,
     ) -> Capability:
-        """The capability of a contact set held at a stage-2 posture (a force direction acting at ``com_m``)."""
+        """The capability of a contact set held at a stage-2 posture (a force direction acting at ``com_m``).
+
+        A fingertip's face pressed tilted on an edge of the object takes its cone about the face's own normal
+        (:func:`~graspopt.checks.posture.face_normals`): the contact's normal there.
+        """
+        order = list(posture.assignment)
+        cone = face_normals(gripper, posture.base_transform, posture.q, contacts.normals[order])
+        if np.any(cone != contacts.normals[order]):
+            normals = contacts.normals.copy()
+            normals[order] = cone
+            contacts = replace(contacts, normals=normals)
         Js = gripper.pin_jacobians(posture.base_transform, posture.q, contacts.points_m[posture.assignment])
         by_contact: list[FloatArray] = [np.zeros((6, gripper.nq))] * contacts.n_contacts
         for tip, k in enumerate(posture.assignment):

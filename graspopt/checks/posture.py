@@ -60,11 +60,11 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..hands.collision import point_gaps
-from ..hands.gripper import FACE_TOL_M
+from ..hands.gripper import FACE_GAP_M, FACE_TOL_M
 from ..model.environment import Environment
 from ..objects.mesh import MeshShape
 from ..objects.placed import PlacedShape
-from ..objects.shapes import Box, Cylinder, Shape, Sphere, Superquadric
+from ..objects.shapes import Box, Cylinder, Ellipsoid, Shape, Sphere, Superquadric
 
 if TYPE_CHECKING:
     from ..hands.gripper import Gripper
@@ -95,6 +95,7 @@ __all__ = [
     "geometry_distances",
     "hand_clearance",
     "least_signed_distance",
+    "lowest_m",
     "object_geometry",
     "reach_problems",
     "servo_problems",
@@ -734,15 +735,39 @@ def check_posture(
 FACE_CONE_TOL = 1e-6
 
 
+def lowest_m(shape: Shape, direction: FloatArray) -> float | None:
+    """``min d . x`` over the solid [m] (its support function at ``-d``): exact, None where there is no closed form.
+
+    Spheres, ellipsoids, boxes, cylinders (placed or not) and meshes (their vertices); None for a
+    superquadric. The numeric twin of :mod:`graspopt.objects.symbolic`'s ``lowest``.
+    """
+    d = np.asarray(direction, float)
+    if isinstance(shape, PlacedShape):
+        base = lowest_m(shape.base, shape.rotation.T @ d)
+        return None if base is None else float(d @ shape.translation_m) + base
+    if isinstance(shape, MeshShape):
+        return float((shape.vertices_m @ d).min())
+    if isinstance(shape, Sphere):
+        return -shape.radius_m * float(np.linalg.norm(d))
+    if isinstance(shape, Ellipsoid):
+        return -float(np.linalg.norm(shape.radii_m * d))
+    if isinstance(shape, Box):
+        return -float(shape.half_m @ np.abs(d))
+    if isinstance(shape, Cylinder):
+        return -(shape.radius_m * float(np.hypot(d[0], d[1])) + 0.5 * shape.height_m * abs(float(d[2])))
+    return None
+
+
 def face_normals(gripper: Gripper, base_T: FloatArray, q: FloatArray, normals: FloatArray) -> FloatArray:
     """(N, 3) per fingertip the outward normal of its contact's cone: the face's own where it presses on an edge.
 
     A point on a flat face of its link (:attr:`~graspopt.hands.gripper.Gripper.face_tips`) whose link, at this
-    posture, crosses the contact's tangent plane by more than
-    :data:`~graspopt.hands.gripper.FACE_TOL_M` (Pinocchio, its :attr:`~graspopt.hands.gripper.Gripper.tip_hulls`)
-    touches, where it does not enter the object, an edge or a corner of it with that face: the contact's
-    normal is the face's, and the opposite of the face's normal is returned. ``normals`` (fingertip order,
-    the objects' outward normals) for every other fingertip.
+    posture, crosses the contact's tangent plane by more than twice
+    :data:`~graspopt.hands.gripper.FACE_TOL_M` (what stage 2's rows allow a rim; Pinocchio, its
+    :attr:`~graspopt.hands.gripper.Gripper.tip_hulls`) touches, where it does not enter the object, an edge or
+    a corner of it with that face: the contact's normal is the face's, and the opposite of the face's normal
+    is returned (:func:`face_cone_problems` checks that the face rests on the object there). ``normals``
+    (fingertip order, the object's outward normals) for every other fingertip.
     """
     out = np.array(normals, float)
     faces = sorted(gripper.face_tips)
@@ -753,33 +778,50 @@ def face_normals(gripper: Gripper, base_T: FloatArray, q: FloatArray, normals: F
     for i in faces:
         R_tip = R @ gripper.data.oMf[gripper.tip_ids[i]].rotation
         height = float((gripper.tip_hulls[i] @ (R_tip.T @ out[i])).min())  # the link over the tangent plane
-        if height < -FACE_TOL_M:
+        if height < -2.0 * FACE_TOL_M:
             out[i] = -(R_tip @ gripper.tip_normals_local[i])
     return out
 
 
 def face_cone_problems(
     gripper: Gripper,
+    shape: Shape,
     base_T: FloatArray,
     q: FloatArray,
+    points_m: FloatArray,
     normals: FloatArray,
     forces_N: FloatArray,
     torsions_Nm: FloatArray,
     model: ContactModel,
 ) -> list[str]:
-    """The fingertips pressing a flat face on an edge whose force leaves the cone about the face's normal.
+    """What is wrong with the fingertips that press a flat face tilted on an edge of the object, in words.
 
-    Where :func:`face_normals` gives a fingertip the face's own normal, the force (fingertip order, ``forces_N``
-    (N, 3), ``torsions_Nm`` (N,)) must lie in the contact model's cone about it, as it lies about the
-    object's normal (``normals``). In words.
+    Where :func:`face_normals` gives a fingertip the face's own normal ``n_t``: the face must rest on the object
+    at its contact ``p`` (the object above the face's plane, ``n_t . p - min_x n_t . x`` at most twice
+    :data:`~graspopt.hands.gripper.FACE_GAP_M`, :func:`lowest_m`: on an edge or a corner of the object, not
+    tilted on a curved surface or off an edge), and the force (fingertip order, ``forces_N`` (N, 3),
+    ``torsions_Nm`` (N,)) must lie in the contact model's cone about ``n_t``, as it lies about the object's
+    normal (``normals``).
     """
     cone = face_normals(gripper, base_T, q, normals)
     tilted = [i for i in range(len(cone)) if np.linalg.norm(cone[i] - normals[i]) > 1e-12]
+    out = []
+    for i in tilted:
+        low = lowest_m(shape, -cone[i])
+        name = gripper.fingertip_names[i]
+        if low is None:
+            out.append(f"fingertip {name}'s face, tilted, presses on the {shape.kind}: no support function to check it")
+        elif float(-cone[i] @ points_m[i]) - low > 2.0 * FACE_GAP_M:
+            gap = float(-cone[i] @ points_m[i]) - low
+            out.append(
+                f"fingertip {name}'s face, tilted, does not rest on the object at its contact: the object reaches "
+                f"{gap * 1000:.3g} mm through the face's plane"
+            )
     if not tilted:
-        return []
+        return out
     viol = model.cone_violation(forces_N[tilted], torsions_Nm[tilted], cone[tilted])
     scale = max(1.0, float(np.abs(forces_N).max(initial=0.0)))
-    return [
+    return out + [
         f"fingertip {gripper.fingertip_names[i]}'s force leaves the cone about its face's normal by {v:.3g} N "
         "(the face, tilted, presses on an edge of the object)"
         for i, v in zip(tilted, viol, strict=True)

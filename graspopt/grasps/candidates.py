@@ -84,8 +84,9 @@ GAP_MARGIN = 0.05
 #: falls away (probed this far beyond [m]), and how far apart the edge points are [m]
 EDGE_DIRECTIONS, EDGE_STEPS, EDGE_OFF_M, EDGE_TOL_M = 16, 100, 2e-5, 2e-6
 EDGE_SLOPE, EDGE_PROBE_M, EDGE_APART_M = 0.25, 2e-3, 2e-3
-#: an edge point's patch is the one this far before it, its other face's this far beyond and below [m]
-EDGE_BACK_M = 1e-5
+#: an edge point's patch is the one this far before it [m]; its other face the one nearest a point this far below
+#: it [m]; the probe of the slope at most this share of L
+EDGE_BACK_M, EDGE_SIDE_M, EDGE_PROBE_L = 1e-5, 5e-4, 0.05
 #: two edges are parallel when their directions' cosine is at least this
 EDGE_PARALLEL = 0.999
 
@@ -246,14 +247,15 @@ def _edge_along(
     while hi - lo > EDGE_TOL_M:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if float(shape.signed_distance((point_m + mid * u)[None])[0]) > EDGE_OFF_M else (mid, hi)
-    if float(shape.signed_distance((point_m + (lo + EDGE_PROBE_M) * u)[None])[0]) < EDGE_SLOPE * EDGE_PROBE_M:
+    probe = min(EDGE_PROBE_M, EDGE_PROBE_L * shape.characteristic_length)
+    if float(shape.signed_distance((point_m + (lo + probe) * u)[None])[0]) < EDGE_SLOPE * probe:
         return None
     p = point_m + lo * u
     inside = int(shape.patch_of((p - EDGE_BACK_M * u)[None])[0])  # the patch just before the edge
     on = [(float(np.linalg.norm(shape.project(p[None], np.array([k]))[0] - p)), j, k) for j, k in
           enumerate((patch, inside))]  # fmt: skip
     k = min(on)[2]  # the patch it lies on, the contact's own first
-    side = np.atleast_2d(p + EDGE_BACK_M * (u - n))  # just beyond the edge and below the plane: the other face
+    side = np.atleast_2d(p - EDGE_SIDE_M * n)  # beyond the edge (by about EDGE_OFF_M), below the plane: the other face
     n_side = shape.normals(shape.project(side, shape.patch_of(side)), shape.patch_of(side))[0]
     along = np.cross(n, n_side)
     if np.linalg.norm(along) < 1e-6:
@@ -261,13 +263,19 @@ def _edge_along(
     return EdgePoint(lo, shape.project(p[None], np.array([k]))[0], k, u, along / np.linalg.norm(along))
 
 
-def _slid(shape: Shape, point_m: FloatArray, patch: int, towards_m: FloatArray, along: FloatArray) -> FloatArray | None:
-    """``point_m`` moved along ``along`` level with ``towards_m`` (``(p - t) . along = 0``), on its patch; or None.
+def _slid(
+    shape: Shape, point_m: FloatArray, normal: FloatArray, patch: int, towards_m: FloatArray, along: FloatArray
+) -> FloatArray | None:
+    """``point_m`` moved in its tangent plane level with ``towards_m`` along ``along``, on its patch; or None.
 
-    None where the patch ends before (the point would leave it): the two contacts of a claw whose joints turn
-    about the edge lie level along it.
+    Along ``along`` turned into the plane of ``normal`` until ``(p - t) . along = 0``; None where the patch
+    ends before (the point would leave it) or ``along`` is normal to the plane: the two contacts of a claw
+    whose joints turn about the edge lie level along it.
     """
-    moved = point_m - float((point_m - towards_m) @ along) * along
+    a = along - float(along @ normal) * normal
+    if float(a @ along) < EDGE_PARALLEL:
+        return None
+    moved = point_m - float((point_m - towards_m) @ along) / float(a @ along) * a
     on = shape.project(moved[None], np.array([patch]))[0]
     return on if float(np.linalg.norm(on - moved)) <= EDGE_TOL_M else None
 
@@ -308,14 +316,14 @@ def _edge_variants(shape: Shape, c: Candidate) -> Iterator[tuple[FloatArray, Int
     for e in firsts[:2]:
         both = edge_points(shape, p1, n1, k1, e.towards[None])
         if both and abs(float(both[0].along @ e.along)) >= EDGE_PARALLEL:
-            q1 = _slid(shape, both[0].point_m, both[0].patch, e.point_m, both[0].along)
+            q1 = _slid(shape, both[0].point_m, n1, both[0].patch, e.point_m, both[0].along)
             if q1 is not None:
                 yield np.stack([e.point_m, q1]), np.array([e.patch, both[0].patch], np.int64)
-        q1 = _slid(shape, p1, k1, e.point_m, e.along)
+        q1 = _slid(shape, p1, n1, k1, e.point_m, e.along)
         if q1 is not None:
             yield np.stack([e.point_m, q1]), np.array([e.patch, k1], np.int64)
     for e in edge_points(shape, p1, n1, k1)[:1]:
-        q0 = _slid(shape, p0, k0, e.point_m, e.along)
+        q0 = _slid(shape, p0, n0, k0, e.point_m, e.along)
         if q0 is not None:
             yield np.stack([q0, e.point_m]), np.array([k0, e.patch], np.int64)
 

@@ -72,7 +72,7 @@ log = logging.getLogger(__name__)
 SEARCH_SEED = 0
 #: candidates sampled, and tried in step 2 at most
 POOL, MAX_CANDIDATES = 32, 6
-#: per antipodal pair, its variants on the object's edges for fingertips inside flat faces (tried after it)
+#: per antipodal pair, its variants on the object's edges for fingertips inside flat faces (ranked before it)
 EDGE_VARIANTS = 3
 #: stage 2's refused postures at a candidate whose forces are solved again for its flat faces' tilt, at most
 FACE_REFITS = 2
@@ -137,7 +137,11 @@ class HandFirstResult:
 
 
 def _with_edges(shape: Shape, gripper: Gripper, pairs: list[Candidate]) -> list[Candidate]:
-    """Each antipodal pair followed by :data:`EDGE_VARIANTS` of it on the object's edges (fingertips in flat faces)."""
+    """Each antipodal pair after :data:`EDGE_VARIANTS` of it on the object's edges (fingertips inside flat faces).
+
+    Such a fingertip lies flat on a face of the object at few openings: its pair's variants on the edges come
+    first.
+    """
     out: list[Candidate] = []
     for c in pairs:
         out += [*edge_candidates(shape, gripper, [c], EDGE_VARIANTS), c]
@@ -233,7 +237,7 @@ class HandFirst:
                 res.first_posed = res.first_posed or cs
                 console.step()
                 post, seeds, refused = self._pose(problem, gripper, cs, cand, res)
-                if post is None and refused and gripper.face_tips:
+                if post is None and refused and inner_face_tips(gripper):
                     cs, post = self._face_forces(problem, gripper, cs, refused, res)
                 if post is not None:
                     self._keep(Grasp(cs, post, "hand-first"), found, res, problem)
@@ -289,6 +293,8 @@ class HandFirst:
         for x in refused[:FACE_REFITS]:
             base, q = np.concatenate([x[:3] * G, x[3:6]]), x[6 : 6 + nq]
             faces = face_normals(gripper, pose_from_zyx(base[:3], base[3:6]), q, cs.normals)
+            if np.array_equal(faces, cs.normals):  # no face tilted: the same forces, refused again
+                continue
             refit = self._forces_at(problem, cs.points_m, cs.normals, cs.patches, res, also_normals=faces)
             if refit is None:
                 continue

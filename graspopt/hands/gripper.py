@@ -89,6 +89,9 @@ NORMAL_TOL_RAD = 1e-6
 FACE_REACH_M = 0.03
 #: how far above the point's plane its link may stand and the point still lie inside a flat face [m]
 FACE_TOL_M = 1.8e-4
+#: how far the object may reach through the plane of a face pressed tilted on its edge, in stage 2's rows [m]
+#: (the verification allows twice this: on a curved surface it lets the face turn 0.2 deg on a 30 mm radius)
+FACE_GAP_M = 1e-7
 
 log = logging.getLogger(__name__)
 

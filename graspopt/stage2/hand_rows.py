@@ -22,7 +22,10 @@
   in it), as one soft minimum per fingertip (never above the least; its scale at
   most 0.3 :data:`PLANE_FAR_M` over ``log K`` for ``K`` vertices). On a convex object
   the tangent plane bounds it, so the rows are exact on a flat face and
-  conservative on a curved one; the link's spheres whose centres lie within
+  conservative on a curved one (a point inside a flat face of its link, off its
+  rim, holds the whole object above that face's plane instead: :func:`plane_rows`,
+  exact, which lets the face press tilted on an edge of the object); the link's
+  spheres whose centres lie within
   that reach are left out of the clearance rows (the re-check by coal answers
   for every part on any object, those the spheres left out beyond the reach
   among them).
@@ -57,7 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..hands.collision import link_gap_m, link_radius_m, touch_cones
-from ..hands.gripper import FACE_REACH_M, FACE_TOL_M, Gripper
+from ..hands.gripper import FACE_GAP_M, FACE_REACH_M, FACE_TOL_M, Gripper
 from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]
@@ -167,10 +170,12 @@ def plane_rows(
 
     With ``points`` (3, N) the contacts [m] and ``lowest`` (a world direction ``d`` -> ``min d . x`` over the
     object [m]), a point inside a flat face of its link, off its rim (:func:`inner_face_tips`: its link lies
-    below that face's plane), reads ``(lowest(n_t) - n_t . p + a) / G`` instead, ``n_t`` the point's normal:
-    the whole object above the face's plane. That plane separates the two exactly (held to the tangent plane,
-    such a face could only lie flat), and the face may press tilted on an edge or a corner of the object (a
-    pad of a finger that cannot turn). A point on the face's rim keeps the tangent plane.
+    below that face's plane), reads ``(lowest(n_t) - n_t . p + g) / G`` instead, ``n_t`` the point's normal,
+    ``g`` :data:`~graspopt.hands.gripper.FACE_GAP_M`: the whole object above the face's plane, to ``g``. That
+    plane separates the two (the link below it to :data:`~graspopt.hands.gripper.FACE_TOL_M`; held to the
+    tangent plane, such a face could only lie flat), the face resting on the object at the contact, and the face
+    may press tilted on an edge or a corner of the object (a pad of a finger that cannot turn). A point on the
+    face's rim keeps the tangent plane.
     """
     rows, inner = [], inner_face_tips(gripper)
     for h in _hulls(gripper):
@@ -179,7 +184,7 @@ def plane_rows(
         R = R_tips[:, 3 * h.tip : 3 * h.tip + 3]
         if lowest is not None and points is not None and h.tip in inner:  # the object above the face's plane
             n_t = R @ ca.DM(np.asarray(gripper.tip_normals_local[h.tip], float))
-            rows.append((lowest(n_t) - ca.dot(n_t, points[:, h.tip]) + PLANE_FAR_M) / gripper.size_m)
+            rows.append((lowest(n_t) - ca.dot(n_t, points[:, h.tip]) + FACE_GAP_M) / gripper.size_m)
             continue
         up = R.T @ normals[:, h.tip]  # the normal in the tip frame
         s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it

@@ -256,15 +256,16 @@ def face_cone_rows(
     """Per fingertip inside a flat face, its force in the cone about the face's own normal ``n_t`` (>= 0).
 
     The rows of each of :func:`~graspopt.stage2.hand_rows.inner_face_tips`: ``f . n_t`` and ``mu^2 (f . n_t)^2 -
-    |f_t|^2`` (an elliptic soft contact: ``(f . n_t)^2 - |f_t|^2 / mu^2 - t^2 / gam^2``), ``f_t`` the force's
-    part across ``n_t``.
+    |f_t|^2`` (an elliptic soft contact: ``(f . n_t)^2 - |f_t|^2 / mu^2 - t^2 / gam^2``; a decoupled one also
+    ``gam f . n_t -+ t``), ``f_t`` the force's part across ``n_t``; none for frictionless contacts.
 
     Tilted against the object, such a face presses on its edge, where the contact's normal is the face's
     (:func:`graspopt.checks.posture.face_cone_problems` checks the same). ``forces`` and ``torsions`` per
     fingertip, in any consistent scale; ``mu`` and ``gam`` the cone's coefficients in that scale.
     """
     faces = sorted(inner_face_tips(gripper))
-    if not faces:
+    kind = model.effective_kind
+    if not faces or kind == "frictionless":  # a frictionless push along the object's normal: untilted or refused
         return ca.SX(0, 1)
     nt = gripper.kinematics.tip_normals(zyx_pose(base), q)
     rows = []
@@ -272,11 +273,12 @@ def face_cone_rows(
         f, n = forces[i], nt[:, i]
         fn = ca.dot(f, n)
         ft2 = ca.sumsqr(f) - fn * fn
-        if model.effective_kind == "soft" and model.limit_surface == "elliptic":
-            cone = fn * fn - ft2 / (mu * mu) - torsions[i] ** 2 / (gam * gam)
-        else:
-            cone = mu * mu * fn * fn - ft2
-        rows += [fn, cone]
+        if kind == "soft" and model.limit_surface == "elliptic":
+            rows += [fn, fn * fn - ft2 / (mu * mu) - torsions[i] ** 2 / (gam * gam)]
+            continue
+        rows += [fn, mu * mu * fn * fn - ft2]
+        if kind == "soft":  # decoupled: the torsion within gam f_n either way
+            rows += [gam * fn - torsions[i], gam * fn + torsions[i]]
     return ca.vertcat(*rows)
 
 
