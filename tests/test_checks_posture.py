@@ -592,7 +592,8 @@ def test_lowest_m_is_the_symbolic_lowest_and_never_above_the_surface(shape, rng)
     for u in rng.normal(size=(10, 3)):
         u /= np.linalg.norm(u)
         exact = lowest_m(shape, u)
-        assert exact == pytest.approx(float(f(u, shape.unit_params())) * shape.characteristic_length, abs=1e-8)
+        smooth = float(f(u, shape.unit_params())) * shape.characteristic_length  # errs low by its smoothing
+        assert exact - 5e-5 * shape.characteristic_length <= smooth <= exact + 1e-12
         assert exact <= float((pts @ u).min()) + 1e-12
 
 

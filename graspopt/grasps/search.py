@@ -92,8 +92,9 @@ SET_COST_BAND, SET_COST_FLOOR = 10.0, 1e-3
 ANSWERED = frozenset({"Solve_Succeeded", *INFEASIBLE_STATUSES})
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4
-#: stage-2 IPOPT starts per candidate
-STARTS_PER_CANDIDATE = 2
+#: stage-2 IPOPT starts per candidate; per candidate on the object's edges (a face that turns about the edge: a
+#: narrow set of postures), and candidates posed for a hand with fingertips inside flat faces
+STARTS_PER_CANDIDATE, EDGE_STARTS, EDGE_CANDIDATES = 2, 4, 10
 #: grasps differ when a contact moved this share of L, or the base this far [m] or this much [deg]
 DISTINCT_L, DISTINCT_BASE_M, DISTINCT_ROT_DEG = 0.15, 0.01, 15.0
 
@@ -230,7 +231,8 @@ class HandFirst:
         many = len(gripper.tip_ids) > 3
         posed: list[tuple[ContactSet, Candidate, list[FloatArray]]] = []
         with console.phase(log, "hand-first: posing the candidates", unit="candidates", short="hand-first") as ph:
-            for cs, cand in ranked[: (MANY_CANDIDATES if many else MAX_CANDIDATES) + extra]:
+            n_posed = MANY_CANDIDATES if many else (EDGE_CANDIDATES if inner_face_tips(gripper) else MAX_CANDIDATES)
+            for cs, cand in ranked[: n_posed + extra]:
                 if len(res.grasps) >= wanted:
                     break
                 res.tried += 1
@@ -383,7 +385,7 @@ class HandFirst:
             cs,
             _unseeded(problem),
             cand.seeds,
-            STARTS_PER_CANDIDATE,
+            EDGE_STARTS if cand.kind == "edge" else STARTS_PER_CANDIDATE,
             environment=problem.environment,
         )
         res.build_s += s2.build_time

@@ -90,8 +90,9 @@ FACE_REACH_M = 0.03
 #: how far above the point's plane its link may stand and the point still lie inside a flat face [m]
 FACE_TOL_M = 1.8e-4
 #: how far the object may reach through the plane of a face pressed tilted on its edge, in stage 2's rows [m]
-#: (the verification allows twice this: on a curved surface it lets the face turn 0.2 deg on a 30 mm radius)
-FACE_GAP_M = 1e-7
+#: (the verification allows twice this: on a curved surface of radius r the face touches within sqrt(8e-6 r) of
+#: the contact, 0.5 mm for r = 30 mm: a fingertip model's own tolerance, TIP_REACH_TOL_M)
+FACE_GAP_M = 2e-6
 
 log = logging.getLogger(__name__)
 

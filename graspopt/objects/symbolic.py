@@ -18,8 +18,9 @@ Per shape kind a :class:`SymbolicShape` gives
   and azimuth;
 * ``lowest(d, sp)`` (spheres, ellipsoids, boxes, cylinders, placed or not):
   ``min d . p_hat`` over the solid, ``-h(-d)`` with ``h`` its support function,
-  smoothed where ``|d_i|`` has a kink (by 1e-9); None for a superquadric and a
-  mesh (whose smooth model's spheres stand millimetres out of its corners).
+  smoothed from below where ``|d_i|`` has a kink (by :data:`_LOW_EPS`); None for
+  a superquadric and a mesh (whose smooth model's spheres stand millimetres out
+  of its corners). Its numeric twin is :func:`graspopt.checks.posture.lowest_m`.
 """
 
 from __future__ import annotations
@@ -78,9 +79,15 @@ def _smooth(
     return SymbolicShape(surface, sdf or signed_distance, spherical, lowest)
 
 
+#: the support functions' smoothing of ``|x|`` (unit lengths): ``sqrt(x^2 + e^2) >= |x|``, so ``lowest`` errs low
+#: (by at most ``e`` times the shape's unit sizes: 2e-5 L on a box) and its curvature at a face's or an edge's
+#: direction, where a claw's face turns about the edge, stays about ``1 / e``
+_LOW_EPS = 1e-5
+
+
 def _abs(x: SX) -> SX:
-    """``|x|`` smoothed by :data:`_EPS`."""
-    return ca.sqrt(x * x + _EPS * _EPS) - _EPS
+    """``|x|`` smoothed by :data:`_LOW_EPS`, from above."""
+    return ca.sqrt(x * x + _LOW_EPS * _LOW_EPS)
 
 
 def _h_superquadric(p: SX, sp: SX) -> SX:
@@ -133,7 +140,7 @@ def _cylinder_sdf(p_hat: SX, sp: SX) -> SX:
 
 
 def _cylinder_lowest(d: SX, sp: SX) -> SX:
-    return -(sp[0] * (ca.sqrt(d[0] ** 2 + d[1] ** 2 + _EPS * _EPS) - _EPS) + sp[1] * _abs(d[2]))
+    return -(sp[0] * ca.sqrt(d[0] ** 2 + d[1] ** 2 + _LOW_EPS * _LOW_EPS) + sp[1] * _abs(d[2]))
 
 
 # -- meshes: triangles as patches; stage 2's smooth model a soft minimum over spheres ------------------------

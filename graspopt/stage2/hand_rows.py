@@ -174,21 +174,26 @@ def plane_rows(
     ``g`` :data:`~graspopt.hands.gripper.FACE_GAP_M`: the whole object above the face's plane, to ``g``. That
     plane separates the two (the link below it to :data:`~graspopt.hands.gripper.FACE_TOL_M`; held to the
     tangent plane, such a face could only lie flat), the face resting on the object at the contact, and the face
-    may press tilted on an edge or a corner of the object (a pad of a finger that cannot turn). A point on the
-    face's rim keeps the tangent plane.
+    may press tilted on an edge or a corner of the object (a pad of a finger that cannot turn). A point on or
+    near the face's rim (:attr:`~graspopt.hands.gripper.Gripper.face_tips` but not inner) reads the larger of
+    that and the tangent-plane row: either plane separates the link from the object.
     """
     rows, inner = [], inner_face_tips(gripper)
     for h in _hulls(gripper):
         if not len(h.points):
             continue
         R = R_tips[:, 3 * h.tip : 3 * h.tip + 3]
-        if lowest is not None and points is not None and h.tip in inner:  # the object above the face's plane
+        above = None
+        if lowest is not None and points is not None and h.tip in gripper.face_tips:  # the object above the face
             n_t = R @ ca.DM(np.asarray(gripper.tip_normals_local[h.tip], float))
-            rows.append((lowest(n_t) - ca.dot(n_t, points[:, h.tip]) + FACE_GAP_M) / gripper.size_m)
-            continue
+            above = lowest(n_t) - ca.dot(n_t, points[:, h.tip]) + FACE_GAP_M
+            if h.tip in inner:
+                rows.append(above / gripper.size_m)
+                continue
         up = R.T @ normals[:, h.tip]  # the normal in the tip frame
         s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it
-        rows.append(_soft_min(ca.DM(h.points) @ up + PLANE_FAR_M, s) / gripper.size_m)
+        row = _soft_min(ca.DM(h.points) @ up + PLANE_FAR_M, s)
+        rows.append((row if above is None else ca.fmax(row, above)) / gripper.size_m)
     return ca.vertcat(*rows) if rows else ca.SX(0, 1)
 
 
