@@ -250,3 +250,15 @@ def test_a_tilted_pad_must_rest_on_an_edge_not_on_a_face(edge_grasp):
     longer = place(Box(size, 0.1), centre)
     said = face_cone_problems(g, longer, T, post.q, *args)
     assert any("does not rest on the object" in s and g.fingertip_names[i] in s for s in said)
+
+
+def test_on_a_mesh_the_answer_says_a_mid_pad_point_is_held_flat(tmp_path):
+    """A mesh has no support function in stage 2: the unreachable answer's note says the face stays flat on it."""
+    from graspopt import Box
+
+    path = tmp_path / "cube.stl"
+    trimesh.creation.box(extents=[0.04, 0.04, 0.04]).export(path)
+    mesh = Problem.from_dict({"object": {"shape": "mesh", "file": str(path), "mass": 0.1}}).object
+    middle = Gripper.from_spec(_problem(tips=_tips(MIDDLE_X_M)).gripper)
+    assert "on a mesh stage 2 holds it flat" in flat_note(middle, mesh)
+    assert "touches only an edge or a corner" in flat_note(middle, Box([0.04] * 3, 0.1))

@@ -50,6 +50,7 @@ from ..model.options import PostureOptions
 from ..model.problem import Problem
 from ..multistart import INFEASIBLE_STATUSES
 from ..objects.shapes import Shape
+from ..objects.symbolic import symbolic
 from ..results.contact_set import ContactSet
 from ..results.grasp import Grasp
 from ..results.posture import PostureResult
@@ -137,6 +138,15 @@ class HandFirstResult:
         )
 
 
+def _presses_edges(shape: Shape, gripper: Gripper) -> bool:
+    """Whether a fingertip inside a flat face may press on this object's edges: stage 2 has its support function.
+
+    (:func:`~graspopt.stage2.hand_rows.inner_face_tips`; a mesh or a superquadric has no exact CasADi one, and its
+    inner faces stay flat on it.)
+    """
+    return bool(inner_face_tips(gripper)) and symbolic(shape).lowest is not None
+
+
 def _with_edges(shape: Shape, gripper: Gripper, pairs: list[Candidate]) -> list[Candidate]:
     """Each antipodal pair after :data:`EDGE_VARIANTS` of it on the object's edges (fingertips inside flat faces).
 
@@ -209,7 +219,7 @@ class HandFirst:
         if len(gripper.tip_ids) == 2:
             mu = problem.contact.mu_eff if problem.contact.effective_kind != "frictionless" else 0.0
             pairs = antipodal_candidates(shape, gripper, mu, SEARCH_SEED, s1.min_contact_distance_m, pool)
-            return _with_edges(shape, gripper, pairs) if inner_face_tips(gripper) else pairs
+            return _with_edges(shape, gripper, pairs) if _presses_edges(shape, gripper) else pairs
         return closing_candidates(shape, gripper, SEARCH_SEED, s1.min_contact_distance_m, pool)
 
     def solve(self, problem: Problem, gripper: Gripper, wanted: int, found: list[Grasp]) -> HandFirstResult:
@@ -231,7 +241,8 @@ class HandFirst:
         many = len(gripper.tip_ids) > 3
         posed: list[tuple[ContactSet, Candidate, list[FloatArray]]] = []
         with console.phase(log, "hand-first: posing the candidates", unit="candidates", short="hand-first") as ph:
-            n_posed = MANY_CANDIDATES if many else (EDGE_CANDIDATES if inner_face_tips(gripper) else MAX_CANDIDATES)
+            edges = _presses_edges(problem.object, gripper)
+            n_posed = MANY_CANDIDATES if many else (EDGE_CANDIDATES if edges else MAX_CANDIDATES)
             for cs, cand in ranked[: n_posed + extra]:
                 if len(res.grasps) >= wanted:
                     break

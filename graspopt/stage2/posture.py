@@ -45,6 +45,7 @@ from ..model.options import PostureOptions
 from ..model.problem import Problem
 from ..multistart import de_population, select_distinct
 from ..objects.shapes import Shape
+from ..objects.symbolic import symbolic
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
 from ..rotations import pose_from_zyx, zyx_from_matrix
@@ -617,24 +618,36 @@ class PostureSolver:
             "no_posture",
             (
                 "no posture puts the fingertips on the contacts within the joint limits, clearance and manipulability "
-                f"floor ({tried}){flat_note(gripper)}"
+                f"floor ({tried}){flat_note(gripper, attempt.shape)}"
             ),
             [],
         )
 
 
-def flat_note(gripper: Gripper) -> str:
-    """Why a coned point inside a flat face of its link may reach nothing: ``"; ..."`` naming it, or ``""``."""
+def flat_note(gripper: Gripper, shape: Shape | None = None) -> str:
+    """Why a coned point inside a flat face of its link may reach nothing: ``"; ..."`` naming it, or ``""``.
+
+    On an object without a support function in stage 2 (a mesh, a superquadric: ``shape``), the note says that
+    such a face is held flat on it.
+    """
     flat = [(i, t) for i, t in tilt_limits_rad(gripper).items() if t < math.radians(FLAT_TILT_DEG)]
     if not flat:
         return ""
     names = ", ".join(f"{gripper.fingertip_names[i]} ({math.degrees(t):.2g} deg)" for i, t in flat)
-    return (
+    head = (
         f"; the declared point of {names} lies inside a flat face of its link, whose normal can turn only that far "
         "from the declared one before the face crosses the contact's tangent plane: a finger of fewer than 3 joints "
-        "turns that face flat on the object at few openings, and tilted the face touches only an edge or a corner "
-        "of the object (which the solves with their contacts free look for, the force within the cones of both the "
-        "object's and the face's normal; a point on the face's edge touches tilted anywhere)"
+        "turns that face flat on the object at few openings"
+    )
+    if shape is not None and symbolic(shape).lowest is None:
+        return head + (
+            f", and on a {shape.kind} stage 2 holds it flat (no support function of the object to let it press "
+            "tilted on an edge; a point on the face's edge touches tilted anywhere)"
+        )
+    return head + (
+        ", and tilted the face touches only an edge or a corner of the object (which the solves with their contacts "
+        "free look for, the force within the cones of both the object's and the face's normal; a point on the "
+        "face's edge touches tilted anywhere)"
     )
 
 
