@@ -40,7 +40,7 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from ..checks.posture import face_normals
+from ..checks.posture import face_normals, tilted_faces
 from ..conic import ConeRows, ConicProgram, ConicSolution, cone_rows, solve_conic
 from ..errors import ProblemError
 from ..hands.gripper import Gripper
@@ -287,7 +287,7 @@ class CapabilitySolver:
         """
         order = list(posture.assignment)
         cone = face_normals(gripper, posture.base_transform, posture.q, contacts.normals[order])
-        if np.any(cone != contacts.normals[order]):
+        if tilted_faces(cone, contacts.normals[order]):
             normals = contacts.normals.copy()
             normals[order] = cone
             contacts = replace(contacts, normals=normals)

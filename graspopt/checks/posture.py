@@ -100,6 +100,7 @@ __all__ = [
     "reach_problems",
     "servo_problems",
     "tendon_problems",
+    "tilted_faces",
     "tip_reach_m",
     "touch_depths",
 ]
@@ -783,6 +784,11 @@ def face_normals(gripper: Gripper, base_T: FloatArray, q: FloatArray, normals: F
     return out
 
 
+def tilted_faces(cone_normals: FloatArray, normals: FloatArray) -> list[int]:
+    """The fingertips :func:`face_normals` gave the face's own normal: the rows where its answer differs."""
+    return [i for i in range(len(cone_normals)) if np.any(cone_normals[i] != normals[i])]
+
+
 def face_cone_problems(
     gripper: Gripper,
     shape: Shape,
@@ -793,6 +799,7 @@ def face_cone_problems(
     forces_N: FloatArray,
     torsions_Nm: FloatArray,
     model: ContactModel,
+    disturbances: bool = False,
 ) -> list[str]:
     """What is wrong with the fingertips that press a flat face tilted on an edge of the object, in words.
 
@@ -801,18 +808,21 @@ def face_cone_problems(
     :data:`~graspopt.hands.gripper.FACE_GAP_M`, :func:`lowest_m`: on an edge or a corner of the object, not
     tilted on a curved surface or off an edge), and the force (fingertip order, ``forces_N`` (N, 3),
     ``torsions_Nm`` (N,)) must lie in the contact model's cone about ``n_t``, as it lies about the object's
-    normal (``normals``).
+    normal (``normals``). With ``disturbances`` (a disturbance set, whose holds know only the object's normals)
+    no face may be tilted.
     """
     cone = face_normals(gripper, base_T, q, normals)
-    tilted = [i for i in range(len(cone)) if np.linalg.norm(cone[i] - normals[i]) > 1e-12]
+    tilted = tilted_faces(cone, normals)
     out = []
+    if disturbances and tilted:
+        out.append("a fingertip's face presses tilted on an edge of the object: not for a disturbance set")
     for i in tilted:
         low = lowest_m(shape, -cone[i])
         name = gripper.fingertip_names[i]
-        if low is None:
+        gap = None if low is None else float(-cone[i] @ points_m[i]) - low
+        if gap is None:
             out.append(f"fingertip {name}'s face, tilted, presses on the {shape.kind}: no support function to check it")
-        elif float(-cone[i] @ points_m[i]) - low > 2.0 * FACE_GAP_M:
-            gap = float(-cone[i] @ points_m[i]) - low
+        elif gap > 2.0 * FACE_GAP_M:
             out.append(
                 f"fingertip {name}'s face, tilted, does not rest on the object at its contact: the object reaches "
                 f"{gap * 1000:.3g} mm through the face's plane"

@@ -252,15 +252,16 @@ def _edge_along(
         return None
     p = point_m + lo * u
     inside = int(shape.patch_of((p - EDGE_BACK_M * u)[None])[0])  # the patch just before the edge
-    on = [(float(np.linalg.norm(shape.project(p[None], np.array([k]))[0] - p)), j, k) for j, k in
-          enumerate((patch, inside))]  # fmt: skip
-    k = min(on)[2]  # the patch it lies on, the contact's own first
+    on = [(float(np.linalg.norm(q - p)), j, k, q) for j, k in enumerate((patch, inside))
+          for q in shape.project(p[None], np.array([k]))]  # fmt: skip
+    _, _, k, q = min(on, key=lambda o: o[:2])  # the patch it lies on, the contact's own first
     side = np.atleast_2d(p - EDGE_SIDE_M * n)  # beyond the edge (by about EDGE_OFF_M), below the plane: the other face
-    n_side = shape.normals(shape.project(side, shape.patch_of(side)), shape.patch_of(side))[0]
+    side_patch = shape.patch_of(side)
+    n_side = shape.normals(shape.project(side, side_patch), side_patch)[0]
     along = np.cross(n, n_side)
     if np.linalg.norm(along) < 1e-6:
         return None
-    return EdgePoint(lo, shape.project(p[None], np.array([k]))[0], k, u, along / np.linalg.norm(along))
+    return EdgePoint(lo, q, k, u, along / np.linalg.norm(along))
 
 
 def _slid(

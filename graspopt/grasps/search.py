@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from .. import console
 from ..checks.contacts import check_contact_set
-from ..checks.posture import face_normals
+from ..checks.posture import face_normals, tilted_faces
 from ..hands.gripper import Gripper
 from ..model.options import PostureOptions
 from ..model.problem import Problem
@@ -306,7 +306,7 @@ class HandFirst:
         for x in refused[:FACE_REFITS]:
             base, q = np.concatenate([x[:3] * G, x[3:6]]), x[6 : 6 + nq]
             faces = face_normals(gripper, pose_from_zyx(base[:3], base[3:6]), q, cs.normals)
-            if np.array_equal(faces, cs.normals):  # no face tilted: the same forces, refused again
+            if not tilted_faces(faces, cs.normals):  # no face tilted: the same forces, refused again
                 continue
             refit = self._forces_at(problem, cs.points_m, cs.normals, cs.patches, res, also_normals=faces)
             if refit is None:

@@ -832,7 +832,7 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
     mismatch = _not_the_hands(name, post, gripper)
     if mismatch is not None:
         return [mismatch]
-    from ..checks.posture import FINGERTIP_TOL_M, check_posture, face_cone_problems, face_normals
+    from ..checks.posture import FINGERTIP_TOL_M, check_posture, face_cone_problems
 
     c, problem = result.contacts, result.problem
     assert c is not None
@@ -849,10 +849,9 @@ def _one_posture(name: str, post: PostureResult, result: GraspResult, gripper: G
         problems.append(f"a fingertip {chk.fingertip_error_m:.3g} m from its contact > {FINGERTIP_TOL_M:g} m")
     problems += gripper.normal_problems(angles)
     problems += face_cone_problems(
-        gripper, problem.object, T, post.q, points, c.normals[o], c.forces_N[o], c.torsions_Nm[o], c.model
-    )
-    if problem.solve.stage2.hold is not None and np.any(face_normals(gripper, T, post.q, c.normals[o]) != c.normals[o]):
-        problems.append("a fingertip's face presses tilted on an edge of the object: not for a disturbance set")
+        gripper, problem.object, T, post.q, points, c.normals[o], c.forces_N[o], c.torsions_Nm[o], c.model,
+        problem.solve.stage2.hold is not None,
+    )  # fmt: skip
     problems += _disagrees(post.fingertip_error_m, chk.fingertip_error_m, FINGERTIP_AGREE_M, "m")
     limit = f"<= {FINGERTIP_TOL_M:g} m"
     out.append(_checked(f"{name}.fingertip_error", chk.fingertip_error_m, limit, problems, post.fingertip_error_m))

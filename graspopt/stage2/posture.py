@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import console
-from ..checks.posture import EFFORT_RTOL, check_posture, face_cone_problems, face_normals
+from ..checks.posture import EFFORT_RTOL, check_posture, face_cone_problems
 from ..hands.gripper import Gripper
 from ..model.environment import Environment
 from ..model.options import PostureOptions
@@ -184,9 +184,9 @@ def verify_posture(
     )
     problems += chk.problems
     normals, forces, torsions = contacts.normals[order], contacts.forces_N[order], contacts.torsions_Nm[order]
-    problems += face_cone_problems(gripper, shape, T, q, points, normals, forces, torsions, contacts.model)
-    if options.hold is not None and np.any(face_normals(gripper, T, q, normals) != normals):
-        problems.append("a fingertip's face presses tilted on an edge of the object: not for a disturbance set")
+    problems += face_cone_problems(
+        gripper, shape, T, q, points, normals, forces, torsions, contacts.model, options.hold is not None
+    )
     if np.any(np.abs(q_raw - q) > 1e-9):
         problems.append("joint limit exceeded")
     if problems:
