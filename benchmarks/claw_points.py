@@ -5,15 +5,18 @@ and the solve time, and then the share of verified grasps (issue 23: a verified 
 ``unreachable``). Each finger has one joint, so its pad lies flat on a box at one opening only: points on the pad's
 proximal rim touch tilted; points inside the pad press tilted on an edge of the box. Boxes: cubes of 20, 40 and
 60 mm and a 30 x 50 x 70 mm box at the origin; a 40 mm cube at six random placements (seed 0); soft contacts of
-mu 0.9, and of mu 0.5 (a friction cone of 22 deg with the safety factor, the pad tilted up to 20 deg). Needs the
-``assets`` extra (pybullet_data).
+mu 0.9, and of mu 0.5 (a friction cone of 22 deg with the safety factor, the pad tilted up to 20 deg). With
+``--mesh`` every box is a mesh instead (trimesh's box, its vertices placed, written to an STL file): stage 2 takes
+its support from the mesh's hull vertices. Needs the ``assets`` extra (pybullet_data).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from hands import CONTACT, _r2d2
@@ -50,9 +53,26 @@ def _cases(quick: bool) -> list[tuple[str, dict, dict, float]]:
     return out
 
 
+def _mesh_box(box: dict, folder: Path, k: int) -> dict:
+    """The box as an STL mesh (trimesh's box, its vertices moved to the box's placement)."""
+    import trimesh
+
+    from graspopt.rotations import rotation_rpy
+
+    tm = trimesh.creation.box(extents=box["size"])
+    T = np.eye(4)
+    T[:3, :3] = rotation_rpy(box.get("rpy", [0.0, 0.0, 0.0]))
+    T[:3, 3] = box.get("position", [0.0, 0.0, 0.0])
+    tm.apply_transform(T)
+    path = folder / f"box{k}.stl"
+    tm.export(path)
+    return {"shape": "mesh", "file": str(path), "mass": 0.1}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="a third of the cases")
+    parser.add_argument("--mesh", action="store_true", help="every box a mesh")
     args = parser.parse_args()
 
     from graspopt import GraspSolver, Problem
@@ -60,11 +80,13 @@ def main() -> None:
     solver = GraspSolver()
     times, ok = [], 0
     cases = _cases(args.quick)
+    folder = Path(tempfile.mkdtemp(prefix="claw_points_"))
     print(f"{'case':<44} {'answer':<14} {'how':<11} {'time [s]':>8}")
-    for name, box, contact, x in cases:
+    for k, (name, box, contact, x) in enumerate(cases):
+        obj = _mesh_box(box, folder, k) if args.mesh else {"shape": "box", "mass": 0.1, **box}
         p = Problem.from_dict(
             {
-                "object": {"shape": "box", "mass": 0.1, **box},
+                "object": obj,
                 "contact": contact,
                 "gripper": _r2d2(x),
                 "solve": {"contacts": 2},

@@ -607,3 +607,42 @@ def test_lowest_m_of_a_mesh_is_its_least_vertex_and_a_superquadric_has_none():
     u = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     assert lowest_m(mesh_from_trimesh(tm, mass_kg=0.1), u) == pytest.approx(float((tm.vertices @ u).min()))
     assert lowest_m(Superquadric([0.03, 0.02, 0.04], [0.5, 0.5], 0.1), u) is None
+
+
+@pytest.mark.parametrize("kind", ["box", "capsule"])
+def test_a_mesh_s_casadi_lowest_is_its_hull_s_support(kind, rng):
+    """Stage 2's support function of a mesh against trimesh's vertices: exact on a turned box mesh (8 hull
+    vertices); on a capsule of 1000 hull vertices (64 kept) never below the least vertex by more than its
+    smoothing, and, kept near a contact, exact along the directions whose lowest vertex lies within 3 mm of it."""
+    import casadi as ca
+    import trimesh
+
+    from graspopt.checks.posture import lowest_m
+    from graspopt.objects.mesh import mesh_from_trimesh
+    from graspopt.objects.symbolic import symbolic
+
+    if kind == "box":
+        tm = trimesh.creation.box(extents=[0.04, 0.05, 0.03])
+        T = trimesh.transformations.random_rotation_matrix(rng.uniform(size=3))
+        T[:3, 3] = [0.02, -0.01, 0.03]
+        tm.apply_transform(T)
+    else:
+        tm = trimesh.creation.capsule(height=0.05, radius=0.02, count=[32, 32])
+    mesh, V = mesh_from_trimesh(tm, mass_kg=0.1), np.asarray(tm.vertices)
+    contact = V[int(np.argmin(V @ [1.0, 0.2, 0.1]))]
+    d, sp = ca.SX.sym("d", 3), ca.SX.sym("sp", len(mesh.unit_params()))
+    f = ca.Function("low", [d, sp], [symbolic(mesh).lowest(d, sp)])
+    L, near_seen = mesh.characteristic_length, 0
+    d0 = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    for u in np.concatenate([rng.normal(size=(100, 3)), d0 + 0.1 * rng.normal(size=(100, 3))]):
+        u /= np.linalg.norm(u)
+        exact = float((V @ u).min())
+        assert lowest_m(mesh, u) == pytest.approx(exact, abs=1e-12)
+        smooth, near = (float(f(u, p)) * L for p in (mesh.unit_params(), mesh.unit_params_near(contact[None, :])))
+        assert smooth >= exact - 5e-5 * L and near >= exact - 5e-5 * L
+        if kind == "box":
+            assert smooth <= exact + 1e-12 and near <= exact + 1e-12
+        elif np.linalg.norm(V[int(np.argmin(V @ u))] - contact) <= 3e-3:
+            near_seen += 1
+            assert near <= exact + 1e-12
+    assert kind == "box" or near_seen >= 20

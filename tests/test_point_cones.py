@@ -165,9 +165,15 @@ def test_a_point_inside_its_flat_pad_can_barely_tilt_and_the_answer_says_so():
     assert "inside a flat face" in flat_note(middle) and "left_tip" in flat_note(middle)
 
 
-@pytest.fixture(scope="module")
-def edge_grasp() -> GraspResult:
-    res = GraspSolver().solve(_problem(width_m=0.04, tips=_tips(MIDDLE_X_M)))
+@pytest.fixture(scope="module", params=["box", "mesh"])
+def edge_grasp(request, tmp_path_factory) -> GraspResult:
+    """Mid-pad points on a 40 mm cube: the primitive, or trimesh's box mesh (its support from its hull vertices)."""
+    problem = _problem(width_m=0.04, tips=_tips(MIDDLE_X_M))
+    if request.param == "mesh":
+        path = tmp_path_factory.mktemp("cube") / "cube.stl"
+        trimesh.creation.box(extents=[0.04, 0.04, 0.04]).export(path)
+        problem = Problem.from_dict({**problem.to_dict(), "object": {"shape": "mesh", "file": str(path), "mass": 0.1}})
+    res = GraspSolver().solve(problem)
     assert res.status == "success", res.message
     return res
 
@@ -252,13 +258,10 @@ def test_a_tilted_pad_must_rest_on_an_edge_not_on_a_face(edge_grasp):
     assert any("does not rest on the object" in s and g.fingertip_names[i] in s for s in said)
 
 
-def test_on_a_mesh_the_answer_says_a_mid_pad_point_is_held_flat(tmp_path):
-    """A mesh has no support function in stage 2: the unreachable answer's note says the face stays flat on it."""
-    from graspopt import Box
+def test_on_a_superquadric_the_answer_says_a_mid_pad_point_is_held_flat():
+    """A superquadric has no support function in stage 2: the unreachable answer's note says the face stays flat."""
+    from graspopt import Box, Superquadric
 
-    path = tmp_path / "cube.stl"
-    trimesh.creation.box(extents=[0.04, 0.04, 0.04]).export(path)
-    mesh = Problem.from_dict({"object": {"shape": "mesh", "file": str(path), "mass": 0.1}}).object
     middle = Gripper.from_spec(_problem(tips=_tips(MIDDLE_X_M)).gripper)
-    assert "on a mesh stage 2 holds it flat" in flat_note(middle, mesh)
+    assert "on a superquadric stage 2 holds it flat" in flat_note(middle, Superquadric([0.02] * 3, [0.5, 0.5], 0.1))
     assert "touches only an edge or a corner" in flat_note(middle, Box([0.04] * 3, 0.1))

@@ -311,7 +311,7 @@ class CapabilitySynthesizer:
                 w0 / scale,
                 d / scale * F_s,
                 [model.mu_eff, model.torsion_eff_m / L, s1.min_contact_distance_m / L],
-                shape.unit_params(),
+                shape.unit_params_near(cs.points_m),
                 *[shape.patch_params(int(k)) for k in cs.patches],
                 [L, problem.solve.stage2.clearance_m, problem.solve.stage2.manipulability_floor, F_s],
                 gripper.effort,

@@ -141,8 +141,8 @@ class HandFirstResult:
 def _presses_edges(shape: Shape, gripper: Gripper) -> bool:
     """Whether a fingertip inside a flat face may press on this object's edges: stage 2 has its support function.
 
-    (:func:`~graspopt.stage2.hand_rows.inner_face_tips`; a mesh or a superquadric has no exact CasADi one, and its
-    inner faces stay flat on it.)
+    (:func:`~graspopt.stage2.hand_rows.inner_face_tips`; a superquadric has no CasADi one, and its inner faces
+    stay flat on it.)
     """
     return bool(inner_face_tips(gripper)) and symbolic(shape).lowest is not None
 

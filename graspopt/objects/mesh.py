@@ -61,12 +61,25 @@ log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["COVER_SPHERES", "INNER_SPHERES", "MeshShape", "inline_mesh", "load_mesh", "mesh_from_trimesh"]
+__all__ = [
+    "COVER_SPHERES",
+    "HULL_VERTICES",
+    "INNER_SPHERES",
+    "MeshShape",
+    "hull_vertices",
+    "inline_mesh",
+    "load_mesh",
+    "mesh_from_trimesh",
+    "support_vertices",
+    "widest_support",
+]
 
 #: spheres of the smooth model stage 2 uses (surface cover + inscribed), a fixed number so one NLP serves all meshes
 COVER_SPHERES = 32
 #: of those, spheres inscribed in the inside
 INNER_SPHERES = 8
+#: convex-hull vertices stage 2's support function takes (:func:`support_vertices`), a fixed number
+HULL_VERTICES = 64
 #: faces whose normals differ by more than this meet at a sharp edge: their normals are not blended [deg]
 CREASE_DEG = 30.0
 #: barycentric coordinate below which a point lies on an edge (hops to the face across it)
@@ -284,11 +297,31 @@ class MeshShape(Shape):
         return np.concatenate([*parts, corners.ravel()])
 
     def unit_params(self) -> FloatArray:
-        """The smooth model's spheres, ``[centres / L (3K), radii / L (K)]`` (module docstring)."""
+        """``[centres / L (3K), radii / L (K), hull vertices / L (3M)]``: the smooth model's spheres, then the support.
+
+        ``K`` is :data:`COVER_SPHERES`, ``M`` :data:`HULL_VERTICES` (module docstring); the hull vertices are those
+        of :func:`widest_support` (see :meth:`unit_params_near`).
+        """
         if self._cover is None:
             search = self.search_surface()  # a big mesh: the simplified surface's (stage 2 re-checks on the mesh)
-            self._cover = self._smooth_model() if search is None else search.unit_params()
+            cover = self._smooth_model() if search is None else search.unit_params()[: 4 * COVER_SPHERES]
+            self._cover = np.concatenate([cover, self._support(None)])
         return self._cover
+
+    def unit_params_near(self, points_m: FloatArray) -> FloatArray:
+        """:meth:`unit_params` with the support vertices kept near these contacts [m] (:func:`support_vertices`)."""
+        if len(self._hull[0]) <= HULL_VERTICES:
+            return self.unit_params()
+        return np.concatenate([self.unit_params()[: 4 * COVER_SPHERES], self._support(np.asarray(points_m, float))])
+
+    def _support(self, near_m: FloatArray | None) -> FloatArray:
+        H, widest = self._hull
+        return (support_vertices(H, HULL_VERTICES, widest, near_m) / self.characteristic_length).ravel()
+
+    @functools.cached_property
+    def _hull(self) -> tuple[FloatArray, IntArray]:
+        H = hull_vertices(self.vertices_m)
+        return H, widest_support(H, HULL_VERTICES) if len(H) > HULL_VERTICES else np.arange(len(H))
 
     def _smooth_model(self) -> FloatArray:
         L = self.characteristic_length
@@ -460,6 +493,59 @@ class MeshShape(Shape):
             v = int(np.argmax(b[i]))
             out[i] = self._vertex_normals[self.faces[faces[i], v]]
         return out
+
+
+def hull_vertices(V: FloatArray) -> FloatArray:
+    """(H, 3) the convex hull's vertices of ``V``; a flat or degenerate one: the extreme points along the axes."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return np.asarray(V[ConvexHull(V).vertices], float)
+    except (QhullError, ValueError):
+        return np.unique(np.concatenate([V[np.argmin(V, axis=0)], V[np.argmax(V, axis=0)]]), axis=0)
+
+
+def widest_support(H: FloatArray, m: int) -> IntArray:
+    """Up to ``m`` indices into the hull vertices ``H`` whose least ``d . v`` stays closest to the hull's along every d.
+
+    Greedy over 4096 directions spread over the sphere: each next vertex is the lowest one along the direction the
+    kept ones miss most (a box's corners first, then a rounded side evenly); it stops when none is missed.
+    """
+    i = np.arange(4096) + 0.5
+    z, phi = 1.0 - 2.0 * i / 4096, math.pi * (1.0 + math.sqrt(5.0)) * i
+    D = np.column_stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z])
+    low = np.concatenate([np.argmin(D[k : k + 256] @ H.T, axis=1) for k in range(0, len(D), 256)])
+    least = np.einsum("ij,ij->i", D, H[low])
+    kept, miss = [int(low[0])], D @ H[low[0]] - least
+    while len(kept) < m and miss.max() > 0.0:
+        kept.append(int(low[np.argmax(miss)]))
+        miss = np.minimum(miss, D @ H[kept[-1]] - least)
+    return np.asarray(sorted(kept), dtype=np.int64)
+
+
+def support_vertices(H: FloatArray, m: int, widest: IntArray, near_m: FloatArray | None = None) -> FloatArray:
+    """(m, 3) hull vertices for stage 2's support function ``min d . v``: all of them when there are at most m.
+
+    Otherwise the first quarter of ``widest`` (:func:`widest_support`), then, taken in turn, the vertices nearest
+    each point of ``near_m`` (the contacts: a face that presses there rests on the hull near them), or all of
+    ``widest`` without points. Fewer than m are padded with their centroid, which is lowest along no direction.
+    The kept vertices' support is at most the hull's: what lies lower is left to the re-check on the mesh.
+    """
+    if len(H) > m:
+        if near_m is None or not len(near_m):
+            keep = list(widest[:m])
+        else:
+            keep = list(widest[: m // 4])
+            order = np.argsort(np.linalg.norm(H[None, :, :] - np.asarray(near_m)[:, None, :], axis=2), axis=1)
+            seen = set(keep)
+            for k in order.T.ravel():  # each point's nearest, then each one's second nearest, ...
+                if len(keep) == m:
+                    break
+                if int(k) not in seen:
+                    seen.add(int(k))
+                    keep.append(int(k))
+        H = H[np.sort(np.asarray(keep, dtype=np.int64))]
+    return np.concatenate([H, np.repeat(H.mean(axis=0, keepdims=True), m - len(H), axis=0)])
 
 
 def _face_planes(tri: FloatArray, n: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

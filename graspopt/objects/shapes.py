@@ -123,6 +123,10 @@ class Shape(ABC):
     def unit_params(self) -> FloatArray:
         """Shape parameters of the CasADi surface map, lengths divided by L."""
 
+    def unit_params_near(self, points_m: FloatArray) -> FloatArray:
+        """:meth:`unit_params` for a solve about these contacts [m] (a mesh keeps its support vertices near them)."""
+        return self.unit_params()
+
     def centre_symmetry_axes(self) -> list[FloatArray] | None:
         """The shape's axes of continuous rotational symmetry through its centre :attr:`centre_m`.
 

@@ -16,11 +16,13 @@ Per shape kind a :class:`SymbolicShape` gives
   (by 1e-9 L);
 * ``spherical(angles, sp)`` (smooth shapes): the surface point at polar angle
   and azimuth;
-* ``lowest(d, sp)`` (spheres, ellipsoids, boxes, cylinders, placed or not):
-  ``min d . p_hat`` over the solid, ``-h(-d)`` with ``h`` its support function,
-  smoothed from below where ``|d_i|`` has a kink (by :data:`_LOW_EPS`); None for
-  a superquadric and a mesh (whose smooth model's spheres stand millimetres out
-  of its corners). Its numeric twin is :func:`graspopt.checks.posture.lowest_m`.
+* ``lowest(d, sp)`` (spheres, ellipsoids, boxes, cylinders, placed or not, and
+  meshes): ``min d . p_hat`` over the solid, ``-h(-d)`` with ``h`` its support
+  function, smoothed from below where ``|d_i|`` has a kink (by :data:`_LOW_EPS`);
+  a mesh's is the soft minimum over its kept convex-hull vertices (sharpness
+  ``1 / _LOW_EPS``), not its smooth model's spheres, which stand millimetres out
+  of its corners; None for a superquadric. Its numeric twin is
+  :func:`graspopt.checks.posture.lowest_m`.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..errors import ProblemError
+from .mesh import COVER_SPHERES, HULL_VERTICES
 from .placed import PlacedShape
 from .shapes import Shape
 
@@ -158,13 +161,25 @@ def _triangle_surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
     return ca.dot(n, p_hat) - d, ca.vertcat(*rows), blend / ca.norm_2(blend)
 
 
+def _soft_min(x: SX, beta: float) -> SX:
+    """``min(x) - log(sum exp(-beta (x - min x))) / beta``: at most ``min(x)``, by at most ``log(n) / beta``."""
+    m = ca.mmin(x)
+    return m - ca.log(ca.sum1(ca.exp(-beta * (x - m)))) / beta
+
+
 def _mesh_sdf(p_hat: SX, sp: SX) -> SX:
-    k = sp.numel() // 4
+    k = COVER_SPHERES
     C, R = ca.reshape(sp[0 : 3 * k], 3, k), sp[3 * k : 4 * k]
     diff = C - ca.repmat(p_hat, 1, k)
     d = ca.sqrt(ca.sum1(diff * diff) + _EPS * _EPS).T - R  # (k, 1) distances to the spheres
-    m = ca.mmin(d)
-    return m - ca.log(ca.sum1(ca.exp(-MESH_SOFTMIN_BETA * (d - m)))) / MESH_SOFTMIN_BETA
+    return _soft_min(d, MESH_SOFTMIN_BETA)
+
+
+def _mesh_lowest(d: SX, sp: SX) -> SX:
+    """The soft minimum of ``d . v`` over the mesh's kept hull vertices (:func:`.mesh.support_vertices`)."""
+    k = 4 * COVER_SPHERES
+    V = ca.reshape(sp[k : k + 3 * HULL_VERTICES], 3, HULL_VERTICES)
+    return _soft_min((d.T @ V).T, 1.0 / _LOW_EPS)
 
 
 _SYMBOLIC: dict[str, SymbolicShape] = {
@@ -175,7 +190,7 @@ _SYMBOLIC: dict[str, SymbolicShape] = {
     "superquadric": _smooth(_h_superquadric),
     "box": SymbolicShape(_box_surface, _box_sdf, lowest=_box_lowest),
     "cylinder": SymbolicShape(_cylinder_surface, _cylinder_sdf, lowest=_cylinder_lowest),
-    "mesh": SymbolicShape(_triangle_surface, _mesh_sdf),
+    "mesh": SymbolicShape(_triangle_surface, _mesh_sdf, lowest=_mesh_lowest),
 }
 
 

@@ -583,7 +583,7 @@ class PostureProblem:
             [
                 targets_m.ravel(),
                 wrenches.ravel(),
-                shape.unit_params(),
+                shape.unit_params_near(points_m),
                 [shape.characteristic_length, options.clearance_m, options.manipulability_floor, F * self.G],
                 inverse_limits(self.gripper, options),
                 points_m.ravel(),

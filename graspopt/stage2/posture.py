@@ -627,8 +627,8 @@ class PostureSolver:
 def flat_note(gripper: Gripper, shape: Shape | None = None) -> str:
     """Why a coned point inside a flat face of its link may reach nothing: ``"; ..."`` naming it, or ``""``.
 
-    On an object without a support function in stage 2 (a mesh, a superquadric: ``shape``), the note says that
-    such a face is held flat on it.
+    On an object without a support function in stage 2 (a superquadric: ``shape``), the note says that such a
+    face is held flat on it.
     """
     flat = [(i, t) for i, t in tilt_limits_rad(gripper).items() if t < math.radians(FLAT_TILT_DEG)]
     if not flat:
