@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .model.contact import ContactModel
+from .rotations import cross
 
 FloatArray = NDArray[np.float64]
 
@@ -30,9 +31,9 @@ __all__ = ["ConeRows", "ConicProgram", "cone_rows", "floor_rows", "solve_conic",
 def tangent_basis(n: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Two unit vectors that complete the unit normal ``n`` to an orthonormal frame."""
     a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(n, a)
+    t1 = cross(n, a)
     t1 /= np.linalg.norm(t1)
-    return t1, np.cross(n, t1)
+    return t1, cross(n, t1)
 
 
 @dataclass
@@ -146,16 +147,24 @@ class ConicSolution:
 _STALLS = ("AlmostSolved", "MaxIterations", "InsufficientProgress", "NumericalError")
 
 
-def _clarabel(prog: ConicProgram, tol: float, max_iter: int) -> ConicSolution:
-    nx = prog.A.shape[1]
+def _csc(M: FloatArray) -> Any:
+    """A dense matrix's nonzeros as a scipy CSC matrix, built from its index arrays (a third of scipy's own cost)."""
     import scipy.sparse as sp  # imported on first use: about 0.2 s
 
-    P = sp.triu(sp.csc_matrix(prog.P if prog.P is not None else np.zeros((nx, nx)))).tocsc()
+    nz = M.T != 0
+    cols, rows = np.nonzero(nz)  # column by column, rows ascending
+    indptr = np.concatenate([[0], np.cumsum(nz.sum(axis=1))])
+    return sp.csc_matrix((M.T[cols, rows], rows, indptr), shape=M.shape)
+
+
+def _clarabel(prog: ConicProgram, tol: float, max_iter: int) -> ConicSolution:
+    nx = prog.A.shape[1]
+    P = _csc(np.triu(prog.P) if prog.P is not None else np.zeros((nx, nx)))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
     settings.max_iter = max_iter
-    sol = clarabel.DefaultSolver(P, prog.q, sp.csc_matrix(prog.A), prog.b, prog.cones, settings).solve()
+    sol = clarabel.DefaultSolver(P, prog.q, _csc(np.asarray(prog.A, float)), prog.b, prog.cones, settings).solve()
     x, z, s = (np.asarray(v, float) for v in (sol.x, sol.z, sol.s))
     return ConicSolution(str(sol.status), x, z, s, tol)
 

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "cross",
     "pose_from_zyx",
     "rotation_about",
     "rotation_between",
@@ -30,6 +31,17 @@ def _rotation() -> Any:
     from scipy.spatial.transform import Rotation
 
     return Rotation
+
+
+def cross(a: Any, b: Any) -> FloatArray:
+    """``a x b`` of vectors (..., 3), broadcast like ``np.cross`` and equal to it to the last bit.
+
+    A third of ``np.cross``'s cost on small arrays (the stages call it on single vectors in their inner loops).
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def skew(v: FloatArray) -> FloatArray:
@@ -54,11 +66,11 @@ def rotation_between(a: FloatArray, b: FloatArray) -> FloatArray:
     single = a.ndim == 1
     A = np.atleast_2d(a)
     c = A @ b
-    K = skew(np.cross(A, b))
+    K = skew(cross(A, b))
     safe = np.abs(1 + c) > 1e-9
     R = np.eye(3) + K + (K @ K) / np.where(safe, 1 + c, 1.0)[:, None, None]
     for m in np.flatnonzero(~safe):
-        perp = np.cross(A[m], [1.0, 0, 0] if abs(A[m, 0]) < 0.9 else [0, 1.0, 0])
+        perp = cross(A[m], [1.0, 0, 0] if abs(A[m, 0]) < 0.9 else [0, 1.0, 0])
         R[m] = rotation_about(perp / np.linalg.norm(perp), -1.0, 0.0)
     return np.asarray(R[0] if single else R)
 

@@ -47,6 +47,7 @@ from ..hands.gripper import Gripper
 from ..results.capability import Capability
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
+from ..rotations import cross
 
 FloatArray = NDArray[np.float64]
 
@@ -80,7 +81,7 @@ def direction_wrench(direction: Any, com_m: Any = None) -> FloatArray:
         )
     if d.shape == (3,):
         u = d / np.linalg.norm(d)
-        return np.concatenate([u, np.cross(np.zeros(3) if com_m is None else np.asarray(com_m, float), u)])
+        return np.concatenate([u, cross(np.zeros(3) if com_m is None else np.asarray(com_m, float), u)])
     return np.asarray(d / np.linalg.norm(d))
 
 

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from ..model.contact import ContactModel
 from ..objects.mesh import MeshShape
 from ..objects.shapes import Shape
+from ..rotations import cross
 from .quality import force_closure
 
 FloatArray = NDArray[np.float64]
@@ -34,7 +35,7 @@ def equilibrium_residual(
     r = np.concatenate(
         [
             forces_N.sum(0) + external_wrench[:3],
-            (np.cross(points_m, forces_N) + moments_Nm).sum(0) + external_wrench[3:],
+            (cross(points_m, forces_N) + moments_Nm).sum(0) + external_wrench[3:],
         ]
     )
     return float(np.linalg.norm(r))

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from ..conic import ConicProgram, cone_rows, solve_conic, tangent_basis
 from ..errors import ProblemError
 from ..model.contact import ContactModel
+from ..rotations import cross
 
 FloatArray = NDArray[np.float64]
 
@@ -105,12 +106,12 @@ def primitive_wrenches(
     gens = None if kind == "frictionless" else _cone_generators(model, edges)
     for p, n in zip(np.asarray(points_m, float), np.asarray(normals, float), strict=True):
         if gens is None:
-            cols.append(np.concatenate([-n, np.cross(p, -n) / length_m]))
+            cols.append(np.concatenate([-n, cross(p, -n) / length_m]))
             continue
         t1, t2 = tangent_basis(n)
         for u1, u2, tau in gens:
             f = -n + model.mu * (u1 * t1 + u2 * t2)
-            cols.append(np.concatenate([f, (np.cross(p, f) + tau * model.torsion_m * n) / length_m]))
+            cols.append(np.concatenate([f, (cross(p, f) + tau * model.torsion_m * n) / length_m]))
     return np.array(cols).T
 
 

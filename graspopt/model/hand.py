@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import GripperError, ProblemError, UnsupportedJoint, URDFError
+from ..rotations import cross
 from .validate import ranged, ranged_vector, vector
 
 FloatArray = NDArray[np.float64]
@@ -296,7 +297,7 @@ class FingertipSpec:
         a = np.asarray(self.axis) if self.axis is not None else np.eye(3)[int(np.argmin(np.abs(n)))]
         u = a - float(a @ n) * n
         u = u / np.linalg.norm(u)
-        return u, np.cross(n, u)
+        return u, cross(n, u)
 
     def to_value(self) -> str | dict[str, Any]:
         """The problem file's entry: a plain frame as its name, else a table."""

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ..errors import FileMissing, ProblemError
 from ..objects.placed import place
 from ..objects.shapes import SIZE_FIELDS, Cylinder, Ellipsoid, Shape, Sphere, make_shape
+from ..rotations import cross
 from .contact import ContactModel
 from .disturbances import HoldSpec
 from .environment import Environment, environment_from_dict
@@ -300,7 +301,7 @@ def _check_magnitudes(problem: Problem, placed: bool) -> None:
         )
     w = problem.external_wrench()
     force = float(np.linalg.norm(w[:3]))
-    moment = float(np.linalg.norm(w[3:] - np.cross(centre, w[:3]))) / L  # about the shape's centre, over L
+    moment = float(np.linalg.norm(w[3:] - cross(centre, w[:3]))) / L  # about the shape's centre, over L
     if max(force, moment) > MAX_CONTACT_LOAD_N:
         field = "task.force" if force >= moment else "task.moment"
         raise ProblemError(

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from ..errors import ProblemError
 from ..model.ranges import MAX_RADII_RATIO
 from ..model.validate import ranged, ranged_vector
+from ..rotations import cross
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -103,7 +104,7 @@ class Shape(ABC):
     def wrench_about_origin(self, wrench_at_com: FloatArray) -> FloatArray:
         """A wrench ``[F; M]`` acting at the centre of mass, as the same wrench about the object frame's origin."""
         w = np.asarray(wrench_at_com, float)
-        return np.concatenate([w[:3], w[3:] + np.cross(self.com_m, w[:3])])
+        return np.concatenate([w[:3], w[3:] + cross(self.com_m, w[:3])])
 
     # -- description ---------------------------------------------------------
     @property
@@ -155,7 +156,7 @@ class Shape(ABC):
         along = offset / far
         if axes is None:
             return [along]
-        return [a for a in axes if np.linalg.norm(np.cross(a, along)) <= COM_AT_CENTRE]
+        return [a for a in axes if np.linalg.norm(cross(a, along)) <= COM_AT_CENTRE]
 
     # -- optimiser maps (CasADi) -----------------------------------------------
     @classmethod

@@ -76,7 +76,7 @@ from ..checks.contacts import (
 )
 from ..errors import GripperError, ResultError, UnsupportedJoint, URDFError
 from ..model.problem import TENDON_LIMITS, GripperSpec, Problem
-from ..rotations import pose_from_zyx
+from ..rotations import cross, pose_from_zyx
 from .contact_set import ContactSet
 from .grasp import GRASP_SOURCES, REASON_CODES, STATUSES, Grasp, GraspResult, to_jsonable
 from .hold import HOLD_MODES
@@ -688,7 +688,7 @@ def _contact_claims(
     ok, gap = _agrees(cs.held_wrench, held, WRENCH_RTOL)
     out = [claim("held_wrench", ok, gap, f"<= {WRENCH_RTOL:g} x |wrench| from the problem's own", "")]
     com = shape.com_m
-    about_com = np.concatenate([held[:3], held[3:] - np.cross(com, held[:3])])
+    about_com = np.concatenate([held[:3], held[3:] - cross(com, held[:3])])
     res = equilibrium_residual(cs.points_m - com, cs.forces_N, cs.moments_Nm, about_com)
     out.append(claim("equilibrium", res <= EQUILIBRIUM_TOL, res, f"<= {EQUILIBRIUM_TOL:g} N, N m (about the COM)"))
     scale = max(1.0, float(np.abs(cs.forces_N).max(initial=0.0)))

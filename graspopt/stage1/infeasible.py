@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from ..model.contact import ContactModel
 from ..model.options import Stage1Options
 from ..objects.shapes import Shape
+from ..rotations import cross
 
 FloatArray = NDArray[np.float64]
 
@@ -35,7 +36,7 @@ def _axisymmetric(shape: Shape, w_ext: FloatArray, fc: bool) -> tuple[str, str] 
     """
     axes = shape.centre_symmetry_axes()
     centre = shape.centre_m
-    moment = w_ext[3:] - np.cross(centre, w_ext[:3])
+    moment = w_ext[3:] - cross(centre, w_ext[:3])
     # a placed shape's moment about its centre carries the round-off of w_ext's c x F
     lever = float(np.linalg.norm(centre))
     tol = 1e-12 * (lever * float(np.linalg.norm(w_ext[:3])) + float(np.linalg.norm(w_ext[3:]))) if lever else 0.0

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from ..model.task import Task
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
-from ..rotations import rotation_about
+from ..rotations import cross, rotation_about
 
 FloatArray = NDArray[np.float64]
 
@@ -40,7 +40,7 @@ def symmetry(shape: Shape, task: Task, w_ext: FloatArray) -> tuple[FloatArray, F
         w_ext: ``[F; M]`` the external wrench, moments about the object frame's origin.
     """
     F = w_ext[:3]
-    M = w_ext[3:] - np.cross(shape.com_m, F)  # about the COM
+    M = w_ext[3:] - cross(shape.com_m, F)  # about the COM
     if np.linalg.norm(F) > 1e-12:
         a = F / np.linalg.norm(F)
     elif np.linalg.norm(M) > 1e-12:
@@ -48,17 +48,15 @@ def symmetry(shape: Shape, task: Task, w_ext: FloatArray) -> tuple[FloatArray, F
     else:
         return None
     f_norm, m_norm = float(np.linalg.norm(F)), float(np.linalg.norm(M))
-    if np.linalg.norm(np.cross(F, a)) > 1e-9 * max(1.0, f_norm) or np.linalg.norm(np.cross(M, a)) > 1e-9 * max(
-        1.0, m_norm
-    ):
+    if np.linalg.norm(cross(F, a)) > 1e-9 * max(1.0, f_norm) or np.linalg.norm(cross(M, a)) > 1e-9 * max(1.0, m_norm):
         return None
     axes = shape.symmetry_axes()
-    if axes is not None and not any(np.linalg.norm(np.cross(a, ax)) < 1e-9 for ax in axes):
+    if axes is not None and not any(np.linalg.norm(cross(a, ax)) < 1e-9 for ax in axes):
         return None
-    m = np.cross(task.force_N, task.gravity_mps2)
+    m = cross(task.force_N, task.gravity_mps2)
     if np.linalg.norm(m) <= 1e-9 * max(1e-12, np.linalg.norm(task.force_N) * np.linalg.norm(task.gravity_mps2)):
         e = np.eye(3)[int(np.argmin(np.abs(a)))]
-        m = np.cross(a, e)
+        m = cross(a, e)
     return a, m / np.linalg.norm(m)
 
 
@@ -85,7 +83,7 @@ def canonical(
     c = np.zeros(3) if com_m is None else np.asarray(com_m, float)
     P = cs.points_m - c
     perp = P - np.outer(P @ a, a)
-    alpha, beta = perp @ m, np.cross(a, P) @ m
+    alpha, beta = perp @ m, cross(a, P) @ m
     Q = np.array([[alpha @ alpha, alpha @ beta], [alpha @ beta, beta @ beta]])
     _, vec = np.linalg.eigh(Q)
     best = None
@@ -114,7 +112,7 @@ def canonical(
             ),
             up,
         )
-        u = np.cross(m, a)
+        u = cross(m, a)
         comp = (rot.points_m - c) @ u
         lead = comp[np.argmax(np.abs(comp) > 1e-9)] if np.any(np.abs(comp) > 1e-9) else 0.0
         if best is None or lead > 0:
@@ -134,4 +132,4 @@ def _dual_turned(
     pairing is kept, as ``[R v + d x R w; R w]``.
     """
     w = moment_part @ R.T
-    return force_part @ R.T + np.cross(d, w), w
+    return force_part @ R.T + cross(d, w), w
