@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspopt.rotations import rotation_about, rotation_between, skew
+from graspopt.rotations import cross, rotation_about, rotation_between, skew
 
 
 def _unit(rng, n):
@@ -15,6 +15,14 @@ def _unit(rng, n):
 def test_skew_is_the_cross_product(rng):
     a, b = rng.standard_normal((2, 5, 3))
     np.testing.assert_allclose(np.einsum("mij,mj->mi", skew(a), b), np.cross(a, b), atol=1e-12)
+
+
+def test_cross_is_numpy_s_to_the_last_bit(rng):
+    """Single vectors, stacks and a stack against one vector, as ``np.cross`` broadcasts them."""
+    a, b = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    for x, y in ((a[0], b[0]), (a, b), (a, b[0]), (a[0], b), (a[0].tolist(), b[1].tolist())):
+        assert np.array_equal(cross(x, y), np.cross(x, y))
+    assert cross(a[0], b[0]).shape == (3,)
 
 
 def test_rotation_about_turns_about_the_axis(rng):

@@ -276,6 +276,10 @@ class _Attempt:
                 self.environment,
                 self.unheld,
             )
+        log.debug(
+            "stage 2 start, fingertips on %s: %s, %s", order, out.status,
+            f"verified, objective {post.objective:.6g}" if post else "refused" if out.converged else "not converged",
+        )  # fmt: skip
         if post is not None:
             post.time_s = out.solve_time
             self.found.append(post)
