@@ -604,3 +604,25 @@ def test_mesh_made_in_code_result_round_trips_through_json(ico_results):
     d = json.loads(res.to_json())
     back = GraspResult.from_json(d)
     _same(back, res)
+
+
+def test_widest_support_picks_spread_vertices_first_and_no_vertex_twice(rng):
+    """On a capsule's 1026 hull vertices: the first 16 picks already keep the support within 8 mm of the hull's
+    along every direction, all 64 within 2 mm (random directions, trimesh's vertices); a flat square keeps its
+    four corners."""
+    import trimesh
+
+    from graspopt.objects.mesh import hull_vertices, widest_support
+
+    V = np.asarray(trimesh.creation.capsule(height=0.05, radius=0.02, count=[32, 32]).vertices)
+    H = hull_vertices(V)
+    order = widest_support(H, 64)
+    assert len(order) == len(set(order.tolist())) == 64
+    U = rng.normal(size=(5000, 3))
+    U /= np.linalg.norm(U, axis=1)[:, None]
+    least = (U @ V.T).min(axis=1)
+    for k, bound in ((16, 8e-3), (64, 2e-3)):
+        miss = (U @ H[order[:k]].T).min(axis=1) - least
+        assert miss.min() >= -1e-12 and miss.max() <= bound
+    square = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.03, 0.03, 0.0], [0.0, 0.03, 0.0], [0.015, 0.015, 0.0]])
+    assert sorted(map(tuple, hull_vertices(square).tolist())) == sorted(map(tuple, square[:4].tolist()))

@@ -28,7 +28,13 @@ Stage 2's optimiser sees the mesh through a smooth conservative model: the soft
 minimum of the distances to :data:`COVER_SPHERES` spheres whose union contains
 the mesh's surface (:func:`graspopt.objects.cover.mesh_cover`, sunk into the
 body) and spheres inscribed in its inside (so a link cannot sit wholly inside
-the object unseen); the re-check uses coal on the mesh itself.
+the object unseen); the re-check uses coal on the mesh itself. Its support
+function ``min d . x`` (a flat face of a fingertip pressing on an edge) is the
+soft minimum over :data:`HULL_VERTICES` of the convex hull's vertices, the rest
+of the mesh's parameter vector (:func:`support_vertices`: all of a box's; of a
+finer hull, a quarter spread over the directions and the rest nearest the
+solve's contacts; a big mesh's from its simplified surface); the re-check takes
+every vertex.
 
 **Frames.** The object frame is the mesh file's frame (scaled to metres);
 gravity and the task wrench act at the centre of mass ``com_m``, which need not
@@ -320,6 +326,10 @@ class MeshShape(Shape):
 
     @functools.cached_property
     def _hull(self) -> tuple[FloatArray, IntArray]:
+        """The hull vertices and their :func:`widest_support` order (a big mesh: its simplified surface's)."""
+        search = self.search_surface()
+        if search is not None:
+            return search._hull
         H = hull_vertices(self.vertices_m)
         return H, widest_support(H, HULL_VERTICES) if len(H) > HULL_VERTICES else np.arange(len(H))
 
@@ -496,31 +506,39 @@ class MeshShape(Shape):
 
 
 def hull_vertices(V: FloatArray) -> FloatArray:
-    """(H, 3) the convex hull's vertices of ``V``; a flat or degenerate one: the extreme points along the axes."""
+    """(H, 3) the convex hull's vertices of ``V``; of a flat set, those of its joggled hull (Qhull's ``QJ``)."""
     from scipy.spatial import ConvexHull, QhullError
 
     try:
         return np.asarray(V[ConvexHull(V).vertices], float)
     except (QhullError, ValueError):
-        return np.unique(np.concatenate([V[np.argmin(V, axis=0)], V[np.argmax(V, axis=0)]]), axis=0)
+        try:
+            return np.asarray(V[np.unique(ConvexHull(V, qhull_options="QJ").vertices)], float)
+        except (QhullError, ValueError):  # fewer than 4 points
+            return np.unique(np.asarray(V, float), axis=0)
 
 
 def widest_support(H: FloatArray, m: int) -> IntArray:
-    """Up to ``m`` indices into the hull vertices ``H`` whose least ``d . v`` stays closest to the hull's along every d.
+    """Up to ``m`` indices into the hull vertices ``H``, in the order picked: the support they keep nearest the hull's.
 
     Greedy over 4096 directions spread over the sphere: each next vertex is the lowest one along the direction the
-    kept ones miss most (a box's corners first, then a rounded side evenly); it stops when none is missed.
+    kept ones miss most (a box's corners first, then a rounded side evenly); it stops when none is missed by more
+    than round-off. So any first ``k`` of them are spread over the directions.
     """
     i = np.arange(4096) + 0.5
     z, phi = 1.0 - 2.0 * i / 4096, math.pi * (1.0 + math.sqrt(5.0)) * i
     D = np.column_stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z])
     low = np.concatenate([np.argmin(D[k : k + 256] @ H.T, axis=1) for k in range(0, len(D), 256)])
     least = np.einsum("ij,ij->i", D, H[low])
+    eps = 1e-12 * max(float(np.abs(H).max()), 1e-12)
     kept, miss = [int(low[0])], D @ H[low[0]] - least
-    while len(kept) < m and miss.max() > 0.0:
-        kept.append(int(low[np.argmax(miss)]))
-        miss = np.minimum(miss, D @ H[kept[-1]] - least)
-    return np.asarray(sorted(kept), dtype=np.int64)
+    while len(kept) < m and miss.max() > eps:
+        k = int(low[np.argmax(miss)])
+        if k in kept:
+            break
+        kept.append(k)
+        miss = np.minimum(miss, D @ H[k] - least)
+    return np.asarray(kept, dtype=np.int64)
 
 
 def support_vertices(H: FloatArray, m: int, widest: IntArray, near_m: FloatArray | None = None) -> FloatArray:
@@ -528,8 +546,9 @@ def support_vertices(H: FloatArray, m: int, widest: IntArray, near_m: FloatArray
 
     Otherwise the first quarter of ``widest`` (:func:`widest_support`), then, taken in turn, the vertices nearest
     each point of ``near_m`` (the contacts: a face that presses there rests on the hull near them), or all of
-    ``widest`` without points. Fewer than m are padded with their centroid, which is lowest along no direction.
-    The kept vertices' support is at most the hull's: what lies lower is left to the re-check on the mesh.
+    ``widest`` without points. Fewer than m are padded with their centroid, which is never lower than them along
+    any direction. The kept vertices' support is at least the hull's: what lies lower is left to the re-check on
+    the mesh.
     """
     if len(H) > m:
         if near_m is None or not len(near_m):
