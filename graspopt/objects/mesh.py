@@ -316,20 +316,23 @@ class MeshShape(Shape):
 
     def unit_params_near(self, points_m: FloatArray) -> FloatArray:
         """:meth:`unit_params` with the support vertices kept near these contacts [m] (:func:`support_vertices`)."""
-        if len(self._hull[0]) <= HULL_VERTICES:
+        if len(self.support_hull[0]) <= HULL_VERTICES:
             return self.unit_params()
         return np.concatenate([self.unit_params()[: 4 * COVER_SPHERES], self._support(np.asarray(points_m, float))])
 
     def _support(self, near_m: FloatArray | None) -> FloatArray:
-        H, widest = self._hull
+        H, widest = self.support_hull
         return (support_vertices(H, HULL_VERTICES, widest, near_m) / self.characteristic_length).ravel()
 
     @functools.cached_property
-    def _hull(self) -> tuple[FloatArray, IntArray]:
-        """The hull vertices and their :func:`widest_support` order (a big mesh: its simplified surface's)."""
+    def support_hull(self) -> tuple[FloatArray, IntArray]:
+        """The convex hull's vertices (H, 3) [m] and their :func:`widest_support` order.
+
+        Stage 2's support vertices are kept from these; a big mesh takes its simplified surface's.
+        """
         search = self.search_surface()
         if search is not None:
-            return search._hull
+            return search.support_hull
         H = hull_vertices(self.vertices_m)
         return H, widest_support(H, HULL_VERTICES) if len(H) > HULL_VERTICES else np.arange(len(H))
 
