@@ -37,7 +37,7 @@ from .mesh import COVER_SPHERES, HULL_VERTICES
 from .placed import PlacedShape
 from .shapes import Shape
 
-__all__ = ["SymbolicShape", "symbolic"]
+__all__ = ["SymbolicShape", "soft_min", "symbolic"]
 
 SX = ca.SX
 _EPS = 1e-9
@@ -161,10 +161,14 @@ def _triangle_surface(p_hat: SX, sp: SX, pp: SX) -> tuple[SX, SX, SX]:
     return ca.dot(n, p_hat) - d, ca.vertcat(*rows), blend / ca.norm_2(blend)
 
 
-def _soft_min(x: SX, beta: float) -> SX:
-    """``min(x) - log(sum exp(-beta (x - min x))) / beta``: at most ``min(x)``, by at most ``log(n) / beta``."""
+def soft_min(x: SX, s: float) -> SX:
+    """The soft minimum ``m - s log sum exp(-(x - m) / s)``, ``m = min x``, of length scale ``s``.
+
+    Never above ``min x``, and below it by at most ``s log n`` (``n`` entries); ``m`` taken out keeps the
+    exponentials finite, and its derivative cancels.
+    """
     m = ca.mmin(x)
-    return m - ca.log(ca.sum1(ca.exp(-beta * (x - m)))) / beta
+    return m - s * ca.log(ca.sum1(ca.exp(-(x - m) / s)))
 
 
 def _mesh_sdf(p_hat: SX, sp: SX) -> SX:
@@ -172,14 +176,14 @@ def _mesh_sdf(p_hat: SX, sp: SX) -> SX:
     C, R = ca.reshape(sp[0 : 3 * k], 3, k), sp[3 * k : 4 * k]
     diff = C - ca.repmat(p_hat, 1, k)
     d = ca.sqrt(ca.sum1(diff * diff) + _EPS * _EPS).T - R  # (k, 1) distances to the spheres
-    return _soft_min(d, MESH_SOFTMIN_BETA)
+    return soft_min(d, 1.0 / MESH_SOFTMIN_BETA)
 
 
 def _mesh_lowest(d: SX, sp: SX) -> SX:
     """The soft minimum of ``d . v`` over the mesh's kept hull vertices (:func:`.mesh.support_vertices`)."""
     k = 4 * COVER_SPHERES
     V = ca.reshape(sp[k : k + 3 * HULL_VERTICES], 3, HULL_VERTICES)
-    return _soft_min((d.T @ V).T, 1.0 / _LOW_EPS)
+    return soft_min((d.T @ V).T, _LOW_EPS)
 
 
 _SYMBOLIC: dict[str, SymbolicShape] = {

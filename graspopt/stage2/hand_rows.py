@@ -61,6 +61,7 @@ from numpy.typing import NDArray
 
 from ..hands.collision import link_gap_m, link_radius_m, touch_cones
 from ..hands.gripper import FACE_GAP_M, FACE_REACH_M, FACE_TOL_M, Gripper
+from ..objects.symbolic import soft_min
 from .seeding import random_postures
 
 FloatArray = NDArray[np.float64]
@@ -192,15 +193,9 @@ def plane_rows(
                 continue
         up = R.T @ normals[:, h.tip]  # the normal in the tip frame
         s = min(PLANE_SOFTMIN_M, 0.3 * PLANE_FAR_M / max(math.log(len(h.points)), 1.0))  # s log K: a fraction of it
-        row = _soft_min(ca.DM(h.points) @ up + PLANE_FAR_M, s)
+        row = soft_min(ca.DM(h.points) @ up + PLANE_FAR_M, s)
         rows.append((row if above is None else ca.fmax(row, above)) / gripper.size_m)
     return ca.vertcat(*rows) if rows else ca.SX(0, 1)
-
-
-def _soft_min(d: ca.SX, s: float) -> ca.SX:
-    """``m - s log sum exp(-(d - m) / s)``, ``m = min d``: never above the least of ``d``."""
-    m = ca.mmin(d)
-    return m - s * ca.log(ca.sum1(ca.exp(-(d - m) / s)))
 
 
 @functools.lru_cache(maxsize=16)
@@ -372,6 +367,5 @@ def finger_rows(gripper: Gripper, S: ca.SX) -> ca.SX:
     rows = []
     for gaps in by_links.values():
         d = ca.vertcat(*gaps)
-        m = ca.mmin(d)
-        rows.append(m - FINGER_SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(d - m) / FINGER_SOFTMIN_M))) if len(gaps) > 1 else m)
+        rows.append(soft_min(d, FINGER_SOFTMIN_M) if len(gaps) > 1 else ca.mmin(d))
     return ca.vertcat(*rows) / gripper.size_m

@@ -71,7 +71,7 @@ from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
 from ..multistart import IpoptSolver
 from ..objects.shapes import Shape
-from ..objects.symbolic import symbolic
+from ..objects.symbolic import soft_min, symbolic
 from .hand_rows import finger_rows, inner_face_tips, plane_rows, plane_spheres, touch_rows
 
 FloatArray = NDArray[np.float64]
@@ -361,9 +361,7 @@ def _per_link(gripper: Gripper, d: ca.SX, samples: list[int] | None = None) -> c
     chosen = range(len(gripper.samples)) if samples is None else samples
     joints = np.array([gripper.samples[k].joint for k in chosen])
     for j in np.unique(joints):
-        dj = d[[int(k) for k in np.flatnonzero(joints == j)]]
-        m = ca.mmin(dj)
-        rows.append(m - SOFTMIN_M * ca.log(ca.sum1(ca.exp(-(dj - m) / SOFTMIN_M))))
+        rows.append(soft_min(d[[int(k) for k in np.flatnonzero(joints == j)]], SOFTMIN_M))
     return ca.vertcat(*rows)
 
 
