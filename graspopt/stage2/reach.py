@@ -231,12 +231,10 @@ class CoupledReachProblem:
         """``(lbx, ubx)`` with the contacts' unit coordinates bounded by the shape's :meth:`~Shape.unit_box`."""
         return contact_bounds(shape, self.n, self.lbx, self.ubx)
 
-    def parameters(
-        self, problem: Problem, patches: IntArray, w_hat: FloatArray, F_s: float, points_m: FloatArray
-    ) -> FloatArray:
+    def parameters(self, problem: Problem, contacts: ContactSet, w_hat: FloatArray, F_s: float) -> FloatArray:
         """The parameter vector (``w_hat``: the task wrench over ``F_s`` and ``F_s L``; the set's loads alike).
 
-        ``points_m`` are the start's contacts [m], near which a mesh keeps its support vertices.
+        ``contacts`` are the start's: their patches, and their points, near which a mesh keeps its support vertices.
         """
         shape, model, s1, s2 = problem.object, problem.contact, problem.solve.stage1, problem.solve.stage2
         L = shape.characteristic_length
@@ -251,8 +249,8 @@ class CoupledReachProblem:
             [
                 w_hat,
                 [model.mu_eff, model.torsion_eff_m / L, s1.min_contact_distance_m / L],
-                shape.unit_params_near(points_m),
-                *[shape.patch_params(int(k)) for k in patches],
+                shape.unit_params_near(contacts.points_m),
+                *[shape.patch_params(int(k)) for k in contacts.patches],
                 [L, s2.clearance_m, s2.manipulability_floor, F_s],
                 inverse_limits(self.gripper, s2),
                 [mu_fc, gam_fc_m / L],
@@ -443,7 +441,7 @@ class CoupledReach:
         F_s = force_scale(w_ext, L)
         w_hat = np.concatenate([w_ext[:3] / F_s, w_ext[3:] / (F_s * L)])
         cs = st.contacts
-        p = nlp.parameters(problem, cs.patches, w_hat, F_s, cs.points_m)
+        p = nlp.parameters(problem, cs, w_hat, F_s)
         out = nlp.solver.solve(nlp.start(cs, cs.internal, st.x, F_s), p, *nlp.bounds(shape))
         res.starts += 1
         res.iterations += out.iterations
