@@ -13,7 +13,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -24,7 +24,7 @@ from .model.options import DESettings
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["IPOPT_DEFAULTS", "IpoptOutcome", "IpoptSolver", "de_population", "select_distinct"]
+__all__ = ["IPOPT_DEFAULTS", "STALLED", "IpoptOutcome", "IpoptSolver", "StallRule", "de_population", "select_distinct"]
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +42,29 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 #: IPOPT return statuses that mean "this start proved nothing feasible nearby": a stationary point of the
 #: infeasibility (a failed restoration phase or step computation is a numerical stall, not a finding)
 INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
+
+#: the status of a start that :class:`StallRule` ended (graspopt's, not IPOPT's): not converged, nothing proved
+STALLED = "Stalled_Infeasible"
+
+
+class StallRule(NamedTuple):
+    """When a start has stalled far from feasibility, so that IPOPT is stopped before its iteration limit.
+
+    A start stalls when, from iteration ``after`` on, every one of its last
+    ``window + 1`` iterates violates some constraint by more than ``violation``
+    (in the constraints' own units: ``max(lbg - g, g - ubg)``). The iterates IPOPT
+    takes are not changed; a start that meets the rule is only ended sooner, with the
+    status :data:`STALLED`.
+
+    Attributes:
+        after: the first iteration the rule looks at.
+        violation: the violation every recent iterate must exceed.
+        window: how many iterations back, besides the current one.
+    """
+
+    after: int
+    violation: float
+    window: int = 10
 
 
 def de_population(
@@ -122,6 +145,51 @@ class IpoptOutcome:
     evaluation_s: float = 0.0
 
 
+class _StallWatch(ca.Callback):
+    """IPOPT's iteration callback: records each iterate's constraint violation and ends a stalled start.
+
+    It reads CasADi's buffers in place (``eval_buffer``): a few tens of microseconds an iteration.
+    """
+
+    def __init__(self, name: str, nx: int, ng: int, np_: int, lbg: FloatArray, ubg: FloatArray, rule: StallRule):
+        ca.Callback.__init__(self)
+        self.dims = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": np_, "f": 1}
+        self.lbg, self.ubg, self.rule = lbg, ubg, rule
+        self.violations: list[float] = []
+        self.fired = False
+        self.construct(f"{name}_stall", {})
+
+    def reset(self) -> None:
+        self.violations, self.fired = [], False
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.dims[str(ca.nlpsol_out(i))], 1)
+
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg: tuple[memoryview, ...], res: tuple[memoryview, ...]) -> int:
+        g = np.frombuffer(arg[2], dtype=np.float64)
+        v = max(float(np.max(self.lbg - g, initial=0.0)), float(np.max(g - self.ubg, initial=0.0)))
+        self.violations.append(v)
+        rule, k = self.rule, len(self.violations) - 1  # k: the iteration (0 is the start point)
+        self.fired = k >= rule.after and min(self.violations[-rule.window - 1 :]) > rule.violation
+        np.frombuffer(res[0], dtype=np.float64)[0] = 1.0 if self.fired else 0.0
+        return 0
+
+
 class IpoptSolver:
     """A CasADi IPOPT solver built once: ``min f(x, p) s.t. lbg <= g(x, p) <= ubg``.
 
@@ -134,6 +202,8 @@ class IpoptSolver:
         lbg: lower bounds of ``g``.
         ubg: upper bounds of ``g``.
         options: IPOPT options over :data:`IPOPT_DEFAULTS`.
+        stall: end the starts that stall far from feasibility (:class:`StallRule`); None runs every start to
+            IPOPT's own end.
     """
 
     def __init__(
@@ -146,16 +216,25 @@ class IpoptSolver:
         lbg: FloatArray,
         ubg: FloatArray,
         options: dict[str, Any] | None = None,
+        stall: StallRule | None = None,
     ) -> None:
         t0 = time.perf_counter()
         opts = {**IPOPT_DEFAULTS, **(options or {})}
         self.name = name
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        self._watch = None if stall is None else _StallWatch(name, self.nx, self.ng, self.np, self.lbg, self.ubg, stall)
+        if self._watch is not None:
+            opts["iteration_callback"] = self._watch
         self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
         self._expressions: tuple[ca.SX, ...] | None = (x, p, g, f)  # for violation(), built when first asked
         self._g_fun: ca.Function | None = None
         self.build_time = time.perf_counter() - t0
+
+    @property
+    def violations(self) -> list[float]:
+        """The last solve's constraint violation at each iteration (empty without a :class:`StallRule`)."""
+        return [] if self._watch is None else list(self._watch.violations)
 
     @property
     def function(self) -> ca.Function:
@@ -165,9 +244,13 @@ class IpoptSolver:
     def solve(self, x0: FloatArray, p: FloatArray, lbx: FloatArray, ubx: FloatArray) -> IpoptOutcome:
         """Solve from ``x0`` with parameters ``p`` and variable bounds."""
         t0 = time.perf_counter()
+        if self._watch is not None:
+            self._watch.reset()
         sol = self._solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
+        if self._watch is not None and self._watch.fired and status == "User_Requested_Stop":
+            status = STALLED
         x = np.asarray(sol["x"], float).ravel()
         return IpoptOutcome(
             x=x,

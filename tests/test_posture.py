@@ -268,6 +268,18 @@ def test_contacts_far_beyond_the_hand_are_unreachable(solver):
     assert res.postures == [] and res.contacts is not None
 
 
+def test_starts_that_cannot_reach_the_contacts_are_ended_as_stalled(solver):
+    """The paper's hand cannot reach a cylinder's two cap centres: its starts stall and are ended early."""
+    from graspopt.multistart import STALLED
+
+    p = Problem.from_dict({"object": {"shape": "cylinder", "radius": 0.03, "height": 0.08, "mass": 0.3}})
+    contacts = solver.contacts.synthesize(p.object, p.task, p.contact, p.solve.stage1).best
+    assert np.allclose(np.abs(contacts.points_m[:, 2]), 0.04)  # on the caps
+    res = solver.postures.solve(solver.gripper(p.gripper), p.object, contacts, p.solve.stage2)
+    assert res.postures == [] and STALLED in res.outcomes
+    assert STALLED in res.message  # the reason lists the statuses
+
+
 def test_stage1_alone_when_posture_is_off(solver):
     res = solver.solve(case_study(CASE1, posture=False))
     assert res.status == "success" and res.postures == []

@@ -69,7 +69,7 @@ from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS, Environment
 from ..model.options import PostureOptions
-from ..multistart import IpoptSolver
+from ..multistart import IpoptSolver, StallRule
 from ..objects.shapes import Shape
 from ..objects.symbolic import soft_min, symbolic
 from .hand_rows import finger_rows, inner_face_tips, plane_rows, plane_spheres, touch_rows
@@ -96,6 +96,12 @@ __all__ = [
 TIE_BREAK = 1e-3
 #: IPOPT iterations of one stage-2 start (good seeds converge in 10-40)
 MAX_ITER = 60
+#: a start on a primitive still violating its constraints by 1e-3 over ten iterations after its 40th is ended
+#: (``benchmarks/stalls.py``: no start that converged was that far by then)
+STALL = StallRule(after=40, violation=1e-3, window=10)
+#: none on a mesh: its quasi-Newton iterates wander far and come back (``benchmarks/stalls.py --meshes``), so its
+#: starts run to MESH_MAX_ITER
+MESH_STALL: StallRule | None = None
 #: IPOPT iterations of one start on a mesh, whose NLP takes a quasi-Newton (L-BFGS) Hessian: its exact one,
 #: over the hand's spheres and the mesh's cover spheres, cost 80 % of each iteration and most of the build
 MESH_MAX_ITER = 100
@@ -531,6 +537,7 @@ class PostureProblem:
             np.concatenate(lb),
             np.concatenate(ub),
             _ipopt_options(shape_cls),
+            MESH_STALL if shape_cls.kind == "mesh" else STALL,
         )
         # the penalty surrogate for DE, on the same functions (the contact at the pad's or capsule's centre)
         pen = reach.penalty(floor)

@@ -51,7 +51,7 @@ from ..hands.kinematics import zyx_pose
 from ..model.contact import ContactModel
 from ..model.environment import ENV_PARAMS
 from ..model.problem import Problem
-from ..multistart import IpoptSolver
+from ..multistart import IpoptSolver, StallRule
 from ..objects.shapes import Shape
 from ..results.contact_set import ContactSet
 from ..results.posture import PostureResult
@@ -92,6 +92,11 @@ log = logging.getLogger(__name__)
 MAX_STARTS = 6
 #: IPOPT iterations of one coupled start
 COUPLED_MAX_ITER = 150
+#: a coupled start on a primitive still violating its constraints by 1e-3 over ten iterations after its 80th is
+#: ended (``benchmarks/stalls.py``)
+COUPLED_STALL = StallRule(after=80, violation=1e-3, window=10)
+#: none on a mesh, whose coupled starts that converge late wander far first (``benchmarks/stalls.py --meshes``)
+COUPLED_MESH_STALL: StallRule | None = None
 #: IPOPT iterations of all the coupled starts together: no start begins once they are used up (about three
 #: starts that run to their limit; a start that converges takes 20-60)
 COUPLED_TOTAL_ITER = 450
@@ -191,6 +196,7 @@ class CoupledReachProblem:
                 "ipopt.tol": 1e-8,
                 "ipopt.constr_viol_tol": 1e-10,
             },
+            COUPLED_MESH_STALL if shape_cls.kind == "mesh" else COUPLED_STALL,
         )
         self._unpack = ca.Function("coupled_reach_unpack", [x, p], [ca.horzcat(*b.pts), ca.horzcat(*b.forces)])
         self._torsions = ca.Function("coupled_reach_torsions", [x, p], [ca.horzcat(*b.torsions)])
