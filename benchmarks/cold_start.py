@@ -29,6 +29,8 @@ from typing import Any
 
 from figures import ALLEGRO  # benchmarks/figures.py: the same Allegro problem
 
+import graspopt.stage2.nlp as stage2_nlp
+import graspopt.stage2.reach as stage2_reach
 from graspopt import GraspSolver
 from graspopt.model import Problem
 from graspopt.model.cases import case_study
@@ -133,6 +135,8 @@ def main() -> None:
         built.append(self)
 
     IpoptSolver.__init__ = recording  # type: ignore[method-assign]
+    # no stall rules: their iteration callback is Python, which CasADi cannot serialise nor generate as C
+    stage2_nlp.STALL = stage2_reach.COUPLED_STALL = None
     problems = [case_study("case2_weight_only")] + ([Problem.from_dict(ALLEGRO)] if args.allegro else [])
     for p in problems:
         GraspSolver().solve(p)

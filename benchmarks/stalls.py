@@ -11,8 +11,9 @@ last ``window + 1`` iterates, from iteration ``after`` on, violates a constraint
 1. Every problem is solved with the rules off (``after`` out of reach), each IPOPT start of those
    NLPs recorded with its status, iterations, time and the violation at each iterate. For the
    rules in use and a few others, the table gives how many converged starts the rule would have
-   ended (it must be 0: those are the answers), how many failing starts it ends and the share of
-   the NLP's IPOPT time that saves.
+   ended (it must be 0: those are the answers), how many failing starts it ends (and how many of
+   those IPOPT would have ended with a proof of local infeasibility, which a message reports and the
+   hand-first search counts as answered) and the share of the NLP's IPOPT time that saves.
 2. Then (unless ``--no-compare``) every problem is solved again with the rules on: each problem's
    status and objective side by side, and the time of both runs. Each run has a process of its own.
 
@@ -97,6 +98,7 @@ def ended_at(violations: list[float], rule: ms.StallRule) -> int | None:
 
 
 def rule_table(starts: list[dict[str, Any]], nlp: str, rules: list[ms.StallRule]) -> str:
+    """What each rule would have done to the recorded starts of one NLP."""
     mine = [s for s in starts if s["nlp"] == nlp]
     total = sum(s["time_s"] for s in mine)
     ok = [s for s in mine if s["status"] == "Solve_Succeeded"]
@@ -105,18 +107,20 @@ def rule_table(starts: list[dict[str, Any]], nlp: str, rules: list[ms.StallRule]
         f"{nlp}: {len(mine)} starts, {len(ok)} converged, {total:.1f} s in IPOPT "
         f"({sum(s['time_s'] for s in bad):.1f} s in the starts that did not converge)",
         "",
-        "| after | violation | converged starts it would end | failing starts it ends | IPOPT time saved |",
-        "|---|---|---|---|---|",
+        "| after | violation | converged starts it would end | failing starts it ends "
+        "| of which IPOPT proved locally infeasible | IPOPT time saved |",
+        "|---|---|---|---|---|---|",
     ]
     for rule in rules:
         killed = sum(1 for s in ok if (k := ended_at(s["violations"], rule)) is not None and k < s["iterations"])
-        saved, ended = 0.0, 0
+        saved, ended, proved = 0.0, 0, 0
         for s in bad:
             if (k := ended_at(s["violations"], rule)) is not None:
                 ended += 1
+                proved += s["status"] in ms.INFEASIBLE_STATUSES
                 saved += s["time_s"] * (1.0 - k / max(len(s["violations"]), 1))
         lines.append(
-            f"| {rule.after} | {rule.violation:.0e} | {killed} | {ended} of {len(bad)} | "
+            f"| {rule.after} | {rule.violation:.0e} | {killed} | {ended} of {len(bad)} | {proved} | "
             f"{saved:.1f} s ({saved / max(total, 1e-9):.0%}) |"
         )
     return "\n".join(lines)
@@ -175,9 +179,11 @@ def compare(off: dict[str, dict[str, Any]], on: dict[str, dict[str, Any]]) -> No
         or (off[n]["objective"] is not None and on[n]["objective"] is not None
             and on[n]["objective"] > off[n]["objective"] * (1 + 1e-6) + 1e-12)
     ]  # fmt: skip
+    changed = [n for n in off if off[n]["status"] != on[n]["status"]]
     t_off, t_on = sum(v["time_s"] for v in off.values()), sum(v["time_s"] for v in on.values())
     print(f"\nall problems: {t_off:.1f} s with the rules off, {t_on:.1f} s on ({t_on / t_off:.2f}x); "
-          f"answers worse with the rules on: {len(worse)} {worse if worse else ''}")  # fmt: skip
+          f"answers worse with the rules on: {len(worse)} {worse or ''}; "
+          f"statuses changed: {len(changed)} {changed or ''}")  # fmt: skip
 
 
 def run(which: str, items: list[tuple[str, Problem]]) -> dict[str, Any]:

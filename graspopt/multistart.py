@@ -10,6 +10,7 @@ once and re-solved with new parameters and starts.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -44,17 +45,19 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 
 #: the status of a start that :class:`StallRule` ended (graspopt's, not IPOPT's): not converged, nothing proved
-STALLED = "Stalled_Infeasible"
+STALLED = "Stalled"
 
 
 class StallRule(NamedTuple):
     """When a start has stalled far from feasibility, so that IPOPT is stopped before its iteration limit.
 
-    A start stalls when, from iteration ``after`` on, every one of its last
-    ``window + 1`` iterates violates some constraint by more than ``violation``
-    (in the constraints' own units: ``max(lbg - g, g - ubg)``). The iterates IPOPT
-    takes are not changed; a start that meets the rule is only ended sooner, with the
-    status :data:`STALLED`.
+    A start stalls when, at its iteration ``after`` or later, each of its last
+    ``window + 1`` iterates has violated some constraint by more than ``violation``
+    (in the constraints' own units: ``max(lbg - g, g - ubg)``; a non-finite value
+    counts as violated). The iterations are counted as IPOPT calls its iteration
+    callback: once an iteration, from the start point (0), and once more on each
+    entry into its restoration phase. A start the rule does not end takes the same
+    iterates as without it; one it ends stops there, with the status :data:`STALLED`.
 
     Attributes:
         after: the first iteration the rule looks at.
@@ -148,7 +151,9 @@ class IpoptOutcome:
 class _StallWatch(ca.Callback):
     """IPOPT's iteration callback: records each iterate's constraint violation and ends a stalled start.
 
-    It reads CasADi's buffers in place (``eval_buffer``): a few tens of microseconds an iteration.
+    It reads CasADi's buffers in place (``eval_buffer``): tens of microseconds an iteration. CasADi would
+    swallow an exception raised here (and end the start as a user's stop), so the callback keeps it in
+    :attr:`error` and lets IPOPT go on; :meth:`IpoptSolver.solve` raises it.
     """
 
     def __init__(self, name: str, nx: int, ng: int, np_: int, lbg: FloatArray, ubg: FloatArray, rule: StallRule):
@@ -157,10 +162,11 @@ class _StallWatch(ca.Callback):
         self.lbg, self.ubg, self.rule = lbg, ubg, rule
         self.violations: list[float] = []
         self.fired = False
+        self.error: BaseException | None = None
         self.construct(f"{name}_stall", {})
 
     def reset(self) -> None:
-        self.violations, self.fired = [], False
+        self.violations, self.fired, self.error = [], False, None
 
     def get_n_in(self) -> int:
         return int(ca.nlpsol_n_out())
@@ -181,13 +187,18 @@ class _StallWatch(ca.Callback):
         return True
 
     def eval_buffer(self, arg: tuple[memoryview, ...], res: tuple[memoryview, ...]) -> int:
-        g = np.frombuffer(arg[2], dtype=np.float64)
-        v = max(float(np.max(self.lbg - g, initial=0.0)), float(np.max(g - self.ubg, initial=0.0)))
-        self.violations.append(v)
-        rule, k = self.rule, len(self.violations) - 1  # k: the iteration (0 is the start point)
-        self.fired = k >= rule.after and min(self.violations[-rule.window - 1 :]) > rule.violation
+        try:
+            self.fired = self._stalled(np.frombuffer(arg[2], dtype=np.float64))
+        except BaseException as exc:  # kept and raised by IpoptSolver.solve: CasADi would hide it
+            self.error, self.fired = exc, False
         np.frombuffer(res[0], dtype=np.float64)[0] = 1.0 if self.fired else 0.0
         return 0
+
+    def _stalled(self, g: FloatArray) -> bool:
+        v = max(float(np.max(self.lbg - g, initial=0.0)), float(np.max(g - self.ubg, initial=0.0)))
+        self.violations.append(v if math.isfinite(v) else math.inf)
+        rule, k = self.rule, len(self.violations) - 1  # k: the callback's count (0 is the start point)
+        return k >= rule.after and min(self.violations[-rule.window - 1 :]) > rule.violation
 
 
 class IpoptSolver:
@@ -238,7 +249,11 @@ class IpoptSolver:
 
     @property
     def function(self) -> ca.Function:
-        """The CasADi ``nlpsol`` function itself (for serialisation or code generation)."""
+        """The CasADi ``nlpsol`` function itself (for serialisation or code generation).
+
+        Only without a :class:`StallRule`: CasADi can neither serialise its Python callback nor generate
+        it as C, and the function stops at once when called after this object is gone.
+        """
         return self._solver
 
     def solve(self, x0: FloatArray, p: FloatArray, lbx: FloatArray, ubx: FloatArray) -> IpoptOutcome:
@@ -249,6 +264,8 @@ class IpoptSolver:
         sol = self._solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
+        if self._watch is not None and self._watch.error is not None:
+            raise self._watch.error
         if self._watch is not None and self._watch.fired and status == "User_Requested_Stop":
             status = STALLED
         x = np.asarray(sol["x"], float).ravel()

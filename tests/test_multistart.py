@@ -27,7 +27,7 @@ def _solve(solver: IpoptSolver):
 def test_a_start_that_converges_takes_the_same_iterates_with_the_rule_as_without():
     plain, watched = _solve(_rosenbrock(None, 0.5)), _solve(_rosenbrock(StallRule(3, 1e-3, 2), 0.5))
     assert plain.converged and watched.converged
-    assert watched.iterations == plain.iterations > 3
+    assert watched.iterations == plain.iterations > 3  # (the callback counts one call an iteration here)
     np.testing.assert_array_equal(watched.x, plain.x)  # the rule only watches: bit for bit the same answer
     assert watched.objective == plain.objective
 
@@ -59,3 +59,10 @@ def test_the_watch_starts_afresh_at_each_solve(after):
     assert first.status == second.status == STALLED
     assert first.iterations == second.iterations == after  # IPOPT stops at the iteration the rule fired
     assert len(solver.violations) == second.iterations + 1
+
+
+def test_an_error_inside_the_callback_is_raised_not_taken_for_a_stop():
+    """CasADi would swallow it and end the start as a user's stop: the solve raises it instead."""
+    solver = _rosenbrock(StallRule(0, "not a number", 1), 0.5)  # type: ignore[arg-type]
+    with pytest.raises(TypeError):
+        _solve(solver)

@@ -89,7 +89,9 @@ PER_EXTRA_GRASP = 2
 #: SET_COST_FLOOR) come first, each group ranked by its worst load's least forces (a grasp that holds every
 #: load with little force also has the margin a passive hold needs)
 SET_COST_BAND, SET_COST_FLOOR = 10.0, 1e-3
-#: IPOPT statuses that are answers (converged, or a local proof of infeasibility), not solver failures
+#: IPOPT statuses that are answers (converged, or a local proof of infeasibility), not solver failures; a start
+#: ended as stalled (multistart.STALLED) is not one, as an iteration limit is not: fewer answered starts can
+#: leave ``failed`` where a proof would have given ``unreachable``, never the other way
 ANSWERED = frozenset({"Solve_Succeeded", *INFEASIBLE_STATUSES})
 #: objects whose candidates the search keeps (a planning loop's new task on the same object samples no more)
 SAMPLED_KEPT = 4

@@ -96,8 +96,8 @@ __all__ = [
 TIE_BREAK = 1e-3
 #: IPOPT iterations of one stage-2 start (good seeds converge in 10-40)
 MAX_ITER = 60
-#: a start on a primitive still violating its constraints by 1e-3 over ten iterations after its 40th is ended
-#: (``benchmarks/stalls.py``: no start that converged was that far by then)
+#: a start on a primitive that at its 40th iteration or later has violated a row by over 1e-3 at each of its last
+#: eleven iterates is ended (``benchmarks/stalls.py``: no start that converged was that far by then)
 STALL = StallRule(after=40, violation=1e-3, window=10)
 #: none on a mesh: its quasi-Newton iterates wander far and come back (``benchmarks/stalls.py --meshes``), so its
 #: starts run to MESH_MAX_ITER

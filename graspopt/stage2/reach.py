@@ -92,8 +92,8 @@ log = logging.getLogger(__name__)
 MAX_STARTS = 6
 #: IPOPT iterations of one coupled start
 COUPLED_MAX_ITER = 150
-#: a coupled start on a primitive still violating its constraints by 1e-3 over ten iterations after its 80th is
-#: ended (``benchmarks/stalls.py``)
+#: a coupled start on a primitive that at its 80th iteration or later has violated a row by over 1e-3 at each of
+#: its last eleven iterates is ended (``benchmarks/stalls.py``)
 COUPLED_STALL = StallRule(after=80, violation=1e-3, window=10)
 #: none on a mesh, whose coupled starts that converge late wander far first (``benchmarks/stalls.py --meshes``)
 COUPLED_MESH_STALL: StallRule | None = None
