@@ -20,6 +20,9 @@ last ``window + 1`` iterates, from iteration ``after`` on, violates a constraint
 ``--meshes`` records meshes instead (``benchmarks/claw_points.py``'s boxes as meshes on R2D2's claw,
 needs ``assets``; an icosphere and a capsule in the paper's hand), whose rules are off
 (:data:`graspopt.stage2.nlp.MESH_STALL`): the table says what the primitives' rules would do there.
+``--wider`` (about 25 minutes, needs the ``hands`` extra for two of its hands) poses problems the rules
+were not chosen on: the mixed set's seeds 1-3, 25 random placed primitives (``benchmarks/placements.py``'s
+objects in the paper's hand) and ``benchmarks/disturbances.py``'s primitives for its three hands.
 
 The problems: the case studies and ``benchmarks/batch.py``'s mixed set; with the ``hands`` extra
 (and ``assets``, ``mjcf-hands`` for the hands that need them) ``benchmarks/hands.py``'s table. Each is
@@ -164,6 +167,27 @@ def mesh_problems() -> list[tuple[str, Problem]]:
     return out
 
 
+def wider_problems() -> list[tuple[str, Problem]]:
+    """Problems the rules were not chosen on: the mixed set's seeds 1-3, placed primitives, disturbances.py's."""
+    import disturbances
+    import numpy as np
+    import placements
+    from batch import mixed_items
+
+    out = [(item.id, item.problem) for item in mixed_items(4) if item.problem is not None and item.id[-2:] != "-0"]
+    rng = np.random.default_rng(7)
+    for k in range(25):
+        obj, _ = placements.random_object(rng)
+        out.append((f"placed {k}: {obj['shape']}", Problem.from_dict({"object": obj, "contact": {"mu": 0.8}})))
+    for hand in disturbances.HANDS:
+        for name, obj in disturbances.primitives(hand):
+            try:
+                out.append((f"{hand}: {name}", disturbances.problem(hand, obj, None)))
+            except (ImportError, GraspoptError) as exc:  # an extra not installed
+                print(f"(skipped {hand} {name}: {exc})", file=sys.stderr)
+    return out
+
+
 def compare(off: dict[str, dict[str, Any]], on: dict[str, dict[str, Any]]) -> None:
     """Each problem's answer with the rules off and on, and whether any got worse."""
     print("| problem | rules off | rules on | objective off | objective on | time off [s] | time on [s] |")
@@ -208,14 +232,15 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="the case studies and the mixed set alone")
     parser.add_argument("--no-compare", action="store_true", help="only the recorded starts' table")
     parser.add_argument("--meshes", action="store_true", help="meshes (their rules are off): the table alone")
+    parser.add_argument("--wider", action="store_true", help="problems the rules were not chosen on")
     parser.add_argument("--run", choices=["off", "on"], help=argparse.SUPPRESS)  # one run, for the parent
     parser.add_argument("--json", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.run:
-        items = mesh_problems() if args.meshes else problems(args.quick)
+        items = mesh_problems() if args.meshes else wider_problems() if args.wider else problems(args.quick)
         Path(args.json).write_text(json.dumps(run(args.run, items)))
         return
-    argv = [a for a in ("--quick", "--meshes") if getattr(args, a[2:])]
+    argv = [a for a in ("--quick", "--meshes", "--wider") if getattr(args, a[2:])]
     off = in_new_process("off", argv)
     rules = {"stage2": stage2_nlp.STALL, "coupled": stage2_reach.COUPLED_STALL}
     what = "the primitives' rules" if args.meshes else "the rules in use"
