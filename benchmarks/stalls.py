@@ -172,9 +172,14 @@ def wider_problems() -> list[tuple[str, Problem]]:
     import disturbances
     import numpy as np
     import placements
-    from batch import mixed_items
+    from batch import SHAPES, TASKS
 
-    out = [(item.id, item.problem) for item in mixed_items(4) if item.problem is not None and item.id[-2:] != "-0"]
+    out = []
+    for shape in SHAPES:  # the mixed set's problems, with the seeds 1-3 (stage 1's and stage 2's DE)
+        for j, task in enumerate(TASKS):
+            for seed in (1, 2, 3):
+                d = {"object": shape, "task": task, "contact": {"model": "soft", "mu": 0.8}, "solve": {"seed": seed}}
+                out.append((f"{shape['shape']}-t{j} seed {seed}", Problem.from_dict(d)))
     rng = np.random.default_rng(7)
     for k in range(25):
         obj, _ = placements.random_object(rng)
