@@ -155,7 +155,7 @@ class MeshShape(Shape):
             self._bvh = _bvh(V, F)
             self._vertex_normals, self._edge_normals = _pseudo_normals(V, F, self.face_normals, self._neighbours)
             self.corner_normals = corner_normals(V, F, self.face_normals, crease_deg)
-        self._cover: FloatArray | None = None
+        self._params: FloatArray | None = None
         #: the solid the mesh came from (the file's pieces, their union, what a repair filled), if any
         self.solid: Solid | None = None
         #: ``[object] bodies``: "one" when several bodies are grasped as one rigid object
@@ -308,17 +308,24 @@ class MeshShape(Shape):
         ``K`` is :data:`COVER_SPHERES`, ``M`` :data:`HULL_VERTICES` (module docstring); the hull vertices are those
         of :func:`widest_support` (see :meth:`unit_params_near`).
         """
-        if self._cover is None:
-            search = self.search_surface()  # a big mesh: the simplified surface's (stage 2 re-checks on the mesh)
-            cover = self._smooth_model() if search is None else search.unit_params()[: 4 * COVER_SPHERES]
-            self._cover = np.concatenate([cover, self._support(None)])
-        return self._cover
+        if self._params is None:
+            self._params = np.concatenate([self.cover_params, self._support(None)])
+        return self._params
 
     def unit_params_near(self, points_m: FloatArray) -> FloatArray:
         """:meth:`unit_params` with the support vertices kept near these contacts [m] (:func:`support_vertices`)."""
         if len(self.support_hull[0]) <= HULL_VERTICES:
             return self.unit_params()
-        return np.concatenate([self.unit_params()[: 4 * COVER_SPHERES], self._support(np.asarray(points_m, float))])
+        return np.concatenate([self.cover_params, self._support(np.asarray(points_m, float))])
+
+    @functools.cached_property
+    def cover_params(self) -> FloatArray:
+        """The smooth model's spheres, ``[centres / L (3K), radii / L (K)]``, the head of :meth:`unit_params`.
+
+        A big mesh takes its simplified surface's (stage 2 re-checks on the mesh).
+        """
+        search = self.search_surface()
+        return self._smooth_model() if search is None else search.cover_params
 
     def _support(self, near_m: FloatArray | None) -> FloatArray:
         H, widest = self.support_hull
