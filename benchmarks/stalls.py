@@ -94,10 +94,7 @@ class Recorder:
 
 def ended_at(violations: list[float], rule: ms.StallRule) -> int | None:
     """The iteration ``rule`` would have ended this start at (None: never)."""
-    for k in range(rule.after, len(violations)):
-        if min(violations[max(0, k - rule.window) : k + 1]) > rule.violation:
-            return k
-    return None
+    return next((k for k in range(rule.after, len(violations)) if rule.ends(violations[: k + 1])), None)
 
 
 def rule_table(starts: list[dict[str, Any]], nlp: str, rules: list[ms.StallRule]) -> str:

@@ -69,6 +69,11 @@ class StallRule(NamedTuple):
     violation: float
     window: int = 10
 
+    def ends(self, violations: Sequence[float]) -> bool:
+        """Whether a start whose iterates so far violated their rows by ``violations`` ends at the last of them."""
+        k = len(violations) - 1  # the callback's count (0 is the start point)
+        return k >= self.after and min(violations[-self.window - 1 :]) > self.violation
+
 
 def de_population(
     cost: Callable[[FloatArray], FloatArray],
@@ -197,8 +202,7 @@ class _StallWatch(ca.Callback):
     def _stalled(self, g: FloatArray) -> bool:
         v = max(float(np.max(self.lbg - g, initial=0.0)), float(np.max(g - self.ubg, initial=0.0)))
         self.violations.append(v if math.isfinite(v) else math.inf)
-        rule, k = self.rule, len(self.violations) - 1  # k: the callback's count (0 is the start point)
-        return k >= rule.after and min(self.violations[-rule.window - 1 :]) > rule.violation
+        return self.rule.ends(self.violations)
 
 
 class IpoptSolver:
